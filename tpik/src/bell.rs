@@ -41,7 +41,10 @@ mod tests {
         assert!((increasing(0.0, 1.0, 0.0, 1.0, 0.5) - 0.5).abs() < 1e-15);
         assert_eq!(decreasing(0.0, 1.0, 0.0, 2.0, -1.0), 2.0);
         assert_eq!(decreasing(0.0, 1.0, 0.0, 2.0, 2.0), 0.0);
-        assert!((decreasing(0.0, 1.0, 0.0, 2.0, 0.25) - (0.5 * (PI / 4.0).cos() + 0.5) * 2.0).abs() < 1e-15);
+        assert!(
+            (decreasing(0.0, 1.0, 0.0, 2.0, 0.25) - (0.5 * (PI / 4.0).cos() + 0.5) * 2.0).abs()
+                < 1e-15
+        );
     }
 
     #[test]

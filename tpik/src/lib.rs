@@ -41,6 +41,10 @@ pub struct SolverParams {
 impl Default for SolverParams {
     /// The reference values: lambda 1e-4, threshold 0.01, eta 10.
     fn default() -> Self {
-        Self { lambda: 1e-4, threshold: 0.01, eta: 10.0 }
+        Self {
+            lambda: 1e-4,
+            threshold: 0.01,
+            eta: 10.0,
+        }
     }
 }

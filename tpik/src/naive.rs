@@ -35,7 +35,12 @@ pub fn regularized_pinv_svd(m: &DMatrix<f64>, params: &SolverParams) -> DMatrix<
 }
 
 /// `X#(A, Q) = RegPinv(X^T A^T A X + X^T (I - A) A X + eta (I - Q)^T (I - Q)) X^T A^T A`.
-pub fn icat_pinv(x: &DMatrix<f64>, a: &DMatrix<f64>, q: &DMatrix<f64>, params: &SolverParams) -> DMatrix<f64> {
+pub fn icat_pinv(
+    x: &DMatrix<f64>,
+    a: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    params: &SolverParams,
+) -> DMatrix<f64> {
     let n = x.ncols();
     let m = x.nrows();
     let iq = DMatrix::identity(n, n) - q;

@@ -61,7 +61,12 @@ mod tests {
         // Rank-deficient PSD with one singular value inside the regularization band.
         let a = Matrix3::new(1.0, 0.2, 0.0, 0.2, 0.5, 0.0, 0.0, 0.0, 0.004);
         let b = Matrix3::new(0.3, -0.1, 0.7, 0.0, 0.2, 0.1, 0.0, 0.0, 0.0);
-        for m in [a, b.transpose() * b, Matrix3::zeros(), Matrix3::identity() * 1e-3] {
+        for m in [
+            a,
+            b.transpose() * b,
+            Matrix3::zeros(),
+            Matrix3::identity() * 1e-3,
+        ] {
             let fast = regularized_pinv_sym(m, &params);
             let slow = svd_form(&DMatrix::from_column_slice(3, 3, m.as_slice()), &params);
             for (x, y) in fast.iter().zip(slow.iter()) {

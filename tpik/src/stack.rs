@@ -2,7 +2,8 @@
 
 use nalgebra::allocator::Allocator;
 use nalgebra::{
-    DMatrix, DefaultAllocator, Dim, DimDiff, DimName, DimSub, Matrix, OMatrix, OVector, RawStorage, Vector, U1,
+    DMatrix, DefaultAllocator, Dim, DimDiff, DimName, DimSub, Matrix, OMatrix, OVector, RawStorage,
+    Vector, U1,
 };
 
 use crate::pinv::regularized_pinv_sym;
@@ -115,9 +116,21 @@ where
         SX: RawStorage<f64, R>,
     {
         let rows = jacobian.nrows();
-        assert_eq!(activation.len(), rows, "activation length must equal Jacobian rows");
-        assert_eq!(reference.len(), rows, "reference length must equal Jacobian rows");
-        assert_eq!(jacobian.ncols(), self.rho.len(), "Jacobian columns must equal the stack size");
+        assert_eq!(
+            activation.len(),
+            rows,
+            "activation length must equal Jacobian rows"
+        );
+        assert_eq!(
+            reference.len(),
+            rows,
+            "reference length must equal Jacobian rows"
+        );
+        assert_eq!(
+            jacobian.ncols(),
+            self.rho.len(),
+            "Jacobian columns must equal the stack size"
+        );
         if activation.iter().all(|&a| a == 0.0) {
             return false;
         }
@@ -184,7 +197,11 @@ where
 
     /// Explains a level before it is applied: its effective rank and the free dimensions
     /// around it. Allocates; meant for diagnostics, not for the control loop.
-    pub fn explain_level<R, SA, SJ>(&self, activation: &Vector<f64, R, SA>, jacobian: &Matrix<f64, R, D, SJ>) -> usize
+    pub fn explain_level<R, SA, SJ>(
+        &self,
+        activation: &Vector<f64, R, SA>,
+        jacobian: &Matrix<f64, R, D, SJ>,
+    ) -> usize
     where
         R: Dim,
         SA: RawStorage<f64, R>,
@@ -202,14 +219,16 @@ where
                 ax[(i, k)] = activation[i] * s;
             }
         }
-        ax.singular_values().iter().filter(|&&s| s > self.params.threshold).count()
+        ax.singular_values()
+            .iter()
+            .filter(|&&s| s > self.params.threshold)
+            .count()
     }
 
-    /// Dimension of the control space still free for lower levels: singular values of `Q`
-    /// above one half (`Q` is close to a projector, with values near 0 or 1).
-    pub fn free_dimensions(&self) -> usize {
-        let n = self.rho.len();
-        let q = DMatrix::<f64>::from_iterator(n, n, self.q.iter().copied());
-        q.singular_values().iter().filter(|&&s| s > 0.5).count()
+    /// How much of the control space is still free for lower levels: `trace(Q)`, which is
+    /// the number of free dimensions when `Q` is a projector and varies continuously with
+    /// the activations in between.
+    pub fn free_dimensions(&self) -> f64 {
+        self.q.trace()
     }
 }

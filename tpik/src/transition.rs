@@ -32,7 +32,10 @@ impl TaskSet {
 
     /// Adds task `index`. Panics when `index >= CAPACITY`.
     pub fn insert(&mut self, index: usize) {
-        assert!(index < Self::CAPACITY, "task index {index} exceeds TaskSet capacity");
+        assert!(
+            index < Self::CAPACITY,
+            "task index {index} exceeds TaskSet capacity"
+        );
         self.0 |= 1u128 << index;
     }
 
@@ -103,7 +106,13 @@ pub struct ActionTransition {
 impl ActionTransition {
     /// A mission starting in `current`: its tasks fade in from zero like any other switch.
     pub fn start(current: TaskSet, duration: f64, shape: TransitionShape) -> Self {
-        Self { previous: TaskSet::empty(), current, since_switch: 0.0, duration, shape }
+        Self {
+            previous: TaskSet::empty(),
+            current,
+            since_switch: 0.0,
+            duration,
+            shape,
+        }
     }
 
     /// Switches to `next`; the current action becomes the previous one.
@@ -144,9 +153,18 @@ mod tests {
         let s = TransitionShape::Smooth;
         assert_eq!(transition_factor(true, true, t, d, s), 1.0);
         assert_eq!(transition_factor(false, false, t, d, s), 0.0);
-        assert_eq!(transition_factor(false, true, t, d, s), increasing(0.0, d, 0.0, 1.0, t));
-        assert_eq!(transition_factor(true, false, t, d, s), decreasing(0.0, d, 0.0, 1.0, t));
-        assert!(transition_factor(false, true, t, d, s) > 0.0 && transition_factor(false, true, t, d, s) < 0.5);
+        assert_eq!(
+            transition_factor(false, true, t, d, s),
+            increasing(0.0, d, 0.0, 1.0, t)
+        );
+        assert_eq!(
+            transition_factor(true, false, t, d, s),
+            decreasing(0.0, d, 0.0, 1.0, t)
+        );
+        assert!(
+            transition_factor(false, true, t, d, s) > 0.0
+                && transition_factor(false, true, t, d, s) < 0.5
+        );
         assert_eq!(transition_factor(false, true, 0.0, d, s), 0.0);
         assert_eq!(transition_factor(false, true, d, d, s), 1.0);
         assert_eq!(transition_factor(true, false, 0.0, d, s), 1.0);

@@ -38,11 +38,20 @@ fn fixed_size_solve_does_not_allocate() {
     let mut sum = 0.0;
     for k in 0..100 {
         stack.reset();
-        stack.apply(&SVector::<f64, 1>::new(0.3), &j1, &SVector::<f64, 1>::new(k as f64 * 1e-3));
+        stack.apply(
+            &SVector::<f64, 1>::new(0.3),
+            &j1,
+            &SVector::<f64, 1>::new(k as f64 * 1e-3),
+        );
         stack.apply(&a6, &j6, &x6);
         sum += stack.finish().sum();
     }
     let after = ALLOCATIONS.load(Ordering::SeqCst);
     assert!(sum.is_finite());
-    assert_eq!(after - before, 0, "the fixed-size solve allocated {} times", after - before);
+    assert_eq!(
+        after - before,
+        0,
+        "the fixed-size solve allocated {} times",
+        after - before
+    );
 }

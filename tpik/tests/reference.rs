@@ -33,10 +33,17 @@ struct RefLevel {
 }
 
 fn load() -> (SolverParams, Vec<(usize, Vec<Level>, DVector<f64>)>) {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/reference/icat_stacks.json");
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../shared/reference/icat_stacks.json"
+    );
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{path}: {e}"));
     let file: File = serde_json::from_str(&text).expect("reference JSON");
-    let params = SolverParams { lambda: file.params.lambda, threshold: file.params.threshold, eta: file.params.eta };
+    let params = SolverParams {
+        lambda: file.params.lambda,
+        threshold: file.params.threshold,
+        eta: file.params.eta,
+    };
     let cases = file
         .cases
         .into_iter()
@@ -62,7 +69,10 @@ fn load() -> (SolverParams, Vec<(usize, Vec<Level>, DVector<f64>)>) {
 
 fn max_diff(a: &DVector<f64>, b: &DVector<f64>) -> f64 {
     assert_eq!(a.len(), b.len());
-    a.iter().zip(b.iter()).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
+    a.iter()
+        .zip(b.iter())
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
 }
 
 #[test]
@@ -76,11 +86,17 @@ fn every_reference_stack_to_1e9() {
         }
         let ydot = stack.finish();
         let e = max_diff(&ydot, expected);
-        assert!(e < 1e-9, "case {k}: eigen stack differs from reference by {e:e}");
+        assert!(
+            e < 1e-9,
+            "case {k}: eigen stack differs from reference by {e:e}"
+        );
 
         let literal = naive::solve(*dof, levels, &params);
         let e = max_diff(&literal, expected);
-        assert!(e < 1e-9, "case {k}: literal SVD form differs from reference by {e:e}");
+        assert!(
+            e < 1e-9,
+            "case {k}: literal SVD form differs from reference by {e:e}"
+        );
     }
 }
 

@@ -1,0 +1,43 @@
+//! Subcommands. Each exposes `Args` (clap) and `run`.
+
+use std::process::ExitCode;
+
+pub mod kin;
+pub mod solve;
+
+/// Bad input from the user (a malformed file or argument): exit code 2.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct InputError(pub String);
+
+/// Exit 2 for input errors, 1 for anything else.
+pub fn exit_code_of(err: &anyhow::Error) -> ExitCode {
+    if err.downcast_ref::<InputError>().is_some() {
+        ExitCode::from(2)
+    } else {
+        ExitCode::from(1)
+    }
+}
+
+/// Reads a file, or standard input for `-`.
+pub fn read_input(path: &str) -> anyhow::Result<String> {
+    use anyhow::Context;
+    if path == "-" {
+        let mut s = String::new();
+        std::io::Read::read_to_string(&mut std::io::stdin(), &mut s)
+            .context("reading standard input")?;
+        Ok(s)
+    } else {
+        std::fs::read_to_string(path).map_err(|e| InputError(format!("{path}: {e}")).into())
+    }
+}
+
+/// Prints a line to stdout; a closed pipe (`tandem ... | head`) is not an error.
+pub fn print_stdout(text: &str) -> anyhow::Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match writeln!(out, "{text}").and_then(|_| out.flush()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        other => Ok(other?),
+    }
+}
