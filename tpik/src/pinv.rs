@@ -1,7 +1,7 @@
 //! Regularized pseudo-inverse of symmetric positive semi-definite matrices.
 
 use nalgebra::allocator::Allocator;
-use nalgebra::{DefaultAllocator, Dim, DimDiff, DimSub, OMatrix, SymmetricEigen, U1};
+use nalgebra::{DefaultAllocator, Dim, DimDiff, DimSub, OMatrix, OVector, SymmetricEigen, U1};
 
 use crate::bell::decreasing;
 use crate::SolverParams;
@@ -17,23 +17,134 @@ where
     D: Dim + DimSub<U1>,
     DefaultAllocator: Allocator<D, D> + Allocator<D> + Allocator<DimDiff<D, U1>>,
 {
+    // Every eigenvalue at or above the threshold means no damping at all: then the
+    // regularized inverse is the plain inverse, and a Cholesky factor is far cheaper
+    // than an eigen-decomposition.
+    if above_threshold(&m, params) {
+        if let Some(chol) = m.clone().cholesky() {
+            return chol.inverse();
+        }
+    }
     let (n, _) = m.shape_generic();
     let eig = SymmetricEigen::new(m);
     let mut out = OMatrix::<f64, D, D>::zeros_generic(n, n);
     for (i, &l) in eig.eigenvalues.iter().enumerate() {
-        let p = decreasing(0.0, params.threshold, 0.0, params.lambda, l.abs());
-        let denom = l * l + p;
-        if denom == 0.0 {
-            continue; // l == 0 and lambda == 0: the pure pseudo-inverse drops this direction
+        let f = damped_reciprocal(l, params);
+        if f != 0.0 {
+            let v = eig.eigenvectors.column(i);
+            out.ger(f, &v, &v, 1.0);
         }
-        let f = l / denom;
-        if f == 0.0 {
-            continue;
-        }
-        let v = eig.eigenvectors.column(i);
-        out.ger(f, &v, &v, 1.0);
     }
     out
+}
+
+/// `RegPinv(M) v` for a symmetric PSD `M`, without forming `RegPinv(M)`: `O(n^2)` once
+/// `M` is factored (Cholesky when no eigenvalue is below the threshold, else eigen).
+pub fn regularized_solve_sym<D>(
+    m: OMatrix<f64, D, D>,
+    v: &OVector<f64, D>,
+    params: &SolverParams,
+) -> OVector<f64, D>
+where
+    D: Dim + DimSub<U1>,
+    DefaultAllocator: Allocator<D, D> + Allocator<D> + Allocator<DimDiff<D, U1>>,
+{
+    if above_threshold(&m, params) {
+        if let Some(chol) = m.clone().cholesky() {
+            return chol.solve(v);
+        }
+    }
+    let eig = SymmetricEigen::new(m);
+    let mut out = v.clone();
+    out.fill(0.0);
+    for (i, &l) in eig.eigenvalues.iter().enumerate() {
+        let f = damped_reciprocal(l, params);
+        if f != 0.0 {
+            let col = eig.eigenvectors.column(i);
+            out.axpy(f * col.dot(v), &col, 1.0);
+        }
+    }
+    out
+}
+
+/// Whether every eigenvalue of the symmetric `m` is above the threshold (`m - t I` is
+/// positive definite), so that no damping applies.
+fn above_threshold<D>(m: &OMatrix<f64, D, D>, params: &SolverParams) -> bool
+where
+    D: Dim,
+    DefaultAllocator: Allocator<D, D>,
+{
+    let mut shifted = m.clone();
+    for i in 0..shifted.nrows() {
+        shifted[(i, i)] -= params.threshold;
+    }
+    shifted.cholesky().is_some()
+}
+
+/// `l / (l^2 + p(|l|))`, the regularized reciprocal of one eigenvalue.
+#[inline]
+fn damped_reciprocal(l: f64, params: &SolverParams) -> f64 {
+    let p = decreasing(0.0, params.threshold, 0.0, params.lambda, l.abs());
+    let denom = l * l + p;
+    if denom == 0.0 {
+        0.0 // l == 0 and lambda == 0: the pure pseudo-inverse drops this direction
+    } else {
+        l / denom
+    }
+}
+
+/// A factor `F` (`n x m`) with `F F^T` the regularized pseudo-inverse of `B^T B` (`n x n`),
+/// from the eigen-decomposition of the small `B B^T` (`m x m`), for `B` with `m < n` rows.
+///
+/// `B B^T = U L U^T` shares the non-zero eigenvalues of `B^T B`, whose eigenvectors are
+/// `v_i = B^T u_i / sqrt(l_i)`; so `RegPinv(B^T B) = B^T U diag(1 / (l_i^2 + p_i)) U^T B`
+/// and `F = B^T U diag(1 / (l_i^2 + p_i))^(1/2)`
+/// (zero eigenvalues contribute nothing either way), with no division by a small value.
+pub fn low_rank_regularized_pinv_factor<R, D>(
+    b: &OMatrix<f64, R, D>,
+    params: &SolverParams,
+) -> OMatrix<f64, D, R>
+where
+    R: Dim + DimSub<U1>,
+    D: Dim,
+    DefaultAllocator: Allocator<R, D>
+        + Allocator<R, R>
+        + Allocator<R>
+        + Allocator<DimDiff<R, U1>>
+        + Allocator<D, R>,
+{
+    let small = b * b.transpose();
+    let eig = SymmetricEigen::new(small);
+    let mut u = eig.eigenvectors;
+    for (i, &l) in eig.eigenvalues.iter().enumerate() {
+        // 1 / (l^2 + p): the regularized reciprocal divided by l, finite at l = 0.
+        let p = decreasing(0.0, params.threshold, 0.0, params.lambda, l.abs());
+        let denom = l * l + p;
+        let scale: f64 = if denom == 0.0 { 0.0 } else { 1.0 / denom };
+        // Columns scaled by sqrt: U diag(s) U^T = (U diag(sqrt s)) (U diag(sqrt s))^T.
+        u.column_mut(i).scale_mut(scale.sqrt());
+    }
+    b.tr_mul(&u) // B^T U diag(sqrt s): n x m
+}
+
+/// The regularized pseudo-inverse of `B^T B` for `B` with fewer rows than columns, as a
+/// matrix: see [`low_rank_regularized_pinv_factor`].
+pub fn low_rank_regularized_pinv<R, D>(
+    b: &OMatrix<f64, R, D>,
+    params: &SolverParams,
+) -> OMatrix<f64, D, D>
+where
+    R: Dim + DimSub<U1>,
+    D: Dim,
+    DefaultAllocator: Allocator<R, D>
+        + Allocator<R, R>
+        + Allocator<R>
+        + Allocator<DimDiff<R, U1>>
+        + Allocator<D, D>
+        + Allocator<D, R>,
+{
+    let f = low_rank_regularized_pinv_factor(b, params);
+    &f * f.transpose()
 }
 
 #[cfg(test)]
@@ -72,6 +183,24 @@ mod tests {
             for (x, y) in fast.iter().zip(slow.iter()) {
                 assert!((x - y).abs() < 1e-12, "{fast} vs {slow}");
             }
+        }
+    }
+
+    #[test]
+    fn low_rank_form_equals_full_form() {
+        let params = SolverParams::default();
+        for scale in [1.0, 0.05, 0.003, 0.0] {
+            let b = nalgebra::SMatrix::<f64, 2, 5>::from_fn(|r, c| {
+                scale * ((r * 5 + c) as f64 * 0.7).sin()
+            });
+            let full = regularized_pinv_sym(b.transpose() * b, &params);
+            let low = low_rank_regularized_pinv(&b, &params);
+            // The full form sees its zero eigenvalues as +-1e-16 and turns them into
+            // 1e-16 / lambda = 1e-12 noise; the low-rank form has no such terms.
+            assert!(
+                (full - low).abs().max() < 1e-11,
+                "scale {scale}: {full} vs {low}"
+            );
         }
     }
 

@@ -2,11 +2,11 @@
 
 use nalgebra::allocator::Allocator;
 use nalgebra::{
-    DMatrix, DefaultAllocator, Dim, DimDiff, DimName, DimSub, Matrix, OMatrix, OVector, RawStorage,
+    DMatrix, DefaultAllocator, Dim, DimDiff, DimName, DimSub, Matrix, OMatrix, OVector, Storage,
     Vector, U1,
 };
 
-use crate::pinv::regularized_pinv_sym;
+use crate::pinv::{low_rank_regularized_pinv_factor, regularized_pinv_sym, regularized_solve_sym};
 use crate::SolverParams;
 
 /// iCAT task-priority solver over `D` control variables.
@@ -29,10 +29,11 @@ where
     rho: OVector<f64, D>,
     q: OMatrix<f64, D, D>,
     q_is_identity: bool,
-    x: OVector<f64, D>,
     gram: OMatrix<f64, D, D>,
     weighted: OMatrix<f64, D, D>,
     g: OVector<f64, D>,
+    /// `(I - Q)^T (I - Q)`, kept up to date with `Q`.
+    ctc: OMatrix<f64, D, D>,
 }
 
 /// What one level did, for `tandem solve --explain`.
@@ -68,10 +69,10 @@ where
             rho: OVector::zeros_generic(dim, U1),
             q: OMatrix::identity_generic(dim, dim),
             q_is_identity: true,
-            x: OVector::zeros_generic(dim, U1),
             gram: OMatrix::zeros_generic(dim, dim),
             weighted: OMatrix::zeros_generic(dim, dim),
             g: OVector::zeros_generic(dim, U1),
+            ctc: OMatrix::zeros_generic(dim, dim),
         }
     }
 
@@ -80,6 +81,7 @@ where
         self.rho.fill(0.0);
         self.q.fill_with_identity();
         self.q_is_identity = true;
+        self.ctc.fill(0.0);
     }
 
     /// The solver parameters.
@@ -110,10 +112,15 @@ where
         reference: &Vector<f64, R, SX>,
     ) -> bool
     where
-        R: Dim,
-        SA: RawStorage<f64, R>,
-        SJ: RawStorage<f64, R, D>,
-        SX: RawStorage<f64, R>,
+        R: Dim + DimSub<U1>,
+        SA: Storage<f64, R>,
+        SJ: Storage<f64, R, D>,
+        SX: Storage<f64, R>,
+        DefaultAllocator: Allocator<R, D>
+            + Allocator<R, R>
+            + Allocator<R>
+            + Allocator<DimDiff<R, U1>>
+            + Allocator<D, R>,
     {
         let rows = jacobian.nrows();
         assert_eq!(
@@ -135,32 +142,43 @@ where
             return false;
         }
         let n = self.rho.len();
-        self.gram.fill(0.0);
-        self.weighted.fill(0.0);
-        self.g.fill(0.0);
+        // X = J Q, and each row's current error e = J rho - xdot.
+        let x = jacobian * &self.q;
+        let mut e = jacobian * &self.rho;
+        e -= reference;
+        // W = A^T A + (I - A) A weights the Gram of the pseudo-inverses; A^2 weights G and g.
+        let mut xa = x.clone();
+        let mut b = x.clone();
+        let mut real_roots = true;
         for i in 0..rows {
             let a = activation[i];
-            if a == 0.0 {
-                continue;
-            }
-            // x = (J_i Q)^T, and the row's current error J_i rho - xdot_i.
-            let mut err = -reference[i];
-            for j in 0..n {
-                err += jacobian[(i, j)] * self.rho[j];
-            }
-            for k in 0..n {
-                let mut s = 0.0;
-                for j in 0..n {
-                    s += jacobian[(i, j)] * self.q[(j, k)];
-                }
-                self.x[k] = s;
-            }
-            let a2 = a * a;
-            self.gram.ger(a2, &self.x, &self.x, 1.0);
-            self.weighted.ger(a2 + (1.0 - a) * a, &self.x, &self.x, 1.0);
-            self.g.axpy(a2 * err, &self.x, 1.0);
+            let w = a * a + (1.0 - a) * a;
+            real_roots &= w >= 0.0;
+            xa.row_mut(i).scale_mut(a * a);
+            b.row_mut(i).scale_mut(w.max(0.0).sqrt());
         }
-        self.update();
+        x.tr_mul_to(&xa, &mut self.gram);
+        xa.tr_mul_to(&e, &mut self.g);
+        if real_roots {
+            b.tr_mul_to(&b, &mut self.weighted); // B = W^(1/2) X
+        } else {
+            // An activation outside [0, 1] gives a negative weight: X^T (W X).
+            let mut xw = x.clone();
+            for i in 0..rows {
+                let a = activation[i];
+                xw.row_mut(i).scale_mut(a * a + (1.0 - a) * a);
+            }
+            x.tr_mul_to(&xw, &mut self.weighted);
+        }
+        // A level of fewer rows than control variables has a low-rank Gram: its regularized
+        // inverse comes from the small rows x rows problem, exactly.
+        if real_roots && rows < n {
+            let factor = low_rank_regularized_pinv_factor(&b, &self.params);
+            self.update_low_rank(&factor);
+        } else {
+            let r2 = regularized_pinv_sym(self.weighted.clone(), &self.params);
+            self.update(r2);
+        }
         true
     }
 
@@ -169,29 +187,65 @@ where
         self.q.tr_mul_to(&self.q, &mut self.gram);
         self.weighted.copy_from(&self.gram);
         self.q.tr_mul_to(&self.rho, &mut self.g);
-        self.update();
+        let r2 = regularized_pinv_sym(self.weighted.clone(), &self.params);
+        self.update(r2);
         self.rho.clone()
     }
 
-    /// `rho -= Q R2 G R1 g`, `Q -= Q R2 G`, from the accumulated `G`, weighted Gram and `g`.
-    fn update(&mut self) {
-        let r2 = regularized_pinv_sym(self.weighted.clone(), &self.params);
+    /// `R1 g`, with `R1` the regularized inverse of `weighted + eta (I - Q)^T (I - Q)`.
+    fn r1_times_g(&self) -> OVector<f64, D> {
+        let mut m1 = self.weighted.clone();
+        m1.zip_apply(&self.ctc, |m, c| *m += self.params.eta * c);
+        regularized_solve_sym(m1, &self.g, &self.params)
+    }
+
+    /// `rho -= Q R2 G R1 g`, `Q -= Q R2 G`, from `R2` (the regularized inverse of the
+    /// weighted Gram), the accumulated `G` and `g`.
+    fn update(&mut self, r2: OMatrix<f64, D, D>) {
         let t = if self.q_is_identity {
             &r2 * &self.g
         } else {
-            let (n, _) = self.q.shape_generic();
-            let mut iq = OMatrix::<f64, D, D>::identity_generic(n, n);
-            iq -= &self.q;
-            let mut m1 = self.weighted.clone();
-            m1.gemm_tr(self.params.eta, &iq, &iq, 1.0);
-            let r1 = regularized_pinv_sym(m1, &self.params);
-            &r1 * &self.g
+            self.r1_times_g()
+        };
+        let t = &r2 * (&self.gram * t);
+        self.rho.gemv(-1.0, &self.q, &t, 1.0);
+        let r2g = r2 * &self.gram;
+        let delta = &self.q * r2g;
+        self.q -= delta;
+        self.q_is_identity = false;
+        let (n, _) = self.q.shape_generic();
+        let mut c = OMatrix::<f64, D, D>::identity_generic(n, n);
+        c -= &self.q;
+        self.ctc.gemm_tr(1.0, &c, &c, 0.0);
+    }
+
+    /// [`Self::update`] for `R2 = F F^T` with `F` of `m < n` columns: every product is
+    /// `O(m n^2)` and `(I - Q)^T (I - Q)` is updated rather than formed again.
+    fn update_low_rank<R: Dim>(&mut self, f: &OMatrix<f64, D, R>)
+    where
+        DefaultAllocator: Allocator<D, R> + Allocator<R, R> + Allocator<R> + Allocator<R, D>,
+    {
+        let t = if self.q_is_identity {
+            f * f.tr_mul(&self.g)
+        } else {
+            self.r1_times_g()
         };
         let t = &self.gram * t;
-        let t = &r2 * t;
+        let t = f * f.tr_mul(&t);
         self.rho.gemv(-1.0, &self.q, &t, 1.0);
-        let qr2g = &self.q * r2 * &self.gram;
-        self.q -= qr2g;
+        // delta = Q R2 G = U V^T with U = Q F, V = G F (G is symmetric).
+        let u = &self.q * f;
+        let v = &self.gram * f;
+        // C' = C + delta for C = I - Q: C'^T C' = C^T C + C^T delta + delta^T C + delta^T delta.
+        let mut ctu = u.clone();
+        ctu.gemm_tr(-1.0, &self.q, &u, 1.0);
+        let cross = &ctu * v.transpose();
+        self.ctc += &cross;
+        self.ctc.gemm_tr(1.0, &v.transpose(), &ctu.transpose(), 1.0);
+        let utu = u.tr_mul(&u);
+        let vu = &v * utu;
+        self.ctc.gemm(1.0, &vu, &v.transpose(), 1.0);
+        self.q.gemm(-1.0, &u, &v.transpose(), 1.0);
         self.q_is_identity = false;
     }
 
@@ -204,8 +258,8 @@ where
     ) -> usize
     where
         R: Dim,
-        SA: RawStorage<f64, R>,
-        SJ: RawStorage<f64, R, D>,
+        SA: Storage<f64, R>,
+        SJ: Storage<f64, R, D>,
     {
         let rows = jacobian.nrows();
         let n = self.rho.len();

@@ -1,6 +1,7 @@
 //! A fixed-size solve performs no heap allocation (a counting global allocator watches).
 
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use nalgebra::{Const, SMatrix, SVector};
@@ -10,16 +11,27 @@ struct Counting;
 
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
 
+thread_local! {
+    // Only the test's own thread is watched: the harness allocates on its threads meanwhile.
+    static WATCHED: Cell<bool> = const { Cell::new(false) };
+}
+
+fn count() {
+    if WATCHED.with(Cell::get) {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+    }
+}
+
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        count();
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        count();
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -34,6 +46,7 @@ fn fixed_size_solve_does_not_allocate() {
     let j1 = SMatrix::<f64, 1, 13>::from_fn(|_, c| (c as f64 * 0.11).cos());
     let a6 = SVector::<f64, 6>::from_element(0.7);
     let x6 = SVector::<f64, 6>::from_fn(|r, _| r as f64 * 0.1);
+    WATCHED.with(|w| w.set(true));
     let before = ALLOCATIONS.load(Ordering::SeqCst);
     let mut sum = 0.0;
     for k in 0..100 {
@@ -47,6 +60,7 @@ fn fixed_size_solve_does_not_allocate() {
         sum += stack.finish().sum();
     }
     let after = ALLOCATIONS.load(Ordering::SeqCst);
+    WATCHED.with(|w| w.set(false));
     assert!(sum.is_finite());
     assert_eq!(
         after - before,
