@@ -14,7 +14,12 @@ fn tandem(args: &[&str], stdin: Option<&str>) -> Output {
         .spawn()
         .expect("spawn tandem");
     if let Some(text) = stdin {
-        child.stdin.take().unwrap().write_all(text.as_bytes()).unwrap();
+        child
+            .stdin
+            .take()
+            .unwrap()
+            .write_all(text.as_bytes())
+            .unwrap();
     }
     drop(child.stdin.take());
     child.wait_with_output().expect("tandem runs")
@@ -29,7 +34,10 @@ fn max_abs_diff(a: &Value, b: &Value) -> f64 {
     match (a, b) {
         (Value::Array(x), Value::Array(y)) => {
             assert_eq!(x.len(), y.len(), "shapes differ: {a} vs {b}");
-            x.iter().zip(y).map(|(p, q)| max_abs_diff(p, q)).fold(0.0, f64::max)
+            x.iter()
+                .zip(y)
+                .map(|(p, q)| max_abs_diff(p, q))
+                .fold(0.0, f64::max)
         }
         _ => (a.as_f64().unwrap() - b.as_f64().unwrap()).abs(),
     }
@@ -39,12 +47,36 @@ fn max_abs_diff(a: &Value, b: &Value) -> f64 {
 fn kin_json_matches_the_panda_reference() {
     let samples = reference("panda_fk.json");
     for sample in samples["samples"].as_array().unwrap() {
-        let q: Vec<String> = sample["q"].as_array().unwrap().iter().map(|v| v.to_string()).collect();
+        let q: Vec<String> = sample["q"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.to_string())
+            .collect();
         for frame in ["flange", "tool"] {
-            let out = tandem(&["kin", "panda", &format!("--q={}", q.join(",")), "--frame", frame, "--json"], None);
-            assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+            let out = tandem(
+                &[
+                    "kin",
+                    "panda",
+                    &format!("--q={}", q.join(",")),
+                    "--frame",
+                    frame,
+                    "--json",
+                ],
+                None,
+            );
+            assert!(
+                out.status.success(),
+                "{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
             let got: Value = serde_json::from_slice(&out.stdout).unwrap();
-            for key in ["position", "rotation", "jacobian_linear", "jacobian_angular"] {
+            for key in [
+                "position",
+                "rotation",
+                "jacobian_linear",
+                "jacobian_angular",
+            ] {
                 let e = max_abs_diff(&got[key], &sample[frame][key]);
                 assert!(e < 1e-9, "{frame} {key}: {e:e}");
             }
@@ -56,11 +88,28 @@ fn kin_json_matches_the_panda_reference() {
 fn kin_json_matches_the_robust_reference() {
     let samples = reference("robust_arm_fk.json");
     for sample in samples["samples"].as_array().unwrap() {
-        let q: Vec<String> = sample["q"].as_array().unwrap().iter().map(|v| v.to_string()).collect();
-        let out = tandem(&["kin", "robust", &format!("--q={}", q.join(",")), "--json"], None);
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let q: Vec<String> = sample["q"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.to_string())
+            .collect();
+        let out = tandem(
+            &["kin", "robust", &format!("--q={}", q.join(",")), "--json"],
+            None,
+        );
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         let got: Value = serde_json::from_slice(&out.stdout).unwrap();
-        for key in ["position", "rotation", "jacobian_linear", "jacobian_angular"] {
+        for key in [
+            "position",
+            "rotation",
+            "jacobian_linear",
+            "jacobian_angular",
+        ] {
             // The samples print q with 11 decimals, so the model sees q within 5e-12.
             let e = max_abs_diff(&got[key], &sample[key]);
             assert!(e < 1e-9, "{key}: {e:e}");
@@ -80,7 +129,11 @@ fn solve_reproduces_every_reference_stack_from_stdin() {
     let stacks = reference("icat_stacks.json");
     for (k, case) in stacks["cases"].as_array().unwrap().iter().enumerate() {
         let out = tandem(&["solve", "-"], Some(&case.to_string()));
-        assert!(out.status.success(), "case {k}: {}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "case {k}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         let got: Value = serde_json::from_slice(&out.stdout).unwrap();
         let e = max_abs_diff(&got["ydot"], &case["expected_ydot"]);
         assert!(e < 1e-9, "case {k}: {e:e}");
@@ -111,6 +164,9 @@ fn malformed_stack_is_exit_2_naming_the_level() {
     let out = tandem(&["solve", "-"], Some(ragged));
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("level 1: jacobian row 1 has 2 columns, expected dof = 3"), "{err}");
+    assert!(
+        err.contains("level 1: jacobian row 1 has 2 columns, expected dof = 3"),
+        "{err}"
+    );
     assert!(out.stdout.is_empty());
 }
