@@ -32,7 +32,10 @@ struct RefLevel {
     reference: Vec<f64>,
 }
 
-fn load() -> (SolverParams, Vec<(usize, Vec<Level>, DVector<f64>)>) {
+/// One reference case: dof, levels, expected ydot.
+type RefCase = (usize, Vec<Level>, DVector<f64>);
+
+fn load() -> (SolverParams, Vec<RefCase>) {
     let path = concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../../shared/reference/icat_stacks.json"
