@@ -23,6 +23,8 @@ enum Command {
     Kin(cmd::kin::Args),
     /// Solve one task-priority stack given as JSON (a file, or - for stdin).
     Solve(cmd::solve::Args),
+    /// Run a mission in one process, deterministically, as fast as possible.
+    Sim(cmd::sim::Args),
 }
 
 fn main() -> ExitCode {
@@ -30,6 +32,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Kin(args) => cmd::kin::run(args),
         Command::Solve(args) => cmd::solve::run(args),
+        Command::Sim(args) => cmd::sim::run(args),
     };
     match result {
         Ok(code) => code,

@@ -3,6 +3,7 @@
 use std::process::ExitCode;
 
 pub mod kin;
+pub mod sim;
 pub mod solve;
 
 /// Bad input from the user (a malformed file or argument): exit code 2.

@@ -18,13 +18,14 @@
 //! ```
 
 pub mod bell;
+pub mod jacobi;
 pub mod naive;
 pub mod pinv;
 pub mod stack;
 pub mod transition;
 
 pub use pinv::regularized_pinv_sym;
-pub use stack::{LevelReport, Stack};
+pub use stack::{LevelReport, Solver, Stack};
 pub use transition::{transition_factor, ActionTransition, TaskSet, TransitionShape};
 
 /// Parameters of the regularized pseudo-inverses.

@@ -105,18 +105,13 @@ pub fn low_rank_regularized_pinv_factor<R, D>(
     params: &SolverParams,
 ) -> OMatrix<f64, D, R>
 where
-    R: Dim + DimSub<U1>,
+    R: Dim,
     D: Dim,
-    DefaultAllocator: Allocator<R, D>
-        + Allocator<R, R>
-        + Allocator<R>
-        + Allocator<DimDiff<R, U1>>
-        + Allocator<D, R>,
+    DefaultAllocator: Allocator<R, D> + Allocator<R, R> + Allocator<R> + Allocator<D, R>,
 {
     let small = b * b.transpose();
-    let eig = SymmetricEigen::new(small);
-    let mut u = eig.eigenvectors;
-    for (i, &l) in eig.eigenvalues.iter().enumerate() {
+    let (eigenvalues, mut u) = crate::jacobi::symmetric_eigen(small);
+    for (i, &l) in eigenvalues.iter().enumerate() {
         // 1 / (l^2 + p): the regularized reciprocal divided by l, finite at l = 0.
         let p = decreasing(0.0, params.threshold, 0.0, params.lambda, l.abs());
         let denom = l * l + p;
@@ -134,14 +129,10 @@ pub fn low_rank_regularized_pinv<R, D>(
     params: &SolverParams,
 ) -> OMatrix<f64, D, D>
 where
-    R: Dim + DimSub<U1>,
+    R: Dim,
     D: Dim,
-    DefaultAllocator: Allocator<R, D>
-        + Allocator<R, R>
-        + Allocator<R>
-        + Allocator<DimDiff<R, U1>>
-        + Allocator<D, D>
-        + Allocator<D, R>,
+    DefaultAllocator:
+        Allocator<R, D> + Allocator<R, R> + Allocator<R> + Allocator<D, D> + Allocator<D, R>,
 {
     let f = low_rank_regularized_pinv_factor(b, params);
     &f * f.transpose()

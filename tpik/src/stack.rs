@@ -2,8 +2,8 @@
 
 use nalgebra::allocator::Allocator;
 use nalgebra::{
-    DMatrix, DefaultAllocator, Dim, DimDiff, DimName, DimSub, Matrix, OMatrix, OVector, Storage,
-    Vector, U1,
+    Const, DMatrix, DefaultAllocator, Dim, DimDiff, DimName, DimSub, Matrix, OMatrix, OVector,
+    SMatrix, SVector, Storage, Vector, U1,
 };
 
 use crate::pinv::{low_rank_regularized_pinv_factor, regularized_pinv_sym, regularized_solve_sym};
@@ -112,15 +112,11 @@ where
         reference: &Vector<f64, R, SX>,
     ) -> bool
     where
-        R: Dim + DimSub<U1>,
+        R: Dim,
         SA: Storage<f64, R>,
         SJ: Storage<f64, R, D>,
         SX: Storage<f64, R>,
-        DefaultAllocator: Allocator<R, D>
-            + Allocator<R, R>
-            + Allocator<R>
-            + Allocator<DimDiff<R, U1>>
-            + Allocator<D, R>,
+        DefaultAllocator: Allocator<R, D> + Allocator<R, R> + Allocator<R> + Allocator<D, R>,
     {
         let rows = jacobian.nrows();
         assert_eq!(
@@ -172,7 +168,8 @@ where
         }
         // A level of fewer rows than control variables has a low-rank Gram: its regularized
         // inverse comes from the small rows x rows problem, exactly.
-        if real_roots && rows < n {
+        // The small problem pays when the level has at most half as many rows as columns.
+        if real_roots && 2 * rows <= n {
             let factor = low_rank_regularized_pinv_factor(&b, &self.params);
             self.update_low_rank(&factor);
         } else {
@@ -286,3 +283,49 @@ where
         self.q.trace()
     }
 }
+
+/// A fixed-size stack for code that is generic over the number of control variables.
+///
+/// nalgebra's eigen-decomposition needs a concrete size, which generic code cannot name;
+/// this trait is implemented for `Stack<Const<N>>`, `N` in `1..=16`, and carries it.
+pub trait Solver<const N: usize> {
+    /// A new stack.
+    fn with_params(params: SolverParams) -> Self;
+    /// See [`Stack::reset`].
+    fn reset(&mut self);
+    /// See [`Stack::apply`].
+    fn level<const R: usize>(
+        &mut self,
+        activation: &SVector<f64, R>,
+        jacobian: &SMatrix<f64, R, N>,
+        reference: &SVector<f64, R>,
+    ) -> bool;
+    /// See [`Stack::finish`].
+    fn finish(&mut self) -> SVector<f64, N>;
+}
+
+macro_rules! solver_sizes {
+    ($($n:literal)*) => {$(
+        impl Solver<$n> for Stack<Const<$n>> {
+            fn with_params(params: SolverParams) -> Self {
+                Stack::new(params)
+            }
+            fn reset(&mut self) {
+                Stack::reset(self)
+            }
+            fn level<const R: usize>(
+                &mut self,
+                activation: &SVector<f64, R>,
+                jacobian: &SMatrix<f64, R, $n>,
+                reference: &SVector<f64, R>,
+            ) -> bool {
+                self.apply(activation, jacobian, reference)
+            }
+            fn finish(&mut self) -> SVector<f64, $n> {
+                Stack::finish(self)
+            }
+        }
+    )*};
+}
+
+solver_sizes!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16);

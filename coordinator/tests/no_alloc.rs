@@ -1,0 +1,116 @@
+//! `cooperate_pair` performs no heap allocation (a counting global allocator watches).
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use nalgebra::{Isometry3, SMatrix, Translation3, UnitQuaternion, Vector3};
+use tandem_coordinator::{
+    cooperate, cooperate_pair, object_projector, ArmRequest, CoordinatorParams, Twist,
+};
+
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+thread_local! {
+    // Only the test's own thread is watched: the harness allocates on its threads meanwhile.
+    static WATCHED: Cell<bool> = const { Cell::new(false) };
+}
+
+fn count() {
+    if WATCHED.with(Cell::get) {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+    }
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        count();
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        count();
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Runs `f` with the current thread watched and returns how many allocations it made.
+fn allocations_in(f: impl FnOnce()) -> usize {
+    WATCHED.with(|w| w.set(true));
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    f();
+    let after = ALLOCATIONS.load(Ordering::SeqCst);
+    WATCHED.with(|w| w.set(false));
+    after - before
+}
+
+fn request(k: usize) -> ArmRequest {
+    let mut j =
+        SMatrix::<f64, 6, 7>::from_fn(|r, c| (((r * 7 + c + 13 * k) as f64).powi(2) * 0.37).sin());
+    // Rank 5, so that the constraint SVD has a zero singular value to skip.
+    let row = j.row(0) * 0.4 - j.row(2) * 0.7;
+    j.set_row(5, &row);
+    ArmRequest {
+        xdot_nc: Twist::from_fn(|r, _| (r + k) as f64 * 0.1),
+        xref: Twist::from_fn(|r, _| (r * k) as f64 * 0.05),
+        h: object_projector(&j),
+        implied_object: Isometry3::from_parts(
+            Translation3::new(0.001 * k as f64, 0.0, 0.0),
+            UnitQuaternion::from_scaled_axis(Vector3::new(0.0, 0.0, 0.01 * k as f64)),
+        ),
+    }
+}
+
+#[test]
+fn the_counter_sees_allocations() {
+    // Guards against a counter that never counts, which would make the tests below vacuous.
+    let n = allocations_in(|| {
+        std::hint::black_box(vec![1.0_f64; 16]);
+    });
+    assert!(n >= 1);
+}
+
+#[test]
+fn cooperate_pair_does_not_allocate() {
+    let (a, b) = (request(1), request(2));
+    let params = CoordinatorParams {
+        stress_gain: 2.0,
+        ..CoordinatorParams::default()
+    };
+    let mut sum = 0.0;
+    let n = allocations_in(|| {
+        for k in 0..100 {
+            let mut a = a;
+            a.xdot_nc[0] += k as f64 * 1e-3;
+            let coop = cooperate_pair(std::hint::black_box(&params), &a, &b);
+            sum += coop.xtilde[0].sum() + coop.xtilde[1].sum();
+        }
+    });
+    assert!(sum.is_finite());
+    assert_eq!(n, 0, "cooperate_pair allocated {n} times");
+}
+
+#[test]
+fn two_arm_cooperate_and_projector_do_not_allocate() {
+    let arms = [request(3), request(4)];
+    let params = CoordinatorParams::default();
+    let j = SMatrix::<f64, 6, 7>::from_fn(|r, c| (((r + 2 * c) as f64).powi(2) * 0.21).cos());
+    let mut w = [0.0; 2];
+    let mut xt = [Twist::zeros(); 2];
+    let mut sum = 0.0;
+    let n = allocations_in(|| {
+        for _ in 0..100 {
+            sum += cooperate(&params, std::hint::black_box(&arms), &mut w, &mut xt).sum();
+            sum += object_projector(std::hint::black_box(&j)).trace();
+        }
+    });
+    assert!(sum.is_finite());
+    assert_eq!(n, 0, "two-arm path allocated {n} times");
+}

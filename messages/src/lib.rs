@@ -1,0 +1,180 @@
+//! The payloads exchanged by the plant, the controllers and the coordinator.
+//!
+//! Every payload is `#[repr(C)]`, `Copy`, and self-contained (fixed arrays, no pointers), so
+//! that the same bytes can be shared between processes. The in-process simulation and the
+//! processes use the very same types: one place for each fact. This crate imports nothing of
+//! the project.
+//!
+//! Conventions: twists `[w; v]`; poses as position (m) plus unit quaternion `[x, y, z, w]`;
+//! vehicle pose `eta = [x, y, z, roll, pitch, yaw]`.
+
+/// Robots a mission may have.
+pub const MAX_ROBOTS: usize = 4;
+/// Tasks one controller may report in its status.
+pub const MAX_TASKS: usize = 32;
+/// Joints of every arm (Panda and Robust arm).
+pub const ARM_JOINTS: usize = 7;
+
+/// Sent with every payload: which tick it belongs to and who sent it.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Header {
+    /// Control tick the payload belongs to.
+    pub tick: u64,
+    /// Sender's message counter (per service, starts at 0 each epoch).
+    pub seq: u64,
+    /// Sender's epoch: changes when the sender restarts.
+    pub epoch: u64,
+    /// Monotonic clock at sending (ns); 0 in the in-process simulation.
+    pub stamp_ns: u64,
+}
+
+/// State of one robot, as measured by the plant.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RobotState {
+    /// Joint positions (rad).
+    pub q: [f64; ARM_JOINTS],
+    /// Joint velocities applied during the last tick (rad/s).
+    pub qdot: [f64; ARM_JOINTS],
+    /// Vehicle pose `eta` (UVMS only; zero otherwise).
+    pub vehicle: [f64; 6],
+    /// Vehicle velocity `[v; w]` in the vehicle frame applied during the last tick.
+    pub vehicle_velocity: [f64; 6],
+    /// Altitude above the seabed from the plant's altitude sensor (m; UVMS only).
+    pub altitude: f64,
+    /// 1 when the plant held this robot (zero velocity) during the last tick.
+    pub held: u8,
+    /// 1 when the robot has a vehicle.
+    pub has_vehicle: u8,
+    pub _pad: [u8; 6],
+}
+
+/// The carried object.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ObjectState {
+    /// 1 once grasped.
+    pub attached: u8,
+    pub _pad: [u8; 7],
+    /// Object centre (m, world).
+    pub position: [f64; 3],
+    /// Object orientation, unit quaternion `[x, y, z, w]`.
+    pub orientation: [f64; 4],
+    /// Grasp stress: largest distance between the object poses the arms imply (m).
+    pub stress_position_m: f64,
+    /// Grasp stress: largest angle between the object poses the arms imply (rad).
+    pub stress_angle_rad: f64,
+}
+
+/// Everything the plant measures, once per tick.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PlantState {
+    pub header: Header,
+    /// Simulated time (s) = tick * dt.
+    pub time_s: f64,
+    /// Robots in use (the first `robot_count` entries of `robots`).
+    pub robot_count: u32,
+    pub _pad: u32,
+    pub robots: [RobotState; MAX_ROBOTS],
+    pub object: ObjectState,
+}
+
+/// Velocity command for one robot, valid for one tick.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Command {
+    pub header: Header,
+    /// Index of the robot in the mission.
+    pub robot: u32,
+    pub _pad: u32,
+    /// Joint velocities (rad/s).
+    pub qdot: [f64; ARM_JOINTS],
+    /// Vehicle velocity `[v; w]` in the vehicle frame (UVMS only).
+    pub vehicle: [f64; 6],
+}
+
+/// An arm's wish in a cooperative phase, after its first task-priority pass.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CoopRequest {
+    pub header: Header,
+    pub robot: u32,
+    pub _pad: u32,
+    /// Object twist the arm would produce alone, `J_o qdot_nc`.
+    pub xdot_nc: [f64; 6],
+    /// The arm's reference object twist (its object-motion task).
+    pub xref: [f64; 6],
+    /// `H = J_o pinv(J_o)`, rows.
+    pub h: [[f64; 6]; 6],
+    /// Object pose this arm implies: position, quaternion `[x, y, z, w]`.
+    pub object_position: [f64; 3],
+    pub object_orientation: [f64; 4],
+}
+
+/// The coordinator's answer: one feasible object twist per robot.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CoopVelocity {
+    pub header: Header,
+    /// Feasible cooperative object twist per robot index.
+    pub xtilde: [[f64; 6]; MAX_ROBOTS],
+    /// Cooperation weight `mu` per robot index.
+    pub weights: [f64; MAX_ROBOTS],
+    /// The weighted mean twist `xhat`.
+    pub xhat: [f64; 6],
+    /// 1 when every expected request arrived; 0 means "hold the object still".
+    pub valid: u8,
+    pub _pad: [u8; 7],
+}
+
+/// The mission phase: which action runs, which ran before, and since when.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct MissionPhase {
+    pub header: Header,
+    /// Index of the current action.
+    pub action: u32,
+    /// Index of the previous action (equal to `action` at mission start).
+    pub previous: u32,
+    /// Tick at which the current action started.
+    pub switch_tick: u64,
+    /// 1 once the last action's condition holds.
+    pub completed: u8,
+    /// 1 once the object has been grasped.
+    pub grasped: u8,
+    pub _pad: [u8; 6],
+}
+
+/// One task as a controller saw it this tick.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TaskStatus {
+    /// Index in the mission's unified task list.
+    pub task: u32,
+    /// 1 when the task's goal condition holds (see the task kind).
+    pub reached: u8,
+    pub _pad: [u8; 3],
+    /// Largest diagonal entry of the task's activation, transition factor included.
+    pub activation: f64,
+    /// The task's main error: distance (m), angle (rad) or scalar, by kind.
+    pub error: f64,
+    /// The task's angular error where it has one (rad).
+    pub angle_error: f64,
+}
+
+/// What a controller did this tick.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ControllerStatus {
+    pub header: Header,
+    /// Index of the controller in the mission.
+    pub controller: u32,
+    /// The action it ran.
+    pub action: u32,
+    /// Tasks reported (the first `task_count` entries of `tasks`).
+    pub task_count: u32,
+    pub _pad: u32,
+    pub tasks: [TaskStatus; MAX_TASKS],
+}

@@ -1,0 +1,23 @@
+//! Missions of tandem: the TOML config schema, the task library, and the mission phases.
+//!
+//! A mission file names its robots, its world (table, seabed, nodule, object), named goal
+//! poses, the unified task list in priority order, and the actions (ordered subsets of the
+//! list) with the condition that ends each. [`Mission::load`] checks every key and reports
+//! errors with file, line, column and key. Nothing here knows about processes or transport.
+
+mod config;
+mod error;
+mod mission;
+mod overrides;
+pub mod phase;
+pub mod tasks;
+pub mod view;
+
+pub use error::ConfigError;
+pub use mission::{
+    Action, Condition, Control, ControllerSpec, Coordination, Mission, ModelName, ObjectSpec,
+    Robot, RobotModel, TaskKind, World,
+};
+pub use overrides::apply_overrides;
+pub use tasks::{Kind, Outcome, Task, Twist};
+pub use view::View;

@@ -1,0 +1,881 @@
+//! A mission, compiled from its config: every name resolved, every number checked.
+
+use std::ops::Range;
+use std::path::Path;
+
+use nalgebra::{Isometry3, SVector, Translation3, UnitQuaternion, Vector3};
+use tandem_robots::frames::rpy_rotation;
+use tandem_robots::panda::{Panda, PANDA_START_Q};
+use tandem_robots::uvms::{Uvms, VehiclePose};
+use tandem_robots::ROBUST_START_Q;
+use tandem_tpik::{SolverParams, TaskSet, TransitionShape};
+use toml::Spanned;
+
+pub use crate::config::{Control, ModelName, TaskKind};
+use crate::config::{RawConfig, RawPose, RawTask, Shape};
+use crate::error::{ConfigError, Source};
+use crate::overrides::apply_overrides;
+use crate::tasks::{HeadingTarget, Kind, PosePart, Task, Tolerance};
+
+/// A robot model with its parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RobotModel {
+    Panda(Panda),
+    Uvms(Uvms),
+}
+
+impl RobotModel {
+    /// Control variables of this robot: 7 for an arm, 13 for the UVMS.
+    pub fn dof(&self) -> usize {
+        match self {
+            RobotModel::Panda(_) => 7,
+            RobotModel::Uvms(_) => 13,
+        }
+    }
+
+    /// Joint limits `(q_min, q_max)`.
+    pub fn joint_limits(&self) -> (SVector<f64, 7>, SVector<f64, 7>) {
+        match self {
+            RobotModel::Panda(p) => (p.q_min, p.q_max),
+            RobotModel::Uvms(u) => (u.arm.q_min, u.arm.q_max),
+        }
+    }
+
+    /// Joint velocity limits, where the model has them.
+    pub fn joint_velocity_limits(&self) -> Option<SVector<f64, 7>> {
+        match self {
+            RobotModel::Panda(p) => Some(p.qdot_max),
+            RobotModel::Uvms(_) => None,
+        }
+    }
+}
+
+/// One robot of the mission.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Robot {
+    pub name: String,
+    pub model: RobotModel,
+    /// Initial joint positions.
+    pub q0: SVector<f64, 7>,
+    /// Initial vehicle pose (UVMS only).
+    pub vehicle0: Option<VehiclePose>,
+}
+
+/// The carried object.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ObjectSpec {
+    /// Initial pose of the object centre.
+    pub pose: Isometry3<f64>,
+    pub length: f64,
+}
+
+/// The static world.
+#[derive(Clone, Debug, PartialEq)]
+pub struct World {
+    /// Height of the table the Pandas stand on (end-effector altitude is above it).
+    pub table_z: f64,
+    /// Depth of the flat seabed (vehicle altitude is above it).
+    pub seabed_z: f64,
+    pub nodule: Option<Vector3<f64>>,
+    pub object: Option<ObjectSpec>,
+}
+
+/// What ends an action: every listed part must hold.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Condition {
+    /// Tasks whose goal must be reached.
+    pub reached: Vec<usize>,
+    /// Tasks whose activation must exceed `engaged_above`.
+    pub engaged: Vec<usize>,
+    pub engaged_above: f64,
+    /// Least time in the action (s).
+    pub after_s: f64,
+}
+
+/// An action: the set of tasks it enables and when it ends.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Action {
+    pub name: String,
+    pub tasks: TaskSet,
+    /// Second pass with the coordinator's cooperative velocity (per-robot control).
+    pub cooperative: bool,
+    /// The object is grasped when this action starts.
+    pub grasp: bool,
+    /// Blend into this action.
+    pub transition: TransitionShape,
+    pub until: Condition,
+}
+
+/// Coordinator parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Coordination {
+    pub mu0: f64,
+    pub stress_gain: f64,
+}
+
+/// A controller: the robots it commands, in order, and the tasks of those robots.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ControllerSpec {
+    /// `central`, or the robot's name.
+    pub name: String,
+    pub robots: Vec<usize>,
+    /// Indices into the unified task list, in priority order.
+    pub tasks: Vec<usize>,
+    /// Total control variables.
+    pub dof: usize,
+}
+
+/// A compiled mission.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mission {
+    pub name: String,
+    /// The file it came from (for messages and for child processes).
+    pub file: String,
+    pub control: Control,
+    pub dt: f64,
+    pub max_time_s: f64,
+    pub transition_s: f64,
+    /// Real-time rate (Hz); defaults to `1 / dt`.
+    pub rate_hz: f64,
+    pub solver: SolverParams,
+    pub world: World,
+    pub robots: Vec<Robot>,
+    /// The unified task list, in priority order.
+    pub tasks: Vec<Task>,
+    pub actions: Vec<Action>,
+    pub coordination: Coordination,
+}
+
+impl Mission {
+    /// Reads and compiles a mission file, with `key=value` overrides (`--set`).
+    pub fn load(path: impl AsRef<Path>, overrides: &[String]) -> Result<Mission, ConfigError> {
+        let path = path.as_ref();
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
+            file: name.clone(),
+            line: 0,
+            column: 0,
+            key: String::new(),
+            message: format!("cannot read: {e}"),
+        })?;
+        Self::parse(&text, &name, overrides)
+    }
+
+    /// Compiles mission `text` (named `file` in errors), with `key=value` overrides.
+    pub fn parse(text: &str, file: &str, overrides: &[String]) -> Result<Mission, ConfigError> {
+        let text = apply_overrides(text, file, overrides)?;
+        let src = Source {
+            name: file,
+            text: &text,
+        };
+        let raw: RawConfig = toml::from_str(&text).map_err(|e| src.from_toml(&e))?;
+        compile(raw, src)
+    }
+
+    /// Index of the robot called `name`.
+    pub fn robot_index(&self, name: &str) -> Option<usize> {
+        self.robots.iter().position(|r| r.name == name)
+    }
+
+    /// Index of the task called `name`.
+    pub fn task_index(&self, name: &str) -> Option<usize> {
+        self.tasks.iter().position(|t| t.name == name)
+    }
+
+    /// The controllers: one central, or one per robot.
+    pub fn controllers(&self) -> Vec<ControllerSpec> {
+        let groups: Vec<(String, Vec<usize>)> = match self.control {
+            Control::Central => vec![("central".into(), (0..self.robots.len()).collect())],
+            Control::PerRobot => self
+                .robots
+                .iter()
+                .enumerate()
+                .map(|(i, r)| (r.name.clone(), vec![i]))
+                .collect(),
+        };
+        groups
+            .into_iter()
+            .map(|(name, robots)| {
+                let tasks = (0..self.tasks.len())
+                    .filter(|&t| self.tasks[t].robots().iter().all(|r| robots.contains(r)))
+                    .collect();
+                let dof = robots.iter().map(|&r| self.robots[r].model.dof()).sum();
+                ControllerSpec {
+                    name,
+                    robots,
+                    tasks,
+                    dof,
+                }
+            })
+            .collect()
+    }
+
+    /// Whether any action is cooperative (the coordinator is needed).
+    pub fn is_cooperative(&self) -> bool {
+        self.actions.iter().any(|a| a.cooperative)
+    }
+
+    /// Ticks allowed before the mission counts as not completed.
+    pub fn max_ticks(&self) -> u64 {
+        (self.max_time_s / self.dt).ceil() as u64
+    }
+}
+
+fn finite_positive(src: Source, v: &Spanned<f64>, key: &str) -> Result<f64, ConfigError> {
+    let x = *v.get_ref();
+    if x.is_finite() && x > 0.0 {
+        Ok(x)
+    } else {
+        Err(src.error(
+            v.span(),
+            key,
+            format!("expected a finite number > 0, found {x}"),
+        ))
+    }
+}
+
+fn finite<const K: usize>(
+    src: Source,
+    v: &Spanned<[f64; K]>,
+    key: &str,
+) -> Result<[f64; K], ConfigError> {
+    let x = *v.get_ref();
+    match x.iter().position(|c| !c.is_finite()) {
+        None => Ok(x),
+        Some(i) => Err(src.error(
+            v.span(),
+            key,
+            format!("expected finite numbers, element {i} is {}", x[i]),
+        )),
+    }
+}
+
+fn finite_or(
+    src: Source,
+    v: &Option<Spanned<f64>>,
+    key: &str,
+    default: f64,
+) -> Result<f64, ConfigError> {
+    match v {
+        None => Ok(default),
+        Some(s) if s.get_ref().is_finite() => Ok(*s.get_ref()),
+        Some(s) => Err(src.error(
+            s.span(),
+            key,
+            format!("expected a finite number, found {}", s.get_ref()),
+        )),
+    }
+}
+
+fn non_negative_or(
+    src: Source,
+    v: &Option<Spanned<f64>>,
+    key: &str,
+    default: f64,
+) -> Result<f64, ConfigError> {
+    let x = finite_or(src, v, key, default)?;
+    if x < 0.0 {
+        let span = v.as_ref().map(|s| s.span()).unwrap_or(0..0);
+        return Err(src.error(span, key, format!("expected a number >= 0, found {x}")));
+    }
+    Ok(x)
+}
+
+fn pose(src: Source, p: &RawPose, key: &str) -> Result<Isometry3<f64>, ConfigError> {
+    let xyz = finite(src, &p.xyz, &format!("{key}.xyz"))?;
+    let rpy = match &p.rpy {
+        Some(r) => finite(src, r, &format!("{key}.rpy"))?,
+        None => [0.0; 3],
+    };
+    let mut rotation = rpy_rotation(&Vector3::from(rpy));
+    if let Some(then) = &p.then_rpy {
+        let then = finite(src, then, &format!("{key}.then_rpy"))?;
+        rotation *= rpy_rotation(&Vector3::from(then));
+    }
+    Ok(Isometry3::from_parts(
+        Translation3::from(Vector3::from(xyz)),
+        UnitQuaternion::from_rotation_matrix(&rotation),
+    ))
+}
+
+fn compile(raw: RawConfig, src: Source) -> Result<Mission, ConfigError> {
+    let m = &raw.mission;
+    let dt = finite_positive(src, &m.dt, "mission.dt")?;
+    let max_time_s = finite_positive(src, &m.max_time_s, "mission.max_time_s")?;
+    let transition_s = match &m.transition_s {
+        Some(t) => finite_positive(src, t, "mission.transition_s")?,
+        None => 2.0,
+    };
+    let rate_hz = match &m.rate_hz {
+        Some(r) => finite_positive(src, r, "mission.rate_hz")?,
+        None => 1.0 / dt,
+    };
+    let defaults = SolverParams::default();
+    let solver = SolverParams {
+        lambda: non_negative_or(
+            src,
+            &m.solver.lambda,
+            "mission.solver.lambda",
+            defaults.lambda,
+        )?,
+        threshold: non_negative_or(
+            src,
+            &m.solver.threshold,
+            "mission.solver.threshold",
+            defaults.threshold,
+        )?,
+        eta: non_negative_or(src, &m.solver.eta, "mission.solver.eta", defaults.eta)?,
+    };
+
+    let w = &raw.world;
+    let object = match &w.object {
+        Some(o) => {
+            let o = o.get_ref();
+            let centre = finite(src, &o.centre, "world.object.centre")?;
+            let rpy = match &o.rpy {
+                Some(r) => finite(src, r, "world.object.rpy")?,
+                None => [0.0; 3],
+            };
+            Some(ObjectSpec {
+                pose: Isometry3::from_parts(
+                    Translation3::from(Vector3::from(centre)),
+                    UnitQuaternion::from_rotation_matrix(&rpy_rotation(&Vector3::from(rpy))),
+                ),
+                length: finite_positive(src, &o.length, "world.object.length")?,
+            })
+        }
+        None => None,
+    };
+    let world = World {
+        table_z: finite_or(src, &w.table_z, "world.table_z", 0.0)?,
+        seabed_z: finite_or(src, &w.seabed_z, "world.seabed_z", 0.0)?,
+        nodule: match &w.nodule {
+            Some(n) => Some(Vector3::from(finite(src, n, "world.nodule")?)),
+            None => None,
+        },
+        object,
+    };
+
+    // Robots.
+    if raw.robots.is_empty() {
+        return Err(src.error(0..0, "robots", "a mission needs at least one robot"));
+    }
+    let mut robots = Vec::new();
+    for (i, r) in raw.robots.iter().enumerate() {
+        let span = r.span();
+        let r = r.get_ref();
+        let name = r.name.get_ref().clone();
+        let key = format!("robots.{name}");
+        if robots.iter().any(|x: &Robot| x.name == name) {
+            return Err(src.error(
+                r.name.span(),
+                &key,
+                format!("robot name `{name}` is used twice"),
+            ));
+        }
+        let base = match &r.base {
+            Some(b) => pose(src, b.get_ref(), &format!("{key}.base"))?,
+            None => Isometry3::identity(),
+        };
+        let q0 =
+            r.q0.as_ref()
+                .map(|q| finite(src, q, &format!("{key}.q0")))
+                .transpose()?;
+        let (model, q0, vehicle0) = match r.model.get_ref() {
+            ModelName::Panda => {
+                if let Some(v) = &r.vehicle0 {
+                    return Err(src.error(
+                        v.span(),
+                        format!("{key}.vehicle0"),
+                        "a panda has no vehicle",
+                    ));
+                }
+                let mut panda = Panda::default().with_base(base);
+                if let Some(t) = &r.tool {
+                    panda = panda.with_tool(pose(src, t.get_ref(), &format!("{key}.tool"))?);
+                }
+                (RobotModel::Panda(panda), q0.unwrap_or(PANDA_START_Q), None)
+            }
+            ModelName::Uvms => {
+                if let Some(t) = r.tool.as_ref().or(r.base.as_ref()) {
+                    return Err(src.error(
+                        t.span(),
+                        &key,
+                        "a uvms has a fixed tool and no base: remove `tool`/`base`",
+                    ));
+                }
+                let vehicle = match &r.vehicle0 {
+                    Some(v) => finite(src, v, &format!("{key}.vehicle0"))?,
+                    None => {
+                        return Err(src.error(
+                            span,
+                            &key,
+                            "a uvms needs `vehicle0 = [x, y, z, roll, pitch, yaw]`",
+                        ))
+                    }
+                };
+                (
+                    RobotModel::Uvms(Uvms::default()),
+                    q0.unwrap_or(ROBUST_START_Q),
+                    Some(VehiclePose::from_eta(vehicle)),
+                )
+            }
+        };
+        let _ = i;
+        robots.push(Robot {
+            name,
+            model,
+            q0: SVector::from(q0),
+            vehicle0,
+        });
+    }
+    if robots.len() > tandem_messages::MAX_ROBOTS {
+        return Err(src.error(
+            0..0,
+            "robots",
+            format!("at most {} robots", tandem_messages::MAX_ROBOTS),
+        ));
+    }
+
+    // Goals.
+    let mut goals = std::collections::BTreeMap::new();
+    for (name, g) in &raw.goals {
+        goals.insert(
+            name.clone(),
+            pose(src, g.get_ref(), &format!("goals.{name}"))?,
+        );
+    }
+
+    // Tasks, in priority order.
+    if raw.tasks.len() > TaskSet::CAPACITY {
+        return Err(src.error(
+            0..0,
+            "tasks",
+            format!("at most {} tasks", TaskSet::CAPACITY),
+        ));
+    }
+    let mut tasks: Vec<Task> = Vec::new();
+    for t in &raw.tasks {
+        let task = compile_task(src, t, &robots, &goals, &world, raw.mission.control)?;
+        if tasks.iter().any(|x| x.name == task.name) {
+            return Err(src.error(
+                t.get_ref().name.span(),
+                "tasks",
+                format!("task name `{}` is used twice", task.name),
+            ));
+        }
+        tasks.push(task);
+    }
+
+    // Actions.
+    if raw.actions.is_empty() {
+        return Err(src.error(0..0, "actions", "a mission needs at least one action"));
+    }
+    let task_index = |name: &Spanned<String>, key: &str| -> Result<usize, ConfigError> {
+        tasks
+            .iter()
+            .position(|t| &t.name == name.get_ref())
+            .ok_or_else(|| {
+                src.error(
+                    name.span(),
+                    key,
+                    format!(
+                        "no task named `{}` in the unified list (tasks are: {})",
+                        name.get_ref(),
+                        tasks
+                            .iter()
+                            .map(|t| t.name.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                )
+            })
+    };
+    let mut actions = Vec::new();
+    for a in &raw.actions {
+        let a = a.get_ref();
+        let name = a.name.get_ref().clone();
+        let key = format!("actions.{name}");
+        let mut set = TaskSet::empty();
+        for t in &a.tasks {
+            set.insert(task_index(t, &format!("{key}.tasks"))?);
+        }
+        if a.cooperative && raw.mission.control != Control::PerRobot {
+            return Err(src.error(
+                a.name.span(),
+                &key,
+                "a cooperative action needs `mission.control = \"per_robot\"`",
+            ));
+        }
+        if (a.cooperative || a.grasp) && world.object.is_none() {
+            return Err(src.error(a.name.span(), &key, "grasping needs `[world.object]`"));
+        }
+        let until = match &a.until {
+            None => Condition {
+                engaged_above: 0.5,
+                ..Condition::default()
+            },
+            Some(c) => {
+                let c = c.get_ref();
+                let mut reached = Vec::new();
+                for t in &c.reached {
+                    reached.push(task_index(t, &format!("{key}.until.reached"))?);
+                }
+                let mut engaged = Vec::new();
+                for t in &c.engaged {
+                    engaged.push(task_index(t, &format!("{key}.until.engaged"))?);
+                }
+                Condition {
+                    reached,
+                    engaged,
+                    engaged_above: finite_or(
+                        src,
+                        &c.engaged_above,
+                        &format!("{key}.until.engaged_above"),
+                        0.5,
+                    )?,
+                    after_s: non_negative_or(
+                        src,
+                        &c.after_s,
+                        &format!("{key}.until.after_s"),
+                        0.0,
+                    )?,
+                }
+            }
+        };
+        actions.push(Action {
+            name,
+            tasks: set,
+            cooperative: a.cooperative,
+            grasp: a.grasp,
+            transition: match a.transition {
+                Some(Shape::Binary) => TransitionShape::Binary,
+                _ => TransitionShape::Smooth,
+            },
+            until,
+        });
+    }
+
+    let c = &raw.coordination;
+    let coordination = Coordination {
+        mu0: non_negative_or(src, &c.mu0, "coordination.mu0", 1e-3)?,
+        stress_gain: non_negative_or(src, &c.stress_gain, "coordination.stress_gain", 0.0)?,
+    };
+
+    Ok(Mission {
+        name: m.name.clone(),
+        file: src.name.to_string(),
+        control: m.control,
+        dt,
+        max_time_s,
+        transition_s,
+        rate_hz,
+        solver,
+        world,
+        robots,
+        tasks,
+        actions,
+        coordination,
+    })
+}
+
+fn compile_task(
+    src: Source,
+    t: &Spanned<RawTask>,
+    robots: &[Robot],
+    goals: &std::collections::BTreeMap<String, Isometry3<f64>>,
+    world: &World,
+    control: Control,
+) -> Result<Task, ConfigError> {
+    let span: Range<usize> = t.span();
+    let t = t.get_ref();
+    let name = t.name.get_ref().clone();
+    let kind = *t.kind.get_ref();
+    let key = format!("tasks.{name}");
+    let allowed = kind.fields();
+    for (field, fspan) in t.set_fields() {
+        if !allowed.contains(&field) {
+            return Err(src.error(
+                fspan,
+                format!("{key}.{field}"),
+                format!(
+                    "`{field}` does not apply to a `{}` task (it takes: {})",
+                    kind.name(),
+                    allowed.join(", ")
+                ),
+            ));
+        }
+    }
+    let robot_by_name = |n: &Spanned<String>, k: &str| -> Result<usize, ConfigError> {
+        robots
+            .iter()
+            .position(|r| &r.name == n.get_ref())
+            .ok_or_else(|| {
+                src.error(
+                    n.span(),
+                    k,
+                    format!(
+                        "no robot named `{}` (robots are: {})",
+                        n.get_ref(),
+                        robots
+                            .iter()
+                            .map(|r| r.name.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                )
+            })
+    };
+    let mut task_robots = Vec::new();
+    if kind == TaskKind::RigidGrasp {
+        let Some(list) = &t.robots else {
+            return Err(src.error(
+                span,
+                &key,
+                "a rigid_grasp task needs `robots = [\"a\", \"b\"]`",
+            ));
+        };
+        if list.get_ref().len() != 2 {
+            return Err(src.error(
+                list.span(),
+                format!("{key}.robots"),
+                "expected exactly two robots",
+            ));
+        }
+        for n in list.get_ref() {
+            let s = Spanned::new(list.span(), n.clone());
+            task_robots.push(robot_by_name(&s, &format!("{key}.robots"))?);
+        }
+        if control != Control::Central {
+            return Err(src.error(
+                span,
+                &key,
+                "a rigid_grasp task spans two robots: it needs `mission.control = \"central\"`",
+            ));
+        }
+    } else {
+        let robot = match &t.robot {
+            Some(r) => robot_by_name(r, &format!("{key}.robot"))?,
+            None if robots.len() == 1 => 0,
+            None => return Err(src.error(span, &key, "missing `robot` (the mission has several)")),
+        };
+        task_robots.push(robot);
+    }
+    let robot = task_robots[0];
+    let has_vehicle = matches!(robots[robot].model, RobotModel::Uvms(_));
+    if kind.needs_vehicle() && !has_vehicle {
+        return Err(src.error(
+            span,
+            &key,
+            format!(
+                "a `{}` task needs a robot with a vehicle (model = \"uvms\")",
+                kind.name()
+            ),
+        ));
+    }
+
+    let f = |v: &Option<Spanned<f64>>, field: &str, default: f64| {
+        finite_or(src, v, &format!("{key}.{field}"), default)
+    };
+    let need = |v: &Option<Spanned<f64>>, field: &str| -> Result<f64, ConfigError> {
+        match v {
+            Some(_) => f(v, field, 0.0),
+            None => Err(src.error(
+                span.clone(),
+                &key,
+                format!("a `{}` task needs `{field}`", kind.name()),
+            )),
+        }
+    };
+    let gain = non_negative_or(src, &t.gain, &format!("{key}.gain"), 1.0)?;
+    let saturation = match &t.saturation {
+        Some(_) => finite_positive(
+            src,
+            t.saturation.as_ref().unwrap(),
+            &format!("{key}.saturation"),
+        )?,
+        None => f64::INFINITY,
+    };
+    let tolerance = Tolerance {
+        position: f(&t.position_tolerance, "position_tolerance", 0.01)?,
+        angle: f(&t.angle_tolerance, "angle_tolerance", 0.1)?,
+    };
+    let goal = || -> Result<Isometry3<f64>, ConfigError> {
+        let Some(g) = &t.goal else {
+            return Err(src.error(
+                span.clone(),
+                &key,
+                format!("a `{}` task needs `goal`", kind.name()),
+            ));
+        };
+        goals.get(g.get_ref()).copied().ok_or_else(|| {
+            src.error(
+                g.span(),
+                format!("{key}.goal"),
+                format!(
+                    "no goal named `{}` (goals are: {})",
+                    g.get_ref(),
+                    goals.keys().cloned().collect::<Vec<_>>().join(", ")
+                ),
+            )
+        })
+    };
+    let range =
+        |v: &Option<Spanned<[f64; 2]>>, field: &str| -> Result<Option<[f64; 2]>, ConfigError> {
+            match v {
+                None => Ok(None),
+                Some(r) => {
+                    let x = finite(src, r, &format!("{key}.{field}"))?;
+                    if x[0] >= x[1] {
+                        return Err(src.error(
+                            r.span(),
+                            format!("{key}.{field}"),
+                            "expected [low, high] with low < high",
+                        ));
+                    }
+                    Ok(Some(x))
+                }
+            }
+        };
+    let nodule = || {
+        world
+            .nodule
+            .ok_or_else(|| src.error(span.clone(), &key, "this task needs `world.nodule`"))
+    };
+
+    use TaskKind::*;
+    let kind_spec = match kind {
+        JointLimits => Kind::JointLimits {
+            buffer: f(&t.buffer, "buffer", 0.17)?,
+            gain,
+            saturation,
+        },
+        ToolPose | ToolPosition | ToolOrientation => Kind::ToolPose {
+            goal: goal()?,
+            part: match kind {
+                ToolPose => PosePart::Both,
+                ToolPosition => PosePart::Position,
+                _ => PosePart::Orientation,
+            },
+            gain,
+            saturation,
+            tolerance,
+        },
+        VehiclePosition | VehicleOrientation => Kind::VehiclePose {
+            goal: goal()?,
+            part: if kind == VehiclePosition {
+                PosePart::Position
+            } else {
+                PosePart::Orientation
+            },
+            gain,
+            saturation,
+            tolerance,
+        },
+        ObjectMotion => {
+            if world.object.is_none() {
+                return Err(src.error(span, &key, "an object_motion task needs `[world.object]`"));
+            }
+            Kind::ObjectMotion {
+                goal: goal()?,
+                gain,
+                saturation,
+                tolerance,
+            }
+        }
+        MinAltitude | VehicleMinAltitude => {
+            let min = need(&t.min, "min")?;
+            let band = f(&t.band, "band", 0.05)?;
+            Kind::MinAltitude {
+                vehicle: kind == VehicleMinAltitude,
+                min,
+                band,
+                target: f(&t.target, "target", min + band)?,
+                gain,
+                saturation,
+            }
+        }
+        HorizontalAttitude => Kind::HorizontalAttitude {
+            activation: range(&t.activation, "activation")?.unwrap_or([0.1, 0.2]),
+            gain,
+            saturation,
+        },
+        Heading => {
+            let target = match (&t.toward, &t.yaw) {
+                (Some(_), Some(y)) => {
+                    return Err(src.error(
+                        y.span(),
+                        format!("{key}.yaw"),
+                        "give either `toward` or `yaw`, not both",
+                    ))
+                }
+                (Some(to), None) if to.get_ref() == "nodule" => HeadingTarget::Point(nodule()?),
+                (Some(to), None) => match goals.get(to.get_ref()) {
+                    Some(g) => HeadingTarget::Point(g.translation.vector),
+                    None => {
+                        return Err(src.error(
+                            to.span(),
+                            format!("{key}.toward"),
+                            format!(
+                                "expected \"nodule\" or a goal name, found `{}`",
+                                to.get_ref()
+                            ),
+                        ))
+                    }
+                },
+                (None, Some(_)) => HeadingTarget::Yaw(f(&t.yaw, "yaw", 0.0)?),
+                (None, None) => {
+                    return Err(src.error(span, &key, "a heading task needs `toward` or `yaw`"))
+                }
+            };
+            Kind::Heading {
+                target,
+                activation: range(&t.activation, "activation")?,
+                gain,
+                saturation,
+                angle_tolerance: tolerance.angle,
+            }
+        }
+        DistanceToNodule => Kind::DistanceToNodule {
+            point: nodule()?,
+            target: need(&t.target, "target")?,
+            band: f(&t.band, "band", 0.1)?,
+            gain,
+            saturation,
+        },
+        Altitude => Kind::Altitude {
+            target: need(&t.target, "target")?,
+            gain,
+            saturation,
+            tolerance: tolerance.position,
+        },
+        VehicleNullVelocity => Kind::VehicleNullVelocity,
+        Manipulability => Kind::Manipulability {
+            min: need(&t.min, "min")?,
+            band: f(&t.band, "band", 0.02)?,
+            gain,
+        },
+        RigidGrasp => {
+            if world.object.is_none() {
+                return Err(src.error(span, &key, "a rigid_grasp task needs `[world.object]`"));
+            }
+            Kind::RigidGrasp {
+                other: task_robots[1],
+                stress_gain: non_negative_or(
+                    src,
+                    &t.stress_gain,
+                    &format!("{key}.stress_gain"),
+                    0.0,
+                )?,
+                tolerance,
+            }
+        }
+        Stop => Kind::Stop,
+    };
+    Ok(Task {
+        name,
+        kind_name: kind,
+        robot,
+        kind: kind_spec,
+    })
+}

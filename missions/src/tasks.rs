@@ -1,0 +1,699 @@
+//! The task library. Each task turns the [`View`] into one priority level (activation,
+//! Jacobian, reference) and applies it to the solver, and reports how it is doing.
+//!
+//! Twists are `[w; v]`, in world axes. The UVMS columns are `[qdot; v; w]` with `v`, `w` in
+//! the vehicle frame, so vehicle rows carry `wRv`.
+
+use nalgebra::{Isometry3, Matrix3, SMatrix, SVector, Vector3};
+use tandem_robots::frames::{cartesian_error, reduced_versor_lemma, saturate, skew};
+use tandem_robots::panda::PandaFrame;
+use tandem_tpik::bell::{decreasing, increasing};
+use tandem_tpik::Solver;
+
+use crate::config::TaskKind;
+use crate::mission::RobotModel;
+use crate::view::{RobotView, View};
+
+/// A 6-vector twist `[w; v]`.
+pub type Twist = SVector<f64, 6>;
+
+/// Which part of a pose a task controls.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PosePart {
+    Both,
+    Position,
+    Orientation,
+}
+
+/// When a pose-like goal counts as reached.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Tolerance {
+    /// Metres.
+    pub position: f64,
+    /// Radians.
+    pub angle: f64,
+}
+
+/// Where a heading task points the vehicle's x axis (horizontally).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum HeadingTarget {
+    /// Toward a point (the nodule): the full Jacobian of the report, with the term from the
+    /// vehicle's own translation.
+    Point(Vector3<f64>),
+    /// Along a fixed yaw (rad).
+    Yaw(f64),
+}
+
+/// A task's parameters, by kind.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Kind {
+    /// Per joint: activation `Decreasing(qmin, qmin + buffer) + Increasing(qmax - buffer, qmax)`;
+    /// reference `gain ((qmin + buffer) - q)` in the lower half, `gain ((qmax - buffer) - q)`
+    /// in the upper, each saturated.
+    JointLimits {
+        buffer: f64,
+        gain: f64,
+        saturation: f64,
+    },
+    /// Tool pose toward `goal`: `xdot = gain [ang; lin]`, each 3-vector saturated.
+    ToolPose {
+        goal: Isometry3<f64>,
+        part: PosePart,
+        gain: f64,
+        saturation: f64,
+        tolerance: Tolerance,
+    },
+    /// Tool (or vehicle) altitude kept above `min`: activation `Decreasing(min, min + band)`,
+    /// reference `gain (target - altitude)`.
+    MinAltitude {
+        vehicle: bool,
+        min: f64,
+        band: f64,
+        target: f64,
+        gain: f64,
+        saturation: f64,
+    },
+    /// Vehicle z toward world z: activation `Increasing(a0, a1)` of the angle `theta`,
+    /// `J = n^T [0 0 wRv]`, reference `-gain theta`.
+    HorizontalAttitude {
+        activation: [f64; 2],
+        gain: f64,
+        saturation: f64,
+    },
+    /// Vehicle x axis toward a horizontal direction (misalignment `rho = theta n`), reference
+    /// `-gain rho`; activation `Increasing(a0, a1)` of `theta`, or 1.
+    Heading {
+        target: HeadingTarget,
+        activation: Option<[f64; 2]>,
+        gain: f64,
+        saturation: f64,
+        angle_tolerance: f64,
+    },
+    /// Horizontal distance from the arm base to `point` kept below `target`: activation
+    /// `Increasing(target - band, target)`, reference `gain (target d1/|d1| - d1)`.
+    DistanceToNodule {
+        point: Vector3<f64>,
+        target: f64,
+        band: f64,
+        gain: f64,
+        saturation: f64,
+    },
+    /// Vehicle altitude toward `target`: reference `-gain (altitude - target)`.
+    Altitude {
+        target: f64,
+        gain: f64,
+        saturation: f64,
+        tolerance: f64,
+    },
+    /// Vehicle position or orientation toward `goal`.
+    VehiclePose {
+        goal: Isometry3<f64>,
+        part: PosePart,
+        gain: f64,
+        saturation: f64,
+        tolerance: Tolerance,
+    },
+    /// Vehicle at rest: `J = [0 I6]`, reference 0.
+    VehicleNullVelocity,
+    /// Arm manipulability `mu = sqrt(det(J J^T))` kept above `min`: activation
+    /// `Decreasing(min, min + band)`, reference `gain (min + band - mu)`.
+    Manipulability { min: f64, band: f64, gain: f64 },
+    /// Grasped object toward `goal` (from this arm's object Jacobian). Its reference is the
+    /// arm's wish `xref` in cooperative actions.
+    ObjectMotion {
+        goal: Isometry3<f64>,
+        gain: f64,
+        saturation: f64,
+        tolerance: Tolerance,
+    },
+    /// Both arms move the object alike: `J = [J_o,a  -J_o,b]`, reference
+    /// `stress_gain [ang; lin]` from a's implied object pose to b's (0 by default).
+    RigidGrasp {
+        other: usize,
+        stress_gain: f64,
+        tolerance: Tolerance,
+    },
+    /// Every control variable of the robot at zero.
+    Stop,
+}
+
+/// One task of the unified list.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Task {
+    pub name: String,
+    pub kind_name: TaskKind,
+    /// The robot it acts on (the first of the pair for a rigid grasp).
+    pub robot: usize,
+    pub kind: Kind,
+}
+
+/// How a task did this tick.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Outcome {
+    /// Largest entry of its activation, transition factor included.
+    pub activation: f64,
+    /// Main error: distance (m), angle (rad) or scalar, by kind.
+    pub error: f64,
+    /// Angular error where the task has one (rad).
+    pub angle_error: f64,
+    /// Whether its goal condition holds.
+    pub reached: bool,
+    /// The task's reference twist (object motion: the arm's `xref`).
+    pub reference: Option<Twist>,
+}
+
+/// Applies one level, activation scaled by `factor`; returns the largest activation.
+#[inline]
+fn level<const R: usize, const N: usize>(
+    stack: &mut impl Solver<N>,
+    factor: f64,
+    a: SVector<f64, R>,
+    j: &SMatrix<f64, R, N>,
+    x: &SVector<f64, R>,
+) -> f64 {
+    let a = a * factor;
+    if factor > 0.0 {
+        stack.level(&a, j, x);
+    }
+    a.max()
+}
+
+/// `gain [sat(ang); sat(lin)]`.
+fn pose_reference(ang: &Vector3<f64>, lin: &Vector3<f64>, gain: f64, saturation: f64) -> Twist {
+    let a = saturate(&(ang * gain), saturation);
+    let l = saturate(&(lin * gain), saturation);
+    Twist::new(a.x, a.y, a.z, l.x, l.y, l.z)
+}
+
+fn clamp(x: f64, limit: f64) -> f64 {
+    x.clamp(-limit, limit)
+}
+
+/// Rows of the vehicle's linear (`v`) or angular (`w`) columns.
+fn vehicle_block<const N: usize>(
+    offset: usize,
+    m: &Matrix3<f64>,
+    angular: bool,
+) -> SMatrix<f64, 3, N> {
+    let mut j = SMatrix::<f64, 3, N>::zeros();
+    let col = offset + if angular { 10 } else { 7 };
+    j.fixed_view_mut::<3, 3>(0, col).copy_from(m);
+    j
+}
+
+/// `mu = sqrt(det(J J^T))` of the arm alone (base axes; invariant to the base rotation).
+fn manipulability(model: &RobotModel, q: &SVector<f64, 7>) -> f64 {
+    let j = match model {
+        RobotModel::Panda(p) => p.jacobian_in_base(q, PandaFrame::Tool).1,
+        RobotModel::Uvms(u) => u.arm.jacobian(q).1,
+    };
+    (j * j.transpose()).determinant().max(0.0).sqrt()
+}
+
+impl Task {
+    /// Robots this task involves.
+    pub fn robots(&self) -> Vec<usize> {
+        match self.kind {
+            Kind::RigidGrasp { other, .. } => vec![self.robot, other],
+            _ => vec![self.robot],
+        }
+    }
+
+    /// Evaluates the task and applies it to `stack` with its activation times `factor`
+    /// (the action-transition factor). With `factor == 0` nothing is applied, but the
+    /// outcome is still reported.
+    pub fn apply<const N: usize>(
+        &self,
+        view: &View<N>,
+        factor: f64,
+        stack: &mut impl Solver<N>,
+    ) -> Outcome {
+        let rv = view.robot(self.robot);
+        let off = rv.offset;
+        match &self.kind {
+            Kind::JointLimits {
+                buffer,
+                gain,
+                saturation,
+            } => {
+                let (qmin, qmax) = rv.model.joint_limits();
+                let mut a = SVector::<f64, 7>::zeros();
+                let mut x = SVector::<f64, 7>::zeros();
+                let mut margin = f64::INFINITY;
+                for i in 0..7 {
+                    let q = rv.q[i];
+                    a[i] = decreasing(qmin[i], qmin[i] + buffer, 0.0, 1.0, q)
+                        + increasing(qmax[i] - buffer, qmax[i], 0.0, 1.0, q);
+                    let mid = 0.5 * (qmin[i] + qmax[i]);
+                    let toward = if q <= mid {
+                        qmin[i] + buffer
+                    } else {
+                        qmax[i] - buffer
+                    };
+                    x[i] = clamp(gain * (toward - q), *saturation);
+                    margin = margin.min(q - qmin[i]).min(qmax[i] - q);
+                }
+                let mut j = SMatrix::<f64, 7, N>::zeros();
+                j.fixed_view_mut::<7, 7>(0, off).fill_with_identity();
+                let activation = level(stack, factor, a, &j, &x);
+                Outcome {
+                    activation,
+                    error: margin,
+                    reached: margin >= 0.0,
+                    ..Outcome::default()
+                }
+            }
+            Kind::ToolPose {
+                goal,
+                part,
+                gain,
+                saturation,
+                tolerance,
+            } => pose_task(
+                stack,
+                factor,
+                &rv.tool,
+                &rv.tool_jacobian,
+                goal,
+                *part,
+                *gain,
+                *saturation,
+                tolerance,
+            ),
+            Kind::ObjectMotion {
+                goal,
+                gain,
+                saturation,
+                tolerance,
+            } => match &rv.object {
+                Some(o) => {
+                    let mut out = pose_task(
+                        stack,
+                        factor,
+                        &o.pose,
+                        &o.jacobian,
+                        goal,
+                        PosePart::Both,
+                        *gain,
+                        *saturation,
+                        tolerance,
+                    );
+                    let (ang, lin) = cartesian_error(&o.pose, goal);
+                    out.reference = Some(pose_reference(&ang, &lin, *gain, *saturation));
+                    out
+                }
+                None => Outcome::default(),
+            },
+            Kind::MinAltitude {
+                vehicle,
+                min,
+                band,
+                target,
+                gain,
+                saturation,
+            } => {
+                let (altitude, j) = if *vehicle {
+                    let v = rv
+                        .vehicle
+                        .as_ref()
+                        .expect("validated: vehicle task on a uvms");
+                    let mut j = SMatrix::<f64, 1, N>::zeros();
+                    // d(altitude)/dt = e_z . (wRv v)
+                    j.fixed_view_mut::<1, 3>(0, off + 7)
+                        .copy_from(&v.rotation.fixed_rows::<1>(2));
+                    (v.altitude, j)
+                } else {
+                    (
+                        rv.tool.translation.vector.z - view.table_z,
+                        rv.tool_jacobian.fixed_rows::<1>(5).into_owned(),
+                    )
+                };
+                let a = SVector::<f64, 1>::new(decreasing(*min, min + band, 0.0, 1.0, altitude));
+                let x = SVector::<f64, 1>::new(clamp(gain * (target - altitude), *saturation));
+                let activation = level(stack, factor, a, &j, &x);
+                Outcome {
+                    activation,
+                    error: altitude,
+                    reached: altitude >= *min,
+                    ..Outcome::default()
+                }
+            }
+            Kind::HorizontalAttitude {
+                activation,
+                gain,
+                saturation,
+            } => {
+                let v = rv
+                    .vehicle
+                    .as_ref()
+                    .expect("validated: vehicle task on a uvms");
+                let kv: Vector3<f64> = v.rotation.column(2).into_owned();
+                let rho = reduced_versor_lemma(&Vector3::z(), &kv);
+                let theta = rho.norm();
+                let a = SVector::<f64, 1>::new(increasing(
+                    activation[0],
+                    activation[1],
+                    0.0,
+                    1.0,
+                    theta,
+                ));
+                let mut j = SMatrix::<f64, 1, N>::zeros();
+                if theta > 1e-12 {
+                    // d(theta)/dt = n . w_world, n the axis turning world z into vehicle z.
+                    let n = rho / theta;
+                    j.fixed_view_mut::<1, 3>(0, off + 10)
+                        .copy_from(&(n.transpose() * v.rotation));
+                }
+                let x = SVector::<f64, 1>::new(clamp(-gain * theta, *saturation));
+                let act = level(stack, factor, a, &j, &x);
+                Outcome {
+                    activation: act,
+                    error: theta,
+                    angle_error: theta,
+                    reached: theta < activation[0],
+                    ..Outcome::default()
+                }
+            }
+            Kind::Heading {
+                target,
+                activation,
+                gain,
+                saturation,
+                angle_tolerance,
+            } => {
+                let v = rv
+                    .vehicle
+                    .as_ref()
+                    .expect("validated: vehicle task on a uvms");
+                let (rho, j) = heading_jacobian::<N>(v, off, target);
+                let theta = rho.norm();
+                let a = activation.map_or(1.0, |r| increasing(r[0], r[1], 0.0, 1.0, theta));
+                let x = saturate(&(-rho * *gain), *saturation);
+                let act = level(stack, factor, SVector::<f64, 3>::repeat(a), &j, &x);
+                Outcome {
+                    activation: act,
+                    error: theta,
+                    angle_error: theta,
+                    reached: theta < *angle_tolerance,
+                    ..Outcome::default()
+                }
+            }
+            Kind::DistanceToNodule {
+                point,
+                target,
+                band,
+                gain,
+                saturation,
+            } => {
+                let v = rv
+                    .vehicle
+                    .as_ref()
+                    .expect("validated: vehicle task on a uvms");
+                let p = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, 0.0)); // I - k k^T
+                let d1 = p * (point - v.arm_base);
+                let dist = d1.norm();
+                let a = increasing(target - band, *target, 0.0, 1.0, dist);
+                let t_bar = if dist > 1e-12 {
+                    d1 * (target / dist)
+                } else {
+                    Vector3::zeros()
+                };
+                let x = saturate(&((t_bar - d1) * *gain), *saturation);
+                // d1' = -(I - kk^T)(wRv v + (wRv w) x (wRv r_b)) = -(I-kk^T) R v + (I-kk^T) R [r_b x] w
+                let pr = p * v.rotation;
+                let mut j = vehicle_block::<N>(off, &(-pr), false);
+                j += vehicle_block::<N>(off, &(pr * skew(&v.mount)), true);
+                let act = level(stack, factor, SVector::<f64, 3>::repeat(a), &j, &x);
+                Outcome {
+                    activation: act,
+                    error: dist,
+                    reached: dist < *target,
+                    ..Outcome::default()
+                }
+            }
+            Kind::Altitude {
+                target,
+                gain,
+                saturation,
+                tolerance,
+            } => {
+                let v = rv
+                    .vehicle
+                    .as_ref()
+                    .expect("validated: vehicle task on a uvms");
+                let mut j = SMatrix::<f64, 1, N>::zeros();
+                j.fixed_view_mut::<1, 3>(0, off + 7)
+                    .copy_from(&v.rotation.fixed_rows::<1>(2));
+                let err = v.altitude - target;
+                let x = SVector::<f64, 1>::new(clamp(-gain * err, *saturation));
+                let act = level(stack, factor, SVector::<f64, 1>::new(1.0), &j, &x);
+                Outcome {
+                    activation: act,
+                    error: err,
+                    reached: err.abs() < *tolerance,
+                    ..Outcome::default()
+                }
+            }
+            Kind::VehiclePose {
+                goal,
+                part,
+                gain,
+                saturation,
+                tolerance,
+            } => {
+                let v = rv
+                    .vehicle
+                    .as_ref()
+                    .expect("validated: vehicle task on a uvms");
+                let (ang, lin) = cartesian_error(&v.pose.isometry(), goal);
+                let (e, j) = match part {
+                    PosePart::Orientation => (ang, vehicle_block::<N>(off, &v.rotation, true)),
+                    _ => (lin, vehicle_block::<N>(off, &v.rotation, false)),
+                };
+                let x = saturate(&(e * *gain), *saturation);
+                let act = level(stack, factor, SVector::<f64, 3>::repeat(1.0), &j, &x);
+                let reached = match part {
+                    PosePart::Orientation => ang.norm() < tolerance.angle,
+                    _ => lin.norm() < tolerance.position,
+                };
+                Outcome {
+                    activation: act,
+                    error: lin.norm(),
+                    angle_error: ang.norm(),
+                    reached,
+                    ..Outcome::default()
+                }
+            }
+            Kind::VehicleNullVelocity => {
+                let mut j = SMatrix::<f64, 6, N>::zeros();
+                j.fixed_view_mut::<6, 6>(0, off + 7).fill_with_identity();
+                let act = level(stack, factor, Twist::repeat(1.0), &j, &Twist::zeros());
+                Outcome {
+                    activation: act,
+                    reached: true,
+                    ..Outcome::default()
+                }
+            }
+            Kind::Manipulability { min, band, gain } => {
+                let mu = manipulability(&rv.model, &rv.q);
+                let a = decreasing(*min, min + band, 0.0, 1.0, mu);
+                let mut act = 0.0;
+                if a * factor > 0.0 {
+                    // d(mu)/dq by central differences: the analytic one needs the kinematic Hessian.
+                    let h = 1e-6;
+                    let mut j = SMatrix::<f64, 1, N>::zeros();
+                    for k in 0..7 {
+                        let mut qp = rv.q;
+                        let mut qm = rv.q;
+                        qp[k] += h;
+                        qm[k] -= h;
+                        j[(0, off + k)] = (manipulability(&rv.model, &qp)
+                            - manipulability(&rv.model, &qm))
+                            / (2.0 * h);
+                    }
+                    let x = SVector::<f64, 1>::new(gain * (min + band - mu));
+                    act = level(stack, factor, SVector::<f64, 1>::new(a), &j, &x);
+                }
+                Outcome {
+                    activation: act,
+                    error: mu,
+                    reached: mu >= *min,
+                    ..Outcome::default()
+                }
+            }
+            Kind::RigidGrasp {
+                other,
+                stress_gain,
+                tolerance,
+            } => {
+                let other = view.robot(*other);
+                match (&rv.object, &other.object) {
+                    (Some(a), Some(b)) => {
+                        let j = a.jacobian - b.jacobian;
+                        let (ang, lin) = cartesian_error(&a.pose, &b.pose);
+                        let x = pose_reference(&ang, &lin, *stress_gain, f64::INFINITY);
+                        let act = level(stack, factor, Twist::repeat(1.0), &j, &x);
+                        let reached =
+                            lin.norm() < tolerance.position && ang.norm() < tolerance.angle;
+                        Outcome {
+                            activation: act,
+                            error: lin.norm(),
+                            angle_error: ang.norm(),
+                            reached,
+                            ..Outcome::default()
+                        }
+                    }
+                    _ => Outcome::default(),
+                }
+            }
+            Kind::Stop => {
+                let act = match rv.model {
+                    RobotModel::Panda(_) => stop_level::<7, N>(stack, factor, off),
+                    RobotModel::Uvms(_) => stop_level::<13, N>(stack, factor, off),
+                };
+                Outcome {
+                    activation: act,
+                    reached: true,
+                    ..Outcome::default()
+                }
+            }
+        }
+    }
+}
+
+fn stop_level<const R: usize, const N: usize>(
+    stack: &mut impl Solver<N>,
+    factor: f64,
+    off: usize,
+) -> f64 {
+    let mut j = SMatrix::<f64, R, N>::zeros();
+    j.fixed_view_mut::<R, R>(0, off).fill_with_identity();
+    level(
+        stack,
+        factor,
+        SVector::<f64, R>::repeat(1.0),
+        &j,
+        &SVector::<f64, R>::zeros(),
+    )
+}
+
+#[allow(clippy::too_many_arguments)]
+fn pose_task<const N: usize>(
+    stack: &mut impl Solver<N>,
+    factor: f64,
+    pose: &Isometry3<f64>,
+    jacobian: &SMatrix<f64, 6, N>,
+    goal: &Isometry3<f64>,
+    part: PosePart,
+    gain: f64,
+    saturation: f64,
+    tolerance: &Tolerance,
+) -> Outcome {
+    let (ang, lin) = cartesian_error(pose, goal);
+    let x = pose_reference(&ang, &lin, gain, saturation);
+    let activation = match part {
+        PosePart::Both => level(stack, factor, Twist::repeat(1.0), jacobian, &x),
+        PosePart::Orientation => level(
+            stack,
+            factor,
+            SVector::<f64, 3>::repeat(1.0),
+            &jacobian.fixed_rows::<3>(0).into_owned(),
+            &x.fixed_rows::<3>(0).into_owned(),
+        ),
+        PosePart::Position => level(
+            stack,
+            factor,
+            SVector::<f64, 3>::repeat(1.0),
+            &jacobian.fixed_rows::<3>(3).into_owned(),
+            &x.fixed_rows::<3>(3).into_owned(),
+        ),
+    };
+    let (e, a) = (lin.norm(), ang.norm());
+    let reached = match part {
+        PosePart::Both => e < tolerance.position && a < tolerance.angle,
+        PosePart::Position => e < tolerance.position,
+        PosePart::Orientation => a < tolerance.angle,
+    };
+    Outcome {
+        activation,
+        error: e,
+        angle_error: a,
+        reached,
+        reference: None,
+    }
+}
+
+/// Misalignment `rho` between the vehicle x axis and the horizontal target direction, and
+/// its Jacobian `D_v rho = J ydot` (derivative seen from the vehicle, world axes):
+/// `(n n^T - theta/sin(theta) [n_d x][i_v x](I - n n^T)) [0, -(1/|d1|^2)[d1 x](I - kk^T) wRv, -wRv]`.
+pub fn heading_jacobian<const N: usize>(
+    v: &crate::view::VehicleView,
+    off: usize,
+    target: &HeadingTarget,
+) -> (Vector3<f64>, SMatrix<f64, 3, N>) {
+    let iv: Vector3<f64> = v.rotation.column(0).into_owned();
+    let horizontal = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, 0.0));
+    let (nd, d1) = match target {
+        HeadingTarget::Point(p) => {
+            let d1 = horizontal * (p - v.pose.position);
+            (d1.normalize(), Some(d1))
+        }
+        HeadingTarget::Yaw(yaw) => (Vector3::new(yaw.cos(), yaw.sin(), 0.0), None),
+    };
+    let rho = reduced_versor_lemma(&iv, &nd);
+    let theta = rho.norm();
+    let factor = if theta < 1e-9 {
+        Matrix3::identity() - iv * iv.transpose() // the limit of the expression at theta -> 0
+    } else {
+        let n = rho / theta;
+        let nnt = n * n.transpose();
+        nnt - (theta / theta.sin()) * skew(&nd) * skew(&iv) * (Matrix3::identity() - nnt)
+    };
+    let mut j = vehicle_block::<N>(off, &(-factor * v.rotation), true);
+    if let Some(d1) = d1 {
+        let lin = -(1.0 / d1.norm_squared()) * factor * skew(&d1) * horizontal * v.rotation;
+        j += vehicle_block::<N>(off, &lin, false);
+    }
+    (rho, j)
+}
+
+/// Applies the cooperative-velocity level (`A = I`, `J = J_o`, `xdot = xtilde`) for robot
+/// `robot`; false when the robot holds no object.
+pub fn apply_cooperative_velocity<const N: usize>(
+    view: &View<N>,
+    robot: usize,
+    xtilde: &Twist,
+    stack: &mut impl Solver<N>,
+) -> bool {
+    match &view.robot(robot).object {
+        Some(o) => {
+            stack.level(&Twist::repeat(1.0), &o.jacobian, xtilde);
+            true
+        }
+        None => false,
+    }
+}
+
+/// A robot's object twist from its controls, `J_o ydot`.
+pub fn object_twist<const N: usize>(rv: &RobotView<N>, ydot: &SVector<f64, N>) -> Option<Twist> {
+    rv.object.as_ref().map(|o| o.jacobian * ydot)
+}
+
+/// Singular values of `J_o` at or below this are dropped from [`object_projector`].
+pub const PROJECTOR_EPS: f64 = 1e-9;
+
+/// `H = J_o pinv(J_o)`: the projector onto the object twists an arm can produce, built as
+/// `U_r U_r^T` from the left singular vectors kept (singular values above
+/// [`PROJECTOR_EPS`]), which makes it exactly symmetric.
+pub fn object_projector(j_o: &SMatrix<f64, 6, 7>) -> SMatrix<f64, 6, 6> {
+    let svd = nalgebra::SVD::new_unordered(*j_o, true, false);
+    let u = svd.u.expect("U was requested");
+    let mut h = SMatrix::<f64, 6, 6>::zeros();
+    for (i, &s) in svd.singular_values.iter().enumerate() {
+        if s > PROJECTOR_EPS {
+            let ui = u.column(i);
+            h.ger(1.0, &ui, &ui, 1.0);
+        }
+    }
+    h
+}

@@ -1,0 +1,205 @@
+//! The plant: the simulated world. It integrates the robots' commands, carries the grasped
+//! object, measures grasp stress and vehicle altitude, and refuses bad commands.
+//!
+//! The in-process simulation and the plant process call [`Plant::step`] alike.
+
+use nalgebra::{Isometry3, SVector, Vector3};
+use tandem_messages::{Command, MissionPhase, PlantState, RobotState};
+use tandem_missions::view::{robot_kinematics, set_object_pose};
+use tandem_missions::{Mission, RobotModel};
+use tandem_robots::uvms::integrate_vehicle;
+use tandem_robots::uvms::VehiclePose;
+
+/// Why the plant changed a command before integrating it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FaultKind {
+    /// A non-finite value: the robot was held (zero velocity) instead.
+    NonFinite,
+    /// Faster than the joint velocity limits: the whole vector was scaled down.
+    Saturated,
+    /// No command for this tick: the robot was held.
+    Missing,
+}
+
+/// A command the plant did not integrate as sent.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Fault {
+    pub tick: u64,
+    pub robot: usize,
+    pub kind: FaultKind,
+    /// For `Saturated`: the scale applied (< 1).
+    pub scale: f64,
+}
+
+/// The world.
+#[derive(Clone, Debug)]
+pub struct Plant {
+    models: Vec<RobotModel>,
+    dt: f64,
+    seabed_z: f64,
+    state: PlantState,
+    /// Per robot, its tool-to-object transform once grasped.
+    tool_to_object: Vec<Option<Isometry3<f64>>>,
+    faults: Vec<Fault>,
+}
+
+impl Plant {
+    /// The world at the mission's initial state.
+    pub fn new(mission: &Mission) -> Self {
+        let mut state = PlantState {
+            robot_count: mission.robots.len() as u32,
+            ..PlantState::default()
+        };
+        for (i, r) in mission.robots.iter().enumerate() {
+            let s = &mut state.robots[i];
+            s.q = r.q0.into();
+            if let Some(v) = r.vehicle0 {
+                s.vehicle = v.eta();
+                s.has_vehicle = 1;
+                s.altitude = v.position.z - mission.world.seabed_z;
+            }
+        }
+        if let Some(o) = &mission.world.object {
+            set_object_pose(&mut state.object, &o.pose);
+        }
+        Self {
+            models: mission.robots.iter().map(|r| r.model).collect(),
+            dt: mission.dt,
+            seabed_z: mission.world.seabed_z,
+            state,
+            tool_to_object: vec![None; mission.robots.len()],
+            faults: Vec::with_capacity(2 * mission.robots.len()),
+        }
+    }
+
+    /// The state of the current tick.
+    pub fn state(&self) -> &PlantState {
+        &self.state
+    }
+
+    /// The faults of the last step.
+    pub fn faults(&self) -> &[Fault] {
+        &self.faults
+    }
+
+    /// Follows the mission phase: at the grasp, every robot stores its tool-to-object
+    /// transform (the same formula the controllers use, on the same state).
+    pub fn follow(&mut self, phase: &MissionPhase) {
+        if phase.grasped == 0 || self.state.object.attached != 0 {
+            return;
+        }
+        let object = tandem_missions::view::object_pose(&self.state.object);
+        for (i, model) in self.models.iter().enumerate() {
+            let (tool, _, _) = robot_kinematics::<13>(model, &self.state.robots[i], 0);
+            self.tool_to_object[i] = Some(tool.inverse() * object);
+        }
+        self.state.object.attached = 1;
+    }
+
+    /// Integrates one tick. `commands[i]` is robot `i`'s command, or `None` to hold it.
+    /// A non-finite command is never integrated; a too fast one is scaled to the limits.
+    pub fn step(&mut self, commands: &[Option<Command>]) {
+        self.faults.clear();
+        let tick = self.state.header.tick;
+        for (i, model) in self.models.iter().enumerate() {
+            let (mut qdot, mut vehicle) = match commands.get(i).copied().flatten() {
+                Some(c) => (
+                    SVector::<f64, 7>::from(c.qdot),
+                    SVector::<f64, 6>::from(c.vehicle),
+                ),
+                None => {
+                    self.faults.push(Fault {
+                        tick,
+                        robot: i,
+                        kind: FaultKind::Missing,
+                        scale: 0.0,
+                    });
+                    (SVector::zeros(), SVector::zeros())
+                }
+            };
+            let s = &mut self.state.robots[i];
+            s.held = 0;
+            if qdot.iter().chain(vehicle.iter()).any(|v| !v.is_finite()) {
+                self.faults.push(Fault {
+                    tick,
+                    robot: i,
+                    kind: FaultKind::NonFinite,
+                    scale: 0.0,
+                });
+                qdot.fill(0.0);
+                vehicle.fill(0.0);
+                s.held = 1;
+            }
+            if let Some(limit) = model.joint_velocity_limits() {
+                let worst = qdot
+                    .iter()
+                    .zip(limit.iter())
+                    .map(|(v, l)| v.abs() / l)
+                    .fold(0.0, f64::max);
+                if worst > 1.0 {
+                    let scale = 1.0 / worst;
+                    qdot *= scale;
+                    vehicle *= scale;
+                    self.faults.push(Fault {
+                        tick,
+                        robot: i,
+                        kind: FaultKind::Saturated,
+                        scale,
+                    });
+                }
+            }
+            if commands.get(i).copied().flatten().is_none() {
+                s.held = 1;
+            }
+            let q = SVector::<f64, 7>::from(s.q) + qdot * self.dt;
+            s.q = q.into();
+            s.qdot = qdot.into();
+            if s.has_vehicle != 0 {
+                let pose = VehiclePose::from_eta(s.vehicle);
+                let v = Vector3::new(vehicle[0], vehicle[1], vehicle[2]);
+                let w = Vector3::new(vehicle[3], vehicle[4], vehicle[5]);
+                let next = integrate_vehicle(&pose, &v, &w, self.dt);
+                s.vehicle = next.eta();
+                s.vehicle_velocity = vehicle.into();
+                s.altitude = next.position.z - self.seabed_z;
+            }
+        }
+        self.state.header.tick = tick + 1;
+        self.state.time_s = (tick + 1) as f64 * self.dt;
+        self.update_object();
+    }
+
+    /// Object pose (implied by the first grasping robot) and grasp stress (largest gap
+    /// between the poses the robots imply).
+    fn update_object(&mut self) {
+        if self.state.object.attached == 0 {
+            return;
+        }
+        let mut first: Option<Isometry3<f64>> = None;
+        let (mut dist, mut angle) = (0.0f64, 0.0f64);
+        for (i, model) in self.models.iter().enumerate() {
+            let Some(t_to) = self.tool_to_object[i] else {
+                continue;
+            };
+            let (tool, _, _) = robot_kinematics::<13>(model, &self.state.robots[i], 0);
+            let implied = tool * t_to;
+            match &first {
+                None => first = Some(implied),
+                Some(f) => {
+                    dist = dist.max((implied.translation.vector - f.translation.vector).norm());
+                    angle = angle.max(implied.rotation.angle_to(&f.rotation));
+                }
+            }
+        }
+        if let Some(f) = first {
+            set_object_pose(&mut self.state.object, &f);
+        }
+        self.state.object.stress_position_m = dist;
+        self.state.object.stress_angle_rad = angle;
+    }
+
+    /// Robot `i`'s state.
+    pub fn robot(&self, i: usize) -> &RobotState {
+        &self.state.robots[i]
+    }
+}

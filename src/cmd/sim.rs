@@ -1,0 +1,82 @@
+//! `tandem sim`: one mission, in one process, deterministic, as fast as the machine allows.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use tandem::sim::Simulation;
+use tandem_missions::Mission;
+
+use super::InputError;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Mission config (TOML).
+    pub config: PathBuf,
+    /// Write the run's summary as JSON.
+    #[arg(long, value_name = "FILE")]
+    pub summary_json: Option<PathBuf>,
+    /// Override a config value: `--set tasks.align.gain=0.8` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub overrides: Vec<String>,
+}
+
+/// Loads a mission, turning config errors into input errors (exit 2).
+pub fn load(config: &std::path::Path, overrides: &[String]) -> Result<Mission> {
+    Mission::load(config, overrides).map_err(|e| InputError(e.to_string()).into())
+}
+
+pub fn run(args: Args) -> Result<ExitCode> {
+    let mission = load(&args.config, &args.overrides)?;
+    let max_ticks = mission.max_ticks();
+    let dt = mission.dt;
+    let names: Vec<String> = mission.actions.iter().map(|a| a.name.clone()).collect();
+    let mut sim = Simulation::new(mission).map_err(InputError)?;
+
+    let bar = ProgressBar::new(max_ticks);
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} t = {msg} [{bar:30}] {percent}% ({per_sec})")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    let summary = sim.run(|tick| {
+        let k = tick.state.header.tick;
+        if k % 200 == 0 {
+            bar.set_position(k);
+            bar.set_message(format!(
+                "{:7.2} s  {}",
+                k as f64 * dt,
+                names[tick.phase.action as usize]
+            ));
+        }
+    });
+    bar.finish_and_clear();
+
+    let text = serde_json::to_string_pretty(&summary)?;
+    if let Some(path) = &args.summary_json {
+        std::fs::write(path, &text).with_context(|| format!("writing {}", path.display()))?;
+    }
+    eprintln!(
+        "{}: {} in {:.2} s simulated ({} ticks); actions: {}",
+        summary.mission,
+        if summary.completed {
+            "completed"
+        } else {
+            "NOT completed"
+        },
+        summary.sim_time_s,
+        summary.ticks,
+        summary
+            .actions
+            .iter()
+            .map(|a| format!("{}@{:.2}s", a.name, a.start_s))
+            .collect::<Vec<_>>()
+            .join(" -> ")
+    );
+    Ok(if summary.completed {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
