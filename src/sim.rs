@@ -240,23 +240,14 @@ impl Simulation {
             .iter()
             .enumerate()
             .map(|(r, robot)| {
-                let task = latest(&|t| {
-                    t.robot == r
-                        && matches!(
-                            t.kind_name,
-                            TaskKind::ToolPose | TaskKind::ToolPosition | TaskKind::ToolOrientation
-                        )
-                });
-                let outcome = task.and_then(|t| self.last_active[t]);
+                let of = |kinds: [TaskKind; 2]| latest(&|t| t.robot == r && kinds.contains(&t.kind_name));
+                let position = of([TaskKind::ToolPose, TaskKind::ToolPosition]);
+                let orientation = of([TaskKind::ToolPose, TaskKind::ToolOrientation]);
                 RobotFinal {
                     robot: robot.name.clone(),
-                    task: task.map(|t| m.tasks[t].name.clone()),
-                    tool_position_error_m: outcome
-                        .filter(|_| !is_part(m, task, TaskKind::ToolOrientation))
-                        .map(|o| o.error),
-                    tool_orientation_error_rad: outcome
-                        .filter(|_| !is_part(m, task, TaskKind::ToolPosition))
-                        .map(|o| o.angle_error),
+                    task: position.or(orientation).map(|t| m.tasks[t].name.clone()),
+                    tool_position_error_m: position.and_then(|t| self.last_active[t]).map(|o| o.error),
+                    tool_orientation_error_rad: orientation.and_then(|t| self.last_active[t]).map(|o| o.angle_error),
                 }
             })
             .collect();
@@ -278,8 +269,4 @@ impl Simulation {
             grasp_stress: grasps.then_some(self.stress),
         }
     }
-}
-
-fn is_part(m: &Mission, task: Option<usize>, kind: TaskKind) -> bool {
-    task.is_some_and(|t| m.tasks[t].kind_name == kind)
 }

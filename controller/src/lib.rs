@@ -11,7 +11,7 @@ use tandem_messages::{
     MAX_TASKS,
 };
 use tandem_missions::phase::transition;
-use tandem_missions::tasks::{apply_cooperative_velocity, object_projector, object_twist};
+use tandem_missions::tasks::{apply_cooperative_velocity, object_twist, realizable_projector};
 use tandem_missions::view::{object_pose, set_object_pose};
 use tandem_missions::{ControllerSpec, Kind, Mission, Outcome, Task, Twist, View};
 use tandem_tpik::{ActionTransition, Solver, Stack};
@@ -114,7 +114,8 @@ where
             };
             let xref = self.reference_of(rv.robot).unwrap_or_else(Twist::zeros);
             let jo: SMatrix<f64, 6, 7> = o.jacobian.fixed_view::<6, 7>(0, rv.offset).into_owned();
-            let h = object_projector(&jo);
+            let s = self.mission.coordination.constraint_scale;
+            let h = realizable_projector(&(jo * s), self.mission.solver.threshold);
             let mut req = CoopRequest {
                 robot: rv.robot as u32,
                 xdot_nc: xdot.into(),
@@ -158,7 +159,7 @@ where
             } else {
                 Twist::zeros()
             };
-            apply_cooperative_velocity(&self.view, rv.robot, &xtilde, &mut self.stack);
+            apply_cooperative_velocity(&self.view, rv.robot, &xtilde, self.mission.coordination.constraint_scale, &mut self.stack);
         }
         self.own_tasks();
         self.ydot = self.stack.finish();

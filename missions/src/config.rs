@@ -159,6 +159,7 @@ pub struct RawTask {
     pub toward: Option<Spanned<String>>,
     pub yaw: Option<Spanned<f64>>,
     pub stress_gain: Option<Spanned<f64>>,
+    pub scale: Option<Spanned<f64>>,
     pub position_tolerance: Option<Spanned<f64>>,
     pub angle_tolerance: Option<Spanned<f64>>,
 }
@@ -196,6 +197,7 @@ pub struct RawCondition {
 pub struct RawCoordination {
     pub mu0: Option<Spanned<f64>>,
     pub stress_gain: Option<Spanned<f64>>,
+    pub constraint_scale: Option<Spanned<f64>>,
 }
 
 impl TaskKind {
@@ -239,6 +241,7 @@ impl TaskKind {
             RigidGrasp => &[
                 "robots",
                 "stress_gain",
+                "scale",
                 "position_tolerance",
                 "angle_tolerance",
             ],
@@ -311,6 +314,7 @@ impl RawTask {
             toward,
             yaw,
             stress_gain,
+            scale,
             position_tolerance,
             angle_tolerance
         );

@@ -111,6 +111,8 @@ pub struct Action {
 pub struct Coordination {
     pub mu0: f64,
     pub stress_gain: f64,
+    /// Scale of the cooperative-velocity level (see `tasks::apply_cooperative_velocity`).
+    pub constraint_scale: f64,
 }
 
 /// A controller: the robots it commands, in order, and the tasks of those robots.
@@ -507,6 +509,15 @@ fn compile(raw: RawConfig, src: Source) -> Result<Mission, ConfigError> {
                 "a cooperative action needs `mission.control = \"per_robot\"`",
             ));
         }
+        let holding = a.grasp || actions.iter().any(|x: &Action| x.grasp);
+        if holding && raw.mission.control == Control::PerRobot && !a.cooperative {
+            return Err(src.error(
+                a.name.span(),
+                &key,
+                "the arms hold the object in this action: with per-robot control it must be `cooperative = true` \
+                 (never non-cooperative motion while grasping)",
+            ));
+        }
         if (a.cooperative || a.grasp) && world.object.is_none() {
             return Err(src.error(a.name.span(), &key, "grasping needs `[world.object]`"));
         }
@@ -560,6 +571,10 @@ fn compile(raw: RawConfig, src: Source) -> Result<Mission, ConfigError> {
     let coordination = Coordination {
         mu0: non_negative_or(src, &c.mu0, "coordination.mu0", 1e-3)?,
         stress_gain: non_negative_or(src, &c.stress_gain, "coordination.stress_gain", 0.0)?,
+        constraint_scale: match &c.constraint_scale {
+            Some(v) => finite_positive(src, v, "coordination.constraint_scale")?,
+            None => 1.0,
+        },
     };
 
     Ok(Mission {

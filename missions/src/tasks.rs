@@ -90,7 +90,7 @@ pub enum Kind {
         angle_tolerance: f64,
     },
     /// Horizontal distance from the arm base to `point` kept below `target`: activation
-    /// `Increasing(target - band, target)`, reference `gain (target d1/|d1| - d1)`.
+    /// `Increasing(target - band, target)`, reference `gain ((target - band) d1/|d1| - d1)`.
     DistanceToNodule {
         point: Vector3<f64>,
         target: f64,
@@ -413,11 +413,9 @@ impl Task {
                 let d1 = p * (point - v.arm_base);
                 let dist = d1.norm();
                 let a = increasing(target - band, *target, 0.0, 1.0, dist);
-                let t_bar = if dist > 1e-12 {
-                    d1 * (target / dist)
-                } else {
-                    Vector3::zeros()
-                };
+                // Pull to the inner edge of the band, where the task switches itself off.
+                let inner = target - band;
+                let t_bar = if dist > 1e-12 { d1 * (inner / dist) } else { Vector3::zeros() };
                 let x = saturate(&((t_bar - d1) * *gain), *saturation);
                 // d1' = -(I - kk^T)(wRv v + (wRv w) x (wRv r_b)) = -(I-kk^T) R v + (I-kk^T) R [r_b x] w
                 let pr = p * v.rotation;
@@ -427,7 +425,7 @@ impl Task {
                 Outcome {
                     activation: act,
                     error: dist,
-                    reached: dist < *target,
+                    reached: dist <= *target,
                     ..Outcome::default()
                 }
             }
@@ -657,17 +655,20 @@ pub fn heading_jacobian<const N: usize>(
     (rho, j)
 }
 
-/// Applies the cooperative-velocity level (`A = I`, `J = J_o`, `xdot = xtilde`) for robot
-/// `robot`; false when the robot holds no object.
+/// Applies the cooperative-velocity level (`A = I`, `J = s J_o`, `xdot = s xtilde`, `s` the
+/// constraint scale) for robot `robot`; false when the robot holds no object.
 pub fn apply_cooperative_velocity<const N: usize>(
     view: &View<N>,
     robot: usize,
     xtilde: &Twist,
+    scale: f64,
     stack: &mut impl Solver<N>,
 ) -> bool {
     match &view.robot(robot).object {
         Some(o) => {
-            stack.level(&Twist::repeat(1.0), &o.jacobian, xtilde);
+            // Scaling an equality level by `scale` keeps its solutions and moves its Gram
+            // eigenvalues (scale^2 sigma^2) out of the damped band.
+            stack.level(&Twist::repeat(1.0), &(o.jacobian * scale), &(xtilde * scale));
             true
         }
         None => false,
@@ -693,6 +694,28 @@ pub fn object_projector(j_o: &SMatrix<f64, 6, 7>) -> SMatrix<f64, 6, 6> {
         if s > PROJECTOR_EPS {
             let ui = u.column(i);
             h.ger(1.0, &ui, &ui, 1.0);
+        }
+    }
+    h
+}
+
+/// The projector onto the object twists the arm's solver realizes without damping, for a
+/// level of Jacobian `j_o` whose Gram eigenvalues `sigma^2` the solver damps below
+/// `threshold`: `H = sum_j Increasing(threshold, 2 threshold, 0, 1, sigma_j^2) u_j u_j^T`.
+///
+/// Equal to [`object_projector`] for a well-conditioned arm. Near a singularity it leaves
+/// out the twists the arm would only produce in part, so that the coordinator asks every
+/// arm for a twist they all achieve exactly (a damped arm would otherwise lag behind the
+/// others and stress the object).
+pub fn realizable_projector(j_o: &SMatrix<f64, 6, 7>, threshold: f64) -> SMatrix<f64, 6, 6> {
+    let svd = nalgebra::SVD::new_unordered(*j_o, true, false);
+    let u = svd.u.expect("U was requested");
+    let mut h = SMatrix::<f64, 6, 6>::zeros();
+    for (i, &s) in svd.singular_values.iter().enumerate() {
+        let w = if threshold > 0.0 { increasing(threshold, 2.0 * threshold, 0.0, 1.0, s * s) } else { f64::from(s > PROJECTOR_EPS) };
+        if w > 0.0 {
+            let ui = u.column(i);
+            h.ger(w, &ui, &ui, 1.0);
         }
     }
     h
