@@ -240,14 +240,20 @@ impl Simulation {
             .iter()
             .enumerate()
             .map(|(r, robot)| {
-                let of = |kinds: [TaskKind; 2]| latest(&|t| t.robot == r && kinds.contains(&t.kind_name));
+                let of = |kinds: [TaskKind; 2]| {
+                    latest(&|t| t.robot == r && kinds.contains(&t.kind_name))
+                };
                 let position = of([TaskKind::ToolPose, TaskKind::ToolPosition]);
                 let orientation = of([TaskKind::ToolPose, TaskKind::ToolOrientation]);
                 RobotFinal {
                     robot: robot.name.clone(),
                     task: position.or(orientation).map(|t| m.tasks[t].name.clone()),
-                    tool_position_error_m: position.and_then(|t| self.last_active[t]).map(|o| o.error),
-                    tool_orientation_error_rad: orientation.and_then(|t| self.last_active[t]).map(|o| o.angle_error),
+                    tool_position_error_m: position
+                        .and_then(|t| self.last_active[t])
+                        .map(|o| o.error),
+                    tool_orientation_error_rad: orientation
+                        .and_then(|t| self.last_active[t])
+                        .map(|o| o.angle_error),
                 }
             })
             .collect();

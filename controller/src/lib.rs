@@ -159,7 +159,13 @@ where
             } else {
                 Twist::zeros()
             };
-            apply_cooperative_velocity(&self.view, rv.robot, &xtilde, self.mission.coordination.constraint_scale, &mut self.stack);
+            apply_cooperative_velocity(
+                &self.view,
+                rv.robot,
+                &xtilde,
+                self.mission.coordination.constraint_scale,
+                &mut self.stack,
+            );
         }
         self.own_tasks();
         self.ydot = self.stack.finish();
@@ -232,9 +238,10 @@ where
 /// A controller of any supported size: one arm (7), a UVMS (13) or two arms (14).
 #[derive(Clone, Debug)]
 pub enum AnyController {
-    Arm(Controller<7>),
-    Uvms(Controller<13>),
-    Pair(Controller<14>),
+    // Boxed: the sizes differ by kilobytes (fixed-size matrices inside).
+    Arm(Box<Controller<7>>),
+    Uvms(Box<Controller<13>>),
+    Pair(Box<Controller<14>>),
 }
 
 macro_rules! each {
@@ -251,9 +258,9 @@ impl AnyController {
     /// The controller for `spec`, or an error naming an unsupported size.
     pub fn new(mission: &Mission, spec: &ControllerSpec) -> Result<Self, String> {
         match spec.dof {
-            7 => Ok(Self::Arm(Controller::new(mission, spec))),
-            13 => Ok(Self::Uvms(Controller::new(mission, spec))),
-            14 => Ok(Self::Pair(Controller::new(mission, spec))),
+            7 => Ok(Self::Arm(Box::new(Controller::new(mission, spec)))),
+            13 => Ok(Self::Uvms(Box::new(Controller::new(mission, spec)))),
+            14 => Ok(Self::Pair(Box::new(Controller::new(mission, spec)))),
             n => Err(format!(
                 "controller `{}` would have {n} control variables; supported: 7 (one arm), 13 (a UVMS), 14 (two arms)",
                 spec.name

@@ -68,7 +68,7 @@ impl Source<'_> {
     }
 
     /// Converts a TOML/serde error, recovering the key from the line it points at.
-    pub fn from_toml(&self, err: &toml::de::Error) -> ConfigError {
+    pub fn toml_error(&self, err: &toml::de::Error) -> ConfigError {
         let message = err.message().trim().to_string();
         match err.span() {
             Some(span) => {

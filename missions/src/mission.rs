@@ -170,7 +170,7 @@ impl Mission {
             name: file,
             text: &text,
         };
-        let raw: RawConfig = toml::from_str(&text).map_err(|e| src.from_toml(&e))?;
+        let raw: RawConfig = toml::from_str(&text).map_err(|e| src.toml_error(&e))?;
         compile(raw, src)
     }
 

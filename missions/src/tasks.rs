@@ -37,8 +37,8 @@ pub struct Tolerance {
 /// Where a heading task points the vehicle's x axis (horizontally).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum HeadingTarget {
-    /// Toward a point (the nodule): the full Jacobian of the report, with the term from the
-    /// vehicle's own translation.
+    /// Toward a point (the nodule), including the turn of the direction as the vehicle
+    /// translates (see [`heading_jacobian`]).
     Point(Vector3<f64>),
     /// Along a fixed yaw (rad).
     Yaw(f64),
@@ -415,7 +415,11 @@ impl Task {
                 let a = increasing(target - band, *target, 0.0, 1.0, dist);
                 // Pull to the inner edge of the band, where the task switches itself off.
                 let inner = target - band;
-                let t_bar = if dist > 1e-12 { d1 * (inner / dist) } else { Vector3::zeros() };
+                let t_bar = if dist > 1e-12 {
+                    d1 * (inner / dist)
+                } else {
+                    Vector3::zeros()
+                };
                 let x = saturate(&((t_bar - d1) * *gain), *saturation);
                 // d1' = -(I - kk^T)(wRv v + (wRv w) x (wRv r_b)) = -(I-kk^T) R v + (I-kk^T) R [r_b x] w
                 let pr = p * v.rotation;
@@ -621,35 +625,49 @@ fn pose_task<const N: usize>(
     }
 }
 
-/// Misalignment `rho` between the vehicle x axis and the horizontal target direction, and
-/// its Jacobian `D_v rho = J ydot` (derivative seen from the vehicle, world axes):
-/// `(n n^T - theta/sin(theta) [n_d x][i_v x](I - n n^T)) [0, -(1/|d1|^2)[d1 x](I - kk^T) wRv, -wRv]`.
+/// Misalignment `rho = theta n` (reduced versor lemma) from the vehicle x axis `a = i_v` to
+/// the horizontal target direction `b = n_d`, and its Jacobian `d rho / dt = J ydot` (world
+/// frame):
+///
+/// `rho' = n n^T (w_b - w_a) + theta/sin(theta) (I - n n^T) ([b x][a x] w_a - [a x][b x] w_b)`
+///
+/// with `w_a = wRv w` the vehicle's angular velocity and, toward a point,
+/// `w_b = -(1/|d1|^2) [d1 x] (I - k k^T) wRv v` the rate at which the horizontal direction
+/// to the point turns as the vehicle moves (the report's derivation). The report writes
+/// the `w_b` term with the `w_a` structure (`[b x][a x]`); that is exact for `w_a` only,
+/// and finite differences (`missions/tests/task_jacobians.rs`) confirm this form.
 pub fn heading_jacobian<const N: usize>(
     v: &crate::view::VehicleView,
     off: usize,
     target: &HeadingTarget,
 ) -> (Vector3<f64>, SMatrix<f64, 3, N>) {
-    let iv: Vector3<f64> = v.rotation.column(0).into_owned();
+    let a: Vector3<f64> = v.rotation.column(0).into_owned();
     let horizontal = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, 0.0));
-    let (nd, d1) = match target {
+    let (b, d1) = match target {
         HeadingTarget::Point(p) => {
             let d1 = horizontal * (p - v.pose.position);
             (d1.normalize(), Some(d1))
         }
         HeadingTarget::Yaw(yaw) => (Vector3::new(yaw.cos(), yaw.sin(), 0.0), None),
     };
-    let rho = reduced_versor_lemma(&iv, &nd);
+    let rho = reduced_versor_lemma(&a, &b);
     let theta = rho.norm();
-    let factor = if theta < 1e-9 {
-        Matrix3::identity() - iv * iv.transpose() // the limit of the expression at theta -> 0
+    // Coefficients of w_a and w_b; at theta -> 0 both tend to -+(I - a a^T).
+    let (ka, kb) = if theta < 1e-9 {
+        let p = Matrix3::identity() - a * a.transpose();
+        (-p, p)
     } else {
         let n = rho / theta;
         let nnt = n * n.transpose();
-        nnt - (theta / theta.sin()) * skew(&nd) * skew(&iv) * (Matrix3::identity() - nnt)
+        let side = (theta / theta.sin()) * (Matrix3::identity() - nnt);
+        (
+            -nnt + side * skew(&b) * skew(&a),
+            nnt - side * skew(&a) * skew(&b),
+        )
     };
-    let mut j = vehicle_block::<N>(off, &(-factor * v.rotation), true);
+    let mut j = vehicle_block::<N>(off, &(ka * v.rotation), true);
     if let Some(d1) = d1 {
-        let lin = -(1.0 / d1.norm_squared()) * factor * skew(&d1) * horizontal * v.rotation;
+        let lin = -(1.0 / d1.norm_squared()) * kb * skew(&d1) * horizontal * v.rotation;
         j += vehicle_block::<N>(off, &lin, false);
     }
     (rho, j)
@@ -668,7 +686,11 @@ pub fn apply_cooperative_velocity<const N: usize>(
         Some(o) => {
             // Scaling an equality level by `scale` keeps its solutions and moves its Gram
             // eigenvalues (scale^2 sigma^2) out of the damped band.
-            stack.level(&Twist::repeat(1.0), &(o.jacobian * scale), &(xtilde * scale));
+            stack.level(
+                &Twist::repeat(1.0),
+                &(o.jacobian * scale),
+                &(xtilde * scale),
+            );
             true
         }
         None => false,
@@ -712,7 +734,11 @@ pub fn realizable_projector(j_o: &SMatrix<f64, 6, 7>, threshold: f64) -> SMatrix
     let u = svd.u.expect("U was requested");
     let mut h = SMatrix::<f64, 6, 6>::zeros();
     for (i, &s) in svd.singular_values.iter().enumerate() {
-        let w = if threshold > 0.0 { increasing(threshold, 2.0 * threshold, 0.0, 1.0, s * s) } else { f64::from(s > PROJECTOR_EPS) };
+        let w = if threshold > 0.0 {
+            increasing(threshold, 2.0 * threshold, 0.0, 1.0, s * s)
+        } else {
+            f64::from(s > PROJECTOR_EPS)
+        };
         if w > 0.0 {
             let ui = u.column(i);
             h.ger(w, &ui, &ui, 1.0);

@@ -75,29 +75,44 @@ pub fn set_object_pose(o: &mut ObjectState, pose: &Isometry3<f64>) {
     o.orientation = [q[0], q[1], q[2], q[3]];
 }
 
-/// Tool pose and Jacobian (world, the robot's own columns) from its state.
+/// A robot's kinematics at one state.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Kinematics<const N: usize> {
+    /// Tool pose (world).
+    pub tool: Isometry3<f64>,
+    /// Tool Jacobian (world, `[w; v]` rows), in the columns from the given offset.
+    pub jacobian: SMatrix<f64, 6, N>,
+    /// The vehicle pose and the arm mount `vTb` (UVMS only).
+    pub vehicle: Option<(VehiclePose, Isometry3<f64>)>,
+}
+
+/// Tool pose and Jacobian (world, the robot's own columns from `offset`) from its state.
 pub fn robot_kinematics<const N: usize>(
     model: &RobotModel,
     state: &RobotState,
     offset: usize,
-) -> (
-    Isometry3<f64>,
-    SMatrix<f64, 6, N>,
-    Option<(VehiclePose, Isometry3<f64>)>,
-) {
+) -> Kinematics<N> {
     let q = SVector::<f64, 7>::from(state.q);
-    let mut jac = SMatrix::<f64, 6, N>::zeros();
+    let mut jacobian = SMatrix::<f64, 6, N>::zeros();
     match model {
         RobotModel::Panda(p) => {
             let (tool, j) = p.jacobian(&q, PandaFrame::Tool);
-            jac.fixed_view_mut::<6, 7>(0, offset).copy_from(&j);
-            (tool, jac, None)
+            jacobian.fixed_view_mut::<6, 7>(0, offset).copy_from(&j);
+            Kinematics {
+                tool,
+                jacobian,
+                vehicle: None,
+            }
         }
         RobotModel::Uvms(u) => {
             let vehicle = VehiclePose::from_eta(state.vehicle);
             let (tool, j) = u.tool_jacobian(&q, &vehicle);
-            jac.fixed_view_mut::<6, 13>(0, offset).copy_from(&j);
-            (tool, jac, Some((vehicle, u.mount)))
+            jacobian.fixed_view_mut::<6, 13>(0, offset).copy_from(&j);
+            Kinematics {
+                tool,
+                jacobian,
+                vehicle: Some((vehicle, u.mount)),
+            }
         }
     }
 }
@@ -140,7 +155,11 @@ impl<const N: usize> View<N> {
         for rv in &mut self.robots {
             let s = &state.robots[rv.robot];
             rv.q = SVector::from(s.q);
-            let (tool, jac, vehicle) = robot_kinematics::<N>(&rv.model, s, rv.offset);
+            let Kinematics {
+                tool,
+                jacobian: jac,
+                vehicle,
+            } = robot_kinematics::<N>(&rv.model, s, rv.offset);
             rv.tool = tool;
             rv.tool_jacobian = jac;
             rv.vehicle = vehicle.map(|(pose, mount)| {

@@ -90,7 +90,7 @@ impl Plant {
         }
         let object = tandem_missions::view::object_pose(&self.state.object);
         for (i, model) in self.models.iter().enumerate() {
-            let (tool, _, _) = robot_kinematics::<13>(model, &self.state.robots[i], 0);
+            let tool = robot_kinematics::<13>(model, &self.state.robots[i], 0).tool;
             self.tool_to_object[i] = Some(tool.inverse() * object);
         }
         self.state.object.attached = 1;
@@ -181,8 +181,7 @@ impl Plant {
             let Some(t_to) = self.tool_to_object[i] else {
                 continue;
             };
-            let (tool, _, _) = robot_kinematics::<13>(model, &self.state.robots[i], 0);
-            let implied = tool * t_to;
+            let implied = robot_kinematics::<13>(model, &self.state.robots[i], 0).tool * t_to;
             match &first {
                 None => first = Some(implied),
                 Some(f) => {

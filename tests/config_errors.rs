@@ -1,0 +1,178 @@
+//! Bad mission files: `tandem sim` starts nothing, exits 2, and names file, line, column,
+//! key and what was expected.
+
+use std::process::Command;
+
+fn base() -> String {
+    std::fs::read_to_string(format!(
+        "{}/configs/cooperative_course.toml",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap()
+}
+
+/// Writes `text` to a temporary file, runs `tandem sim` on it, returns (exit code, stderr, path).
+fn sim(name: &str, text: &str) -> (Option<i32>, String, String) {
+    let dir = std::env::temp_dir().join(format!("tandem-config-errors-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(&path, text).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .arg("sim")
+        .arg(&path)
+        .output()
+        .unwrap();
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+        path.display().to_string(),
+    )
+}
+
+/// 1-based line of the first line of `text` containing `needle`.
+fn line_of(text: &str, needle: &str) -> usize {
+    text.lines().position(|l| l.contains(needle)).expect(needle) + 1
+}
+
+fn replace_once(text: &str, from: &str, to: &str) -> String {
+    assert!(text.contains(from), "fixture lost `{from}`");
+    text.replacen(from, to, 1)
+}
+
+fn check(name: &str, text: &str, line_needle: &str, column: usize, key: &str, says: &str) {
+    let (code, err, path) = sim(name, text);
+    assert_eq!(code, Some(2), "{name}: {err}");
+    let line = line_of(text, line_needle);
+    let want = format!("{path}:{line}:{column}: {key}: ");
+    assert!(err.contains(&want), "{name}: expected `{want}` in:\n{err}");
+    assert!(err.contains(says), "{name}: expected `{says}` in:\n{err}");
+}
+
+#[test]
+fn unknown_key() {
+    let text = replace_once(&base(), "gain = 1.5\n", "gian = 1.5\n");
+    check(
+        "unknown_key",
+        &text,
+        "gian = 1.5",
+        1,
+        "tasks.gian",
+        "unknown field `gian`, expected one of",
+    );
+}
+
+#[test]
+fn wrong_type() {
+    let text = replace_once(&base(), "dt = 0.005", "dt = \"fast\"");
+    check(
+        "wrong_type",
+        &text,
+        "dt = \"fast\"",
+        6,
+        "mission.dt",
+        "invalid type: string \"fast\", expected f64",
+    );
+}
+
+#[test]
+fn action_names_a_task_not_in_the_unified_list() {
+    let text = replace_once(
+        &base(),
+        "\"tool_left\", \"tool_right\"]\nuntil",
+        "\"tool_lft\", \"tool_right\"]\nuntil",
+    );
+    let (code, err, _) = sim("unknown_task", &text);
+    assert_eq!(code, Some(2));
+    assert!(
+        err.contains("actions.go_to_grasp.tasks: no task named `tool_lft` in the unified list"),
+        "{err}"
+    );
+    let line = line_of(&text, "\"tool_lft\"");
+    assert!(err.contains(&format!(":{line}:")), "{err}");
+}
+
+#[test]
+fn robot_without_a_model() {
+    let text = replace_once(
+        &base(),
+        "name = \"right\"\nmodel = \"panda\"\n",
+        "name = \"right\"\n",
+    );
+    let (code, err, path) = sim("no_model", &text);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains(&path) && err.contains("missing field `model`"),
+        "{err}"
+    );
+}
+
+#[test]
+fn non_positive_dt() {
+    let text = replace_once(&base(), "dt = 0.005", "dt = 0.0");
+    check(
+        "zero_dt",
+        &text,
+        "dt = 0.0",
+        6,
+        "mission.dt",
+        "expected a finite number > 0, found 0",
+    );
+    let text = replace_once(&base(), "dt = 0.005", "dt = -0.01");
+    check(
+        "negative_dt",
+        &text,
+        "dt = -0.01",
+        6,
+        "mission.dt",
+        "found -0.01",
+    );
+}
+
+#[test]
+fn goal_with_nan() {
+    let text = replace_once(
+        &base(),
+        "object_goal = { xyz = [0.60, 0.40, 0.48] }",
+        "object_goal = { xyz = [0.60, nan, 0.48] }",
+    );
+    check(
+        "nan_goal",
+        &text,
+        "object_goal = ",
+        23,
+        "goals.object_goal.xyz",
+        "element 1 is NaN",
+    );
+}
+
+#[test]
+fn field_of_another_kind() {
+    let text = replace_once(
+        &base(),
+        "buffer = 0.17\n",
+        "buffer = 0.17\ngoal = \"left_grasp\"\n",
+    );
+    check(
+        "wrong_field",
+        &text,
+        "goal = \"left_grasp\"",
+        8,
+        "tasks.joint_limits_left.goal",
+        "does not apply to a `joint_limits` task",
+    );
+}
+
+#[test]
+fn override_of_a_missing_element() {
+    let dir = format!(
+        "{}/configs/cooperative_course.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .args(["sim", &dir, "--set", "tasks.nope.gain=1"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr)
+        .contains("--set: tasks.nope.gain: no element named `nope`"));
+}
