@@ -27,6 +27,8 @@ pub struct Controller<const N: usize> {
     stack: Stack<Const<N>>,
     transition: ActionTransition,
     outcomes: Vec<Outcome>,
+    /// Each task's outcome the last tick it was active: its final errors.
+    last_active: Vec<Option<Outcome>>,
     tick: u64,
     action: u32,
     cooperative: bool,
@@ -54,6 +56,7 @@ where
             spec: spec.clone(),
             mission: mission.clone(),
             outcomes: vec![Outcome::default(); tasks.len()],
+            last_active: vec![None; tasks.len()],
             tasks,
             view: View::new(mission, &spec.robots),
             stack: Solver::with_params(mission.solver),
@@ -88,6 +91,9 @@ where
         for (k, (index, task)) in self.tasks.iter().enumerate() {
             let factor = self.transition.factor(*index);
             self.outcomes[k] = task.apply(&self.view, factor, &mut self.stack);
+            if self.outcomes[k].activation > 0.0 {
+                self.last_active[k] = Some(self.outcomes[k]);
+            }
         }
     }
 
@@ -206,12 +212,16 @@ where
         };
         s.header.tick = self.tick;
         for (k, (index, o)) in self.outcomes().enumerate().take(MAX_TASKS) {
+            let last = self.last_active[k];
             s.tasks[k] = TaskStatus {
                 task: index as u32,
                 reached: u8::from(o.reached),
                 activation: o.activation,
                 error: o.error,
                 angle_error: o.angle_error,
+                last_active_error: last.map_or(0.0, |l| l.error),
+                last_active_angle_error: last.map_or(0.0, |l| l.angle_error),
+                was_active: u8::from(last.is_some()),
                 ..TaskStatus::default()
             };
             s.task_count = k as u32 + 1;

@@ -14,6 +14,8 @@ pub const MAX_ROBOTS: usize = 4;
 pub const MAX_TASKS: usize = 32;
 /// Joints of every arm (Panda and Robust arm).
 pub const ARM_JOINTS: usize = 7;
+/// Actions a mission may have.
+pub const MAX_ACTIONS: usize = 16;
 
 /// Sent with every payload: which tick it belongs to and who sent it.
 #[repr(C)]
@@ -79,6 +81,12 @@ pub struct PlantState {
     pub _pad: u32,
     pub robots: [RobotState; MAX_ROBOTS],
     pub object: ObjectState,
+    /// Largest joint-limit violation so far in the run (rad; 0 when never violated).
+    pub max_joint_limit_violation_rad: f64,
+    /// Largest grasp stress so far (m).
+    pub max_stress_position_m: f64,
+    /// Largest grasp stress so far (rad).
+    pub max_stress_angle_rad: f64,
 }
 
 /// Velocity command for one robot, valid for one tick.
@@ -131,7 +139,7 @@ pub struct CoopVelocity {
 
 /// The mission phase: which action runs, which ran before, and since when.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct MissionPhase {
     pub header: Header,
     /// Index of the current action.
@@ -145,6 +153,8 @@ pub struct MissionPhase {
     /// 1 once the object has been grasped.
     pub grasped: u8,
     pub _pad: [u8; 6],
+    /// Tick at which each action started (`u64::MAX` for actions not reached yet).
+    pub action_start_ticks: [u64; MAX_ACTIONS],
 }
 
 /// One task as a controller saw it this tick.
@@ -162,6 +172,12 @@ pub struct TaskStatus {
     pub error: f64,
     /// The task's angular error where it has one (rad).
     pub angle_error: f64,
+    /// `error` and `angle_error` of the last tick the task was active (its final errors).
+    pub last_active_error: f64,
+    pub last_active_angle_error: f64,
+    /// 1 once the task has been active.
+    pub was_active: u8,
+    pub _pad2: [u8; 7],
 }
 
 /// What a controller did this tick.
@@ -177,4 +193,22 @@ pub struct ControllerStatus {
     pub task_count: u32,
     pub _pad: u32,
     pub tasks: [TaskStatus; MAX_TASKS],
+}
+
+impl Default for MissionPhase {
+    /// The first action, from tick 0.
+    fn default() -> Self {
+        let mut action_start_ticks = [u64::MAX; MAX_ACTIONS];
+        action_start_ticks[0] = 0;
+        Self {
+            header: Header::default(),
+            action: 0,
+            previous: 0,
+            switch_tick: 0,
+            completed: 0,
+            grasped: 0,
+            _pad: [0; 6],
+            action_start_ticks,
+        }
+    }
 }

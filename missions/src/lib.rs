@@ -10,6 +10,7 @@ mod error;
 mod mission;
 mod overrides;
 pub mod phase;
+pub mod summary;
 pub mod tasks;
 pub mod view;
 
@@ -19,5 +20,6 @@ pub use mission::{
     Robot, RobotModel, TaskKind, World,
 };
 pub use overrides::apply_overrides;
+pub use summary::Summary;
 pub use tasks::{Kind, Outcome, Task, Twist};
 pub use view::View;

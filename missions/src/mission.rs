@@ -473,6 +473,13 @@ fn compile(raw: RawConfig, src: Source) -> Result<Mission, ConfigError> {
     if raw.actions.is_empty() {
         return Err(src.error(0..0, "actions", "a mission needs at least one action"));
     }
+    if raw.actions.len() > tandem_messages::MAX_ACTIONS {
+        return Err(src.error(
+            0..0,
+            "actions",
+            format!("at most {} actions", tandem_messages::MAX_ACTIONS),
+        ));
+    }
     let task_index = |name: &Spanned<String>, key: &str| -> Result<usize, ConfigError> {
         tasks
             .iter()
@@ -577,7 +584,7 @@ fn compile(raw: RawConfig, src: Source) -> Result<Mission, ConfigError> {
         },
     };
 
-    Ok(Mission {
+    let mission = Mission {
         name: m.name.clone(),
         file: src.name.to_string(),
         control: m.control,
@@ -591,7 +598,22 @@ fn compile(raw: RawConfig, src: Source) -> Result<Mission, ConfigError> {
         tasks,
         actions,
         coordination,
-    })
+    };
+    for c in mission.controllers() {
+        if c.tasks.len() > tandem_messages::MAX_TASKS {
+            return Err(src.error(
+                0..0,
+                "tasks",
+                format!(
+                    "controller `{}` has {} tasks; at most {}",
+                    c.name,
+                    c.tasks.len(),
+                    tandem_messages::MAX_TASKS
+                ),
+            ));
+        }
+    }
+    Ok(mission)
 }
 
 fn compile_task(

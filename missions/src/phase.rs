@@ -72,6 +72,7 @@ impl Sequencer {
         self.phase.previous = self.phase.action;
         self.phase.action += 1;
         self.phase.switch_tick = tick + 1;
+        self.phase.action_start_ticks[action + 1] = tick + 1;
         if self.grasp[action + 1] {
             self.phase.grasped = 1;
         }

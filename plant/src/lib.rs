@@ -62,13 +62,30 @@ impl Plant {
         if let Some(o) = &mission.world.object {
             set_object_pose(&mut state.object, &o.pose);
         }
-        Self {
+        let mut plant = Self {
             models: mission.robots.iter().map(|r| r.model).collect(),
             dt: mission.dt,
             seabed_z: mission.world.seabed_z,
             state,
             tool_to_object: vec![None; mission.robots.len()],
             faults: Vec::with_capacity(2 * mission.robots.len()),
+        };
+        plant.track_limits();
+        plant
+    }
+
+    /// Keeps the run's largest joint-limit violation in the state.
+    fn track_limits(&mut self) {
+        let s = &mut self.state;
+        for (i, model) in self.models.iter().enumerate() {
+            let (qmin, qmax) = model.joint_limits();
+            for j in 0..7 {
+                let q = s.robots[i].q[j];
+                s.max_joint_limit_violation_rad = s
+                    .max_joint_limit_violation_rad
+                    .max(qmin[j] - q)
+                    .max(q - qmax[j]);
+            }
         }
     }
 
@@ -167,6 +184,7 @@ impl Plant {
         self.state.header.tick = tick + 1;
         self.state.time_s = (tick + 1) as f64 * self.dt;
         self.update_object();
+        self.track_limits();
     }
 
     /// Object pose (implied by the first grasping robot) and grasp stress (largest gap
@@ -195,6 +213,8 @@ impl Plant {
         }
         self.state.object.stress_position_m = dist;
         self.state.object.stress_angle_rad = angle;
+        self.state.max_stress_position_m = self.state.max_stress_position_m.max(dist);
+        self.state.max_stress_angle_rad = self.state.max_stress_angle_rad.max(angle);
     }
 
     /// Robot `i`'s state.

@@ -1,0 +1,129 @@
+//! The result of a run, computed from the last messages alone, so that the in-process
+//! simulation and the distributed stack report it the same way.
+
+use serde::Serialize;
+use tandem_messages::{ControllerStatus, MissionPhase, PlantState};
+
+use crate::mission::{Mission, TaskKind};
+
+/// One action of the run, as it happened.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct ActionRecord {
+    pub name: String,
+    pub start_s: f64,
+}
+
+/// Final errors of one robot: those of its tool tasks in the latest action that has them.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct RobotFinal {
+    pub robot: String,
+    pub task: Option<String>,
+    pub tool_position_error_m: Option<f64>,
+    pub tool_orientation_error_rad: Option<f64>,
+}
+
+/// Final errors of the run.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Final {
+    pub robots: Vec<RobotFinal>,
+    /// Distance of the object to the goal of the latest object-motion task.
+    pub object_position_error_m: Option<f64>,
+}
+
+/// Largest grasp stress seen.
+#[derive(Clone, Copy, Debug, Default, Serialize, PartialEq)]
+pub struct GraspStress {
+    pub max_position_m: f64,
+    pub max_angle_rad: f64,
+}
+
+/// The summary of a run (`tandem sim --summary-json`, `summary.json` of a launch).
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Summary {
+    pub mission: String,
+    pub completed: bool,
+    pub sim_time_s: f64,
+    pub ticks: u64,
+    pub actions: Vec<ActionRecord>,
+    #[serde(rename = "final")]
+    pub final_: Final,
+    pub max_joint_limit_violation_rad: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub grasp_stress: Option<GraspStress>,
+}
+
+impl Summary {
+    /// The summary from the plant's last state, the last phase and each controller's last
+    /// status (any order).
+    pub fn from_messages(
+        mission: &Mission,
+        state: &PlantState,
+        phase: &MissionPhase,
+        statuses: &[ControllerStatus],
+    ) -> Self {
+        let m = mission;
+        let task_status = |t: usize| {
+            statuses
+                .iter()
+                .flat_map(|s| s.tasks[..s.task_count as usize].iter())
+                .find(|x| x.task as usize == t && x.was_active != 0)
+        };
+        // The task of the latest action that has one matching `pred`.
+        let latest = |pred: &dyn Fn(&crate::Task) -> bool| -> Option<usize> {
+            m.actions.iter().rev().find_map(|a| {
+                (0..m.tasks.len()).find(|&t| a.tasks.contains(t) && pred(&m.tasks[t]))
+            })
+        };
+        let robots = m
+            .robots
+            .iter()
+            .enumerate()
+            .map(|(r, robot)| {
+                let of = |kinds: [TaskKind; 2]| {
+                    latest(&|t| t.robot == r && kinds.contains(&t.kind_name))
+                };
+                let position = of([TaskKind::ToolPose, TaskKind::ToolPosition]);
+                let orientation = of([TaskKind::ToolPose, TaskKind::ToolOrientation]);
+                RobotFinal {
+                    robot: robot.name.clone(),
+                    task: position.or(orientation).map(|t| m.tasks[t].name.clone()),
+                    tool_position_error_m: position
+                        .and_then(task_status)
+                        .map(|s| s.last_active_error),
+                    tool_orientation_error_rad: orientation
+                        .and_then(task_status)
+                        .map(|s| s.last_active_angle_error),
+                }
+            })
+            .collect();
+        let object_task = latest(&|t| t.kind_name == TaskKind::ObjectMotion);
+        let actions = m
+            .actions
+            .iter()
+            .zip(phase.action_start_ticks.iter())
+            .filter(|(_, &start)| start != u64::MAX)
+            .map(|(a, &start)| ActionRecord {
+                name: a.name.clone(),
+                start_s: start as f64 * m.dt,
+            })
+            .collect();
+        Summary {
+            mission: m.name.clone(),
+            completed: phase.completed != 0,
+            sim_time_s: state.time_s,
+            ticks: state.header.tick,
+            actions,
+            final_: Final {
+                robots,
+                object_position_error_m: object_task
+                    .and_then(task_status)
+                    .map(|s| s.last_active_error),
+            },
+            max_joint_limit_violation_rad: state.max_joint_limit_violation_rad.max(0.0),
+            grasp_stress: m.actions.iter().any(|a| a.grasp).then_some(GraspStress {
+                max_position_m: state.max_stress_position_m,
+                max_angle_rad: state.max_stress_angle_rad,
+            }),
+        }
+    }
+}
