@@ -25,6 +25,17 @@ enum Command {
     Solve(cmd::solve::Args),
     /// Run a mission in one process, deterministically, as fast as possible.
     Sim(cmd::sim::Args),
+    /// Run a mission as separate processes (plant, controllers, coordinator, logger) under
+    /// a supervisor: the main job.
+    Launch(tandem_supervisor::Args),
+    /// The plant process (normally started by `launch`).
+    Plant(tandem_plant::process::Args),
+    /// A controller process (normally started by `launch`).
+    Controller(tandem_controller::process::Args),
+    /// The coordinator process (normally started by `launch`).
+    Coordinator(tandem_coordinator::process::Args),
+    /// The logger process (normally started by `launch`).
+    Logger(tandem_logger::process::Args),
 }
 
 fn main() -> ExitCode {
@@ -33,6 +44,11 @@ fn main() -> ExitCode {
         Command::Kin(args) => cmd::kin::run(args),
         Command::Solve(args) => cmd::solve::run(args),
         Command::Sim(args) => cmd::sim::run(args),
+        Command::Launch(args) => tandem_supervisor::run(args),
+        Command::Plant(args) => tandem_plant::process::run(args),
+        Command::Controller(args) => tandem_controller::process::run(args),
+        Command::Coordinator(args) => tandem_coordinator::process::run(args),
+        Command::Logger(args) => tandem_logger::process::run(args),
     };
     match result {
         Ok(code) => code,

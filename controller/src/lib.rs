@@ -5,6 +5,8 @@
 //! [`Controller::requests`] to the coordinator, and [`Controller::second_pass`] with its
 //! answer. The in-process simulation and the controller process call exactly these.
 
+pub mod process;
+
 use nalgebra::{Const, SMatrix, SVector};
 use tandem_messages::{
     Command, ControllerStatus, CoopRequest, CoopVelocity, MissionPhase, PlantState, TaskStatus,
@@ -207,6 +209,7 @@ where
     /// This tick's status message.
     pub fn status(&self) -> ControllerStatus {
         let mut s = ControllerStatus {
+            controller: self.spec.index as u32,
             action: self.action,
             ..ControllerStatus::default()
         };

@@ -19,6 +19,8 @@
 //! The two-arm path ([`cooperate_pair`]) uses fixed-size matrices only and never touches the
 //! heap; the general `N > 2` path of [`cooperate`] uses dynamic matrices and allocates.
 
+pub mod process;
+
 pub use tandem_missions::tasks::{object_projector, PROJECTOR_EPS};
 
 use nalgebra::{

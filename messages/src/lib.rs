@@ -7,6 +7,16 @@
 //!
 //! Conventions: twists `[w; v]`; poses as position (m) plus unit quaternion `[x, y, z, w]`;
 //! vehicle pose `eta = [x, y, z, roll, pitch, yaw]`.
+//!
+//! [`bus`] opens the iceoryx2 services (one place, one set of limits); `docs/ABI.md` lists
+//! every service, type name and layout for third-party clients.
+
+pub mod bus;
+pub mod process;
+
+use iceoryx2::prelude::ZeroCopySend;
+use schemars::JsonSchema;
+use serde::Serialize;
 
 /// Robots a mission may have.
 pub const MAX_ROBOTS: usize = 4;
@@ -19,7 +29,8 @@ pub const MAX_ACTIONS: usize = 16;
 
 /// Sent with every payload: which tick it belongs to and who sent it.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend, Serialize, JsonSchema)]
+#[type_name("tandem.Header.v1")]
 pub struct Header {
     /// Control tick the payload belongs to.
     pub tick: u64,
@@ -33,7 +44,8 @@ pub struct Header {
 
 /// State of one robot, as measured by the plant.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
+#[type_name("tandem.RobotState.v1")]
 pub struct RobotState {
     /// Joint positions (rad).
     pub q: [f64; ARM_JOINTS],
@@ -49,15 +61,18 @@ pub struct RobotState {
     pub held: u8,
     /// 1 when the robot has a vehicle.
     pub has_vehicle: u8,
+    #[serde(skip)]
     pub _pad: [u8; 6],
 }
 
 /// The carried object.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
+#[type_name("tandem.ObjectState.v1")]
 pub struct ObjectState {
     /// 1 once grasped.
     pub attached: u8,
+    #[serde(skip)]
     pub _pad: [u8; 7],
     /// Object centre (m, world).
     pub position: [f64; 3],
@@ -71,14 +86,18 @@ pub struct ObjectState {
 
 /// Everything the plant measures, once per tick.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
+#[type_name("tandem.PlantState.v1")]
 pub struct PlantState {
     pub header: Header,
     /// Simulated time (s) = tick * dt.
     pub time_s: f64,
     /// Robots in use (the first `robot_count` entries of `robots`).
     pub robot_count: u32,
-    pub _pad: u32,
+    /// 1 in the plant's last state of the run (mission completed, time up, or stopped).
+    pub finished: u8,
+    #[serde(skip)]
+    pub _pad: [u8; 3],
     pub robots: [RobotState; MAX_ROBOTS],
     pub object: ObjectState,
     /// Largest joint-limit violation so far in the run (rad; 0 when never violated).
@@ -91,11 +110,13 @@ pub struct PlantState {
 
 /// Velocity command for one robot, valid for one tick.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
+#[type_name("tandem.Command.v1")]
 pub struct Command {
     pub header: Header,
     /// Index of the robot in the mission.
     pub robot: u32,
+    #[serde(skip)]
     pub _pad: u32,
     /// Joint velocities (rad/s).
     pub qdot: [f64; ARM_JOINTS],
@@ -105,10 +126,12 @@ pub struct Command {
 
 /// An arm's wish in a cooperative phase, after its first task-priority pass.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
+#[type_name("tandem.CoopRequest.v1")]
 pub struct CoopRequest {
     pub header: Header,
     pub robot: u32,
+    #[serde(skip)]
     pub _pad: u32,
     /// Object twist the arm would produce alone, `J_o qdot_nc`.
     pub xdot_nc: [f64; 6],
@@ -123,7 +146,8 @@ pub struct CoopRequest {
 
 /// The coordinator's answer: one feasible object twist per robot.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
+#[type_name("tandem.CoopVelocity.v1")]
 pub struct CoopVelocity {
     pub header: Header,
     /// Feasible cooperative object twist per robot index.
@@ -134,12 +158,14 @@ pub struct CoopVelocity {
     pub xhat: [f64; 6],
     /// 1 when every expected request arrived; 0 means "hold the object still".
     pub valid: u8,
+    #[serde(skip)]
     pub _pad: [u8; 7],
 }
 
 /// The mission phase: which action runs, which ran before, and since when.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ZeroCopySend, Serialize, JsonSchema)]
+#[type_name("tandem.MissionPhase.v1")]
 pub struct MissionPhase {
     pub header: Header,
     /// Index of the current action.
@@ -152,6 +178,7 @@ pub struct MissionPhase {
     pub completed: u8,
     /// 1 once the object has been grasped.
     pub grasped: u8,
+    #[serde(skip)]
     pub _pad: [u8; 6],
     /// Tick at which each action started (`u64::MAX` for actions not reached yet).
     pub action_start_ticks: [u64; MAX_ACTIONS],
@@ -159,12 +186,14 @@ pub struct MissionPhase {
 
 /// One task as a controller saw it this tick.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
+#[type_name("tandem.TaskStatus.v1")]
 pub struct TaskStatus {
     /// Index in the mission's unified task list.
     pub task: u32,
     /// 1 when the task's goal condition holds (see the task kind).
     pub reached: u8,
+    #[serde(skip)]
     pub _pad: [u8; 3],
     /// Largest diagonal entry of the task's activation, transition factor included.
     pub activation: f64,
@@ -177,12 +206,14 @@ pub struct TaskStatus {
     pub last_active_angle_error: f64,
     /// 1 once the task has been active.
     pub was_active: u8,
+    #[serde(skip)]
     pub _pad2: [u8; 7],
 }
 
 /// What a controller did this tick.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
+#[type_name("tandem.ControllerStatus.v1")]
 pub struct ControllerStatus {
     pub header: Header,
     /// Index of the controller in the mission.
@@ -191,6 +222,7 @@ pub struct ControllerStatus {
     pub action: u32,
     /// Tasks reported (the first `task_count` entries of `tasks`).
     pub task_count: u32,
+    #[serde(skip)]
     pub _pad: u32,
     pub tasks: [TaskStatus; MAX_TASKS],
 }
@@ -212,3 +244,139 @@ impl Default for MissionPhase {
         }
     }
 }
+
+/// What happened to a process (supervisor) or a command (plant).
+#[repr(u32)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, JsonSchema)]
+pub enum EventKind {
+    /// A process created its ports and is ready.
+    Ready = 1,
+    Started = 2,
+    Exited = 3,
+    Restarted = 4,
+    /// The supervisor gave up on a crash-looping process.
+    GaveUp = 5,
+    /// The plant held a robot or changed a command (see the text).
+    Fault = 6,
+    /// The run is stopping.
+    Shutdown = 7,
+    /// Any other line worth keeping.
+    Info = 8,
+}
+
+/// Text of a [`ProcessEvent`] (UTF-8, zero-padded).
+pub const EVENT_TEXT: usize = 160;
+
+/// A process or fault event, for the log and the supervisor.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ZeroCopySend, Serialize, JsonSchema)]
+#[type_name("tandem.ProcessEvent.v1")]
+pub struct ProcessEvent {
+    pub header: Header,
+    /// One of [`EventKind`] as a number.
+    pub kind: u32,
+    /// OS process id, where it applies.
+    pub pid: u32,
+    /// Exit code, or the robot index for a fault.
+    pub code: i32,
+    #[serde(skip)]
+    pub _pad: u32,
+    /// Who: `plant`, `controller.left`, `supervisor`, ...
+    #[serde(serialize_with = "as_text")]
+    #[schemars(with = "String")]
+    pub process: [u8; 32],
+    #[serde(serialize_with = "as_text")]
+    #[schemars(with = "String")]
+    pub text: [u8; EVENT_TEXT],
+}
+
+impl ProcessEvent {
+    /// An event with its strings (truncated to fit).
+    pub fn new(kind: EventKind, process: &str, text: &str) -> Self {
+        let mut e = Self {
+            header: Header::default(),
+            kind: kind as u32,
+            pid: 0,
+            code: 0,
+            _pad: 0,
+            process: [0; 32],
+            text: [0; EVENT_TEXT],
+        };
+        copy_text(&mut e.process, process);
+        copy_text(&mut e.text, text);
+        e
+    }
+
+    /// The process name.
+    pub fn process_name(&self) -> &str {
+        text_of(&self.process)
+    }
+
+    /// The text.
+    pub fn text(&self) -> &str {
+        text_of(&self.text)
+    }
+}
+
+fn copy_text(dst: &mut [u8], src: &str) {
+    let mut n = src.len().min(dst.len());
+    while !src.is_char_boundary(n) {
+        n -= 1;
+    }
+    dst[..n].copy_from_slice(&src.as_bytes()[..n]);
+}
+
+fn text_of(bytes: &[u8]) -> &str {
+    let end = bytes.iter().position(|&b| b == 0).unwrap_or(bytes.len());
+    std::str::from_utf8(&bytes[..end]).unwrap_or("")
+}
+
+fn as_text<S: serde::Serializer, const N: usize>(bytes: &[u8; N], s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(text_of(bytes))
+}
+
+/// Timing of a real-time run, measured by the plant (published when it stops).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
+#[type_name("tandem.PlantTiming.v1")]
+pub struct PlantTiming {
+    pub header: Header,
+    /// Ticks measured.
+    pub ticks: u64,
+    /// Tick lateness behind its absolute deadline (us): p50, p99, max.
+    pub lateness_us: [f64; 3],
+    /// Ticks whose step started more than one period late.
+    pub deadline_misses: u64,
+    /// Longest run of consecutive misses.
+    pub longest_miss_run: u64,
+    /// Per robot: state publish to command receipt (us): p50, p99, max.
+    pub latency_us: [[f64; 3]; MAX_ROBOTS],
+    /// Per robot: commands that arrived after the plant had stepped on (stale).
+    pub late_commands: [u64; MAX_ROBOTS],
+}
+
+/// Every payload carries a [`Header`].
+pub trait Payload: ZeroCopySend + Copy + std::fmt::Debug + 'static {
+    fn header(&self) -> &Header;
+    fn header_mut(&mut self) -> &mut Header;
+}
+
+macro_rules! payloads {
+    ($($t:ty),*) => {$(
+        impl Payload for $t {
+            fn header(&self) -> &Header { &self.header }
+            fn header_mut(&mut self) -> &mut Header { &mut self.header }
+        }
+    )*};
+}
+
+payloads!(
+    PlantState,
+    Command,
+    CoopRequest,
+    CoopVelocity,
+    MissionPhase,
+    ControllerStatus,
+    ProcessEvent,
+    PlantTiming
+);

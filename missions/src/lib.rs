@@ -17,7 +17,7 @@ pub mod view;
 pub use error::ConfigError;
 pub use mission::{
     Action, Condition, Control, ControllerSpec, Coordination, Mission, ModelName, ObjectSpec,
-    Robot, RobotModel, TaskKind, World,
+    Processes, Robot, RobotModel, TaskKind, World,
 };
 pub use overrides::apply_overrides;
 pub use summary::Summary;

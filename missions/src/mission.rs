@@ -118,6 +118,8 @@ pub struct Coordination {
 /// A controller: the robots it commands, in order, and the tasks of those robots.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ControllerSpec {
+    /// Position among the mission's controllers.
+    pub index: usize,
     /// `central`, or the robot's name.
     pub name: String,
     pub robots: Vec<usize>,
@@ -197,12 +199,14 @@ impl Mission {
         };
         groups
             .into_iter()
-            .map(|(name, robots)| {
+            .enumerate()
+            .map(|(index, (name, robots))| {
                 let tasks = (0..self.tasks.len())
                     .filter(|&t| self.tasks[t].robots().iter().all(|r| robots.contains(r)))
                     .collect();
                 let dof = robots.iter().map(|&r| self.robots[r].model.dof()).sum();
                 ControllerSpec {
+                    index,
                     name,
                     robots,
                     tasks,
@@ -915,4 +919,60 @@ fn compile_task(
         robot,
         kind: kind_spec,
     })
+}
+
+/// The processes of a distributed run of a mission, by name.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Processes {
+    /// `controller.<name>` for every controller.
+    pub controllers: Vec<String>,
+    /// Whether a coordinator runs (per-robot control: it also owns the mission phase).
+    pub coordinator: bool,
+}
+
+impl Processes {
+    /// Processes that are woken by events (everyone but the logger and the supervisor).
+    pub fn woken(&self) -> Vec<String> {
+        let mut all = vec!["plant".to_string()];
+        all.extend(self.controllers.iter().cloned());
+        if self.coordinator {
+            all.push("coordinator".into());
+        }
+        all
+    }
+
+    /// Who consumes the phase owner's phase: every controller and the plant.
+    pub fn phase_consumers(&self) -> Vec<String> {
+        let mut all = self.controllers.clone();
+        all.push("plant".into());
+        all
+    }
+
+    /// Who consumes controller statuses (the phase owner, if it is not the controller).
+    pub fn status_consumers(&self) -> Vec<String> {
+        if self.coordinator {
+            vec!["coordinator".into()]
+        } else {
+            Vec::new()
+        }
+    }
+
+    /// Who consumes cooperation requests.
+    pub fn request_consumers(&self) -> Vec<String> {
+        self.status_consumers()
+    }
+}
+
+impl Mission {
+    /// The processes of a distributed run.
+    pub fn processes(&self) -> Processes {
+        Processes {
+            controllers: self
+                .controllers()
+                .iter()
+                .map(|c| format!("controller.{}", c.name))
+                .collect(),
+            coordinator: self.control == Control::PerRobot,
+        }
+    }
 }

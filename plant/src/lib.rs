@@ -3,6 +3,8 @@
 //!
 //! The in-process simulation and the plant process call [`Plant::step`] alike.
 
+pub mod process;
+
 use nalgebra::{Isometry3, SVector, Vector3};
 use tandem_messages::{Command, MissionPhase, PlantState, RobotState};
 use tandem_missions::view::{robot_kinematics, set_object_pose};

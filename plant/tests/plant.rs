@@ -111,7 +111,10 @@ fn the_vehicle_integrates_and_its_altitude_follows_the_flat_seabed() {
     let z0 = plant.robot(0).vehicle[2];
     assert_eq!(plant.robot(0).altitude, z0 - m.world.seabed_z);
     // Down along the vehicle z.
-    let cmd = Command { vehicle: [0.0, 0.0, -1.0, 0.0, 0.0, 0.0], ..Command::default() };
+    let cmd = Command {
+        vehicle: [0.0, 0.0, -1.0, 0.0, 0.0, 0.0],
+        ..Command::default()
+    };
     plant.step(&[Some(cmd)]);
     let r = plant.robot(0);
     assert!(r.vehicle[2] < z0);

@@ -13,7 +13,9 @@ pub struct InputError(pub String);
 
 /// Exit 2 for input errors, 1 for anything else.
 pub fn exit_code_of(err: &anyhow::Error) -> ExitCode {
-    if err.downcast_ref::<InputError>().is_some() {
+    if err.downcast_ref::<InputError>().is_some()
+        || err.downcast_ref::<tandem_missions::ConfigError>().is_some()
+    {
         ExitCode::from(2)
     } else {
         ExitCode::from(1)

@@ -1,0 +1,171 @@
+//! The controller process: waits for the plant state and the mission phase of a tick, runs
+//! its hierarchy (two passes around the coordinator in cooperative actions), and publishes
+//! the commands and its status. The sole controller of a central mission also owns the
+//! mission phase.
+
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use tandem_messages::bus::{
+    Bus, COMMAND, COOP_REQUEST, COOP_VELOCITY, EVENTS, PHASE, PLANT_STATE, STATUS,
+};
+use tandem_messages::process::{stop_flag, stopping, Mode, RunArgs};
+use tandem_messages::{
+    Command, CoopRequest, CoopVelocity, EventKind, MissionPhase, PlantState, ProcessEvent,
+};
+use tandem_missions::phase::Sequencer;
+use tandem_missions::{Mission, Outcome};
+
+use crate::AnyController;
+
+/// `tandem controller`.
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    pub run: RunArgs,
+    /// The robot this controller commands, or `central` for the one controller of a
+    /// central mission.
+    #[arg(long)]
+    pub robot: String,
+    /// Real time: give up waiting for the coordinator after this many periods (then hold
+    /// the object still).
+    #[arg(long, default_value_t = 3)]
+    pub coop_wait_ticks: u64,
+}
+
+pub fn run(args: Args) -> Result<ExitCode> {
+    let mission = Mission::load(&args.run.config, &args.run.overrides)?;
+    let Some(spec) = mission
+        .controllers()
+        .into_iter()
+        .find(|c| c.name == args.robot)
+    else {
+        bail!(
+            "no controller `{}` in {} (controllers: {})",
+            args.robot,
+            mission.file,
+            mission
+                .controllers()
+                .iter()
+                .map(|c| c.name.clone())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    };
+    let name = format!("controller.{}", spec.name);
+    let processes = mission.processes();
+    let owns_phase = !processes.coordinator;
+    let bus =
+        Bus::join(&args.run.run(), &name).with_context(|| format!("{name}: joining the run"))?;
+    let states = bus.inbox(&PLANT_STATE)?;
+    let phases = bus.inbox(&PHASE)?;
+    let coop_in = bus.inbox(&COOP_VELOCITY)?;
+    let wake = bus.wake()?;
+    let mut command_out = bus.outbox(&COMMAND, &["plant".to_string()])?;
+    let mut request_out = bus.outbox(&COOP_REQUEST, &processes.request_consumers())?;
+    let mut status_out = bus.outbox(&STATUS, &processes.status_consumers())?;
+    let mut phase_out = if owns_phase {
+        Some(bus.outbox(&PHASE, &processes.phase_consumers())?)
+    } else {
+        None
+    };
+    let mut events = bus.outbox(&EVENTS, &[])?;
+    let stop = stop_flag()?;
+
+    let mut controller = AnyController::new(&mission, &spec).map_err(anyhow::Error::msg)?;
+    let mut sequencer = owns_phase.then(|| Sequencer::new(&mission));
+    if let (Some(seq), Some(out)) = (&sequencer, &mut phase_out) {
+        out.send(*seq.phase())?;
+    }
+    let realtime = args.run.mode == Mode::Realtime;
+    let coop_wait = Duration::from_secs_f64(args.coop_wait_ticks as f64 / mission.rate_hz);
+    let mut outcomes = vec![Outcome::default(); mission.tasks.len()];
+    let mut requests: Vec<CoopRequest> = Vec::with_capacity(spec.robots.len());
+    let mut commands: Vec<Command> = Vec::with_capacity(spec.robots.len());
+    let mut state: Option<PlantState> = None;
+    let mut phase: Option<MissionPhase> = None;
+    let mut done_tick: Option<u64> = None;
+    events.send(ProcessEvent::new(EventKind::Ready, &name, "ready"))?;
+
+    while !stopping(&stop) {
+        if !wake.wait(Duration::from_millis(50))? {
+            if let Some(out) = &phase_out {
+                out.refresh()?;
+            }
+        }
+        states.drain(|s| state = Some(*s))?;
+        phases.drain(|p| {
+            // Lockstep: the phase of the state's tick; real time: the newest.
+            if phase.is_none_or(|old| p.header.tick >= old.header.tick) {
+                phase = Some(*p);
+            }
+        })?;
+        let (Some(s), Some(mut ph)) = (state, phase) else {
+            continue;
+        };
+        let k = s.header.tick;
+        if s.finished != 0 || done_tick == Some(k) {
+            continue;
+        }
+        if !realtime && ph.header.tick != k {
+            continue; // lockstep: the phase of this tick is on its way
+        }
+        if ph.completed != 0 {
+            continue;
+        }
+        ph.header.tick = k;
+        controller.observe(&s, &ph);
+        controller.solve();
+        if controller.cooperative() {
+            controller.requests(&mut requests);
+            for r in &requests {
+                request_out.send(*r)?;
+            }
+            let coop = wait_coop(&coop_in, &wake, k, realtime, coop_wait, &stop)?;
+            controller.second_pass(&coop);
+        }
+        controller.commands(&mut commands);
+        for c in &commands {
+            command_out.send(*c)?;
+        }
+        status_out.send(controller.status())?;
+        if let (Some(seq), Some(out)) = (&mut sequencer, &mut phase_out) {
+            controller.for_each_outcome(|i, o| outcomes[i] = *o);
+            seq.observe(k, &outcomes);
+            let mut next = *seq.phase();
+            next.header.tick = k + 1;
+            out.send(next)?;
+        }
+        done_tick = Some(k);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The coordinator's answer for tick `k`. Lockstep waits as long as it takes; real time
+/// gives up after `limit` and returns an invalid answer (hold the object still).
+fn wait_coop(
+    coop_in: &tandem_messages::bus::Inbox<CoopVelocity>,
+    wake: &tandem_messages::bus::Wake,
+    k: u64,
+    realtime: bool,
+    limit: Duration,
+    stop: &std::sync::atomic::AtomicBool,
+) -> Result<CoopVelocity> {
+    let started = Instant::now();
+    loop {
+        let mut found = None;
+        coop_in.drain(|c| {
+            if c.header.tick == k {
+                found = Some(*c);
+            }
+        })?;
+        if let Some(c) = found {
+            return Ok(c);
+        }
+        if stopping(stop) || (realtime && started.elapsed() > limit) {
+            return Ok(CoopVelocity::default());
+        }
+        wake.wait(Duration::from_millis(20))?;
+    }
+}

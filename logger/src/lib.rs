@@ -1,0 +1,362 @@
+//! MCAP recording of a run: one channel per topic (JSON Schema + JSON, so Foxglove can plot
+//! every field), `foxglove.FrameTransforms` for bases, vehicle, tools and object (its 3D
+//! panel), and `foxglove.Log` for process and fault events. Chunked, zstd-compressed, and
+//! flushed at least every 100 ms so that a killed logger loses at most that.
+//!
+//! The logger process and `tandem sim --record` write the same channels through
+//! [`Recorder`]. Log time is the simulated time of the message's tick.
+
+pub mod process;
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use mcap::records::MessageHeader;
+use mcap::{Compression, WriteOptions, Writer};
+use nalgebra::{Isometry3, SVector};
+use serde::Serialize;
+use serde_json::json;
+use tandem_messages::{
+    Command, ControllerStatus, CoopRequest, CoopVelocity, EventKind, Header, MissionPhase,
+    PlantState, PlantTiming, ProcessEvent,
+};
+use tandem_missions::view::object_pose;
+use tandem_missions::{Mission, RobotModel};
+use tandem_robots::uvms::VehiclePose;
+
+/// At most this much recording is lost when the logger dies.
+pub const FLUSH_INTERVAL: Duration = Duration::from_millis(100);
+
+const FRAME_TRANSFORMS_SCHEMA: &str = r#"{
+  "title": "foxglove.FrameTransforms",
+  "description": "An array of FrameTransform messages",
+  "type": "object",
+  "properties": {
+    "transforms": {
+      "type": "array",
+      "items": {
+        "title": "foxglove.FrameTransform",
+        "type": "object",
+        "properties": {
+          "timestamp": {"type": "object", "title": "time", "properties": {"sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999}}},
+          "parent_frame_id": {"type": "string"},
+          "child_frame_id": {"type": "string"},
+          "translation": {"title": "foxglove.Vector3", "type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}}},
+          "rotation": {"title": "foxglove.Quaternion", "type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}, "w": {"type": "number"}}}
+        }
+      }
+    }
+  }
+}"#;
+
+const LOG_SCHEMA: &str = r#"{
+  "title": "foxglove.Log",
+  "description": "A log message",
+  "type": "object",
+  "properties": {
+    "timestamp": {"type": "object", "title": "time", "properties": {"sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999}}},
+    "level": {"title": "foxglove.LogLevel", "description": "0 unknown, 1 debug, 2 info, 3 warning, 4 error, 5 fatal", "oneOf": [{"const": 0}, {"const": 1}, {"const": 2}, {"const": 3}, {"const": 4}, {"const": 5}]},
+    "message": {"type": "string"},
+    "name": {"type": "string"},
+    "file": {"type": "string"},
+    "line": {"type": "integer", "minimum": 0}
+  }
+}"#;
+
+/// Topic names of the recording (one place).
+pub mod topics {
+    pub const STATE: &str = "/plant/state";
+    pub const PHASE: &str = "/mission/phase";
+    pub const COOP_VELOCITY: &str = "/coop/velocity";
+    pub const TIMING: &str = "/plant/timing";
+    pub const EVENTS: &str = "/events";
+    pub const TF: &str = "/tf";
+    pub fn command(robot: &str) -> String {
+        format!("/command/{robot}")
+    }
+    pub fn request(robot: &str) -> String {
+        format!("/coop/request/{robot}")
+    }
+    pub fn status(controller: &str) -> String {
+        format!("/controller/{controller}/status")
+    }
+}
+
+struct Channel {
+    id: u16,
+    seq: u32,
+}
+
+/// Writes one run to an MCAP file.
+pub struct Recorder {
+    writer: Writer<BufWriter<File>>,
+    channels: BTreeMap<String, Channel>,
+    dt: f64,
+    robots: Vec<(String, RobotModel)>,
+    controllers: Vec<String>,
+    has_object: bool,
+    last_flush: Instant,
+    messages: u64,
+}
+
+fn time_of(ns: u64) -> serde_json::Value {
+    json!({ "sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000 })
+}
+
+fn transform(ns: u64, parent: &str, child: &str, pose: &Isometry3<f64>) -> serde_json::Value {
+    let t = pose.translation.vector;
+    let q = pose.rotation.coords;
+    json!({
+        "timestamp": time_of(ns),
+        "parent_frame_id": parent,
+        "child_frame_id": child,
+        "translation": { "x": t.x, "y": t.y, "z": t.z },
+        "rotation": { "x": q[0], "y": q[1], "z": q[2], "w": q[3] },
+    })
+}
+
+impl Recorder {
+    /// Creates `path` with every channel of `mission`'s run.
+    pub fn create(path: &Path, mission: &Mission) -> Result<Self> {
+        let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
+        let writer = WriteOptions::new()
+            .compression(Some(Compression::Zstd))
+            .compression_threads(0) // small chunks: one thread is faster
+            .create(BufWriter::new(file))?;
+        let mut r = Self {
+            writer,
+            channels: BTreeMap::new(),
+            dt: mission.dt,
+            robots: mission
+                .robots
+                .iter()
+                .map(|r| (r.name.clone(), r.model))
+                .collect(),
+            controllers: mission
+                .controllers()
+                .iter()
+                .map(|c| c.name.clone())
+                .collect(),
+            has_object: mission.world.object.is_some(),
+            last_flush: Instant::now(),
+            messages: 0,
+        };
+        r.channel::<PlantState>(topics::STATE)?;
+        r.channel::<MissionPhase>(topics::PHASE)?;
+        r.channel::<CoopVelocity>(topics::COOP_VELOCITY)?;
+        r.channel::<PlantTiming>(topics::TIMING)?;
+        for (name, _) in r.robots.clone() {
+            r.channel::<Command>(&topics::command(&name))?;
+            r.channel::<CoopRequest>(&topics::request(&name))?;
+        }
+        for c in r.controllers.clone() {
+            r.channel::<ControllerStatus>(&topics::status(&c))?;
+        }
+        r.raw_channel(
+            topics::TF,
+            "foxglove.FrameTransforms",
+            FRAME_TRANSFORMS_SCHEMA,
+        )?;
+        r.raw_channel(topics::EVENTS, "foxglove.Log", LOG_SCHEMA)?;
+        // Schemas and channels live in the first chunk: close it now so that even an early
+        // death leaves a readable file.
+        r.writer.flush()?;
+        Ok(r)
+    }
+
+    fn channel<T: schemars::JsonSchema>(&mut self, topic: &str) -> Result<()> {
+        let schema = schemars::schema_for!(T);
+        let name = format!(
+            "tandem.{}",
+            std::any::type_name::<T>()
+                .rsplit("::")
+                .next()
+                .unwrap_or("Payload")
+        );
+        self.raw_channel(topic, &name, &serde_json::to_string(&schema)?)
+    }
+
+    fn raw_channel(&mut self, topic: &str, schema_name: &str, schema: &str) -> Result<()> {
+        let schema_id = self
+            .writer
+            .add_schema(schema_name, "jsonschema", schema.as_bytes())?;
+        let id = self
+            .writer
+            .add_channel(schema_id, topic, "json", &BTreeMap::new())?;
+        self.channels
+            .insert(topic.to_string(), Channel { id, seq: 0 });
+        Ok(())
+    }
+
+    fn tick_ns(&self, tick: u64) -> u64 {
+        (tick as f64 * self.dt * 1e9).round() as u64
+    }
+
+    fn write_json(&mut self, topic: &str, tick: u64, value: &impl Serialize) -> Result<()> {
+        let log_time = self.tick_ns(tick);
+        let Some(ch) = self.channels.get_mut(topic) else {
+            return Ok(());
+        };
+        let data = serde_json::to_vec(value)?;
+        self.writer.write_to_known_channel(
+            &MessageHeader {
+                channel_id: ch.id,
+                sequence: ch.seq,
+                log_time,
+                publish_time: log_time,
+            },
+            &data,
+        )?;
+        ch.seq = ch.seq.wrapping_add(1);
+        self.messages += 1;
+        Ok(())
+    }
+
+    /// The plant state, and the frame transforms it implies.
+    pub fn state(&mut self, s: &PlantState) -> Result<()> {
+        self.write_json(topics::STATE, s.header.tick, s)?;
+        let ns = self.tick_ns(s.header.tick);
+        let mut transforms = Vec::with_capacity(4 * self.robots.len() + 1);
+        for (i, (name, model)) in self.robots.iter().enumerate() {
+            let r = &s.robots[i];
+            let q = SVector::<f64, 7>::from(r.q);
+            match model {
+                RobotModel::Panda(p) => {
+                    transforms.push(transform(ns, "world", &format!("{name}/base"), &p.base));
+                    let tool = p.pose_in_base(&q, tandem_robots::PandaFrame::Tool);
+                    let flange = p.pose_in_base(&q, tandem_robots::PandaFrame::Flange);
+                    transforms.push(transform(
+                        ns,
+                        &format!("{name}/base"),
+                        &format!("{name}/flange"),
+                        &flange,
+                    ));
+                    transforms.push(transform(
+                        ns,
+                        &format!("{name}/base"),
+                        &format!("{name}/tool"),
+                        &tool,
+                    ));
+                }
+                RobotModel::Uvms(u) => {
+                    let v = VehiclePose::from_eta(r.vehicle);
+                    transforms.push(transform(
+                        ns,
+                        "world",
+                        &format!("{name}/vehicle"),
+                        &v.isometry(),
+                    ));
+                    transforms.push(transform(
+                        ns,
+                        &format!("{name}/vehicle"),
+                        &format!("{name}/arm_base"),
+                        &u.mount,
+                    ));
+                    transforms.push(transform(
+                        ns,
+                        &format!("{name}/arm_base"),
+                        &format!("{name}/tool"),
+                        &u.arm.pose(&q),
+                    ));
+                }
+            }
+        }
+        if self.has_object {
+            transforms.push(transform(ns, "world", "object", &object_pose(&s.object)));
+        }
+        self.write_json(
+            topics::TF,
+            s.header.tick,
+            &json!({ "transforms": transforms }),
+        )
+    }
+
+    pub fn command(&mut self, c: &Command) -> Result<()> {
+        let Some((name, _)) = self.robots.get(c.robot as usize) else {
+            return Ok(());
+        };
+        let topic = topics::command(&name.clone());
+        self.write_json(&topic, c.header.tick, c)
+    }
+
+    pub fn request(&mut self, r: &CoopRequest) -> Result<()> {
+        let Some((name, _)) = self.robots.get(r.robot as usize) else {
+            return Ok(());
+        };
+        let topic = topics::request(&name.clone());
+        self.write_json(&topic, r.header.tick, r)
+    }
+
+    pub fn coop(&mut self, c: &CoopVelocity) -> Result<()> {
+        self.write_json(topics::COOP_VELOCITY, c.header.tick, c)
+    }
+
+    pub fn phase(&mut self, p: &MissionPhase) -> Result<()> {
+        self.write_json(topics::PHASE, p.header.tick, p)
+    }
+
+    pub fn status(&mut self, s: &ControllerStatus) -> Result<()> {
+        let Some(name) = self.controllers.get(s.controller as usize) else {
+            return Ok(());
+        };
+        let topic = topics::status(&name.clone());
+        self.write_json(&topic, s.header.tick, s)
+    }
+
+    pub fn timing(&mut self, t: &PlantTiming) -> Result<()> {
+        self.write_json(topics::TIMING, t.header.tick, t)
+    }
+
+    /// A process or fault event, as a `foxglove.Log`.
+    pub fn event(&mut self, e: &ProcessEvent) -> Result<()> {
+        let level = match e.kind {
+            k if k == EventKind::Fault as u32 || k == EventKind::GaveUp as u32 => 4,
+            k if k == EventKind::Exited as u32 || k == EventKind::Restarted as u32 => 3,
+            _ => 2,
+        };
+        let log = json!({
+            "timestamp": time_of(self.tick_ns(e.header.tick)),
+            "level": level,
+            "message": e.text(),
+            "name": e.process_name(),
+            "file": "",
+            "line": 0,
+        });
+        self.write_json(topics::EVENTS, e.header.tick, &log)
+    }
+
+    /// Ends the open chunk if the last flush is older than [`FLUSH_INTERVAL`].
+    pub fn flush_if_due(&mut self) -> Result<()> {
+        if self.last_flush.elapsed() >= FLUSH_INTERVAL {
+            self.writer.flush()?;
+            self.last_flush = Instant::now();
+        }
+        Ok(())
+    }
+
+    /// Messages written so far.
+    pub fn messages(&self) -> u64 {
+        self.messages
+    }
+
+    /// Writes the summary and closes the file.
+    pub fn finish(mut self) -> Result<()> {
+        self.writer.finish()?;
+        Ok(())
+    }
+}
+
+/// The header every payload carries (for tests reading a recording back).
+pub fn header_of(value: &serde_json::Value) -> Option<Header> {
+    let h = value.get("header")?;
+    Some(Header {
+        tick: h.get("tick")?.as_u64()?,
+        seq: h.get("seq")?.as_u64()?,
+        epoch: h.get("epoch")?.as_u64()?,
+        stamp_ns: h.get("stamp_ns")?.as_u64()?,
+    })
+}

@@ -1,0 +1,455 @@
+//! The iceoryx2 services of a run: names, the one set of limits, and the ports.
+//!
+//! Every process joins the run's [`Bus`] (its own node, under the run's prefix), then opens
+//! [`Outbox`]es and [`Inbox`]es on [`Topic`]s. A process waits on its own [`Wake`] event
+//! service; a publisher notifies the wake services of the processes that consume its topic.
+//! The supervisor calls [`Bus::create_all`] before it starts any child and keeps the
+//! services open: a child killed while creating a service can otherwise leave it unopenable.
+
+use std::marker::PhantomData;
+use std::path::{Path as StdPath, PathBuf};
+use std::time::Duration;
+
+use iceoryx2::config::Config;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::{
+    event as event_factory, publish_subscribe as pubsub_factory,
+};
+
+use crate::{
+    Command, ControllerStatus, CoopRequest, CoopVelocity, MissionPhase, Payload, PlantState,
+    PlantTiming, ProcessEvent,
+};
+
+/// Limits every service is opened with. Opening values are minimum requirements in
+/// iceoryx2, and a service must be created with the largest; one set for all keeps that true.
+pub mod limits {
+    /// Publishers per topic (several controllers publish commands; a restarted process
+    /// briefly overlaps with its dead predecessor until cleanup).
+    pub const MAX_PUBLISHERS: usize = 8;
+    pub const MAX_SUBSCRIBERS: usize = 8;
+    pub const MAX_NODES: usize = 32;
+    /// Samples a subscriber may hold unread: 128 ticks at 1 kHz.
+    pub const BUFFER: usize = 128;
+    /// A late or restarted subscriber gets the last sample.
+    pub const HISTORY: usize = 1;
+    pub const MAX_NOTIFIERS: usize = 32;
+    pub const MAX_LISTENERS: usize = 4;
+}
+
+/// A failure to open the bus or one of its ports.
+#[derive(Debug, thiserror::Error)]
+#[error("{what}: {detail}")]
+pub struct BusError {
+    what: String,
+    detail: String,
+}
+
+fn err(what: impl Into<String>, e: impl std::fmt::Debug) -> BusError {
+    BusError {
+        what: what.into(),
+        detail: format!("{e:?}"),
+    }
+}
+
+/// A publish-subscribe topic of payload `T`.
+pub struct Topic<T> {
+    pub name: &'static str,
+    _payload: PhantomData<T>,
+}
+
+impl<T> Topic<T> {
+    const fn new(name: &'static str) -> Self {
+        Self {
+            name,
+            _payload: PhantomData,
+        }
+    }
+}
+
+/// Plant state, once per tick. Plant -> controllers, logger, supervisor.
+pub const PLANT_STATE: Topic<PlantState> = Topic::new("tandem/plant/state");
+/// Velocity commands. Controllers -> plant.
+pub const COMMAND: Topic<Command> = Topic::new("tandem/command");
+/// First-pass results in cooperative actions. Controllers -> coordinator.
+pub const COOP_REQUEST: Topic<CoopRequest> = Topic::new("tandem/coop/request");
+/// Feasible cooperative velocities. Coordinator -> controllers.
+pub const COOP_VELOCITY: Topic<CoopVelocity> = Topic::new("tandem/coop/velocity");
+/// Mission phase of each tick. Phase owner -> everyone.
+pub const PHASE: Topic<MissionPhase> = Topic::new("tandem/mission/phase");
+/// Task activations and errors. Controllers -> phase owner, logger.
+pub const STATUS: Topic<ControllerStatus> = Topic::new("tandem/controller/status");
+/// Process and fault events. Anyone -> logger, supervisor.
+pub const EVENTS: Topic<ProcessEvent> = Topic::new("tandem/events");
+/// Real-time timing statistics. Plant -> supervisor, at the end.
+pub const TIMING: Topic<PlantTiming> = Topic::new("tandem/plant/timing");
+
+/// Name of the wake-up event service of process `process`.
+pub fn wake_service(process: &str) -> String {
+    format!("tandem/wake/{process}")
+}
+
+/// Which run this is: the iceoryx2 prefix (in `/dev/shm`) and root directory.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Run {
+    /// Short, unique: `tdm<supervisor pid>x<counter>_`.
+    pub prefix: String,
+    /// iceoryx2 root for this run's service and node files.
+    pub root: PathBuf,
+}
+
+impl Run {
+    /// A run with `prefix`, its iceoryx2 files under `root`.
+    pub fn new(prefix: impl Into<String>, root: impl Into<PathBuf>) -> Self {
+        let mut root = root.into();
+        if !root.as_os_str().to_string_lossy().ends_with('/') {
+            root = PathBuf::from(format!("{}/", root.display()));
+        }
+        Self {
+            prefix: prefix.into(),
+            root,
+        }
+    }
+
+    /// A fresh prefix for a run started by this process.
+    pub fn fresh_prefix() -> String {
+        use std::sync::atomic::{AtomicU32, Ordering};
+        static COUNTER: AtomicU32 = AtomicU32::new(0);
+        format!(
+            "tdm{}x{}_",
+            std::process::id(),
+            COUNTER.fetch_add(1, Ordering::Relaxed)
+        )
+    }
+
+    /// The iceoryx2 config of this run.
+    pub fn config(&self) -> Result<Config, BusError> {
+        let mut config = Config::default();
+        config.global.prefix =
+            FileName::new(self.prefix.as_bytes()).map_err(|e| err("run prefix", e))?;
+        let root = self.root.to_string_lossy().into_owned();
+        config
+            .global
+            .set_root_path(&Path::new(root.as_bytes()).map_err(|e| err("run root", e))?);
+        Ok(config)
+    }
+
+    /// Removes what is left of this run in `/dev/shm` and its root directory. Call when no
+    /// process of the run is alive.
+    pub fn remove_files(&self) -> std::io::Result<usize> {
+        let mut removed = 0;
+        for entry in std::fs::read_dir("/dev/shm")? {
+            let entry = entry?;
+            if entry
+                .file_name()
+                .to_string_lossy()
+                .starts_with(&self.prefix)
+            {
+                std::fs::remove_file(entry.path())?;
+                removed += 1;
+            }
+        }
+        if self.root.exists() {
+            std::fs::remove_dir_all(&self.root)?;
+        }
+        Ok(removed)
+    }
+
+    /// Files of this run still in `/dev/shm`.
+    pub fn shm_files(&self) -> Vec<String> {
+        shm_files_with_prefix(&self.prefix)
+    }
+}
+
+/// Files in `/dev/shm` whose name starts with `prefix`.
+pub fn shm_files_with_prefix(prefix: &str) -> Vec<String> {
+    std::fs::read_dir("/dev/shm")
+        .map(|d| {
+            d.filter_map(|e| e.ok())
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .filter(|n| n.starts_with(prefix))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// Removes the `/dev/shm` files of runs whose supervisor is gone (prefix `tdm<pid>x`), so
+/// that a killed run never blocks or litters the next. Returns how many were removed.
+pub fn remove_stale_runs() -> usize {
+    let Ok(dir) = std::fs::read_dir("/dev/shm") else {
+        return 0;
+    };
+    let mut removed = 0;
+    for entry in dir.filter_map(|e| e.ok()) {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let Some(rest) = name.strip_prefix("tdm") else {
+            continue;
+        };
+        let Some(pid) = rest.split('x').next().and_then(|p| p.parse::<u32>().ok()) else {
+            continue;
+        };
+        if !StdPath::new(&format!("/proc/{pid}")).exists()
+            && std::fs::remove_file(entry.path()).is_ok()
+        {
+            removed += 1;
+        }
+    }
+    removed
+}
+
+/// One process's connection to the run.
+pub struct Bus {
+    node: Node<ipc::Service>,
+    epoch: u64,
+    process: String,
+}
+
+impl Bus {
+    /// Joins the run as `process` (a node of that name). Dead nodes of the run are
+    /// cleaned up on the way (iceoryx2 does it at node creation).
+    pub fn join(run: &Run, process: &str) -> Result<Self, BusError> {
+        set_log_level(LogLevel::Error);
+        let config = run.config()?;
+        let name = NodeName::new(process).map_err(|e| err("node name", e))?;
+        let node = NodeBuilder::new()
+            .name(&name)
+            .config(&config)
+            // We own SIGINT/SIGTERM (signal-hook); iceoryx2 must not replace the handlers.
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .map_err(|e| err(format!("joining run {}", run.prefix), e))?;
+        let epoch = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos() as u64);
+        Ok(Self {
+            node,
+            epoch,
+            process: process.to_string(),
+        })
+    }
+
+    /// This process's epoch: it changes whenever the process starts again.
+    pub fn epoch(&self) -> u64 {
+        self.epoch
+    }
+
+    /// The process name this bus was joined as.
+    pub fn process(&self) -> &str {
+        &self.process
+    }
+
+    fn pubsub<T: Payload>(
+        &self,
+        topic: &Topic<T>,
+    ) -> Result<pubsub_factory::PortFactory<ipc::Service, T, ()>, BusError> {
+        let name = ServiceName::new(topic.name).map_err(|e| err(topic.name, e))?;
+        self.node
+            .service_builder(&name)
+            .publish_subscribe::<T>()
+            .max_publishers(limits::MAX_PUBLISHERS)
+            .max_subscribers(limits::MAX_SUBSCRIBERS)
+            .max_nodes(limits::MAX_NODES)
+            .subscriber_max_buffer_size(limits::BUFFER)
+            .history_size(limits::HISTORY)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(|e| err(format!("opening {}", topic.name), e))
+    }
+
+    fn event(&self, name: &str) -> Result<event_factory::PortFactory<ipc::Service>, BusError> {
+        let service = ServiceName::new(name).map_err(|e| err(name.to_string(), e))?;
+        self.node
+            .service_builder(&service)
+            .event()
+            .max_notifiers(limits::MAX_NOTIFIERS)
+            .max_listeners(limits::MAX_LISTENERS)
+            .max_nodes(limits::MAX_NODES)
+            .open_or_create()
+            .map_err(|e| err(format!("opening {name}"), e))
+    }
+
+    /// Creates every service of the run (the topics and the wake services of `processes`)
+    /// and returns them, to be held until the run ends.
+    pub fn create_all(&self, processes: &[String]) -> Result<Services, BusError> {
+        Ok(Services {
+            _state: self.pubsub(&PLANT_STATE)?,
+            _command: self.pubsub(&COMMAND)?,
+            _request: self.pubsub(&COOP_REQUEST)?,
+            _velocity: self.pubsub(&COOP_VELOCITY)?,
+            _phase: self.pubsub(&PHASE)?,
+            _status: self.pubsub(&STATUS)?,
+            _events: self.pubsub(&EVENTS)?,
+            _timing: self.pubsub(&TIMING)?,
+            _wakes: processes
+                .iter()
+                .map(|p| self.event(&wake_service(p)))
+                .collect::<Result<_, _>>()?,
+        })
+    }
+
+    /// A publisher on `topic` that wakes the processes in `wake` after each sample.
+    pub fn outbox<T: Payload>(
+        &self,
+        topic: &Topic<T>,
+        wake: &[String],
+    ) -> Result<Outbox<T>, BusError> {
+        let publisher = self
+            .pubsub(topic)?
+            .publisher_builder()
+            .create()
+            .map_err(|e| err(format!("publisher on {}", topic.name), e))?;
+        let notifiers = wake
+            .iter()
+            .map(|p| {
+                self.event(&wake_service(p))?
+                    .notifier_builder()
+                    .create()
+                    .map_err(|e| err(format!("notifier for {p}"), e))
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(Outbox {
+            publisher,
+            notifiers,
+            seq: 0,
+            epoch: self.epoch,
+        })
+    }
+
+    /// A subscriber on `topic`.
+    pub fn inbox<T: Payload>(&self, topic: &Topic<T>) -> Result<Inbox<T>, BusError> {
+        let subscriber = self
+            .pubsub(topic)?
+            .subscriber_builder()
+            .create()
+            .map_err(|e| err(format!("subscriber on {}", topic.name), e))?;
+        Ok(Inbox { subscriber })
+    }
+
+    /// This process's wake-up listener.
+    pub fn wake(&self) -> Result<Wake, BusError> {
+        let listener = self
+            .event(&wake_service(&self.process))?
+            .listener_builder()
+            .create()
+            .map_err(|e| err(format!("listener of {}", self.process), e))?;
+        Ok(Wake { listener })
+    }
+
+    /// Removes the resources of dead processes of the run (before restarting one).
+    pub fn cleanup_dead_nodes(&self) -> u64 {
+        self.node.try_cleanup_dead_nodes().cleanups
+    }
+}
+
+/// Every service of a run, held open by the supervisor.
+pub struct Services {
+    _state: pubsub_factory::PortFactory<ipc::Service, PlantState, ()>,
+    _command: pubsub_factory::PortFactory<ipc::Service, Command, ()>,
+    _request: pubsub_factory::PortFactory<ipc::Service, CoopRequest, ()>,
+    _velocity: pubsub_factory::PortFactory<ipc::Service, CoopVelocity, ()>,
+    _phase: pubsub_factory::PortFactory<ipc::Service, MissionPhase, ()>,
+    _status: pubsub_factory::PortFactory<ipc::Service, ControllerStatus, ()>,
+    _events: pubsub_factory::PortFactory<ipc::Service, ProcessEvent, ()>,
+    _timing: pubsub_factory::PortFactory<ipc::Service, PlantTiming, ()>,
+    _wakes: Vec<event_factory::PortFactory<ipc::Service>>,
+}
+
+/// Monotonic clock (ns), the stamp of every header.
+pub fn now_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes the timespec it is given.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+/// A publisher with its wake-ups.
+pub struct Outbox<T: Payload> {
+    publisher: Publisher<ipc::Service, T, ()>,
+    notifiers: Vec<Notifier<ipc::Service>>,
+    seq: u64,
+    epoch: u64,
+}
+
+impl<T: Payload> Outbox<T> {
+    /// Sends `value` with this process's sequence number, epoch and clock stamped in its
+    /// header (the tick is the caller's), then wakes the consumers. No allocation.
+    pub fn send(&mut self, mut value: T) -> Result<(), BusError> {
+        let h = value.header_mut();
+        h.seq = self.seq;
+        h.epoch = self.epoch;
+        h.stamp_ns = now_ns();
+        self.seq += 1;
+        let sample = self.publisher.loan_uninit().map_err(|e| err("loan", e))?;
+        sample
+            .write_payload(value)
+            .send()
+            .map_err(|e| err("send", e))?;
+        for n in &self.notifiers {
+            n.notify().map_err(|e| err("notify", e))?;
+        }
+        Ok(())
+    }
+
+    /// Delivers the history (the last sample) to subscribers that connected since the last
+    /// send: call it while idle, so that late and restarted processes catch up.
+    pub fn refresh(&self) -> Result<(), BusError> {
+        self.publisher
+            .update_connections()
+            .map_err(|e| err("update connections", e))
+    }
+}
+
+/// A subscriber.
+pub struct Inbox<T: Payload> {
+    subscriber: Subscriber<ipc::Service, T, ()>,
+}
+
+impl<T: Payload> Inbox<T> {
+    /// Calls `f` on every sample received since the last call, oldest first.
+    pub fn drain(&self, mut f: impl FnMut(&T)) -> Result<usize, BusError> {
+        let mut n = 0;
+        while let Some(sample) = self.subscriber.receive().map_err(|e| err("receive", e))? {
+            f(&sample);
+            n += 1;
+        }
+        Ok(n)
+    }
+
+    /// The newest sample received since the last call, if any.
+    pub fn latest(&self) -> Result<Option<T>, BusError> {
+        let mut last = None;
+        self.drain(|v| last = Some(*v))?;
+        Ok(last)
+    }
+}
+
+/// A process's wake-up listener.
+pub struct Wake {
+    listener: Listener<ipc::Service>,
+}
+
+impl Wake {
+    /// Waits until woken or `timeout` passes; true when woken. Consumes every pending
+    /// wake-up (one wait may stand for several samples: drain the inboxes after it).
+    pub fn wait(&self, timeout: Duration) -> Result<bool, BusError> {
+        match self.listener.timed_wait(|_| {}, timeout) {
+            Ok(n) => Ok(n > 0),
+            // A signal (SIGTERM to stop us) interrupted the wait: the caller checks its flag.
+            Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(false),
+            Err(e) => Err(err("wait", e)),
+        }
+    }
+
+    /// Consumes pending wake-ups without waiting; true if there were any.
+    pub fn poll(&self) -> Result<bool, BusError> {
+        Ok(self.listener.try_wait(|_| {}).map_err(|e| err("poll", e))? > 0)
+    }
+}

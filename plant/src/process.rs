@@ -1,0 +1,329 @@
+//! The plant process: publishes the world each tick and integrates the commands.
+//!
+//! Lockstep: state(k) out; step once every robot's command(k) and the phase of tick k + 1
+//! are in (or the watchdog passes). Real time: step on absolute deadlines
+//! (`clock_nanosleep(TIMER_ABSTIME)`) and apply the newest fresh command of each robot.
+
+use std::process::ExitCode;
+use std::sync::atomic::AtomicBool;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use tandem_messages::bus::{
+    now_ns, Bus, Inbox, Outbox, Wake, COMMAND, EVENTS, PHASE, PLANT_STATE, TIMING,
+};
+use tandem_messages::process::{stop_flag, stopping, Mode, RunArgs};
+use tandem_messages::{
+    Command, EventKind, MissionPhase, PlantState, PlantTiming, ProcessEvent, MAX_ROBOTS,
+};
+use tandem_missions::Mission;
+
+use crate::{Fault, FaultKind, Plant};
+
+/// `tandem plant`.
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    pub run: RunArgs,
+    /// Commands older than this many ticks are stale: the robot is held (real time).
+    #[arg(long, default_value_t = 5)]
+    pub stale_ticks: u64,
+    /// Lockstep watchdog: step without a robot's command after this long (ms).
+    #[arg(long, default_value_t = 2000)]
+    pub watchdog_ms: u64,
+}
+
+struct Ports {
+    state: Outbox<PlantState>,
+    events: Outbox<ProcessEvent>,
+    timing: Outbox<PlantTiming>,
+    commands: Inbox<Command>,
+    phases: Inbox<MissionPhase>,
+    wake: Wake,
+}
+
+pub fn run(args: Args) -> Result<ExitCode> {
+    let mission = Mission::load(&args.run.config, &args.run.overrides)?;
+    let run = args.run.run();
+    let bus = Bus::join(&run, "plant").context("plant: joining the run")?;
+    let processes = mission.processes();
+    let mut ports = Ports {
+        state: bus.outbox(&PLANT_STATE, &processes.controllers)?,
+        events: bus.outbox(&EVENTS, &[])?,
+        timing: bus.outbox(&TIMING, &[])?,
+        commands: bus.inbox(&COMMAND)?,
+        phases: bus.inbox(&PHASE)?,
+        wake: bus.wake()?,
+    };
+    let stop = stop_flag()?;
+    let mut plant = Plant::new(&mission);
+    ports
+        .events
+        .send(ProcessEvent::new(EventKind::Ready, "plant", "ready"))?;
+    let timing = match args.run.mode {
+        Mode::Lockstep => lockstep(
+            &mission,
+            &mut plant,
+            &mut ports,
+            &stop,
+            Duration::from_millis(args.watchdog_ms),
+        )?,
+        Mode::Realtime => realtime(&mission, &mut plant, &mut ports, &stop, args.stale_ticks)?,
+    };
+    // Last state: every robot at rest from here on.
+    let mut last = *plant.state();
+    last.finished = 1;
+    for r in &mut last.robots[..mission.robots.len()] {
+        r.held = 1;
+        r.qdot = [0.0; 7];
+        r.vehicle_velocity = [0.0; 6];
+    }
+    ports.state.send(last)?;
+    ports.timing.send(timing)?;
+    ports.events.send(ProcessEvent::new(
+        EventKind::Shutdown,
+        "plant",
+        "stopped; robots held",
+    ))?;
+    Ok(ExitCode::SUCCESS)
+}
+
+fn report_faults(events: &mut Outbox<ProcessEvent>, faults: &[Fault]) -> Result<()> {
+    for f in faults {
+        let text = match f.kind {
+            FaultKind::NonFinite => format!(
+                "tick {}: robot {} non-finite command, held",
+                f.tick, f.robot
+            ),
+            FaultKind::Saturated => format!(
+                "tick {}: robot {} command scaled by {:.3} to the limits",
+                f.tick, f.robot, f.scale
+            ),
+            FaultKind::Missing => {
+                format!("tick {}: robot {} no fresh command, held", f.tick, f.robot)
+            }
+        };
+        let mut e = ProcessEvent::new(EventKind::Fault, "plant", &text);
+        e.code = f.robot as i32;
+        e.header.tick = f.tick;
+        events.send(e)?;
+    }
+    Ok(())
+}
+
+fn lockstep(
+    mission: &Mission,
+    plant: &mut Plant,
+    p: &mut Ports,
+    stop: &AtomicBool,
+    watchdog: Duration,
+) -> Result<PlantTiming> {
+    let n = mission.robots.len();
+    let max_ticks = mission.max_ticks();
+    let mut commands: Vec<Option<Command>> = vec![None; n];
+    let mut phase_now: Option<MissionPhase> = None;
+    let mut phase_next: Option<MissionPhase> = None;
+    p.state.send(*plant.state())?;
+    loop {
+        let k = plant.state().header.tick;
+        let started = Instant::now();
+        // Wait for the tick's commands and the next tick's phase.
+        loop {
+            p.phases.drain(|ph| {
+                if ph.header.tick == k {
+                    phase_now = Some(*ph);
+                } else if ph.header.tick == k + 1 {
+                    phase_next = Some(*ph);
+                }
+            })?;
+            p.commands.drain(|c| {
+                if c.header.tick == k && (c.robot as usize) < n {
+                    commands[c.robot as usize] = Some(*c);
+                }
+            })?;
+            let all = commands.iter().all(Option::is_some);
+            if phase_now.is_some_and(|ph| ph.completed != 0) || stopping(stop) {
+                return Ok(PlantTiming::default());
+            }
+            if all && phase_now.is_some() && phase_next.is_some() {
+                break;
+            }
+            if started.elapsed() > watchdog {
+                break; // step anyway: robots without a command are held
+            }
+            if !p.wake.wait(Duration::from_millis(50))? {
+                p.state.refresh()?;
+            }
+        }
+        if let Some(ph) = &phase_now {
+            plant.follow(ph);
+        }
+        plant.step(&commands);
+        report_faults(&mut p.events, plant.faults())?;
+        commands.iter_mut().for_each(|c| *c = None);
+        phase_now = phase_next.take();
+        if phase_now.is_some_and(|ph| ph.completed != 0) || plant.state().header.tick >= max_ticks {
+            return Ok(PlantTiming::default());
+        }
+        p.state.send(*plant.state())?;
+    }
+}
+
+/// Percentiles p50, p99 and the max of `v` (sorted in place).
+fn percentiles(v: &mut [f64]) -> [f64; 3] {
+    if v.is_empty() {
+        return [0.0; 3];
+    }
+    v.sort_by(f64::total_cmp);
+    let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+    [at(0.5), at(0.99), v[v.len() - 1]]
+}
+
+fn sleep_until(deadline_ns: u64) {
+    let ts = libc::timespec {
+        tv_sec: (deadline_ns / 1_000_000_000) as libc::time_t,
+        tv_nsec: (deadline_ns % 1_000_000_000) as libc::c_long,
+    };
+    // SAFETY: clock_nanosleep reads the timespec; a null remainder is allowed with TIMER_ABSTIME.
+    unsafe {
+        while libc::clock_nanosleep(
+            libc::CLOCK_MONOTONIC,
+            libc::TIMER_ABSTIME,
+            &ts,
+            std::ptr::null_mut(),
+        ) == libc::EINTR
+        {}
+    }
+}
+
+fn realtime(
+    mission: &Mission,
+    plant: &mut Plant,
+    p: &mut Ports,
+    stop: &AtomicBool,
+    stale_ticks: u64,
+) -> Result<PlantTiming> {
+    let n = mission.robots.len();
+    let max_ticks = mission.max_ticks();
+    let period_ns = (1e9 / mission.rate_hz).round() as u64;
+    // Preallocated: no allocation in the loop.
+    let mut lateness: Vec<f64> = Vec::with_capacity(max_ticks as usize + 1);
+    let mut latency: Vec<Vec<f64>> = (0..n)
+        .map(|_| Vec::with_capacity(max_ticks as usize + 1))
+        .collect();
+    let mut published_ns = [0u64; 256]; // publish time of state(k) at k % 256
+    let mut newest: Vec<Option<Command>> = vec![None; n];
+    let mut commands: Vec<Option<Command>> = vec![None; n];
+    let mut phase: Option<MissionPhase> = None;
+    let mut timing = PlantTiming::default();
+    let (mut misses, mut run, mut longest) = (0u64, 0u64, 0u64);
+    let mut late_commands = [0u64; MAX_ROBOTS];
+
+    published_ns[0] = now_ns();
+    p.state.send(*plant.state())?;
+    let mut deadline = now_ns() + period_ns;
+    loop {
+        let k = plant.state().header.tick;
+        // Take commands as they come (event-driven) until just before the deadline, then
+        // sleep to the deadline itself: the wait's timeout is coarser than the clock.
+        loop {
+            let receipt = now_ns();
+            p.commands.drain(|c| {
+                let r = c.robot as usize;
+                if r >= n {
+                    return;
+                }
+                if c.header.tick + 256 > k && c.header.tick <= k {
+                    latency[r].push(
+                        (receipt - published_ns[(c.header.tick % 256) as usize]) as f64 / 1e3,
+                    );
+                }
+                if c.header.tick < k {
+                    late_commands[r] += 1;
+                }
+                if newest[r].is_none_or(|old| c.header.tick >= old.header.tick) {
+                    newest[r] = Some(*c);
+                }
+            })?;
+            p.phases.drain(|ph| {
+                if phase.is_none_or(|old| ph.header.tick >= old.header.tick) {
+                    phase = Some(*ph);
+                }
+            })?;
+            if stopping(stop) || phase.is_some_and(|ph| ph.completed != 0) {
+                finish_timing(
+                    &mut timing,
+                    &mut lateness,
+                    &mut latency,
+                    misses,
+                    longest,
+                    late_commands,
+                );
+                return Ok(timing);
+            }
+            let now = now_ns();
+            if now + 300_000 >= deadline {
+                break;
+            }
+            p.wake
+                .wait(Duration::from_nanos(deadline - 300_000 - now))?;
+        }
+        sleep_until(deadline);
+        let late = now_ns().saturating_sub(deadline);
+        lateness.push(late as f64 / 1e3);
+        if late > period_ns {
+            misses += 1;
+            run += 1;
+            longest = longest.max(run);
+        } else {
+            run = 0;
+        }
+        for r in 0..n {
+            commands[r] = newest[r].filter(|c| c.header.tick + stale_ticks >= k);
+        }
+        if let Some(ph) = &phase {
+            plant.follow(ph);
+        }
+        plant.step(&commands);
+        report_faults(&mut p.events, plant.faults())?;
+        let next = plant.state().header.tick;
+        if next >= max_ticks {
+            finish_timing(
+                &mut timing,
+                &mut lateness,
+                &mut latency,
+                misses,
+                longest,
+                late_commands,
+            );
+            return Ok(timing);
+        }
+        published_ns[(next % 256) as usize] = now_ns();
+        p.state.send(*plant.state())?;
+        // The next deadline stays on the absolute schedule; after a long stall skip the
+        // slots already gone instead of bursting through them.
+        deadline += period_ns;
+        let now = now_ns();
+        if now > deadline + period_ns {
+            deadline += (now - deadline) / period_ns * period_ns;
+        }
+    }
+}
+
+fn finish_timing(
+    t: &mut PlantTiming,
+    lateness: &mut [f64],
+    latency: &mut [Vec<f64>],
+    misses: u64,
+    longest: u64,
+    late_commands: [u64; MAX_ROBOTS],
+) {
+    t.ticks = lateness.len() as u64;
+    t.lateness_us = percentiles(lateness);
+    t.deadline_misses = misses;
+    t.longest_miss_run = longest;
+    for (r, l) in latency.iter_mut().enumerate().take(MAX_ROBOTS) {
+        t.latency_us[r] = percentiles(l);
+    }
+    t.late_commands = late_commands;
+}

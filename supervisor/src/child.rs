@@ -1,0 +1,148 @@
+//! One child process: spawned with piped output that is forwarded line by line with its
+//! name in front, stopped with SIGTERM (then SIGKILL), and reaped.
+
+use std::io::{BufRead, BufReader, Write};
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+
+pub struct Child {
+    name: String,
+    child: std::process::Child,
+    last_line: Arc<Mutex<String>>,
+    exit: Option<std::process::ExitStatus>,
+}
+
+impl Child {
+    /// Starts `exe argv...` as `name`; its stdout and stderr go to our stderr (and to
+    /// `<run_dir>/<name>.log`), prefixed `[name]`.
+    pub fn spawn(
+        name: &str,
+        exe: &Path,
+        argv: &[String],
+        bar: indicatif::ProgressBar,
+        run_dir: &Path,
+    ) -> Result<Self> {
+        let mut child = Command::new(exe)
+            .args(argv)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .with_context(|| format!("starting {name}"))?;
+        let last_line = Arc::new(Mutex::new(String::new()));
+        let log = Arc::new(Mutex::new(std::fs::File::create(
+            run_dir.join(format!("{name}.log")),
+        )?));
+        for (stream, keep) in [
+            (
+                child
+                    .stdout
+                    .take()
+                    .map(|s| Box::new(s) as Box<dyn std::io::Read + Send>),
+                false,
+            ),
+            (
+                child
+                    .stderr
+                    .take()
+                    .map(|s| Box::new(s) as Box<dyn std::io::Read + Send>),
+                true,
+            ),
+        ] {
+            let Some(stream) = stream else { continue };
+            let (name, last, bar, log) = (
+                name.to_string(),
+                Arc::clone(&last_line),
+                bar.clone(),
+                Arc::clone(&log),
+            );
+            std::thread::spawn(move || {
+                for line in BufReader::new(stream).lines().map_while(Result::ok) {
+                    bar.suspend(|| eprintln!("[{name}] {line}"));
+                    if let Ok(mut f) = log.lock() {
+                        let _ = writeln!(f, "{line}");
+                    }
+                    if keep && !line.trim().is_empty() {
+                        if let Ok(mut l) = last.lock() {
+                            *l = line;
+                        }
+                    }
+                }
+            });
+        }
+        Ok(Self {
+            name: name.to_string(),
+            child,
+            last_line,
+            exit: None,
+        })
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    pub fn pid(&self) -> u32 {
+        self.child.id()
+    }
+
+    /// Its last non-empty line on stderr.
+    pub fn last_line(&self) -> String {
+        self.last_line.lock().map(|l| l.clone()).unwrap_or_default()
+    }
+
+    /// The exit status once it has exited (reaps it: no zombie is left behind).
+    pub fn exited(&mut self) -> Option<String> {
+        if self.exit.is_none() {
+            self.exit = self.child.try_wait().ok().flatten();
+        }
+        self.exit.map(|s| s.to_string())
+    }
+
+    /// How it ended, for the summary.
+    pub fn exit_text(&self) -> String {
+        self.exit.map_or("running".into(), |s| s.to_string())
+    }
+
+    /// Peak resident set size (VmHWM, KiB) while it runs; 0 once it has exited.
+    pub fn peak_rss_kib(&self) -> u64 {
+        if self.exit.is_some() {
+            return 0;
+        }
+        let status = std::fs::read_to_string(format!("/proc/{}/status", self.child.id()))
+            .unwrap_or_default();
+        status
+            .lines()
+            .find_map(|l| l.strip_prefix("VmHWM:"))
+            .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+            .unwrap_or(0)
+    }
+
+    /// SIGTERM, wait up to `grace`, then SIGKILL; reaps it either way.
+    pub fn stop(&mut self, grace: Duration) {
+        if self.exited().is_some() {
+            return;
+        }
+        // SAFETY: kill with a pid we own and have not reaped yet.
+        unsafe { libc::kill(self.child.id() as libc::pid_t, libc::SIGTERM) };
+        let until = Instant::now() + grace;
+        while Instant::now() < until {
+            if self.exited().is_some() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let _ = self.child.kill();
+        self.exit = self.child.wait().ok();
+    }
+}
+
+impl Drop for Child {
+    fn drop(&mut self) {
+        self.stop(Duration::from_millis(500));
+    }
+}
