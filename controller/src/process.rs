@@ -72,6 +72,11 @@ pub fn run(args: Args) -> Result<ExitCode> {
     };
     let mut events = bus.outbox(&EVENTS, &[])?;
     let stop = stop_flag()?;
+    if args.run.mode == tandem_messages::process::Mode::Realtime {
+        for w in tandem_messages::process::realtime_setup(70) {
+            eprintln!("warning: {w}");
+        }
+    }
 
     let mut controller = AnyController::new(&mission, &spec).map_err(anyhow::Error::msg)?;
     let mut sequencer = owns_phase.then(|| Sequencer::new(&mission));

@@ -32,6 +32,11 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let mut phase_out = bus.outbox(&PHASE, &processes.phase_consumers())?;
     let mut events = bus.outbox(&EVENTS, &[])?;
     let stop = stop_flag()?;
+    if args.run.mode == tandem_messages::process::Mode::Realtime {
+        for w in tandem_messages::process::realtime_setup(70) {
+            eprintln!("warning: {w}");
+        }
+    }
 
     let coordinator = Coordinator::for_mission(&mission);
     let arms = mission.robots.len();

@@ -55,3 +55,28 @@ pub fn stop_flag() -> std::io::Result<Arc<AtomicBool>> {
 pub fn stopping(flag: &AtomicBool) -> bool {
     flag.load(Ordering::Relaxed)
 }
+
+/// Real-time setup of a loop process: lock memory (no page faults in the loop) and take a
+/// SCHED_FIFO priority. Returns a warning for each step that was not permitted.
+pub fn realtime_setup(priority: i32) -> Vec<String> {
+    let mut warnings = Vec::new();
+    // SAFETY: plain syscalls on this process.
+    unsafe {
+        if libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) != 0 {
+            warnings.push(format!(
+                "mlockall not permitted ({}): page faults may delay ticks",
+                std::io::Error::last_os_error()
+            ));
+        }
+        let param = libc::sched_param {
+            sched_priority: priority,
+        };
+        if libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) != 0 {
+            warnings.push(format!(
+                "SCHED_FIFO not permitted ({}): running with normal priority",
+                std::io::Error::last_os_error()
+            ));
+        }
+    }
+    warnings
+}

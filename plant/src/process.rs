@@ -12,7 +12,7 @@ use anyhow::{Context, Result};
 use tandem_messages::bus::{
     now_ns, Bus, Inbox, Outbox, Wake, COMMAND, EVENTS, PHASE, PLANT_STATE, TIMING,
 };
-use tandem_messages::process::{stop_flag, stopping, Mode, RunArgs};
+use tandem_messages::process::{realtime_setup, stop_flag, stopping, Mode, RunArgs};
 use tandem_messages::{
     Command, EventKind, MissionPhase, PlantState, PlantTiming, ProcessEvent, MAX_ROBOTS,
 };
@@ -56,6 +56,11 @@ pub fn run(args: Args) -> Result<ExitCode> {
         wake: bus.wake()?,
     };
     let stop = stop_flag()?;
+    if args.run.mode == Mode::Realtime {
+        for w in realtime_setup(80) {
+            eprintln!("warning: {w}");
+        }
+    }
     let mut plant = Plant::new(&mission);
     ports
         .events
@@ -224,52 +229,47 @@ fn realtime(
     let mut deadline = now_ns() + period_ns;
     loop {
         let k = plant.state().header.tick;
-        // Take commands as they come (event-driven) until just before the deadline, then
-        // sleep to the deadline itself: the wait's timeout is coarser than the clock.
-        loop {
-            let receipt = now_ns();
-            p.commands.drain(|c| {
-                let r = c.robot as usize;
-                if r >= n {
-                    return;
-                }
-                if c.header.tick + 256 > k && c.header.tick <= k {
-                    latency[r].push(
-                        (receipt - published_ns[(c.header.tick % 256) as usize]) as f64 / 1e3,
-                    );
-                }
-                if c.header.tick < k {
-                    late_commands[r] += 1;
-                }
-                if newest[r].is_none_or(|old| c.header.tick >= old.header.tick) {
-                    newest[r] = Some(*c);
-                }
-            })?;
-            p.phases.drain(|ph| {
-                if phase.is_none_or(|old| ph.header.tick >= old.header.tick) {
-                    phase = Some(*ph);
-                }
-            })?;
-            if stopping(stop) || phase.is_some_and(|ph| ph.completed != 0) {
-                finish_timing(
-                    &mut timing,
-                    &mut lateness,
-                    &mut latency,
-                    misses,
-                    longest,
-                    late_commands,
-                );
-                return Ok(timing);
-            }
-            let now = now_ns();
-            if now + 300_000 >= deadline {
-                break;
-            }
-            p.wake
-                .wait(Duration::from_nanos(deadline - 300_000 - now))?;
-        }
+        // Sleep to the absolute deadline (an hrtimer: a socket wait's timeout is rounded to
+        // scheduler ticks), then take what arrived meanwhile.
         sleep_until(deadline);
         let late = now_ns().saturating_sub(deadline);
+        p.wake.poll()?;
+        p.commands.drain(|c| {
+            let r = c.robot as usize;
+            if r >= n {
+                return;
+            }
+            // State publish to command send, both on the monotonic clock.
+            if c.header.tick + 256 > k && c.header.tick <= k {
+                let since = c
+                    .header
+                    .stamp_ns
+                    .saturating_sub(published_ns[(c.header.tick % 256) as usize]);
+                latency[r].push(since as f64 / 1e3);
+            }
+            if c.header.tick + 1 < k {
+                late_commands[r] += 1;
+            }
+            if newest[r].is_none_or(|old| c.header.tick >= old.header.tick) {
+                newest[r] = Some(*c);
+            }
+        })?;
+        p.phases.drain(|ph| {
+            if phase.is_none_or(|old| ph.header.tick >= old.header.tick) {
+                phase = Some(*ph);
+            }
+        })?;
+        if stopping(stop) || phase.is_some_and(|ph| ph.completed != 0) {
+            finish_timing(
+                &mut timing,
+                &mut lateness,
+                &mut latency,
+                misses,
+                longest,
+                late_commands,
+            );
+            return Ok(timing);
+        }
         lateness.push(late as f64 / 1e3);
         if late > period_ns {
             misses += 1;
