@@ -161,7 +161,9 @@ fn wait_coop(
     loop {
         let mut found = None;
         coop_in.drain(|c| {
-            if c.header.tick == k {
+            // Real time: an answer that used this tick's request or a newer one of the
+            // other arms (the coordinator pairs requests a tick or two apart).
+            if c.header.tick == k || (realtime && c.header.tick > k && c.header.tick <= k + 2) {
                 found = Some(*c);
             }
         })?;

@@ -1,14 +1,13 @@
 //! The coordinator process: answers the arms' cooperation requests with feasible object
 //! velocities, and owns the mission phase (from the controllers' statuses).
 
-use std::collections::BTreeMap;
 use std::process::ExitCode;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
 use tandem_messages::bus::{Bus, COOP_REQUEST, COOP_VELOCITY, EVENTS, PHASE, STATUS};
 use tandem_messages::process::{stop_flag, stopping, RunArgs};
-use tandem_messages::{ControllerStatus, CoopRequest, EventKind, ProcessEvent};
+use tandem_messages::{ControllerStatus, CoopRequest, EventKind, ProcessEvent, MAX_ROBOTS};
 use tandem_missions::phase::Sequencer;
 use tandem_missions::{Mission, Outcome};
 
@@ -45,9 +44,12 @@ pub fn run(args: Args) -> Result<ExitCode> {
     phase_out.send(*sequencer.phase())?;
     events.send(ProcessEvent::new(EventKind::Ready, "coordinator", "ready"))?;
 
-    // Requests and statuses by tick; ticks are answered in order and then dropped.
-    let mut requests: BTreeMap<u64, Vec<CoopRequest>> = BTreeMap::new();
-    let mut statuses: BTreeMap<u64, Vec<ControllerStatus>> = BTreeMap::new();
+    let realtime = args.run.mode == tandem_messages::process::Mode::Realtime;
+    // Requests and statuses by tick, in small rings (no allocation per tick).
+    const RING: usize = 8;
+    let mut requests = [Slot::<CoopRequest>::default(); RING];
+    let mut statuses = [Slot::<ControllerStatus>::default(); RING];
+    let mut newest = [None::<CoopRequest>; MAX_ROBOTS];
     let mut outcomes = vec![Outcome::default(); mission.tasks.len()];
     let mut answered: Option<u64> = None;
     let mut sequenced: Option<u64> = None;
@@ -57,40 +59,57 @@ pub fn run(args: Args) -> Result<ExitCode> {
             coop_out.refresh()?;
         }
         requests_in.drain(|r| {
-            if answered.is_none_or(|a| r.header.tick > a) {
-                let v = requests.entry(r.header.tick).or_default();
-                v.retain(|x| x.robot != r.robot);
-                v.push(*r);
+            let robot = r.robot as usize;
+            if robot >= arms {
+                return;
             }
+            if newest[robot].is_none_or(|o| r.header.tick >= o.header.tick) {
+                newest[robot] = Some(*r);
+            }
+            requests[(r.header.tick % RING as u64) as usize].put(r.header.tick, robot, *r);
         })?;
         statuses_in.drain(|s| {
-            if sequenced.is_none_or(|a| s.header.tick > a) {
-                let v = statuses.entry(s.header.tick).or_default();
-                v.retain(|x| x.controller != s.controller || x.header.epoch != s.header.epoch);
-                v.push(*s);
+            let c = s.controller as usize;
+            if c < controllers {
+                statuses[(s.header.tick % RING as u64) as usize].put(s.header.tick, c, *s);
             }
         })?;
-        // Cooperative ticks with every arm's request.
-        let ready: Vec<u64> = requests
-            .iter()
-            .filter(|(_, v)| v.len() >= arms)
-            .map(|(&k, _)| k)
-            .collect();
-        for k in ready {
-            let reqs = requests.remove(&k).unwrap_or_default();
-            coop_out.send(coordinator.step(k, &reqs))?;
-            answered = Some(k);
-            requests.retain(|&t, _| t > k);
+        if realtime {
+            // The arms' newest requests, if they are at most two ticks apart.
+            if newest[..arms].iter().all(Option::is_some) {
+                let ticks = newest[..arms].iter().flatten().map(|r| r.header.tick);
+                let (lo, hi) = ticks.fold((u64::MAX, 0), |(lo, hi), t| (lo.min(t), hi.max(t)));
+                if hi - lo <= 2 && answered.is_none_or(|a| hi > a) {
+                    let mut reqs = [CoopRequest::default(); MAX_ROBOTS];
+                    for (slot, r) in reqs.iter_mut().zip(newest[..arms].iter().flatten()) {
+                        *slot = *r;
+                        slot.header.tick = hi;
+                    }
+                    coop_out.send(coordinator.step(hi, &reqs[..arms]))?;
+                    answered = Some(hi);
+                }
+            }
+        } else {
+            // Lockstep: a tick with every arm's request of that tick.
+            for slot in &mut requests {
+                if slot.count == arms && answered.is_none_or(|a| slot.tick > a) {
+                    coop_out.send(coordinator.step(slot.tick, &slot.items[..arms]))?;
+                    answered = Some(slot.tick);
+                    slot.count = 0;
+                }
+            }
         }
-        // Ticks with every controller's status: decide the next phase.
-        let ready: Vec<u64> = statuses
-            .iter()
-            .filter(|(_, v)| v.len() >= controllers)
-            .map(|(&k, _)| k)
-            .collect();
-        for k in ready {
-            for s in statuses.remove(&k).unwrap_or_default() {
-                for t in &s.tasks[..s.task_count as usize] {
+        // Ticks with every controller's status, oldest first: decide the next phase.
+        let mut ready: Option<u64> = None;
+        for slot in &statuses {
+            if slot.count == controllers && sequenced.is_none_or(|q| slot.tick > q) {
+                ready = Some(ready.map_or(slot.tick, |r| r.min(slot.tick)));
+            }
+        }
+        while let Some(k) = ready {
+            let slot = &mut statuses[(k % RING as u64) as usize];
+            for st in &slot.items[..controllers] {
+                for t in &st.tasks[..st.task_count as usize] {
                     let o = &mut outcomes[t.task as usize];
                     o.activation = t.activation;
                     o.error = t.error;
@@ -98,13 +117,55 @@ pub fn run(args: Args) -> Result<ExitCode> {
                     o.reached = t.reached != 0;
                 }
             }
+            slot.count = 0;
             sequencer.observe(k, &outcomes);
             let mut next = *sequencer.phase();
             next.header.tick = k + 1;
             phase_out.send(next)?;
             sequenced = Some(k);
-            statuses.retain(|&t, _| t > k);
+            ready = statuses
+                .iter()
+                .filter(|s| s.count == controllers && s.tick > k)
+                .map(|s| s.tick)
+                .min();
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The messages of one tick, one per sender.
+#[derive(Clone, Copy)]
+struct Slot<T: Copy + Default> {
+    tick: u64,
+    items: [T; MAX_ROBOTS],
+    have: [bool; MAX_ROBOTS],
+    count: usize,
+}
+
+impl<T: Copy + Default> Default for Slot<T> {
+    fn default() -> Self {
+        Self {
+            tick: u64::MAX,
+            items: [T::default(); MAX_ROBOTS],
+            have: [false; MAX_ROBOTS],
+            count: 0,
+        }
+    }
+}
+
+impl<T: Copy + Default> Slot<T> {
+    /// Stores `item` from `sender` for `tick`, starting the slot afresh for a new tick.
+    fn put(&mut self, tick: u64, sender: usize, item: T) {
+        if self.tick != tick {
+            *self = Self {
+                tick,
+                ..Self::default()
+            };
+        }
+        if !self.have[sender] {
+            self.have[sender] = true;
+            self.count += 1;
+        }
+        self.items[sender] = item;
+    }
 }

@@ -101,6 +101,7 @@ pub struct Recorder {
     has_object: bool,
     last_flush: Instant,
     messages: u64,
+    last_state_tick: Option<u64>,
 }
 
 fn time_of(ns: u64) -> serde_json::Value {
@@ -144,6 +145,7 @@ impl Recorder {
             has_object: mission.world.object.is_some(),
             last_flush: Instant::now(),
             messages: 0,
+            last_state_tick: None,
         };
         r.channel::<PlantState>(topics::STATE)?;
         r.channel::<MissionPhase>(topics::PHASE)?;
@@ -219,6 +221,7 @@ impl Recorder {
     /// The plant state, and the frame transforms it implies.
     pub fn state(&mut self, s: &PlantState) -> Result<()> {
         self.write_json(topics::STATE, s.header.tick, s)?;
+        self.last_state_tick = Some(s.header.tick);
         let ns = self.tick_ns(s.header.tick);
         let mut transforms = Vec::with_capacity(4 * self.robots.len() + 1);
         for (i, (name, model)) in self.robots.iter().enumerate() {
@@ -336,6 +339,11 @@ impl Recorder {
             self.last_flush = Instant::now();
         }
         Ok(())
+    }
+
+    /// Tick of the last plant state written.
+    pub fn last_state_tick(&self) -> Option<u64> {
+        self.last_state_tick
     }
 
     /// Messages written so far.

@@ -7,10 +7,11 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use tandem_messages::bus::{
-    Bus, COMMAND, COOP_REQUEST, COOP_VELOCITY, EVENTS, PHASE, PLANT_STATE, STATUS, TIMING,
+    Bus, COMMAND, COOP_REQUEST, COOP_VELOCITY, EVENTS, LOGGER_PROGRESS, PHASE, PLANT_STATE, STATUS,
+    TIMING,
 };
 use tandem_messages::process::{stop_flag, stopping, RunArgs};
-use tandem_messages::{EventKind, ProcessEvent};
+use tandem_messages::{EventKind, LoggerProgress, ProcessEvent};
 use tandem_missions::Mission;
 
 use crate::Recorder;
@@ -53,6 +54,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let events_in = bus.inbox(&EVENTS)?;
     let timings = bus.inbox(&TIMING)?;
     let mut events = bus.outbox(&EVENTS, &[])?;
+    let mut progress = bus.outbox(&LOGGER_PROGRESS, &["plant".to_string()])?;
     let stop = stop_flag()?;
     let path = segment(&args.out);
     let mut rec = Recorder::create(&path, &mission)?;
@@ -80,9 +82,18 @@ pub fn run(args: Args) -> Result<ExitCode> {
         n += timings.drain(|m| keep(rec.timing(m)))?;
         failed.map_or(Ok(n), Err)
     };
+    let mut reported = None;
     while !stopping(&stop) {
         if drain(&mut rec)? == 0 {
-            std::thread::sleep(Duration::from_millis(2));
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        if let Some(tick) = rec.last_state_tick() {
+            if reported.is_none_or(|r: u64| tick >= r + 8) {
+                let mut p = LoggerProgress::default();
+                p.header.tick = tick;
+                progress.send(p)?;
+                reported = Some(tick);
+            }
         }
         rec.flush_if_due()?;
     }

@@ -22,8 +22,8 @@ use iceoryx2::service::port_factory::{
 };
 
 use crate::{
-    Command, ControllerStatus, CoopRequest, CoopVelocity, MissionPhase, Payload, PlantState,
-    PlantTiming, ProcessEvent,
+    Command, ControllerStatus, CoopRequest, CoopVelocity, LoggerProgress, MissionPhase, Payload,
+    PlantState, PlantTiming, ProcessEvent,
 };
 
 /// Limits every service is opened with. Opening values are minimum requirements in
@@ -88,6 +88,13 @@ pub const STATUS: Topic<ControllerStatus> = Topic::new("tandem/controller/status
 pub const EVENTS: Topic<ProcessEvent> = Topic::new("tandem/events");
 /// Real-time timing statistics. Plant -> supervisor, at the end.
 pub const TIMING: Topic<PlantTiming> = Topic::new("tandem/plant/timing");
+
+/// How far the logger has recorded. Logger -> plant (lockstep pacing).
+pub const LOGGER_PROGRESS: Topic<LoggerProgress> = Topic::new("tandem/logger/progress");
+
+/// Lockstep with a recording: the plant stays at most this many ticks ahead of the logger,
+/// well inside the subscriber buffers (a tick puts at most two samples on a topic).
+pub const LOGGER_WINDOW: u64 = 32;
 
 /// Name of the wake-up event service of process `process`.
 pub fn wake_service(process: &str) -> String {
@@ -285,6 +292,7 @@ impl Bus {
             _status: self.pubsub(&STATUS)?,
             _events: self.pubsub(&EVENTS)?,
             _timing: self.pubsub(&TIMING)?,
+            _progress: self.pubsub(&LOGGER_PROGRESS)?,
             _wakes: processes
                 .iter()
                 .map(|p| self.event(&wake_service(p)))
@@ -356,6 +364,7 @@ pub struct Services {
     _status: pubsub_factory::PortFactory<ipc::Service, ControllerStatus, ()>,
     _events: pubsub_factory::PortFactory<ipc::Service, ProcessEvent, ()>,
     _timing: pubsub_factory::PortFactory<ipc::Service, PlantTiming, ()>,
+    _progress: pubsub_factory::PortFactory<ipc::Service, LoggerProgress, ()>,
     _wakes: Vec<event_factory::PortFactory<ipc::Service>>,
 }
 

@@ -355,6 +355,15 @@ pub struct PlantTiming {
     pub late_commands: [u64; MAX_ROBOTS],
 }
 
+/// How far the logger has recorded: `header.tick` is the last plant state it wrote. The
+/// lockstep plant paces itself on it so that a recording of a lockstep run is complete.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend, Serialize, JsonSchema)]
+#[type_name("tandem.LoggerProgress.v1")]
+pub struct LoggerProgress {
+    pub header: Header,
+}
+
 /// Every payload carries a [`Header`].
 pub trait Payload: ZeroCopySend + Copy + std::fmt::Debug + 'static {
     fn header(&self) -> &Header;
@@ -378,5 +387,6 @@ payloads!(
     MissionPhase,
     ControllerStatus,
     ProcessEvent,
-    PlantTiming
+    PlantTiming,
+    LoggerProgress
 );

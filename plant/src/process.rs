@@ -10,11 +10,13 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use tandem_messages::bus::{
-    now_ns, Bus, Inbox, Outbox, Wake, COMMAND, EVENTS, PHASE, PLANT_STATE, TIMING,
+    now_ns, Bus, Inbox, Outbox, Wake, COMMAND, EVENTS, LOGGER_PROGRESS, LOGGER_WINDOW, PHASE,
+    PLANT_STATE, TIMING,
 };
 use tandem_messages::process::{realtime_setup, stop_flag, stopping, Mode, RunArgs};
 use tandem_messages::{
-    Command, EventKind, MissionPhase, PlantState, PlantTiming, ProcessEvent, MAX_ROBOTS,
+    Command, EventKind, LoggerProgress, MissionPhase, PlantState, PlantTiming, ProcessEvent,
+    MAX_ROBOTS,
 };
 use tandem_missions::Mission;
 
@@ -31,6 +33,10 @@ pub struct Args {
     /// Lockstep watchdog: step without a robot's command after this long (ms).
     #[arg(long, default_value_t = 2000)]
     pub watchdog_ms: u64,
+    /// Lockstep: stay within a few ticks of the logger so that the recording is complete
+    /// (a silent logger stops pacing after the watchdog).
+    #[arg(long)]
+    pub paced_by_logger: bool,
 }
 
 struct Ports {
@@ -39,6 +45,8 @@ struct Ports {
     timing: Outbox<PlantTiming>,
     commands: Inbox<Command>,
     phases: Inbox<MissionPhase>,
+    /// Present when pacing on the logger.
+    progress: Option<Inbox<LoggerProgress>>,
     wake: Wake,
 }
 
@@ -53,6 +61,11 @@ pub fn run(args: Args) -> Result<ExitCode> {
         timing: bus.outbox(&TIMING, &[])?,
         commands: bus.inbox(&COMMAND)?,
         phases: bus.inbox(&PHASE)?,
+        progress: if args.paced_by_logger {
+            Some(bus.inbox(&LOGGER_PROGRESS)?)
+        } else {
+            None
+        },
         wake: bus.wake()?,
     };
     let stop = stop_flag()?;
@@ -128,6 +141,7 @@ fn lockstep(
     let mut commands: Vec<Option<Command>> = vec![None; n];
     let mut phase_now: Option<MissionPhase> = None;
     let mut phase_next: Option<MissionPhase> = None;
+    let mut logged: Option<u64> = None;
     p.state.send(*plant.state())?;
     loop {
         let k = plant.state().header.tick;
@@ -170,7 +184,32 @@ fn lockstep(
         if phase_now.is_some_and(|ph| ph.completed != 0) || plant.state().header.tick >= max_ticks {
             return Ok(PlantTiming::default());
         }
+        wait_for_logger(p, plant.state().header.tick, &mut logged, stop, watchdog)?;
         p.state.send(*plant.state())?;
+    }
+}
+
+/// Lockstep with a recording: waits while the plant is more than [`LOGGER_WINDOW`] ticks
+/// ahead of what the logger has written (at most `watchdog`, then the logger counts as gone).
+fn wait_for_logger(
+    p: &mut Ports,
+    k: u64,
+    logged: &mut Option<u64>,
+    stop: &AtomicBool,
+    watchdog: Duration,
+) -> Result<()> {
+    let Some(progress) = &p.progress else {
+        return Ok(());
+    };
+    let started = Instant::now();
+    loop {
+        progress
+            .drain(|m| *logged = Some(logged.map_or(m.header.tick, |l| l.max(m.header.tick))))?;
+        let close = logged.map_or(k <= LOGGER_WINDOW, |l| l + LOGGER_WINDOW >= k);
+        if close || started.elapsed() > watchdog || stopping(stop) {
+            return Ok(());
+        }
+        p.wake.wait(Duration::from_millis(20))?;
     }
 }
 
@@ -217,7 +256,10 @@ fn realtime(
         .map(|_| Vec::with_capacity(max_ticks as usize + 1))
         .collect();
     let mut published_ns = [0u64; 256]; // publish time of state(k) at k % 256
-    let mut newest: Vec<Option<Command>> = vec![None; n];
+                                        // The last few commands of each robot, by tick: while the object is held every arm's
+                                        // command must come from the same tick, or the arms pull the object apart.
+    const KEEP: usize = 8;
+    let mut recent: Vec<[Option<Command>; KEEP]> = vec![[None; KEEP]; n];
     let mut commands: Vec<Option<Command>> = vec![None; n];
     let mut phase: Option<MissionPhase> = None;
     let mut timing = PlantTiming::default();
@@ -250,9 +292,7 @@ fn realtime(
             if c.header.tick + 1 < k {
                 late_commands[r] += 1;
             }
-            if newest[r].is_none_or(|old| c.header.tick >= old.header.tick) {
-                newest[r] = Some(*c);
-            }
+            recent[r][(c.header.tick % KEEP as u64) as usize] = Some(*c);
         })?;
         p.phases.drain(|ph| {
             if phase.is_none_or(|old| ph.header.tick >= old.header.tick) {
@@ -278,9 +318,13 @@ fn realtime(
         } else {
             run = 0;
         }
-        for r in 0..n {
-            commands[r] = newest[r].filter(|c| c.header.tick + stale_ticks >= k);
-        }
+        choose_commands(
+            &recent,
+            k,
+            stale_ticks,
+            plant.state().object.attached != 0,
+            &mut commands,
+        );
         if let Some(ph) = &phase {
             plant.follow(ph);
         }
@@ -306,6 +350,36 @@ fn realtime(
         let now = now_ns();
         if now > deadline + period_ns {
             deadline += (now - deadline) / period_ns * period_ns;
+        }
+    }
+}
+
+/// Ticks apart two arms' commands may be and still be applied together.
+const SKEW_TICKS: u64 = 2;
+
+/// The commands to apply at tick `k`: each robot's newest fresh one; while the object is
+/// held, only if they all are within [`SKEW_TICKS`] of each other (else hold them all: one
+/// arm moving on while the other waits would pull the object apart).
+fn choose_commands<const KEEP: usize>(
+    recent: &[[Option<Command>; KEEP]],
+    k: u64,
+    stale_ticks: u64,
+    together: bool,
+    out: &mut [Option<Command>],
+) {
+    let fresh =
+        |c: &Option<Command>| c.filter(|c| c.header.tick <= k && c.header.tick + stale_ticks >= k);
+    for (r, slot) in recent.iter().zip(out.iter_mut()) {
+        *slot = r.iter().filter_map(fresh).max_by_key(|c| c.header.tick);
+    }
+    if together {
+        let ticks = out.iter().map(|c| c.map(|c| c.header.tick));
+        let (lo, hi) = ticks.fold((Some(u64::MAX), Some(0)), |(lo, hi), t| match (lo, hi, t) {
+            (Some(lo), Some(hi), Some(t)) => (Some(lo.min(t)), Some(hi.max(t))),
+            _ => (None, None),
+        });
+        if !matches!((lo, hi), (Some(lo), Some(hi)) if hi - lo <= SKEW_TICKS) {
+            out.iter_mut().for_each(|c| *c = None);
         }
     }
 }

@@ -20,6 +20,9 @@ pub struct Args {
     /// Override a config value: `--set tasks.align.gain=0.8` (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub overrides: Vec<String>,
+    /// Record every message to an MCAP file (the channels `tandem launch` records).
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
 }
 
 /// Loads a mission, turning config errors into input errors (exit 2).
@@ -32,7 +35,12 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let max_ticks = mission.max_ticks();
     let dt = mission.dt;
     let names: Vec<String> = mission.actions.iter().map(|a| a.name.clone()).collect();
+    let mut recorder = match &args.record {
+        Some(path) => Some(tandem_logger::Recorder::create(path, &mission)?),
+        None => None,
+    };
     let mut sim = Simulation::new(mission).map_err(InputError)?;
+    let mut record_error: Option<anyhow::Error> = None;
 
     let bar = ProgressBar::new(max_ticks);
     bar.set_style(
@@ -41,6 +49,11 @@ pub fn run(args: Args) -> Result<ExitCode> {
             .progress_chars("=> "),
     );
     let summary = sim.run(|tick| {
+        if let Some(rec) = recorder.as_mut() {
+            if let Err(e) = record(rec, tick) {
+                record_error.get_or_insert(e);
+            }
+        }
         let k = tick.state.header.tick;
         if k % 200 == 0 {
             bar.set_position(k);
@@ -52,6 +65,15 @@ pub fn run(args: Args) -> Result<ExitCode> {
         }
     });
     bar.finish_and_clear();
+    if let Some(e) = record_error {
+        return Err(e.context("recording"));
+    }
+    if let Some(mut rec) = recorder {
+        let mut last = *sim.state();
+        last.finished = 1;
+        rec.state(&last)?;
+        rec.finish()?;
+    }
 
     let text = serde_json::to_string_pretty(&summary)?;
     if let Some(path) = &args.summary_json {
@@ -79,4 +101,22 @@ pub fn run(args: Args) -> Result<ExitCode> {
     } else {
         ExitCode::from(1)
     })
+}
+
+fn record(rec: &mut tandem_logger::Recorder, tick: &tandem::sim::Tick) -> Result<()> {
+    rec.phase(tick.phase)?;
+    rec.state(tick.state)?;
+    for r in tick.requests {
+        rec.request(r)?;
+    }
+    if let Some(c) = tick.coop {
+        rec.coop(c)?;
+    }
+    for c in tick.commands.iter().flatten() {
+        rec.command(c)?;
+    }
+    for s in tick.statuses {
+        rec.status(s)?;
+    }
+    Ok(())
 }

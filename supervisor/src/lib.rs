@@ -96,7 +96,12 @@ pub fn run(args: Args) -> Result<ExitCode> {
     if stale > 0 {
         eprintln!("[supervisor] removed {stale} files of earlier runs whose supervisor is gone");
     }
-    let run = Run::new(Run::fresh_prefix(), run_dir.join(".iceoryx2"));
+    // A short root: iceoryx2 puts unix sockets there, and their paths are limited to 108 bytes.
+    let prefix = Run::fresh_prefix();
+    let run = Run::new(
+        prefix.clone(),
+        std::env::temp_dir().join("tandem").join(&prefix),
+    );
     let result = supervise(&args, &exe, &config, &overrides, &mission, &run, &run_dir);
     // Whatever happened, nothing of the run stays in /dev/shm or the iceoryx2 root.
     if let Err(e) = run.remove_files() {
@@ -165,7 +170,11 @@ fn supervise(
             vec!["controller".into(), "--robot".into(), c.name.clone()],
         ));
     }
-    plan.push(("plant".into(), vec!["plant".into()]));
+    let mut plant = vec!["plant".to_string()];
+    if args.mode == Mode::Lockstep && !args.no_record {
+        plant.push("--paced-by-logger".into());
+    }
+    plan.push(("plant".into(), plant));
 
     let bar = status_bar();
     let mut latest = Latest {

@@ -1,0 +1,333 @@
+//! The multi-process stack: real processes, real signals, real shared memory.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+
+fn config(name: &str) -> String {
+    format!("{}/configs/{name}.toml", env!("CARGO_MANIFEST_DIR"))
+}
+
+fn run_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("tandem-stack-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn launch(config_name: &str, dir: &Path, extra: &[&str]) -> Command {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_tandem"));
+    cmd.arg("launch")
+        .arg(config(config_name))
+        .arg("--run-dir")
+        .arg(dir)
+        .args(extra);
+    cmd.stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    cmd
+}
+
+fn summary(dir: &Path) -> Value {
+    let path = dir.join("summary.json");
+    serde_json::from_str(
+        &std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display())),
+    )
+    .unwrap()
+}
+
+/// `tandem sim` of the same binary: the processes and the simulation must agree bit for bit
+/// (another build of the same code, such as this test's, may round differently).
+fn sim_summary(config_name: &str) -> Value {
+    let path = std::env::temp_dir().join(format!(
+        "tandem-stack-{}-sim-{config_name}.json",
+        std::process::id()
+    ));
+    let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .args(["sim", &config(config_name), "--summary-json"])
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap()
+}
+
+/// Files of runs started by `pid` still in /dev/shm.
+fn shm_of(pid: u32) -> Vec<String> {
+    tandem_messages::bus::shm_files_with_prefix(&format!("tdm{pid}x"))
+}
+
+/// iceoryx2 root directories of runs started by `pid`.
+fn iceoryx2_roots_of(pid: u32) -> Vec<PathBuf> {
+    std::fs::read_dir(std::env::temp_dir().join("tandem"))
+        .map(|d| {
+            d.filter_map(|e| e.ok())
+                .map(|e| e.path())
+                .filter(|p| {
+                    p.file_name()
+                        .is_some_and(|n| n.to_string_lossy().starts_with(&format!("tdm{pid}x")))
+                })
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+fn assert_same_as_sim(config_name: &str, got: &Value) {
+    let want = sim_summary(config_name);
+    for key in [
+        "ticks",
+        "actions",
+        "final",
+        "grasp_stress",
+        "completed",
+        "max_joint_limit_violation_rad",
+    ] {
+        assert_eq!(
+            got[key], want[key],
+            "{config_name}: `{key}` differs from tandem sim"
+        );
+    }
+}
+
+#[test]
+fn lockstep_runs_equal_tandem_sim_for_every_shipped_config() {
+    for name in [
+        "cooperative",
+        "cooperative_course",
+        "bimanual",
+        "uvms_nodule",
+    ] {
+        let dir = run_dir(&format!("lockstep-{name}"));
+        let child = launch(name, &dir, &["--no-record"]).spawn().unwrap();
+        let pid = child.id();
+        let out = child.wait_with_output().unwrap();
+        assert!(
+            out.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let s = summary(&dir);
+        assert_same_as_sim(name, &s);
+        assert_eq!(s["mode"], "lockstep");
+        for p in s["processes"].as_array().unwrap() {
+            assert_eq!(p["exit"], "exit status: 0", "{name}: {p}");
+        }
+        assert!(
+            shm_of(pid).is_empty(),
+            "{name} left {:?} in /dev/shm",
+            shm_of(pid)
+        );
+        assert!(
+            iceoryx2_roots_of(pid).is_empty(),
+            "{name} left its iceoryx2 root"
+        );
+    }
+}
+
+#[test]
+fn a_realtime_cooperative_run_completes_and_reports_its_timing() {
+    let dir = run_dir("realtime");
+    let out = launch("cooperative", &dir, &["--mode", "realtime", "--no-record"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s = summary(&dir);
+    assert_eq!(s["completed"], true);
+    assert_eq!(s["mode"], "realtime");
+    let t = &s["timing"];
+    // At 1 kHz the mission takes about 12 900 ticks of 1 ms.
+    assert!(s["ticks"].as_u64().unwrap() > 10_000);
+    for key in ["p50", "p99", "max"] {
+        assert!(t["lateness_us"][key].as_f64().unwrap() >= 0.0);
+    }
+    assert_eq!(t["latency_us"].as_array().unwrap().len(), 2);
+    assert!(t["deadline_misses"].as_u64().is_some() && t["longest_miss_run"].as_u64().is_some());
+    // Held together in real time too (the feedback works on whatever the timing was).
+    assert!(s["grasp_stress"]["max_position_m"].as_f64().unwrap() < 1e-3);
+}
+
+#[test]
+fn the_recording_holds_every_topic_and_one_state_per_tick() {
+    let dir = run_dir("mcap");
+    let out = launch("cooperative_course", &dir, &[]).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let ticks = summary(&dir)["ticks"].as_u64().unwrap();
+    let bytes = std::fs::read(dir.join("run.mcap")).unwrap();
+    let mcap_summary = mcap::Summary::read(&bytes)
+        .unwrap()
+        .expect("a finished file has a summary");
+    let mut counts = std::collections::BTreeMap::<String, u64>::new();
+    let mut state_ticks = Vec::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        *counts.entry(m.channel.topic.clone()).or_default() += 1;
+        assert_eq!(m.channel.message_encoding, "json");
+        if m.channel.topic == "/plant/state" {
+            let v: Value = serde_json::from_slice(&m.data).unwrap();
+            state_ticks.push(v["header"]["tick"].as_u64().unwrap());
+        }
+    }
+    for topic in [
+        "/plant/state",
+        "/mission/phase",
+        "/coop/velocity",
+        "/command/left",
+        "/command/right",
+        "/coop/request/left",
+        "/coop/request/right",
+        "/controller/left/status",
+        "/controller/right/status",
+        "/tf",
+        "/events",
+    ] {
+        assert!(
+            counts.get(topic).copied().unwrap_or(0) > 0,
+            "no messages on {topic}: {counts:?}"
+        );
+    }
+    assert_eq!(
+        state_ticks,
+        (0..=ticks).collect::<Vec<_>>(),
+        "one state per tick, in order"
+    );
+    assert_eq!(
+        mcap_summary.stats.unwrap().message_count,
+        counts.values().sum::<u64>()
+    );
+    let schemas: Vec<String> = mcap_summary
+        .schemas
+        .values()
+        .map(|s| s.name.clone())
+        .collect();
+    assert!(
+        schemas.contains(&"foxglove.FrameTransforms".to_string())
+            && schemas.contains(&"foxglove.Log".to_string())
+    );
+}
+
+#[test]
+fn sim_record_writes_the_same_channels() {
+    let dir = run_dir("sim-record");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("sim.mcap");
+    let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .args(["sim", &config("cooperative_course"), "--record"])
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let bytes = std::fs::read(&path).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let topics: std::collections::BTreeSet<String> =
+        summary.channels.values().map(|c| c.topic.clone()).collect();
+    assert!(
+        topics.contains("/plant/state")
+            && topics.contains("/tf")
+            && topics.contains("/coop/velocity")
+    );
+}
+
+#[test]
+fn sigterm_mid_run_stops_in_order_and_leaves_nothing_behind() {
+    let dir = run_dir("sigterm");
+    let child = launch("cooperative", &dir, &["--mode", "realtime"])
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    // Wait until the run is under way: the plant's log exists and the recording grows.
+    let until = Instant::now() + Duration::from_secs(20);
+    while Instant::now() < until
+        && std::fs::metadata(dir.join("run.mcap")).map_or(0, |m| m.len()) < 100_000
+    {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    // SAFETY: signalling our own child.
+    unsafe { libc::kill(pid as libc::pid_t, libc::SIGTERM) };
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "orderly stop exits 0: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s = summary(&dir);
+    assert_eq!(s["completed"], false);
+    for p in s["processes"].as_array().unwrap() {
+        assert_eq!(
+            p["exit"], "exit status: 0",
+            "every child stopped on its own: {p}"
+        );
+    }
+    // The recording was finished (it has its summary), and its last state holds every robot.
+    let bytes = std::fs::read(dir.join("run.mcap")).unwrap();
+    assert!(mcap::Summary::read(&bytes).unwrap().is_some());
+    let mut last = None;
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        if m.channel.topic == "/plant/state" {
+            last = Some(serde_json::from_slice::<Value>(&m.data).unwrap());
+        }
+    }
+    let last = last.unwrap();
+    assert_eq!(last["finished"], 1);
+    for r in &last["robots"].as_array().unwrap()[..2] {
+        assert_eq!(r["held"], 1);
+    }
+    assert!(shm_of(pid).is_empty(), "left {:?} in /dev/shm", shm_of(pid));
+    assert!(iceoryx2_roots_of(pid).is_empty());
+}
+
+#[test]
+fn two_launches_in_parallel_do_not_interfere() {
+    let (a, b) = (run_dir("parallel-a"), run_dir("parallel-b"));
+    let ca = launch("cooperative_course", &a, &["--no-record"])
+        .spawn()
+        .unwrap();
+    let cb = launch("bimanual", &b, &["--no-record"]).spawn().unwrap();
+    let (oa, ob) = (
+        ca.wait_with_output().unwrap(),
+        cb.wait_with_output().unwrap(),
+    );
+    assert!(oa.status.success() && ob.status.success());
+    assert_same_as_sim("cooperative_course", &summary(&a));
+    assert_same_as_sim("bimanual", &summary(&b));
+}
+
+#[test]
+fn a_bad_config_starts_nothing() {
+    let dir = run_dir("bad");
+    let bad = dir.with_extension("toml");
+    std::fs::create_dir_all(bad.parent().unwrap()).unwrap();
+    std::fs::write(&bad, "[mission]\nname = \"x\"\n").unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .arg("launch")
+        .arg(&bad)
+        .arg("--run-dir")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("missing field"));
+    assert!(!dir.join("summary.json").exists());
+}
+
+#[test]
+fn files_of_a_dead_run_are_removed_and_do_not_block_the_next() {
+    // A run whose supervisor (pid 999999999) is long gone left a file behind.
+    let stale = "/dev/shm/tdm999999999x0_leftover_node.0_10_0.global_mgmt";
+    std::fs::write(stale, b"0123456789abcdef").unwrap();
+    let dir = run_dir("stale");
+    let out = launch("cooperative_course", &dir, &["--no-record"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    assert!(!Path::new(stale).exists(), "the stale file was removed");
+}
