@@ -2,7 +2,6 @@
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use nalgebra::{Isometry3, SMatrix, Translation3, UnitQuaternion, Vector3};
 use tandem_coordinator::{
@@ -11,16 +10,15 @@ use tandem_coordinator::{
 
 struct Counting;
 
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
 thread_local! {
-    // Only the test's own thread is watched: the harness allocates on its threads meanwhile.
+    // Per thread: the harness and the other tests allocate on their own threads meanwhile.
     static WATCHED: Cell<bool> = const { Cell::new(false) };
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
 }
 
 fn count() {
     if WATCHED.with(Cell::get) {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        ALLOCATIONS.with(|a| a.set(a.get() + 1));
     }
 }
 
@@ -44,9 +42,9 @@ static GLOBAL: Counting = Counting;
 /// Runs `f` with the current thread watched and returns how many allocations it made.
 fn allocations_in(f: impl FnOnce()) -> usize {
     WATCHED.with(|w| w.set(true));
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let before = ALLOCATIONS.with(Cell::get);
     f();
-    let after = ALLOCATIONS.load(Ordering::SeqCst);
+    let after = ALLOCATIONS.with(Cell::get);
     WATCHED.with(|w| w.set(false));
     after - before
 }
