@@ -36,6 +36,8 @@ enum Command {
     Coordinator(tandem_coordinator::process::Args),
     /// The logger process (normally started by `launch`).
     Logger(tandem_logger::process::Args),
+    /// Print the services and payload layouts (docs/ABI.md).
+    Abi(cmd::abi::Args),
 }
 
 fn main() -> ExitCode {
@@ -49,6 +51,7 @@ fn main() -> ExitCode {
         Command::Controller(args) => tandem_controller::process::run(args),
         Command::Coordinator(args) => tandem_coordinator::process::run(args),
         Command::Logger(args) => tandem_logger::process::run(args),
+        Command::Abi(args) => cmd::abi::run(args),
     };
     match result {
         Ok(code) => code,

@@ -2,6 +2,7 @@
 
 use std::process::ExitCode;
 
+pub mod abi;
 pub mod kin;
 pub mod sim;
 pub mod solve;

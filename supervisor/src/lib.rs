@@ -121,6 +121,10 @@ fn supervise(
 ) -> Result<ExitCode> {
     let stop = stop_flag()?;
     let processes = mission.processes();
+    // Where a third-party client finds the run (see docs/ABI.md and examples/).
+    let run_info = json!({ "prefix": run.prefix, "root": run.root, "mission": mission.name, "config": config });
+    std::fs::write(run_dir.join("run.json"), serde_json::to_string_pretty(&run_info)?)?;
+    eprintln!("[supervisor] run {} (iceoryx2 prefix `{}`, root {})", run_dir.display(), run.prefix, run.root.display());
     let bus = Bus::join(run, "supervisor")?;
     let services = bus.create_all(&processes.woken())?;
     let states = bus.inbox(&PLANT_STATE)?;
@@ -321,6 +325,7 @@ fn supervise(
             .collect::<Vec<_>>());
     }
     out["timing"] = timing;
+    out["run"] = run_info;
     let path = run_dir.join("summary.json");
     std::fs::write(&path, serde_json::to_string_pretty(&out)?)
         .with_context(|| format!("writing {}", path.display()))?;
