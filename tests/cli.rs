@@ -175,6 +175,11 @@ fn malformed_stack_is_exit_2_naming_the_level() {
 fn abi_doc_is_the_output_of_tandem_abi() {
     let out = tandem(&["abi"], None);
     assert!(out.status.success());
-    let doc = std::fs::read_to_string(format!("{}/docs/ABI.md", env!("CARGO_MANIFEST_DIR"))).unwrap();
-    assert_eq!(String::from_utf8_lossy(&out.stdout), doc, "docs/ABI.md is stale: run `tandem abi > docs/ABI.md`");
+    let doc =
+        std::fs::read_to_string(format!("{}/docs/ABI.md", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    assert_eq!(
+        String::from_utf8_lossy(&out.stdout),
+        doc,
+        "docs/ABI.md is stale: run `tandem abi > docs/ABI.md`"
+    );
 }

@@ -110,7 +110,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
             continue;
         };
         let k = s.header.tick;
-        if s.finished != 0 || done_tick == Some(k) {
+        if done_tick == Some(k) {
             continue;
         }
         if !realtime && ph.header.tick != k {

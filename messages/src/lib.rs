@@ -94,10 +94,8 @@ pub struct PlantState {
     pub time_s: f64,
     /// Robots in use (the first `robot_count` entries of `robots`).
     pub robot_count: u32,
-    /// 1 in the plant's last state of the run (mission completed, time up, or stopped).
-    pub finished: u8,
     #[serde(skip)]
-    pub _pad: [u8; 3],
+    pub _pad: u32,
     pub robots: [RobotState; MAX_ROBOTS],
     pub object: ObjectState,
     /// Largest joint-limit violation so far in the run (rad; 0 when never violated).

@@ -1,8 +1,9 @@
 //! The plant process: publishes the world each tick and integrates the commands.
 //!
-//! Lockstep: state(k) out; step once every robot's command(k) and the phase of tick k + 1
-//! are in (or the watchdog passes). Real time: step on absolute deadlines
+//! Lockstep: state(k) out; step once every robot's command(k) and the phase of tick k are
+//! in (or the watchdog passes). Real time: step on absolute deadlines
 //! (`clock_nanosleep(TIMER_ABSTIME)`) and apply the newest fresh command of each robot.
+//! Either way the run ends with a `Shutdown` event from the plant carrying the last tick.
 
 use std::process::ExitCode;
 use std::sync::atomic::AtomicBool;
@@ -88,21 +89,16 @@ pub fn run(args: Args) -> Result<ExitCode> {
         )?,
         Mode::Realtime => realtime(&mission, &mut plant, &mut ports, &stop, args.stale_ticks)?,
     };
-    // Last state: every robot at rest from here on.
-    let mut last = *plant.state();
-    last.finished = 1;
-    for r in &mut last.robots[..mission.robots.len()] {
-        r.held = 1;
-        r.qdot = [0.0; 7];
-        r.vehicle_velocity = [0.0; 6];
-    }
-    ports.state.send(last)?;
+    // The end: the plant integrates nothing more, so every robot stays at rest. The last
+    // state was published already; the event carries its tick.
     ports.timing.send(timing)?;
-    ports.events.send(ProcessEvent::new(
+    let mut end = ProcessEvent::new(
         EventKind::Shutdown,
         "plant",
-        "stopped; robots held",
-    ))?;
+        "finished; robots held at rest",
+    );
+    end.header.tick = plant.state().header.tick;
+    ports.events.send(end)?;
     Ok(ExitCode::SUCCESS)
 }
 
@@ -164,7 +160,7 @@ fn lockstep(
             if phase_now.is_some_and(|ph| ph.completed != 0) || stopping(stop) {
                 return Ok(PlantTiming::default());
             }
-            if all && phase_now.is_some() && phase_next.is_some() {
+            if all && phase_now.is_some() {
                 break;
             }
             if started.elapsed() > watchdog {
@@ -181,7 +177,8 @@ fn lockstep(
         report_faults(&mut p.events, plant.faults())?;
         commands.iter_mut().for_each(|c| *c = None);
         phase_now = phase_next.take();
-        if phase_now.is_some_and(|ph| ph.completed != 0) || plant.state().header.tick >= max_ticks {
+        if plant.state().header.tick >= max_ticks {
+            p.state.send(*plant.state())?;
             return Ok(PlantTiming::default());
         }
         wait_for_logger(p, plant.state().header.tick, &mut logged, stop, watchdog)?;

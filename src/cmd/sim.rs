@@ -69,9 +69,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         return Err(e.context("recording"));
     }
     if let Some(mut rec) = recorder {
-        let mut last = *sim.state();
-        last.finished = 1;
-        rec.state(&last)?;
+        rec.state(sim.state())?;
         rec.finish()?;
     }
 

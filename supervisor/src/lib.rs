@@ -76,6 +76,10 @@ struct Latest {
     statuses: Vec<Option<ControllerStatus>>,
     timing: Option<PlantTiming>,
     faults: u64,
+    /// The plant reported the end of the run.
+    finished: bool,
+    /// Stamp of the first plant state seen (the loop's start).
+    first_state_ns: Option<u64>,
 }
 
 pub fn run(args: Args) -> Result<ExitCode> {
@@ -123,8 +127,16 @@ fn supervise(
     let processes = mission.processes();
     // Where a third-party client finds the run (see docs/ABI.md and examples/).
     let run_info = json!({ "prefix": run.prefix, "root": run.root, "mission": mission.name, "config": config });
-    std::fs::write(run_dir.join("run.json"), serde_json::to_string_pretty(&run_info)?)?;
-    eprintln!("[supervisor] run {} (iceoryx2 prefix `{}`, root {})", run_dir.display(), run.prefix, run.root.display());
+    std::fs::write(
+        run_dir.join("run.json"),
+        serde_json::to_string_pretty(&run_info)?,
+    )?;
+    eprintln!(
+        "[supervisor] run {} (iceoryx2 prefix `{}`, root {})",
+        run_dir.display(),
+        run.prefix,
+        run.root.display()
+    );
     let bus = Bus::join(run, "supervisor")?;
     let services = bus.create_all(&processes.woken())?;
     let states = bus.inbox(&PLANT_STATE)?;
@@ -227,7 +239,7 @@ fn supervise(
     let mut failure: Option<String> = None;
     loop {
         drain(&states, &phases, &statuses, &events, &timings, &mut latest)?;
-        if latest.state.is_some_and(|s| s.finished != 0) || stopping(&stop) {
+        if latest.finished || stopping(&stop) {
             break;
         }
         for (i, c) in children.iter_mut().enumerate() {
@@ -300,9 +312,14 @@ fn supervise(
             "peak_rss_kib": rss,
         }))
         .collect::<Vec<_>>());
+    // The loop's own duration, from the plant's stamps of its first and last state.
+    let loop_s = latest.first_state_ns.map_or(wall.as_secs_f64(), |t0| {
+        (state.header.stamp_ns.saturating_sub(t0)) as f64 / 1e9
+    });
     let mut timing = json!({
         "wall_s": wall.as_secs_f64(),
-        "ticks_per_s": state.header.tick as f64 / wall.as_secs_f64(),
+        "loop_s": loop_s,
+        "ticks_per_s": state.header.tick as f64 / loop_s.max(1e-9),
         "fault_events": latest.faults,
     });
     if let (Mode::Realtime, Some(t)) = (args.mode, latest.timing) {
@@ -341,7 +358,7 @@ fn supervise(
         },
         summary.sim_time_s,
         summary.ticks,
-        state.header.tick as f64 / wall.as_secs_f64(),
+        state.header.tick as f64 / loop_s.max(1e-9),
         path.display()
     );
     if let Some(f) = failure {
@@ -363,6 +380,9 @@ fn drain(
     latest: &mut Latest,
 ) -> Result<()> {
     states.drain(|s| {
+        if s.header.tick == 0 && latest.first_state_ns.is_none() {
+            latest.first_state_ns = Some(s.header.stamp_ns);
+        }
         if latest.state.is_none_or(|o| s.header.tick >= o.header.tick) {
             latest.state = Some(*s);
         }
@@ -382,6 +402,9 @@ fn drain(
     events.drain(|e| {
         if e.kind == EventKind::Fault as u32 {
             latest.faults += 1;
+        }
+        if e.kind == EventKind::Shutdown as u32 && e.process_name() == "plant" {
+            latest.finished = true;
         }
     })?;
     timings.drain(|t| latest.timing = Some(*t))?;
