@@ -198,3 +198,17 @@ fn a_run_is_deterministic() {
         );
     }
 }
+
+#[test]
+fn the_rigid_grasp_scale_is_applied() {
+    // A field the schema accepts must change something: scale 1 and the shipped 10 differ.
+    let stress = |overrides: &[&str]| {
+        run(load("bimanual", overrides), |_| {})
+            .grasp_stress
+            .unwrap()
+            .max_position_m
+    };
+    let (one, ten) = (stress(&["tasks.rigid_grasp.scale=1"]), stress(&[]));
+    assert!(one != ten, "scale ignored: {one} == {ten}");
+    assert!(ten <= 1e-4 && one <= 1e-4);
+}

@@ -908,6 +908,10 @@ fn compile_task(
                     &format!("{key}.stress_gain"),
                     0.0,
                 )?,
+                scale: match &t.scale {
+                    Some(v) => finite_positive(src, v, &format!("{key}.scale"))?,
+                    None => 1.0,
+                },
                 tolerance,
             }
         }

@@ -127,10 +127,12 @@ pub enum Kind {
         tolerance: Tolerance,
     },
     /// Both arms move the object alike: `J = [J_o,a  -J_o,b]`, reference
-    /// `stress_gain [ang; lin]` from a's implied object pose to b's (0 by default).
+    /// `stress_gain [ang; lin]` from a's implied object pose to b's (0 by default); `J` and
+    /// the reference are multiplied by `scale`, as for the cooperative velocity.
     RigidGrasp {
         other: usize,
         stress_gain: f64,
+        scale: f64,
         tolerance: Tolerance,
     },
     /// Every control variable of the robot at zero.
@@ -526,14 +528,15 @@ impl Task {
             Kind::RigidGrasp {
                 other,
                 stress_gain,
+                scale,
                 tolerance,
             } => {
                 let other = view.robot(*other);
                 match (&rv.object, &other.object) {
                     (Some(a), Some(b)) => {
-                        let j = a.jacobian - b.jacobian;
+                        let j = (a.jacobian - b.jacobian) * *scale;
                         let (ang, lin) = cartesian_error(&a.pose, &b.pose);
-                        let x = pose_reference(&ang, &lin, *stress_gain, f64::INFINITY);
+                        let x = pose_reference(&ang, &lin, *stress_gain, f64::INFINITY) * *scale;
                         let act = level(stack, factor, Twist::repeat(1.0), &j, &x);
                         let reached =
                             lin.norm() < tolerance.position && ang.norm() < tolerance.angle;
