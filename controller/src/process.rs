@@ -79,7 +79,13 @@ pub fn run(args: Args) -> Result<ExitCode> {
     }
 
     let mut controller = AnyController::new(&mission, &spec).map_err(anyhow::Error::msg)?;
-    let mut sequencer = owns_phase.then(|| Sequencer::new(&mission));
+    // A run in progress (this is a restart): start from the plant's latest state, and as
+    // phase owner resume from the phase in it.
+    let running = tandem_messages::process::running_state(&states, &wake)?;
+    let mut sequencer = owns_phase.then(|| match &running {
+        Some(s) => Sequencer::resume(&mission, tandem_messages::process::resume_phase_of(s)),
+        None => Sequencer::new(&mission),
+    });
     if let (Some(seq), Some(out)) = (&sequencer, &mut phase_out) {
         out.send(*seq.phase())?;
     }
@@ -88,16 +94,20 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let mut outcomes = vec![Outcome::default(); mission.tasks.len()];
     let mut requests: Vec<CoopRequest> = Vec::with_capacity(spec.robots.len());
     let mut commands: Vec<Command> = Vec::with_capacity(spec.robots.len());
-    let mut state: Option<PlantState> = None;
+    let mut state: Option<PlantState> = running;
     let mut phase: Option<MissionPhase> = None;
     let mut done_tick: Option<u64> = None;
     events.send(ProcessEvent::new(EventKind::Ready, &name, "ready"))?;
 
+    let mut last_refresh = Instant::now();
     while !stopping(&stop) {
-        if !wake.wait(Duration::from_millis(50))? {
+        if !wake.wait(Duration::from_millis(50))?
+            || last_refresh.elapsed() > Duration::from_millis(50)
+        {
             if let Some(out) = &phase_out {
                 out.refresh()?;
             }
+            last_refresh = Instant::now();
         }
         states.drain(|s| state = Some(*s))?;
         phases.drain(|p| {
@@ -106,6 +116,11 @@ pub fn run(args: Args) -> Result<ExitCode> {
                 phase = Some(*p);
             }
         })?;
+        // Real time: until the phase owner's phase arrives (a restart), the one the plant
+        // follows.
+        if phase.is_none() && realtime {
+            phase = state.map(|s| tandem_messages::process::resume_phase_of(&s));
+        }
         let (Some(s), Some(mut ph)) = (state, phase) else {
             continue;
         };

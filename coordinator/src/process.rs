@@ -5,8 +5,8 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
-use tandem_messages::bus::{Bus, COOP_REQUEST, COOP_VELOCITY, EVENTS, PHASE, STATUS};
-use tandem_messages::process::{stop_flag, stopping, RunArgs};
+use tandem_messages::bus::{Bus, COOP_REQUEST, COOP_VELOCITY, EVENTS, PHASE, PLANT_STATE, STATUS};
+use tandem_messages::process::{resume_phase_of, running_state, stop_flag, stopping, RunArgs};
 use tandem_messages::{ControllerStatus, CoopRequest, EventKind, ProcessEvent, MAX_ROBOTS};
 use tandem_missions::phase::Sequencer;
 use tandem_missions::{Mission, Outcome};
@@ -40,7 +40,11 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let coordinator = Coordinator::for_mission(&mission);
     let arms = mission.robots.len();
     let controllers = mission.controllers().len();
-    let mut sequencer = Sequencer::new(&mission);
+    // A run in progress (this is a restart): resume from the phase the plant follows.
+    let mut sequencer = match running_state(&bus.inbox(&PLANT_STATE)?, &wake)? {
+        Some(state) => Sequencer::resume(&mission, resume_phase_of(&state)),
+        None => Sequencer::new(&mission),
+    };
     phase_out.send(*sequencer.phase())?;
     events.send(ProcessEvent::new(EventKind::Ready, "coordinator", "ready"))?;
 
@@ -53,10 +57,15 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let mut outcomes = vec![Outcome::default(); mission.tasks.len()];
     let mut answered: Option<u64> = None;
     let mut sequenced: Option<u64> = None;
+    let mut last_refresh = std::time::Instant::now();
     while !stopping(&stop) {
-        if !wake.wait(Duration::from_millis(50))? {
+        // Idle, or every 50 ms anyway: late and restarted subscribers get the last phase.
+        if !wake.wait(Duration::from_millis(50))?
+            || last_refresh.elapsed() > Duration::from_millis(50)
+        {
             phase_out.refresh()?;
             coop_out.refresh()?;
+            last_refresh = std::time::Instant::now();
         }
         requests_in.drain(|r| {
             let robot = r.robot as usize;

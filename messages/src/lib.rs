@@ -104,6 +104,8 @@ pub struct PlantState {
     pub max_stress_position_m: f64,
     /// Largest grasp stress so far (rad).
     pub max_stress_angle_rad: f64,
+    /// The mission phase the plant followed last: a restarted phase owner resumes from it.
+    pub phase: MissionPhase,
 }
 
 /// Velocity command for one robot, valid for one tick.

@@ -80,3 +80,26 @@ pub fn realtime_setup(priority: i32) -> Vec<String> {
     }
     warnings
 }
+
+/// The plant's latest state if a run is in progress (this process is a restart): a phase
+/// owner resumes from the phase in it (`state.phase`, for tick `state.header.tick`).
+pub fn running_state(
+    states: &crate::bus::Inbox<crate::PlantState>,
+    wake: &crate::bus::Wake,
+) -> Result<Option<crate::PlantState>, crate::bus::BusError> {
+    // The plant's last state arrives as history within one of its idle refreshes.
+    for _ in 0..4 {
+        if let Some(s) = states.latest()? {
+            return Ok((s.header.tick > 0).then_some(s));
+        }
+        wake.wait(std::time::Duration::from_millis(25))?;
+    }
+    Ok(None)
+}
+
+/// The phase to resume from, out of [`running_state`].
+pub fn resume_phase_of(state: &crate::PlantState) -> crate::MissionPhase {
+    let mut p = state.phase;
+    p.header.tick = state.header.tick;
+    p
+}

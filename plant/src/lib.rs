@@ -104,6 +104,7 @@ impl Plant {
     /// Follows the mission phase: at the grasp, every robot stores its tool-to-object
     /// transform (the same formula the controllers use, on the same state).
     pub fn follow(&mut self, phase: &MissionPhase) {
+        self.state.phase = *phase;
         if phase.grasped == 0 || self.state.object.attached != 0 {
             return;
         }

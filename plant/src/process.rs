@@ -352,7 +352,7 @@ fn realtime(
 }
 
 /// Ticks apart two arms' commands may be and still be applied together.
-const SKEW_TICKS: u64 = 2;
+const SKEW_TICKS: u64 = 1;
 
 /// The commands to apply at tick `k`: each robot's newest fresh one; while the object is
 /// held, only if they all are within [`SKEW_TICKS`] of each other (else hold them all: one

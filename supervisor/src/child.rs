@@ -14,6 +14,16 @@ pub struct Child {
     child: std::process::Child,
     last_line: Arc<Mutex<String>>,
     exit: Option<std::process::ExitStatus>,
+    restarts: u32,
+    launch: Launch,
+}
+
+/// How to start the process again.
+struct Launch {
+    exe: std::path::PathBuf,
+    argv: Vec<String>,
+    bar: indicatif::ProgressBar,
+    run_dir: std::path::PathBuf,
 }
 
 impl Child {
@@ -26,6 +36,52 @@ impl Child {
         bar: indicatif::ProgressBar,
         run_dir: &Path,
     ) -> Result<Self> {
+        let launch = Launch {
+            exe: exe.to_path_buf(),
+            argv: argv.to_vec(),
+            bar,
+            run_dir: run_dir.to_path_buf(),
+        };
+        let last_line = Arc::new(Mutex::new(String::new()));
+        let child = Self::start(name, &launch, &last_line)?;
+        Ok(Self {
+            name: name.to_string(),
+            child,
+            last_line,
+            exit: None,
+            restarts: 0,
+            launch,
+        })
+    }
+
+    /// Starts it again (after it exited), keeping its name and arguments.
+    pub fn restart(&mut self) -> Result<()> {
+        self.child = Self::start(&self.name, &self.launch, &self.last_line)?;
+        self.exit = None;
+        self.restarts += 1;
+        Ok(())
+    }
+
+    pub fn restarts(&self) -> u32 {
+        self.restarts
+    }
+
+    /// SIGKILL, for fault injection (reaped later like any exit).
+    pub fn kill(&mut self) {
+        let _ = self.child.kill();
+    }
+
+    fn start(
+        name: &str,
+        launch: &Launch,
+        last_line: &Arc<Mutex<String>>,
+    ) -> Result<std::process::Child> {
+        let (exe, argv, bar, run_dir) = (
+            &launch.exe,
+            &launch.argv,
+            launch.bar.clone(),
+            &launch.run_dir,
+        );
         let mut child = Command::new(exe)
             .args(argv)
             .stdin(Stdio::null())
@@ -33,10 +89,13 @@ impl Child {
             .stderr(Stdio::piped())
             .spawn()
             .with_context(|| format!("starting {name}"))?;
-        let last_line = Arc::new(Mutex::new(String::new()));
-        let log = Arc::new(Mutex::new(std::fs::File::create(
-            run_dir.join(format!("{name}.log")),
-        )?));
+        // Appended: a restarted process keeps writing the same log.
+        let log = Arc::new(Mutex::new(
+            std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(run_dir.join(format!("{name}.log")))?,
+        ));
         for (stream, keep) in [
             (
                 child
@@ -56,7 +115,7 @@ impl Child {
             let Some(stream) = stream else { continue };
             let (name, last, bar, log) = (
                 name.to_string(),
-                Arc::clone(&last_line),
+                Arc::clone(last_line),
                 bar.clone(),
                 Arc::clone(&log),
             );
@@ -74,12 +133,7 @@ impl Child {
                 }
             });
         }
-        Ok(Self {
-            name: name.to_string(),
-            child,
-            last_line,
-            exit: None,
-        })
+        Ok(child)
     }
 
     pub fn name(&self) -> &str {

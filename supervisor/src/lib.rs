@@ -42,6 +42,56 @@ pub struct Args {
     /// Do not start the logger (no recording).
     #[arg(long)]
     pub no_record: bool,
+    /// Fault injection: `kill:PROCESS@T` sends SIGKILL to PROCESS (e.g. `controller.left`)
+    /// when the simulated time reaches T seconds (repeatable).
+    #[arg(long, value_name = "kill:PROCESS@T")]
+    pub inject: Vec<String>,
+    /// Restart policy: give up after this many restarts of one process within the window.
+    #[arg(long, default_value_t = 5)]
+    pub max_restarts: usize,
+    /// Restart policy: the window of `--max-restarts` (s).
+    #[arg(long, default_value_t = 10.0)]
+    pub restart_window_s: f64,
+}
+
+/// One `--inject` fault and what came of it.
+struct Injection {
+    spec: String,
+    kind: String,
+    target: String,
+    at_s: f64,
+    /// When it fired: wall clock and monotonic stamp.
+    done_at: Option<(Instant, u64)>,
+    /// The plant's tick at the kill.
+    kill_tick: Option<u64>,
+    restart_ms: Option<f64>,
+    ticks_until_held: Option<u64>,
+    max_stress_m: f64,
+}
+
+fn parse_injection(spec: &str) -> Result<Injection> {
+    let bad = || {
+        anyhow::anyhow!(
+            "--inject {spec}: expected kill:PROCESS@SECONDS, e.g. kill:controller.left@4.0"
+        )
+    };
+    let (kind, rest) = spec.split_once(':').ok_or_else(bad)?;
+    let (target, at) = rest.split_once('@').ok_or_else(bad)?;
+    if kind != "kill" {
+        bail!("--inject {spec}: only `kill` is supported");
+    }
+    let at_s: f64 = at.parse().map_err(|_| bad())?;
+    Ok(Injection {
+        spec: spec.to_string(),
+        kind: kind.into(),
+        target: target.into(),
+        at_s,
+        done_at: None,
+        kill_tick: None,
+        restart_ms: None,
+        ticks_until_held: None,
+        max_stress_m: 0.0,
+    })
 }
 
 fn default_run_dir() -> PathBuf {
@@ -78,6 +128,8 @@ struct Latest {
     faults: u64,
     /// The plant reported the end of the run.
     finished: bool,
+    /// The states of the last drain, oldest first.
+    new_states: Vec<PlantState>,
     /// Stamp of the first plant state seen (the loop's start).
     first_state_ns: Option<u64>,
 }
@@ -124,6 +176,11 @@ fn supervise(
     run_dir: &Path,
 ) -> Result<ExitCode> {
     let stop = stop_flag()?;
+    let mut injections = args
+        .inject
+        .iter()
+        .map(|i| parse_injection(i))
+        .collect::<Result<Vec<_>>>()?;
     let processes = mission.processes();
     // Where a third-party client finds the run (see docs/ABI.md and examples/).
     let run_info = json!({ "prefix": run.prefix, "root": run.root, "mission": mission.name, "config": config });
@@ -237,19 +294,56 @@ fn supervise(
     let mut last_line = Instant::now();
     let mut peak_rss: Vec<u64> = vec![0; children.len()];
     let mut failure: Option<String> = None;
+    // Restarts per child: when they happened, and when the next one is due.
+    let mut history: Vec<Vec<Instant>> = vec![Vec::new(); children.len()];
+    let mut due: Vec<Option<Instant>> = vec![None; children.len()];
+    let window = Duration::from_secs_f64(args.restart_window_s);
     loop {
-        drain(&states, &phases, &statuses, &events, &timings, &mut latest)?;
+        let ready = drain(&states, &phases, &statuses, &events, &timings, &mut latest)?;
         if latest.finished || stopping(&stop) {
             break;
         }
+        track_injections(&mut injections, &mut children, &latest, &ready);
         for (i, c) in children.iter_mut().enumerate() {
             peak_rss[i] = peak_rss[i].max(c.peak_rss_kib());
-            if let Some(code) = c.exited() {
-                failure = Some(format!(
-                    "{} exited unexpectedly ({code}); its last words: {}",
-                    c.name(),
-                    c.last_line()
-                ));
+            if due[i].is_none() {
+                if let Some(code) = c.exited() {
+                    // The plant cannot rejoin yet (no checkpoint): its death ends the run.
+                    if c.name() == "plant" {
+                        failure = Some(format!(
+                            "plant exited ({code}); its last words: {}",
+                            c.last_line()
+                        ));
+                        break;
+                    }
+                    history[i].retain(|t| t.elapsed() < window);
+                    if history[i].len() >= args.max_restarts {
+                        failure = Some(format!(
+                            "gave up on {} after {} restarts in {:.0} s; it exited ({code}); its last words: {}",
+                            c.name(),
+                            history[i].len(),
+                            args.restart_window_s,
+                            c.last_line()
+                        ));
+                        break;
+                    }
+                    // Exponential backoff, capped.
+                    let backoff =
+                        Duration::from_millis((20u64 << history[i].len().min(7)).min(2000));
+                    bar.suspend(|| {
+                        eprintln!(
+                            "[supervisor] {} exited ({code}); restarting in {backoff:?}",
+                            c.name()
+                        )
+                    });
+                    // Its iceoryx2 resources go before the new one joins.
+                    bus.cleanup_dead_nodes();
+                    due[i] = Some(Instant::now() + backoff);
+                }
+            } else if due[i].is_some_and(|t| Instant::now() >= t) {
+                due[i] = None;
+                history[i].push(Instant::now());
+                c.restart()?;
             }
         }
         if failure.is_some() {
@@ -308,7 +402,7 @@ fn supervise(
             "name": c.name(),
             "pid": c.pid(),
             "exit": c.exit_text(),
-            "restarts": 0,
+            "restarts": c.restarts(),
             "peak_rss_kib": rss,
         }))
         .collect::<Vec<_>>());
@@ -343,6 +437,19 @@ fn supervise(
     }
     out["timing"] = timing;
     out["run"] = run_info;
+    out["faults"] = json!(injections
+        .iter()
+        .map(|i| json!({
+            "kind": i.kind,
+            "target": i.target,
+            "spec": i.spec,
+            "at_s": i.at_s,
+            "ticks_until_held": i.ticks_until_held,
+            "restart_ms": i.restart_ms,
+            "max_grasp_stress_m": i.max_stress_m,
+            "mission_completed": summary.completed,
+        }))
+        .collect::<Vec<_>>());
     let path = run_dir.join("summary.json");
     std::fs::write(&path, serde_json::to_string_pretty(&out)?)
         .with_context(|| format!("writing {}", path.display()))?;
@@ -371,6 +478,7 @@ fn supervise(
     })
 }
 
+/// Drains every inbox into `latest`; returns the processes that reported ready.
 fn drain(
     states: &tandem_messages::bus::Inbox<PlantState>,
     phases: &tandem_messages::bus::Inbox<MissionPhase>,
@@ -378,8 +486,11 @@ fn drain(
     events: &tandem_messages::bus::Inbox<tandem_messages::ProcessEvent>,
     timings: &tandem_messages::bus::Inbox<PlantTiming>,
     latest: &mut Latest,
-) -> Result<()> {
+) -> Result<Vec<String>> {
+    let mut ready = Vec::new();
+    latest.new_states.clear();
     states.drain(|s| {
+        latest.new_states.push(*s);
         if s.header.tick == 0 && latest.first_state_ns.is_none() {
             latest.first_state_ns = Some(s.header.stamp_ns);
         }
@@ -406,9 +517,59 @@ fn drain(
         if e.kind == EventKind::Shutdown as u32 && e.process_name() == "plant" {
             latest.finished = true;
         }
+        if e.kind == EventKind::Ready as u32 {
+            ready.push(e.process_name().to_string());
+        }
     })?;
     timings.drain(|t| latest.timing = Some(*t))?;
-    Ok(())
+    Ok(ready)
+}
+
+/// Fires due injections and follows their effect: ticks until every robot was held, time
+/// until the process was back, the largest grasp stress meanwhile.
+fn track_injections(
+    injections: &mut [Injection],
+    children: &mut [Child],
+    latest: &Latest,
+    ready: &[String],
+) {
+    let Some(state) = latest.state else { return };
+    for inj in injections.iter_mut() {
+        match inj.done_at {
+            None if state.time_s >= inj.at_s => {
+                if let Some(c) = children.iter_mut().find(|c| c.name() == inj.target) {
+                    c.kill();
+                    // The tick counts from the plant's side: the first state stamped after
+                    // the kill (the supervisor polls, its newest state may be old).
+                    inj.done_at = Some((Instant::now(), tandem_messages::bus::now_ns()));
+                    inj.kill_tick = None;
+                }
+            }
+            Some((at, kill_ns)) => {
+                if inj.restart_ms.is_none() && ready.iter().any(|r| r == &inj.target) {
+                    inj.restart_ms = Some(at.elapsed().as_secs_f64() * 1e3);
+                }
+                for s in &latest.new_states {
+                    if s.header.stamp_ns < kill_ns {
+                        continue;
+                    }
+                    let kill_tick = *inj.kill_tick.get_or_insert(s.header.tick.saturating_sub(1));
+                    let n = s.robot_count as usize;
+                    if inj.ticks_until_held.is_none() && s.robots[..n].iter().all(|r| r.held != 0) {
+                        inj.ticks_until_held = Some(s.header.tick.saturating_sub(kill_tick));
+                    }
+                }
+                // During the outage and a second of recovery.
+                if inj.restart_ms.is_none()
+                    || at.elapsed()
+                        < Duration::from_secs_f64(inj.restart_ms.unwrap_or(0.0) / 1e3 + 1.0)
+                {
+                    inj.max_stress_m = inj.max_stress_m.max(state.object.stress_position_m);
+                }
+            }
+            None => {}
+        }
+    }
 }
 
 fn status_bar() -> indicatif::ProgressBar {
