@@ -43,7 +43,8 @@ pub struct Args {
     #[arg(long)]
     pub no_record: bool,
     /// Fault injection: `kill:PROCESS@T` sends SIGKILL to PROCESS (e.g. `controller.left`)
-    /// when the simulated time reaches T seconds (repeatable).
+    /// when the simulated time reaches T seconds; `crashloop:PROCESS@T` kills it again at
+    /// every restart from then on (repeatable).
     #[arg(long, value_name = "kill:PROCESS@T")]
     pub inject: Vec<String>,
     /// Restart policy: give up after this many restarts of one process within the window.
@@ -77,8 +78,8 @@ fn parse_injection(spec: &str) -> Result<Injection> {
     };
     let (kind, rest) = spec.split_once(':').ok_or_else(bad)?;
     let (target, at) = rest.split_once('@').ok_or_else(bad)?;
-    if kind != "kill" {
-        bail!("--inject {spec}: only `kill` is supported");
+    if kind != "kill" && kind != "crashloop" {
+        bail!("--inject {spec}: expected `kill` (once) or `crashloop` (every start from then on)");
     }
     let at_s: f64 = at.parse().map_err(|_| bad())?;
     Ok(Injection {
@@ -568,6 +569,14 @@ fn track_injections(
                 }
             }
             None => {}
+        }
+        // A crash loop: kill the target again as soon as it is back.
+        if inj.kind == "crashloop" && inj.done_at.is_some() {
+            if let Some(c) = children.iter_mut().find(|c| c.name() == inj.target) {
+                if ready.iter().any(|r| r == &inj.target) {
+                    c.kill();
+                }
+            }
         }
     }
 }
