@@ -3,40 +3,16 @@
 //! integrated.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
-fn config(name: &str) -> String {
-    format!("{}/configs/{name}.toml", env!("CARGO_MANIFEST_DIR"))
-}
+mod common;
+use common::{launch, shm_of, summary};
 
 fn run_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("tandem-faults-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
-
-fn launch(config_name: &str, dir: &Path, extra: &[&str]) -> Command {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_tandem"));
-    cmd.arg("launch")
-        .arg(config(config_name))
-        .arg("--run-dir")
-        .arg(dir)
-        .args(extra);
-    cmd.stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped());
-    cmd
-}
-
-fn summary(dir: &Path) -> Value {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
-}
-
-fn shm_of(pid: u32) -> Vec<String> {
-    tandem_messages::bus::shm_files_with_prefix(&format!("tdm{pid}x"))
+    common::run_dir("faults", name)
 }
 
 /// Messages of an MCAP segment, finished or cut short by a kill.
@@ -211,65 +187,72 @@ fn sigterm_while_a_child_is_down_is_still_an_orderly_stop() {
 }
 
 #[test]
-fn a_nan_command_from_a_rogue_client_is_never_integrated() {
-    let dir = run_dir("nan");
-    let child = launch(
-        "uvms_nodule",
-        &dir,
-        &["--mode", "realtime", "--set", "mission.max_time_s=4"],
-    )
-    .spawn()
-    .unwrap();
-    // Join the run as a third party (as examples/print_state.py does) and publish NaN.
-    let until = Instant::now() + Duration::from_secs(20);
-    while Instant::now() < until && !dir.join("run.json").exists() {
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    let info: Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("run.json")).unwrap()).unwrap();
-    let run = tandem_messages::bus::Run::new(
-        info["prefix"].as_str().unwrap(),
-        info["root"].as_str().unwrap(),
+fn a_nan_command_is_never_integrated() {
+    // The plant alone, with this test as its only (bad) controller: deterministic.
+    use tandem_messages::bus::{Bus, Run, COMMAND, EVENTS, PLANT_STATE};
+    let prefix = Run::fresh_prefix();
+    let run = Run::new(
+        prefix.clone(),
+        std::env::temp_dir().join("tandem").join(&prefix),
     );
-    std::thread::sleep(Duration::from_millis(500));
-    let bus = tandem_messages::bus::Bus::join(&run, "rogue").unwrap();
-    let states = bus.inbox(&tandem_messages::bus::PLANT_STATE).unwrap();
-    let mut commands = bus
-        .outbox(&tandem_messages::bus::COMMAND, &["plant".to_string()])
+    let bus = Bus::join(&run, "test").unwrap();
+    let services = bus
+        .create_all(&["plant".to_string(), "controller.central".to_string()])
         .unwrap();
-    let stop = Instant::now() + Duration::from_secs(2);
-    let mut sent = 0;
-    while Instant::now() < stop {
-        if let Some(s) = states.latest().unwrap() {
-            let mut c = tandem_messages::Command {
-                robot: 0,
-                ..Default::default()
-            };
-            c.qdot[2] = f64::NAN;
-            c.header.tick = s.header.tick + 1; // newer than the controller's: it is the one taken
-            commands.send(c).unwrap();
-            sent += 1;
-        }
+    let states = bus.inbox(&PLANT_STATE).unwrap();
+    let events = bus.inbox(&EVENTS).unwrap();
+    let mut commands = bus.outbox(&COMMAND, &["plant".to_string()]).unwrap();
+    let mut plant = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .args([
+            "plant",
+            "--config",
+            &common::config("uvms_nodule"),
+            "--run",
+            &prefix,
+            "--run-root",
+        ])
+        .arg(&run.root)
+        .args(["--mode", "realtime", "--set", "mission.max_time_s=2"])
+        .spawn()
+        .unwrap();
+    let (mut sent, mut refused, mut seen) = (0, 0, 0);
+    let until = Instant::now() + Duration::from_secs(20);
+    while Instant::now() < until && plant.try_wait().unwrap().is_none() {
+        states
+            .drain(|s| {
+                seen += 1;
+                for q in s.robots[0].q {
+                    assert!(
+                        q.is_finite(),
+                        "a NaN reached the joints at tick {}",
+                        s.header.tick
+                    );
+                }
+                let mut c = tandem_messages::Command {
+                    robot: 0,
+                    ..Default::default()
+                };
+                c.qdot[2] = f64::NAN;
+                c.header.tick = s.header.tick;
+                commands.send(c).unwrap();
+                sent += 1;
+            })
+            .unwrap();
+        events
+            .drain(|e| {
+                if e.text().contains("non-finite") {
+                    refused += 1;
+                }
+            })
+            .unwrap();
         std::thread::sleep(Duration::from_millis(2));
     }
-    drop((commands, states, bus));
-    let out = child.wait_with_output().unwrap();
-    assert!(sent > 100);
-    assert!(String::from_utf8_lossy(&out.stderr).len() < 10_000_000);
-    let messages = read_segment(&dir.join("run.mcap"));
-    let mut faults = 0;
-    for (topic, v) in &messages {
-        if topic == "/plant/state" {
-            for q in v["robots"][0]["q"].as_array().unwrap() {
-                assert!(
-                    q.as_f64().is_some_and(f64::is_finite),
-                    "a NaN reached the joints: {v}"
-                );
-            }
-        }
-        if topic == "/events" && v["message"].as_str().unwrap().contains("non-finite") {
-            faults += 1;
-        }
-    }
-    assert!(faults > 0, "the refused commands are logged as faults");
+    assert!(plant.wait().unwrap().success());
+    drop((commands, states, events, services, bus));
+    let _ = run.remove_files();
+    assert!(seen > 100 && sent > 100);
+    assert!(
+        refused > 0,
+        "the refused commands are logged as faults ({sent} sent)"
+    );
 }

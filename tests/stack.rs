@@ -1,40 +1,16 @@
 //! The multi-process stack: real processes, real signals, real shared memory.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
-fn config(name: &str) -> String {
-    format!("{}/configs/{name}.toml", env!("CARGO_MANIFEST_DIR"))
-}
+mod common;
+use common::{config, launch, shm_of, summary};
 
 fn run_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("tandem-stack-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
-
-fn launch(config_name: &str, dir: &Path, extra: &[&str]) -> Command {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_tandem"));
-    cmd.arg("launch")
-        .arg(config(config_name))
-        .arg("--run-dir")
-        .arg(dir)
-        .args(extra);
-    cmd.stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped());
-    cmd
-}
-
-fn summary(dir: &Path) -> Value {
-    let path = dir.join("summary.json");
-    serde_json::from_str(
-        &std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display())),
-    )
-    .unwrap()
+    common::run_dir("stack", name)
 }
 
 /// `tandem sim` of the same binary: the processes and the simulation must agree bit for bit
@@ -51,11 +27,6 @@ fn sim_summary(config_name: &str) -> Value {
         .unwrap();
     assert!(out.status.success());
     serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap()
-}
-
-/// Files of runs started by `pid` still in /dev/shm.
-fn shm_of(pid: u32) -> Vec<String> {
-    tandem_messages::bus::shm_files_with_prefix(&format!("tdm{pid}x"))
 }
 
 /// iceoryx2 root directories of runs started by `pid`.
