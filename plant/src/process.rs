@@ -259,7 +259,6 @@ fn realtime(
     let mut recent: Vec<[Option<Command>; KEEP]> = vec![[None; KEEP]; n];
     let mut commands: Vec<Option<Command>> = vec![None; n];
     let mut phase: Option<MissionPhase> = None;
-    let mut timing = PlantTiming::default();
     let (mut misses, mut run, mut longest) = (0u64, 0u64, 0u64);
     let mut late_commands = [0u64; MAX_ROBOTS];
 
@@ -297,15 +296,7 @@ fn realtime(
             }
         })?;
         if stopping(stop) || phase.is_some_and(|ph| ph.completed != 0) {
-            finish_timing(
-                &mut timing,
-                &mut lateness,
-                &mut latency,
-                misses,
-                longest,
-                late_commands,
-            );
-            return Ok(timing);
+            break;
         }
         lateness.push(late as f64 / 1e3);
         if late > period_ns {
@@ -329,15 +320,7 @@ fn realtime(
         report_faults(&mut p.events, plant.faults())?;
         let next = plant.state().header.tick;
         if next >= max_ticks {
-            finish_timing(
-                &mut timing,
-                &mut lateness,
-                &mut latency,
-                misses,
-                longest,
-                late_commands,
-            );
-            return Ok(timing);
+            break;
         }
         published_ns[(next % 256) as usize] = now_ns();
         p.state.send(*plant.state())?;
@@ -349,6 +332,13 @@ fn realtime(
             deadline += (now - deadline) / period_ns * period_ns;
         }
     }
+    Ok(finish_timing(
+        &mut lateness,
+        &mut latency,
+        misses,
+        longest,
+        late_commands,
+    ))
 }
 
 /// Ticks apart two arms' commands may be and still be applied together.
@@ -382,19 +372,22 @@ fn choose_commands<const KEEP: usize>(
 }
 
 fn finish_timing(
-    t: &mut PlantTiming,
     lateness: &mut [f64],
     latency: &mut [Vec<f64>],
     misses: u64,
     longest: u64,
     late_commands: [u64; MAX_ROBOTS],
-) {
-    t.ticks = lateness.len() as u64;
-    t.lateness_us = percentiles(lateness);
-    t.deadline_misses = misses;
-    t.longest_miss_run = longest;
+) -> PlantTiming {
+    let mut t = PlantTiming {
+        ticks: lateness.len() as u64,
+        lateness_us: percentiles(lateness),
+        deadline_misses: misses,
+        longest_miss_run: longest,
+        late_commands,
+        ..PlantTiming::default()
+    };
     for (r, l) in latency.iter_mut().enumerate().take(MAX_ROBOTS) {
         t.latency_us[r] = percentiles(l);
     }
-    t.late_commands = late_commands;
+    t
 }

@@ -2,23 +2,21 @@
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use nalgebra::{Const, SMatrix, SVector};
 use tandem_tpik::{SolverParams, Stack};
 
 struct Counting;
 
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
 thread_local! {
-    // Only the test's own thread is watched: the harness allocates on its threads meanwhile.
+    // Per thread: the harness allocates on its own threads meanwhile.
     static WATCHED: Cell<bool> = const { Cell::new(false) };
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
 }
 
 fn count() {
     if WATCHED.with(Cell::get) {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        ALLOCATIONS.with(|a| a.set(a.get() + 1));
     }
 }
 
@@ -47,7 +45,7 @@ fn fixed_size_solve_does_not_allocate() {
     let a6 = SVector::<f64, 6>::from_element(0.7);
     let x6 = SVector::<f64, 6>::from_fn(|r, _| r as f64 * 0.1);
     WATCHED.with(|w| w.set(true));
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let before = ALLOCATIONS.with(Cell::get);
     let mut sum = 0.0;
     for k in 0..100 {
         stack.reset();
@@ -59,7 +57,7 @@ fn fixed_size_solve_does_not_allocate() {
         stack.apply(&a6, &j6, &x6);
         sum += stack.finish().sum();
     }
-    let after = ALLOCATIONS.load(Ordering::SeqCst);
+    let after = ALLOCATIONS.with(Cell::get);
     WATCHED.with(|w| w.set(false));
     assert!(sum.is_finite());
     assert_eq!(
