@@ -7,7 +7,7 @@ Usage:
     python3 examples/print_state.py /tmp/pyrun            # run dir, or the path to its run.json
     python3 examples/print_state.py /tmp/pyrun --every 0.5 --count 10
 
-Subscribes to `tandem/plant/state` (payload `tandem.PlantState.v1`, layout in docs/ABI.md)
+Subscribes to `tandem/plant/state` (payload `tandem.PlantState.v2`, layout in docs/ABI.md)
 in the run's iceoryx2 prefix/root, read from run.json, and prints the newest state every
 `--every` seconds: tick, time, per-robot joint positions (and vehicle pose for a UVMS),
 object grasp stress. Stops on Ctrl-C, after `--count` lines, or when the plant's
@@ -52,11 +52,19 @@ class RobotState(ctypes.Structure):
 class ObjectState(ctypes.Structure):
     _fields_ = [("attached", ctypes.c_uint8), ("_pad", ctypes.c_uint8 * 7),
                 ("position", F64 * 3), ("orientation", F64 * 4),
-                ("stress_position_m", F64), ("stress_angle_rad", F64)]
+                ("stress_position_m", F64), ("stress_angle_rad", F64),
+                ("grasp", (F64 * 7) * MAX_ROBOTS)]
 
     @staticmethod
     def type_name() -> str:
-        return "tandem.ObjectState.v1"
+        return "tandem.ObjectState.v2"
+
+
+class MissionPhase(ctypes.Structure):
+    _fields_ = [("header", Header), ("action", ctypes.c_uint32), ("previous", ctypes.c_uint32),
+                ("switch_tick", ctypes.c_uint64), ("completed", ctypes.c_uint8),
+                ("grasped", ctypes.c_uint8), ("_pad", ctypes.c_uint8 * 6),
+                ("action_start_ticks", ctypes.c_uint64 * 16)]
 
 
 class PlantState(ctypes.Structure):
@@ -64,17 +72,19 @@ class PlantState(ctypes.Structure):
                 ("_pad", ctypes.c_uint32),
                 ("robots", RobotState * MAX_ROBOTS), ("object", ObjectState),
                 ("max_joint_limit_violation_rad", F64),
-                ("max_stress_position_m", F64), ("max_stress_angle_rad", F64)]
+                ("max_stress_position_m", F64), ("max_stress_angle_rad", F64),
+                ("phase", MissionPhase)]
 
     # iceoryx2's Python binding (get_type_name) takes the payload type name from a
     # `type_name()` method; it must equal the Rust #[type_name] or open() fails with
     # IncompatibleTypes.
     @staticmethod
     def type_name() -> str:
-        return "tandem.PlantState.v1"
+        return "tandem.PlantState.v2"
 
 
-for t, size in ((Header, 32), (RobotState, 224), (ObjectState, 80), (PlantState, 1048)):
+for t, size in ((Header, 32), (RobotState, 224), (ObjectState, 304), (MissionPhase, 184),
+                (PlantState, 1456)):
     assert ctypes.sizeof(t) == size and ctypes.alignment(t) == 8, t.__name__
 
 

@@ -176,3 +176,29 @@ fn override_of_a_missing_element() {
     assert!(String::from_utf8_lossy(&out.stderr)
         .contains("--set: tasks.nope.gain: no element named `nope`"));
 }
+
+#[test]
+fn a_fault_limit_of_zero_ticks() {
+    let text = format!("{}\n[faults]\nstale_ticks = 0\n", base());
+    check(
+        "fault_limit",
+        &text,
+        "stale_ticks = 0",
+        15,
+        "faults.stale_ticks",
+        "expected an integer >= 1, found 0",
+    );
+}
+
+#[test]
+fn a_negative_restart_window() {
+    let text = format!("{}\n[faults]\nrestart_window_s = -1.0\n", base());
+    check(
+        "restart_window",
+        &text,
+        "restart_window_s = -1.0",
+        20,
+        "faults.restart_window_s",
+        "expected a finite number > 0, found -1",
+    );
+}

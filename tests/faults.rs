@@ -15,6 +15,66 @@ fn run_dir(name: &str) -> PathBuf {
     common::run_dir("faults", name)
 }
 
+/// One real-time stack at a time: two at SCHED_FIFO on two cores would time each other.
+static REALTIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn realtime_slot() -> std::sync::MutexGuard<'static, ()> {
+    REALTIME.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Runs `tandem launch CONFIG` with `extra` to the end; its summary.
+fn launched(config: &str, dir: &Path, extra: &[&str]) -> Value {
+    let child = launch(config, dir, extra).spawn().unwrap();
+    let pid = child.id();
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(shm_of(pid).is_empty(), "left {:?}", shm_of(pid));
+    let mut s = summary(dir);
+    s["stderr"] = String::from_utf8_lossy(&out.stderr).into();
+    s
+}
+
+/// The summary's `faults` entry for `target`, checked for the documented keys.
+fn fault<'a>(s: &'a Value, target: &str) -> &'a Value {
+    let f = s["faults"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|f| f["target"] == target)
+        .unwrap_or_else(|| panic!("no fault on {target}: {}", s["faults"]));
+    let mut keys: Vec<&str> = f.as_object().unwrap().keys().map(|k| k.as_str()).collect();
+    keys.sort_unstable();
+    assert_eq!(
+        keys,
+        [
+            "at_s",
+            "kind",
+            "max_grasp_stress_m",
+            "mission_completed",
+            "restart_ms",
+            "target",
+            "ticks_until_detected",
+            "ticks_until_held"
+        ]
+    );
+    f
+}
+
+fn restarts(s: &Value, process: &str) -> u64 {
+    s["processes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == process)
+        .unwrap()["restarts"]
+        .as_u64()
+        .unwrap()
+}
+
 /// Messages of an MCAP segment, finished or cut short by a kill.
 fn read_segment(path: &Path) -> Vec<(String, Value)> {
     let bytes = std::fs::read(path).unwrap();
@@ -32,6 +92,7 @@ fn read_segment(path: &Path) -> Vec<(String, Value)> {
 
 #[test]
 fn killed_controller_coordinator_and_logger_come_back_and_the_mission_completes() {
+    let _rt = realtime_slot();
     let dir = run_dir("kills");
     let child = launch(
         "cooperative",
@@ -76,6 +137,17 @@ fn killed_controller_coordinator_and_logger_come_back_and_the_mission_completes(
         .find(|f| f["target"] == "controller.left")
         .unwrap();
     assert!(left["ticks_until_held"].as_u64().unwrap() <= 5, "{left}");
+    assert!(
+        left["ticks_until_detected"].as_u64().unwrap() <= 5,
+        "{left}"
+    );
+    // The logger's death does not disturb the loop: no run of deadline misses long enough
+    // to hold a robot (the stale limit).
+    assert!(
+        s["timing"]["longest_miss_run"].as_u64().unwrap() < 5,
+        "{}",
+        s["timing"]
+    );
     for p in s["processes"].as_array().unwrap() {
         let want = if ["controller.left", "coordinator", "logger"]
             .contains(&p["name"].as_str().unwrap())
@@ -105,7 +177,148 @@ fn killed_controller_coordinator_and_logger_come_back_and_the_mission_completes(
 }
 
 #[test]
+fn a_stopped_controller_is_held_and_resumes_without_a_restart() {
+    let _rt = realtime_slot();
+    let dir = run_dir("stops");
+    // 50 ms, then 500 ms (both under the 1 s hang limit), during transport.
+    let s = launched(
+        "cooperative",
+        &dir,
+        &[
+            "--mode",
+            "realtime",
+            "--inject",
+            "stop:controller.left@4.0+0.05",
+            "--inject",
+            "stop:controller.right@8.0+0.5",
+        ],
+    );
+    assert_eq!(s["completed"], true);
+    for (target, stopped_ms) in [("controller.left", 50.0), ("controller.right", 500.0)] {
+        let f = fault(&s, target);
+        assert_eq!(f["kind"], "stop");
+        assert_eq!(f["mission_completed"], true);
+        // Its partner is held as soon as the stopped arm's commands go stale.
+        assert!(f["ticks_until_detected"].as_u64().unwrap() <= 5, "{f}");
+        assert!(f["ticks_until_held"].as_u64().unwrap() <= 5, "{f}");
+        assert!(f["max_grasp_stress_m"].as_f64().unwrap() <= 1e-3, "{f}");
+        // Back (heard from) only after SIGCONT; not restarted.
+        assert!(f["restart_ms"].as_f64().unwrap() >= stopped_ms, "{f}");
+        assert_eq!(restarts(&s, target), 0);
+    }
+    assert!(s["grasp_stress"]["max_position_m"].as_f64().unwrap() <= 1e-3);
+}
+
+/// Joint positions of every recorded state, in recording order: (epoch, tick, q of each robot).
+fn recorded_joints(path: &Path) -> Vec<(u64, u64, Vec<[f64; 7]>)> {
+    read_segment(path)
+        .into_iter()
+        .filter(|(t, _)| t == "/plant/state")
+        .map(|(_, v)| {
+            let robots = (0..v["robot_count"].as_u64().unwrap() as usize)
+                .map(|r| {
+                    let q = v["robots"][r]["q"].as_array().unwrap();
+                    std::array::from_fn(|j| q[j].as_f64().unwrap())
+                })
+                .collect();
+            (
+                v["header"]["epoch"].as_u64().unwrap(),
+                v["header"]["tick"].as_u64().unwrap(),
+                robots,
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn a_killed_plant_resumes_from_its_checkpoint_without_a_jump() {
+    let _rt = realtime_slot();
+    let dir = run_dir("plant-kill");
+    let s = launched(
+        "cooperative",
+        &dir,
+        &["--mode", "realtime", "--inject", "kill:plant@5.0"],
+    );
+    assert_eq!(s["completed"], true);
+    assert_eq!(restarts(&s, "plant"), 1);
+    let f = fault(&s, "plant");
+    assert!(f["restart_ms"].as_f64().is_some(), "{f}");
+    assert!(f["max_grasp_stress_m"].as_f64().unwrap() <= 1e-3, "{f}");
+    assert!(s["stderr"].as_str().unwrap().contains("resuming at tick"));
+    let states = recorded_joints(&dir.join("run.mcap"));
+    let mission = tandem_missions::Mission::load(common::config("cooperative"), &[]).unwrap();
+    let dt = 1.0 / mission.rate_hz;
+    let mut resumed = 0;
+    for w in states.windows(2) {
+        let ((e0, k0, q0), (e1, k1, q1)) = (&w[0], &w[1]);
+        if e1 != e0 {
+            resumed += 1;
+            // The new plant starts from the dead one's last state, exactly.
+            assert!(*k1 == *k0 || *k1 == k0 + 1, "resumed at {k1} after {k0}");
+            if k1 == k0 {
+                assert_eq!(q1, q0, "the resumed state is the checkpoint");
+            }
+        }
+        // No joint moves more than one tick of motion at its velocity limit.
+        for (r, (a, b)) in q0.iter().zip(q1).enumerate() {
+            let limit = mission.robots[r].model.joint_velocity_limits().unwrap();
+            for j in 0..7 {
+                let ticks = (k1.saturating_sub(*k0)).max(1) as f64;
+                assert!(
+                    (b[j] - a[j]).abs() <= limit[j] * dt * ticks + 1e-12,
+                    "robot {r} joint {j} jumped {} rad from tick {k0} to {k1}",
+                    b[j] - a[j]
+                );
+            }
+        }
+    }
+    assert_eq!(resumed, 1, "one restart of the plant");
+}
+
+#[test]
+fn lockstep_survives_every_fault_and_the_run_equals_the_simulation() {
+    let dir = run_dir("lockstep-rejoin");
+    // Every process killed once; the right controller stopped for longer than the hang
+    // limit (killed and restarted), then a real hang's effect, then the rest.
+    let kills = [
+        "kill:plant@3.0",
+        "kill:coordinator@5.0",
+        "kill:logger@6.0",
+        "stop:controller.right@8.0+2.0",
+        "kill:controller.left@10.0",
+    ];
+    let mut args = Vec::new();
+    for k in kills {
+        args.extend(["--inject", k]);
+    }
+    let s = launched("cooperative", &dir, &args);
+    assert!(
+        s["stderr"]
+            .as_str()
+            .unwrap()
+            .contains("controller.right hangs"),
+        "{}",
+        s["stderr"]
+    );
+    for target in [
+        "plant",
+        "coordinator",
+        "logger",
+        "controller.right",
+        "controller.left",
+    ] {
+        assert_eq!(restarts(&s, target), 1, "{target}");
+        let f = fault(&s, target);
+        assert_eq!(f["mission_completed"], true);
+        assert!(f["restart_ms"].as_f64().is_some(), "{f}");
+    }
+    // Lockstep loses no tick and no state: the very numbers of the uninterrupted simulation.
+    common::assert_same_as_sim("cooperative", &s);
+}
+
+#[test]
 fn a_crash_loop_is_given_up_on_with_the_robots_held() {
+    let _rt = realtime_slot();
     let dir = run_dir("crashloop");
     let child = launch(
         "cooperative_course",
@@ -115,8 +328,8 @@ fn a_crash_loop_is_given_up_on_with_the_robots_held() {
             "realtime",
             "--inject",
             "crashloop:controller.right@2.0",
-            "--max-restarts",
-            "3",
+            "--set",
+            "faults.max_restarts=3",
         ],
     )
     .spawn()
@@ -147,6 +360,7 @@ fn a_crash_loop_is_given_up_on_with_the_robots_held() {
 
 #[test]
 fn sigterm_while_a_child_is_down_is_still_an_orderly_stop() {
+    let _rt = realtime_slot();
     let dir = run_dir("sigterm-down");
     let child = launch(
         "cooperative_course",
@@ -156,8 +370,8 @@ fn sigterm_while_a_child_is_down_is_still_an_orderly_stop() {
             "realtime",
             "--inject",
             "crashloop:coordinator@1.0",
-            "--max-restarts",
-            "1000",
+            "--set",
+            "faults.max_restarts=1000",
         ],
     )
     .spawn()

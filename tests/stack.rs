@@ -7,26 +7,10 @@ use std::time::{Duration, Instant};
 use serde_json::Value;
 
 mod common;
-use common::{config, launch, shm_of, summary};
+use common::{assert_same_as_sim, config, launch, shm_of, summary};
 
 fn run_dir(name: &str) -> PathBuf {
     common::run_dir("stack", name)
-}
-
-/// `tandem sim` of the same binary: the processes and the simulation must agree bit for bit
-/// (another build of the same code, such as this test's, may round differently).
-fn sim_summary(config_name: &str) -> Value {
-    let path = std::env::temp_dir().join(format!(
-        "tandem-stack-{}-sim-{config_name}.json",
-        std::process::id()
-    ));
-    let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
-        .args(["sim", &config(config_name), "--summary-json"])
-        .arg(&path)
-        .output()
-        .unwrap();
-    assert!(out.status.success());
-    serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap()
 }
 
 /// iceoryx2 root directories of runs started by `pid`.
@@ -42,23 +26,6 @@ fn iceoryx2_roots_of(pid: u32) -> Vec<PathBuf> {
                 .collect()
         })
         .unwrap_or_default()
-}
-
-fn assert_same_as_sim(config_name: &str, got: &Value) {
-    let want = sim_summary(config_name);
-    for key in [
-        "ticks",
-        "actions",
-        "final",
-        "grasp_stress",
-        "completed",
-        "max_joint_limit_violation_rad",
-    ] {
-        assert_eq!(
-            got[key], want[key],
-            "{config_name}: `{key}` differs from tandem sim"
-        );
-    }
 }
 
 #[test]

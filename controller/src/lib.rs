@@ -76,7 +76,13 @@ where
         self.tick = state.header.tick;
         self.view.update(state);
         if phase.grasped != 0 && self.view.robots.iter().any(|r| r.tool_to_object.is_none()) {
-            self.view.grasp(&object_pose(&state.object));
+            // At the grasp, the plant's formula on the same state; later (a restart), the
+            // plant's own record of it.
+            if state.object.attached != 0 {
+                self.view.grasp_from(&state.object);
+            } else {
+                self.view.grasp(&object_pose(&state.object));
+            }
             self.view.update(state);
         }
         self.transition = transition(&self.mission, phase, self.tick);

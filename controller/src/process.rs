@@ -10,7 +10,7 @@ use anyhow::{bail, Context, Result};
 use tandem_messages::bus::{
     Bus, COMMAND, COOP_REQUEST, COOP_VELOCITY, EVENTS, PHASE, PLANT_STATE, STATUS,
 };
-use tandem_messages::process::{stop_flag, stopping, Mode, RunArgs};
+use tandem_messages::process::{stop_flag, stopping, Heartbeat, Mode, RunArgs};
 use tandem_messages::{
     Command, CoopRequest, CoopVelocity, EventKind, MissionPhase, PlantState, ProcessEvent,
 };
@@ -28,10 +28,6 @@ pub struct Args {
     /// central mission.
     #[arg(long)]
     pub robot: String,
-    /// Real time: give up waiting for the coordinator after this many periods (then hold
-    /// the object still).
-    #[arg(long, default_value_t = 3)]
-    pub coop_wait_ticks: u64,
 }
 
 pub fn run(args: Args) -> Result<ExitCode> {
@@ -90,26 +86,75 @@ pub fn run(args: Args) -> Result<ExitCode> {
         out.send(*seq.phase())?;
     }
     let realtime = args.run.mode == Mode::Realtime;
-    let coop_wait = Duration::from_secs_f64(args.coop_wait_ticks as f64 / mission.rate_hz);
+    let period = Duration::from_secs_f64(1.0 / mission.rate_hz);
+    let coop_wait = period * mission.faults.coop_wait_ticks as u32;
+    // Real time: a state older than the stale limit means the plant is gone or hung.
+    let state_stale = period * mission.faults.stale_ticks as u32;
+    let mut last_state_at = Instant::now();
+    let mut stale_reported = false;
+    let mut plant_epoch = 0u64;
     let mut outcomes = vec![Outcome::default(); mission.tasks.len()];
     let mut requests: Vec<CoopRequest> = Vec::with_capacity(spec.robots.len());
     let mut commands: Vec<Command> = Vec::with_capacity(spec.robots.len());
     let mut state: Option<PlantState> = running;
     let mut phase: Option<MissionPhase> = None;
     let mut done_tick: Option<u64> = None;
+    let mut coop_reported = false;
+    let mut heartbeat = Heartbeat::new(&name);
     events.send(ProcessEvent::new(EventKind::Ready, &name, "ready"))?;
 
     let mut last_refresh = Instant::now();
+    let idle = if realtime {
+        state_stale
+    } else {
+        Duration::from_millis(50)
+    };
     while !stopping(&stop) {
-        if !wake.wait(Duration::from_millis(50))?
-            || last_refresh.elapsed() > Duration::from_millis(50)
-        {
+        heartbeat.beat(&mut events)?;
+        if !wake.wait(idle)? || last_refresh.elapsed() > Duration::from_millis(50) {
+            // A restarted plant (or coordinator) gets our last commands and phase.
+            command_out.refresh()?;
             if let Some(out) = &phase_out {
                 out.refresh()?;
             }
             last_refresh = Instant::now();
         }
-        states.drain(|s| state = Some(*s))?;
+        let mut fresh = false;
+        states.drain(|s| {
+            // A state of a plant restarted since is newer than anything of the dead one.
+            if s.header.epoch >= plant_epoch {
+                plant_epoch = s.header.epoch;
+                state = Some(*s);
+                fresh = true;
+            }
+        })?;
+        if fresh {
+            last_state_at = Instant::now();
+            stale_reported = false;
+        } else if realtime
+            && !stale_reported
+            && state.is_some()
+            && last_state_at.elapsed() > state_stale
+        {
+            // The plant is silent: command zero (a plant that comes back starts from rest).
+            for c in commands.iter_mut() {
+                c.qdot = [0.0; 7];
+                c.vehicle = [0.0; 6];
+                command_out.send(*c)?;
+            }
+            let k = state.map_or(0, |s| s.header.tick);
+            let mut e = ProcessEvent::new(
+                EventKind::Fault,
+                &name,
+                &format!(
+                    "no plant state since tick {k} for {} ticks: commanding zero",
+                    mission.faults.stale_ticks
+                ),
+            );
+            e.header.tick = k;
+            events.send(e)?;
+            stale_reported = true;
+        }
         phases.drain(|p| {
             // Lockstep: the phase of the state's tick; real time: the newest.
             if phase.is_none_or(|old| p.header.tick >= old.header.tick) {
@@ -142,14 +187,33 @@ pub fn run(args: Args) -> Result<ExitCode> {
             for r in &requests {
                 request_out.send(*r)?;
             }
-            let coop = wait_coop(&coop_in, &wake, k, realtime, coop_wait, &stop)?;
+            // While waiting: alive, and a restarted coordinator gets our requests.
+            let coop = wait_coop(&coop_in, &wake, k, realtime, coop_wait, &stop, &mut || {
+                request_out.refresh()?;
+                heartbeat.beat(&mut events)
+            })?;
+            if coop.valid == 0 && !coop_reported && !stopping(&stop) {
+                let mut e = ProcessEvent::new(
+                    EventKind::Fault,
+                    &name,
+                    &format!(
+                        "tick {k}: no coordinator answer in {} ticks: object held still",
+                        mission.faults.coop_wait_ticks
+                    ),
+                );
+                e.header.tick = k;
+                events.send(e)?;
+            }
+            coop_reported = coop.valid == 0;
             controller.second_pass(&coop);
         }
+        // The status first: a command the plant may step on implies the status the phase
+        // owner needs for the next phase, even if we die in between.
+        status_out.send(controller.status())?;
         controller.commands(&mut commands);
         for c in &commands {
             command_out.send(*c)?;
         }
-        status_out.send(controller.status())?;
         if let (Some(seq), Some(out)) = (&mut sequencer, &mut phase_out) {
             controller.for_each_outcome(|i, o| outcomes[i] = *o);
             seq.observe(k, &outcomes);
@@ -171,6 +235,7 @@ fn wait_coop(
     realtime: bool,
     limit: Duration,
     stop: &std::sync::atomic::AtomicBool,
+    idle: &mut dyn FnMut() -> Result<(), tandem_messages::bus::BusError>,
 ) -> Result<CoopVelocity> {
     let started = Instant::now();
     loop {
@@ -188,6 +253,8 @@ fn wait_coop(
         if stopping(stop) || (realtime && started.elapsed() > limit) {
             return Ok(CoopVelocity::default());
         }
-        wake.wait(Duration::from_millis(20))?;
+        if !wake.wait(Duration::from_millis(20))? {
+            idle()?;
+        }
     }
 }

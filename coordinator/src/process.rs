@@ -6,7 +6,9 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use tandem_messages::bus::{Bus, COOP_REQUEST, COOP_VELOCITY, EVENTS, PHASE, PLANT_STATE, STATUS};
-use tandem_messages::process::{resume_phase_of, running_state, stop_flag, stopping, RunArgs};
+use tandem_messages::process::{
+    resume_phase_of, running_state, stop_flag, stopping, Heartbeat, RunArgs,
+};
 use tandem_messages::{ControllerStatus, CoopRequest, EventKind, ProcessEvent, MAX_ROBOTS};
 use tandem_missions::phase::Sequencer;
 use tandem_missions::{Mission, Outcome};
@@ -58,7 +60,9 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let mut answered: Option<u64> = None;
     let mut sequenced: Option<u64> = None;
     let mut last_refresh = std::time::Instant::now();
+    let mut heartbeat = Heartbeat::new("coordinator");
     while !stopping(&stop) {
+        heartbeat.beat(&mut events)?;
         // Idle, or every 50 ms anyway: late and restarted subscribers get the last phase.
         if !wake.wait(Duration::from_millis(50))?
             || last_refresh.elapsed() > Duration::from_millis(50)

@@ -10,7 +10,7 @@ use tandem_messages::bus::{
     Bus, COMMAND, COOP_REQUEST, COOP_VELOCITY, EVENTS, LOGGER_PROGRESS, PHASE, PLANT_STATE, STATUS,
     TIMING,
 };
-use tandem_messages::process::{stop_flag, stopping, RunArgs};
+use tandem_messages::process::{stop_flag, stopping, Heartbeat, RunArgs};
 use tandem_messages::{EventKind, LoggerProgress, ProcessEvent};
 use tandem_missions::Mission;
 
@@ -78,12 +78,18 @@ pub fn run(args: Args) -> Result<ExitCode> {
         n += coops.drain(|m| keep(rec.coop(m)))?;
         n += phases.drain(|m| keep(rec.phase(m)))?;
         n += statuses.drain(|m| keep(rec.status(m)))?;
-        n += events_in.drain(|m| keep(rec.event(m)))?;
+        n += events_in.drain(|m| {
+            if m.kind != EventKind::Heartbeat as u32 {
+                keep(rec.event(m))
+            }
+        })?;
         n += timings.drain(|m| keep(rec.timing(m)))?;
         failed.map_or(Ok(n), Err)
     };
     let mut reported = None;
+    let mut heartbeat = Heartbeat::new("logger");
     while !stopping(&stop) {
+        heartbeat.beat(&mut events)?;
         if drain(&mut rec)? == 0 {
             std::thread::sleep(Duration::from_millis(1));
         }

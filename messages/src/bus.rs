@@ -36,8 +36,9 @@ pub mod limits {
     pub const MAX_NODES: usize = 32;
     /// Samples a subscriber may hold unread: 128 ticks at 1 kHz.
     pub const BUFFER: usize = 128;
-    /// A late or restarted subscriber gets the last sample.
-    pub const HISTORY: usize = 1;
+    /// A late or restarted subscriber gets the last two samples of each publisher: a
+    /// restarted lockstep plant needs the phase of its tick, sent before the next one.
+    pub const HISTORY: usize = 2;
     pub const MAX_NOTIFIERS: usize = 32;
     pub const MAX_LISTENERS: usize = 4;
 }
@@ -86,6 +87,8 @@ pub const PHASE: Topic<MissionPhase> = Topic::new("tandem/mission/phase");
 pub const STATUS: Topic<ControllerStatus> = Topic::new("tandem/controller/status");
 /// Process and fault events. Anyone -> logger, supervisor.
 pub const EVENTS: Topic<ProcessEvent> = Topic::new("tandem/events");
+/// The last state of a dead plant, for its restart to resume from. Supervisor -> plant.
+pub const RESTORE: Topic<PlantState> = Topic::new("tandem/plant/restore");
 /// Real-time timing statistics. Plant -> supervisor, at the end.
 pub const TIMING: Topic<PlantTiming> = Topic::new("tandem/plant/timing");
 
@@ -292,6 +295,7 @@ impl Bus {
             _status: self.pubsub(&STATUS)?,
             _events: self.pubsub(&EVENTS)?,
             _timing: self.pubsub(&TIMING)?,
+            _restore: self.pubsub(&RESTORE)?,
             _progress: self.pubsub(&LOGGER_PROGRESS)?,
             _wakes: processes
                 .iter()
@@ -364,6 +368,7 @@ pub struct Services {
     _status: pubsub_factory::PortFactory<ipc::Service, ControllerStatus, ()>,
     _events: pubsub_factory::PortFactory<ipc::Service, ProcessEvent, ()>,
     _timing: pubsub_factory::PortFactory<ipc::Service, PlantTiming, ()>,
+    _restore: pubsub_factory::PortFactory<ipc::Service, PlantState, ()>,
     _progress: pubsub_factory::PortFactory<ipc::Service, LoggerProgress, ()>,
     _wakes: Vec<event_factory::PortFactory<ipc::Service>>,
 }
@@ -407,7 +412,7 @@ impl<T: Payload> Outbox<T> {
         Ok(())
     }
 
-    /// Delivers the history (the last sample) to subscribers that connected since the last
+    /// Delivers the history (the last samples) to subscribers that connected since the last
     /// send: call it while idle, so that late and restarted processes catch up.
     pub fn refresh(&self) -> Result<(), BusError> {
         self.publisher

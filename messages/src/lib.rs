@@ -14,7 +14,7 @@
 pub mod bus;
 pub mod process;
 
-use iceoryx2::prelude::ZeroCopySend;
+pub use iceoryx2::prelude::ZeroCopySend;
 use schemars::JsonSchema;
 use serde::Serialize;
 
@@ -68,7 +68,7 @@ pub struct RobotState {
 /// The carried object.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
-#[type_name("tandem.ObjectState.v1")]
+#[type_name("tandem.ObjectState.v2")]
 pub struct ObjectState {
     /// 1 once grasped.
     pub attached: u8,
@@ -82,12 +82,15 @@ pub struct ObjectState {
     pub stress_position_m: f64,
     /// Grasp stress: largest angle between the object poses the arms imply (rad).
     pub stress_angle_rad: f64,
+    /// Once grasped, each robot's tool-to-object transform `[x, y, z, qx, qy, qz, qw]`,
+    /// fixed at the grasp: with it the state is a complete checkpoint of the world.
+    pub grasp: [[f64; 7]; MAX_ROBOTS],
 }
 
 /// Everything the plant measures, once per tick.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
-#[type_name("tandem.PlantState.v1")]
+#[type_name("tandem.PlantState.v2")]
 pub struct PlantState {
     pub header: Header,
     /// Simulated time (s) = tick * dt.
@@ -262,6 +265,8 @@ pub enum EventKind {
     Shutdown = 7,
     /// Any other line worth keeping.
     Info = 8,
+    /// Proof of life for the supervisor's hang watchdog (not recorded).
+    Heartbeat = 9,
 }
 
 /// Text of a [`ProcessEvent`] (UTF-8, zero-padded).

@@ -103,3 +103,34 @@ pub fn resume_phase_of(state: &crate::PlantState) -> crate::MissionPhase {
     p.header.tick = state.header.tick;
     p
 }
+
+/// How often a process proves it is alive when it has nothing else to say.
+pub const HEARTBEAT_INTERVAL: std::time::Duration = std::time::Duration::from_millis(100);
+
+/// A process's heartbeat: an event at most every [`HEARTBEAT_INTERVAL`], sent from its
+/// loops (also while it waits), so that the supervisor can tell a hang from a wait.
+pub struct Heartbeat {
+    event: crate::ProcessEvent,
+    last: std::time::Instant,
+}
+
+impl Heartbeat {
+    pub fn new(process: &str) -> Self {
+        Self {
+            event: crate::ProcessEvent::new(crate::EventKind::Heartbeat, process, ""),
+            last: std::time::Instant::now(),
+        }
+    }
+
+    /// Sends the heartbeat if it is due. No allocation.
+    pub fn beat(
+        &mut self,
+        events: &mut crate::bus::Outbox<crate::ProcessEvent>,
+    ) -> Result<(), crate::bus::BusError> {
+        if self.last.elapsed() >= HEARTBEAT_INTERVAL {
+            self.last = std::time::Instant::now();
+            events.send(self.event)?;
+        }
+        Ok(())
+    }
+}

@@ -70,6 +70,8 @@ pub struct RawConfig {
     pub actions: Vec<Spanned<RawAction>>,
     #[serde(default)]
     pub coordination: RawCoordination,
+    #[serde(default)]
+    pub faults: RawFaults,
 }
 
 #[derive(Debug, Deserialize)]
@@ -190,6 +192,19 @@ pub struct RawCondition {
     pub engaged_above: Option<Spanned<f64>>,
     #[serde(default)]
     pub after_s: Option<Spanned<f64>>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawFaults {
+    pub stale_ticks: Option<Spanned<u64>>,
+    pub coop_wait_ticks: Option<Spanned<u64>>,
+    pub lockstep_watchdog_s: Option<Spanned<f64>>,
+    pub max_restarts: Option<Spanned<u64>>,
+    pub restart_window_s: Option<Spanned<f64>>,
+    pub backoff_initial_s: Option<Spanned<f64>>,
+    pub backoff_max_s: Option<Spanned<f64>>,
+    pub hang_timeout_s: Option<Spanned<f64>>,
 }
 
 #[derive(Debug, Default, Deserialize)]

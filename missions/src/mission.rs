@@ -12,7 +12,7 @@ use tandem_tpik::{SolverParams, TaskSet, TransitionShape};
 use toml::Spanned;
 
 pub use crate::config::{Control, ModelName, TaskKind};
-use crate::config::{RawConfig, RawPose, RawTask, Shape};
+use crate::config::{RawConfig, RawFaults, RawPose, RawTask, Shape};
 use crate::error::{ConfigError, Source};
 use crate::overrides::apply_overrides;
 use crate::tasks::{HeadingTarget, Kind, PosePart, Task, Tolerance};
@@ -115,6 +115,43 @@ pub struct Coordination {
     pub constraint_scale: f64,
 }
 
+/// How the stack reacts to faults (`[faults]`): every limit of DESIGN.md section 3.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FaultLimits {
+    /// A command (at the plant) or a state (at a controller) older than this many ticks is
+    /// stale: the plant holds the robot, the controller commands zero.
+    pub stale_ticks: u64,
+    /// Real time: a controller waits this many periods for the coordinator's answer, then
+    /// holds the object still.
+    pub coop_wait_ticks: u64,
+    /// Lockstep: the plant steps without a silent robot's command after this long (s).
+    pub lockstep_watchdog_s: f64,
+    /// The supervisor gives up on a process restarted this often within `restart_window_s`.
+    pub max_restarts: u64,
+    pub restart_window_s: f64,
+    /// Restart backoff: the first delay, doubled at each restart up to `backoff_max_s`.
+    pub backoff_initial_s: f64,
+    pub backoff_max_s: f64,
+    /// The supervisor kills (and restarts) a process that published nothing this long while
+    /// the run advanced: a hang.
+    pub hang_timeout_s: f64,
+}
+
+impl Default for FaultLimits {
+    fn default() -> Self {
+        Self {
+            stale_ticks: 5,
+            coop_wait_ticks: 3,
+            lockstep_watchdog_s: 2.0,
+            max_restarts: 5,
+            restart_window_s: 10.0,
+            backoff_initial_s: 0.02,
+            backoff_max_s: 2.0,
+            hang_timeout_s: 1.0,
+        }
+    }
+}
+
 /// A controller: the robots it commands, in order, and the tasks of those robots.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ControllerSpec {
@@ -148,6 +185,7 @@ pub struct Mission {
     pub tasks: Vec<Task>,
     pub actions: Vec<Action>,
     pub coordination: Coordination,
+    pub faults: FaultLimits,
 }
 
 impl Mission {
@@ -285,6 +323,57 @@ fn non_negative_or(
         return Err(src.error(span, key, format!("expected a number >= 0, found {x}")));
     }
     Ok(x)
+}
+
+fn compile_faults(f: &RawFaults, src: Source) -> Result<FaultLimits, ConfigError> {
+    let d = FaultLimits::default();
+    let count = |v: &Option<Spanned<u64>>, key: &str, default: u64| match v {
+        None => Ok(default),
+        Some(s) if *s.get_ref() >= 1 => Ok(*s.get_ref()),
+        Some(s) => Err(src.error(s.span(), key, "expected an integer >= 1, found 0")),
+    };
+    let seconds = |v: &Option<Spanned<f64>>, key: &str, default: f64| match v {
+        None => Ok(default),
+        Some(s) => finite_positive(src, s, key),
+    };
+    let limits = FaultLimits {
+        stale_ticks: count(&f.stale_ticks, "faults.stale_ticks", d.stale_ticks)?,
+        coop_wait_ticks: count(
+            &f.coop_wait_ticks,
+            "faults.coop_wait_ticks",
+            d.coop_wait_ticks,
+        )?,
+        lockstep_watchdog_s: seconds(
+            &f.lockstep_watchdog_s,
+            "faults.lockstep_watchdog_s",
+            d.lockstep_watchdog_s,
+        )?,
+        max_restarts: count(&f.max_restarts, "faults.max_restarts", d.max_restarts)?,
+        restart_window_s: seconds(
+            &f.restart_window_s,
+            "faults.restart_window_s",
+            d.restart_window_s,
+        )?,
+        backoff_initial_s: seconds(
+            &f.backoff_initial_s,
+            "faults.backoff_initial_s",
+            d.backoff_initial_s,
+        )?,
+        backoff_max_s: seconds(&f.backoff_max_s, "faults.backoff_max_s", d.backoff_max_s)?,
+        hang_timeout_s: seconds(&f.hang_timeout_s, "faults.hang_timeout_s", d.hang_timeout_s)?,
+    };
+    if limits.backoff_max_s < limits.backoff_initial_s {
+        let span = f.backoff_max_s.as_ref().map_or(0..0, |s| s.span());
+        return Err(src.error(
+            span,
+            "faults.backoff_max_s",
+            format!(
+                "expected at least faults.backoff_initial_s ({} s), found {} s",
+                limits.backoff_initial_s, limits.backoff_max_s
+            ),
+        ));
+    }
+    Ok(limits)
 }
 
 fn pose(src: Source, p: &RawPose, key: &str) -> Result<Isometry3<f64>, ConfigError> {
@@ -602,6 +691,7 @@ fn compile(raw: RawConfig, src: Source) -> Result<Mission, ConfigError> {
         tasks,
         actions,
         coordination,
+        faults: compile_faults(&raw.faults, src)?,
     };
     for c in mission.controllers() {
         if c.tasks.len() > tandem_messages::MAX_TASKS {

@@ -75,6 +75,25 @@ pub fn set_object_pose(o: &mut ObjectState, pose: &Isometry3<f64>) {
     o.orientation = [q[0], q[1], q[2], q[3]];
 }
 
+/// Robot `i`'s tool-to-object transform, as the plant keeps it in the state since the grasp.
+pub fn grasp_of(o: &ObjectState, i: usize) -> Isometry3<f64> {
+    let g = o.grasp[i];
+    // Stored from a unit quaternion: taken back bit for bit, without renormalizing.
+    Isometry3::from_parts(
+        Translation3::new(g[0], g[1], g[2]),
+        UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(g[6], g[3], g[4], g[5])),
+    )
+}
+
+/// Writes robot `i`'s tool-to-object transform into the state (at the grasp).
+pub fn set_grasp(o: &mut ObjectState, i: usize, tool_to_object: &Isometry3<f64>) {
+    let (t, q) = (
+        tool_to_object.translation.vector,
+        tool_to_object.rotation.coords,
+    );
+    o.grasp[i] = [t.x, t.y, t.z, q[0], q[1], q[2], q[3]];
+}
+
 /// A robot's kinematics at one state.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Kinematics<const N: usize> {
@@ -191,6 +210,14 @@ impl<const N: usize> View<N> {
     pub fn grasp(&mut self, object: &Isometry3<f64>) {
         for rv in &mut self.robots {
             rv.tool_to_object = Some(rv.tool.inverse() * object);
+        }
+    }
+
+    /// Takes each robot's tool-to-object transform from a state in which the plant holds
+    /// the object already (a controller that started after the grasp).
+    pub fn grasp_from(&mut self, object: &ObjectState) {
+        for rv in &mut self.robots {
+            rv.tool_to_object = Some(grasp_of(object, rv.robot));
         }
     }
 

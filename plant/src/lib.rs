@@ -7,7 +7,7 @@ pub mod process;
 
 use nalgebra::{Isometry3, SVector, Vector3};
 use tandem_messages::{Command, MissionPhase, PlantState, RobotState};
-use tandem_missions::view::{robot_kinematics, set_object_pose};
+use tandem_missions::view::{grasp_of, robot_kinematics, set_grasp, set_object_pose};
 use tandem_missions::{Mission, RobotModel};
 use tandem_robots::uvms::integrate_vehicle;
 use tandem_robots::uvms::VehiclePose;
@@ -111,9 +111,24 @@ impl Plant {
         let object = tandem_missions::view::object_pose(&self.state.object);
         for (i, model) in self.models.iter().enumerate() {
             let tool = robot_kinematics::<13>(model, &self.state.robots[i], 0).tool;
-            self.tool_to_object[i] = Some(tool.inverse() * object);
+            let grasp = tool.inverse() * object;
+            set_grasp(&mut self.state.object, i, &grasp);
+            self.tool_to_object[i] = Some(grasp);
         }
         self.state.object.attached = 1;
+    }
+
+    /// The world as a dead plant left it: `state` is its last published state, which
+    /// carries everything (joints, vehicles, the grasp, the running maxima).
+    pub fn resume(mission: &Mission, state: &PlantState) -> Self {
+        let mut plant = Self::new(mission);
+        plant.state = *state;
+        if state.object.attached != 0 {
+            for (i, slot) in plant.tool_to_object.iter_mut().enumerate() {
+                *slot = Some(grasp_of(&state.object, i));
+            }
+        }
+        plant
     }
 
     /// Integrates one tick. `commands[i]` is robot `i`'s command, or `None` to hold it.

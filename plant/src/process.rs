@@ -12,9 +12,9 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result};
 use tandem_messages::bus::{
     now_ns, Bus, Inbox, Outbox, Wake, COMMAND, EVENTS, LOGGER_PROGRESS, LOGGER_WINDOW, PHASE,
-    PLANT_STATE, TIMING,
+    PLANT_STATE, RESTORE, TIMING,
 };
-use tandem_messages::process::{realtime_setup, stop_flag, stopping, Mode, RunArgs};
+use tandem_messages::process::{realtime_setup, stop_flag, stopping, Heartbeat, Mode, RunArgs};
 use tandem_messages::{
     Command, EventKind, LoggerProgress, MissionPhase, PlantState, PlantTiming, ProcessEvent,
     MAX_ROBOTS,
@@ -28,12 +28,10 @@ use crate::{Fault, FaultKind, Plant};
 pub struct Args {
     #[command(flatten)]
     pub run: RunArgs,
-    /// Commands older than this many ticks are stale: the robot is held (real time).
-    #[arg(long, default_value_t = 5)]
-    pub stale_ticks: u64,
-    /// Lockstep watchdog: step without a robot's command after this long (ms).
-    #[arg(long, default_value_t = 2000)]
-    pub watchdog_ms: u64,
+    /// A restart: resume from the state the supervisor kept of the dead plant (its
+    /// checkpoint) instead of the mission's initial state.
+    #[arg(long)]
+    pub resume: bool,
     /// Lockstep: stay within a few ticks of the logger so that the recording is complete
     /// (a silent logger stops pacing after the watchdog).
     #[arg(long)]
@@ -49,6 +47,7 @@ struct Ports {
     /// Present when pacing on the logger.
     progress: Option<Inbox<LoggerProgress>>,
     wake: Wake,
+    heartbeat: Heartbeat,
 }
 
 pub fn run(args: Args) -> Result<ExitCode> {
@@ -68,6 +67,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
             None
         },
         wake: bus.wake()?,
+        heartbeat: Heartbeat::new("plant"),
     };
     let stop = stop_flag()?;
     if args.run.mode == Mode::Realtime {
@@ -75,19 +75,22 @@ pub fn run(args: Args) -> Result<ExitCode> {
             eprintln!("warning: {w}");
         }
     }
-    let mut plant = Plant::new(&mission);
+    let mut plant = if args.resume {
+        let state = checkpoint(&bus, &ports.wake, &stop)?;
+        eprintln!(
+            "resuming at tick {} (t = {:.3} s) from the checkpoint",
+            state.header.tick, state.time_s
+        );
+        Plant::resume(&mission, &state)
+    } else {
+        Plant::new(&mission)
+    };
     ports
         .events
         .send(ProcessEvent::new(EventKind::Ready, "plant", "ready"))?;
     let timing = match args.run.mode {
-        Mode::Lockstep => lockstep(
-            &mission,
-            &mut plant,
-            &mut ports,
-            &stop,
-            Duration::from_millis(args.watchdog_ms),
-        )?,
-        Mode::Realtime => realtime(&mission, &mut plant, &mut ports, &stop, args.stale_ticks)?,
+        Mode::Lockstep => lockstep(&mission, &mut plant, &mut ports, &stop, args.resume)?,
+        Mode::Realtime => realtime(&mission, &mut plant, &mut ports, &stop)?,
     };
     // The end: the plant integrates nothing more, so every robot stays at rest. The last
     // state was published already; the event carries its tick.
@@ -100,6 +103,30 @@ pub fn run(args: Args) -> Result<ExitCode> {
     end.header.tick = plant.state().header.tick;
     ports.events.send(end)?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// The dead plant's last state, which the supervisor publishes before the restart.
+fn checkpoint(bus: &Bus, wake: &Wake, stop: &AtomicBool) -> Result<PlantState> {
+    let restore = bus.inbox(&RESTORE)?;
+    let started = Instant::now();
+    while started.elapsed() < Duration::from_secs(5) && !stopping(stop) {
+        if let Some(s) = restore.latest()? {
+            return Ok(s);
+        }
+        wake.wait(Duration::from_millis(20))?;
+    }
+    anyhow::bail!("--resume: no checkpoint on {} within 5 s", RESTORE.name)
+}
+
+/// Keeps, per robot, the newest sender epoch seen: a command from an earlier epoch (a
+/// controller that has been restarted since) is ignored.
+fn current_epoch(epochs: &mut [u64; MAX_ROBOTS], c: &Command) -> bool {
+    let e = &mut epochs[c.robot as usize];
+    if c.header.epoch < *e {
+        return false;
+    }
+    *e = c.header.epoch;
+    true
 }
 
 fn report_faults(events: &mut Outbox<ProcessEvent>, faults: &[Fault]) -> Result<()> {
@@ -130,14 +157,17 @@ fn lockstep(
     plant: &mut Plant,
     p: &mut Ports,
     stop: &AtomicBool,
-    watchdog: Duration,
+    resumed: bool,
 ) -> Result<PlantTiming> {
     let n = mission.robots.len();
     let max_ticks = mission.max_ticks();
+    let watchdog = Duration::from_secs_f64(mission.faults.lockstep_watchdog_s);
     let mut commands: Vec<Option<Command>> = vec![None; n];
+    let mut epochs = [0u64; MAX_ROBOTS];
     let mut phase_now: Option<MissionPhase> = None;
     let mut phase_next: Option<MissionPhase> = None;
-    let mut logged: Option<u64> = None;
+    // A resumed plant takes the logger to be where its predecessor left it.
+    let mut logged: Option<u64> = resumed.then(|| plant.state().header.tick);
     p.state.send(*plant.state())?;
     loop {
         let k = plant.state().header.tick;
@@ -152,7 +182,7 @@ fn lockstep(
                 }
             })?;
             p.commands.drain(|c| {
-                if c.header.tick == k && (c.robot as usize) < n {
+                if c.header.tick == k && (c.robot as usize) < n && current_epoch(&mut epochs, c) {
                     commands[c.robot as usize] = Some(*c);
                 }
             })?;
@@ -166,6 +196,7 @@ fn lockstep(
             if started.elapsed() > watchdog {
                 break; // step anyway: robots without a command are held
             }
+            p.heartbeat.beat(&mut p.events)?;
             if !p.wake.wait(Duration::from_millis(50))? {
                 p.state.refresh()?;
             }
@@ -206,6 +237,7 @@ fn wait_for_logger(
         if close || started.elapsed() > watchdog || stopping(stop) {
             return Ok(());
         }
+        p.heartbeat.beat(&mut p.events)?;
         p.wake.wait(Duration::from_millis(20))?;
     }
 }
@@ -242,8 +274,9 @@ fn realtime(
     plant: &mut Plant,
     p: &mut Ports,
     stop: &AtomicBool,
-    stale_ticks: u64,
 ) -> Result<PlantTiming> {
+    let stale_ticks = mission.faults.stale_ticks;
+    let mut epochs = [0u64; MAX_ROBOTS];
     let n = mission.robots.len();
     let max_ticks = mission.max_ticks();
     let period_ns = (1e9 / mission.rate_hz).round() as u64;
@@ -274,7 +307,7 @@ fn realtime(
         p.wake.poll()?;
         p.commands.drain(|c| {
             let r = c.robot as usize;
-            if r >= n {
+            if r >= n || !current_epoch(&mut epochs, c) {
                 return;
             }
             // State publish to command send, both on the monotonic clock.
@@ -318,6 +351,7 @@ fn realtime(
         }
         plant.step(&commands);
         report_faults(&mut p.events, plant.faults())?;
+        p.heartbeat.beat(&mut p.events)?;
         let next = plant.state().header.tick;
         if next >= max_ticks {
             break;

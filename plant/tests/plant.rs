@@ -120,3 +120,33 @@ fn the_vehicle_integrates_and_its_altitude_follows_the_flat_seabed() {
     assert!(r.vehicle[2] < z0);
     assert!((r.altitude - (r.vehicle[2] - m.world.seabed_z)).abs() < 1e-12);
 }
+
+#[test]
+fn a_plant_resumed_from_its_last_state_continues_the_same_world() {
+    let m = mission("cooperative");
+    let mut plant = Plant::new(&m);
+    plant.follow(&MissionPhase {
+        grasped: 1,
+        ..MissionPhase::default()
+    });
+    // Different motions: the implied object poses drift apart (stress to carry over).
+    let (left, right) = (
+        [0.2, -0.1, 0.05, 0.1, 0.0, 0.3, -0.2],
+        [0.0, 0.1, 0.0, -0.1, 0.0, 0.0, 0.1],
+    );
+    let step = |p: &mut Plant| p.step(&[command(0, left), command(1, right)]);
+    for _ in 0..50 {
+        step(&mut plant);
+    }
+    let mut resumed = Plant::resume(&m, plant.state());
+    for _ in 0..50 {
+        step(&mut plant);
+        step(&mut resumed);
+    }
+    // Bit for bit: the state is a complete checkpoint of the world.
+    assert_eq!(plant.state(), resumed.state());
+    assert!(
+        plant.state().object.stress_position_m > 1e-4,
+        "the arms moved apart: stress is carried over"
+    );
+}

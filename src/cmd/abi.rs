@@ -14,7 +14,9 @@ pub struct Args {}
 macro_rules! layout {
     ($out:expr, $t:ty, $name:literal, [$($field:ident: $ty:literal),* $(,)?]) => {{
         let _ = writeln!($out, "\n### `{}`\n", $name);
-        let _ = writeln!($out, "type name `tandem.{}.v1`, size {} bytes, alignment {}\n", $name, size_of::<$t>(), align_of::<$t>());
+        // SAFETY: only reads the #[type_name] string the derive put there.
+        let type_name = unsafe { <$t as ZeroCopySend>::type_name() };
+        let _ = writeln!($out, "type name `{}`, size {} bytes, alignment {}\n", type_name, size_of::<$t>(), align_of::<$t>());
         let _ = writeln!($out, "| offset | field | type |\n|---|---|---|");
         $(let _ = writeln!($out, "| {} | `{}` | `{}` |", offset_of!($t, $field), stringify!($field), $ty);)*
     }};
@@ -82,6 +84,11 @@ pub fn document() -> String {
             "plant -> supervisor (real time, at the end)",
         ),
         (
+            bus::RESTORE.name,
+            "PlantState",
+            "supervisor -> restarted plant (the dead plant's last state)",
+        ),
+        (
             bus::LOGGER_PROGRESS.name,
             "LoggerProgress",
             "logger -> plant (lockstep pacing)",
@@ -92,7 +99,7 @@ pub fn document() -> String {
     let _ = writeln!(s, "\n## Payloads\n\nConstants: MAX_ROBOTS = {MAX_ROBOTS}, MAX_TASKS = {MAX_TASKS}, MAX_ACTIONS = {MAX_ACTIONS}, ARM_JOINTS = {ARM_JOINTS}.");
     layout!(s, Header, "Header", [tick: "u64", seq: "u64", epoch: "u64", stamp_ns: "u64 (CLOCK_MONOTONIC)"]);
     layout!(s, RobotState, "RobotState", [q: "[f64; 7]", qdot: "[f64; 7]", vehicle: "[f64; 6] eta", vehicle_velocity: "[f64; 6] [v; w] body", altitude: "f64", held: "u8", has_vehicle: "u8"]);
-    layout!(s, ObjectState, "ObjectState", [attached: "u8", position: "[f64; 3]", orientation: "[f64; 4] xyzw", stress_position_m: "f64", stress_angle_rad: "f64"]);
+    layout!(s, ObjectState, "ObjectState", [attached: "u8", position: "[f64; 3]", orientation: "[f64; 4] xyzw", stress_position_m: "f64", stress_angle_rad: "f64", grasp: "[[f64; 7]; 4] tool-to-object xyz + xyzw"]);
     layout!(s, PlantState, "PlantState", [header: "Header", time_s: "f64", robot_count: "u32", robots: "[RobotState; 4]", object: "ObjectState", max_joint_limit_violation_rad: "f64", max_stress_position_m: "f64", max_stress_angle_rad: "f64", phase: "MissionPhase (last followed)"]);
     layout!(s, Command, "Command", [header: "Header", robot: "u32", qdot: "[f64; 7]", vehicle: "[f64; 6] [v; w] body"]);
     layout!(s, CoopRequest, "CoopRequest", [header: "Header", robot: "u32", xdot_nc: "[f64; 6] [w; v]", xref: "[f64; 6]", h: "[[f64; 6]; 6] rows", object_position: "[f64; 3]", object_orientation: "[f64; 4] xyzw"]);
@@ -100,7 +107,7 @@ pub fn document() -> String {
     layout!(s, MissionPhase, "MissionPhase", [header: "Header", action: "u32", previous: "u32", switch_tick: "u64", completed: "u8", grasped: "u8", action_start_ticks: "[u64; 16] (u64::MAX: not reached)"]);
     layout!(s, TaskStatus, "TaskStatus", [task: "u32", reached: "u8", activation: "f64", error: "f64", angle_error: "f64", last_active_error: "f64", last_active_angle_error: "f64", was_active: "u8"]);
     layout!(s, ControllerStatus, "ControllerStatus", [header: "Header", controller: "u32", action: "u32", task_count: "u32", tasks: "[TaskStatus; 32]"]);
-    layout!(s, ProcessEvent, "ProcessEvent", [header: "Header", kind: "u32 (1 ready, 2 started, 3 exited, 4 restarted, 5 gave up, 6 fault, 7 shutdown, 8 info)", pid: "u32", code: "i32", process: "[u8; 32] UTF-8, zero-padded", text: "[u8; 160] UTF-8, zero-padded"]);
+    layout!(s, ProcessEvent, "ProcessEvent", [header: "Header", kind: "u32 (1 ready, 2 started, 3 exited, 4 restarted, 5 gave up, 6 fault, 7 shutdown, 8 info, 9 heartbeat)", pid: "u32", code: "i32", process: "[u8; 32] UTF-8, zero-padded", text: "[u8; 160] UTF-8, zero-padded"]);
     layout!(s, PlantTiming, "PlantTiming", [header: "Header", ticks: "u64", lateness_us: "[f64; 3] p50 p99 max", deadline_misses: "u64", longest_miss_run: "u64", latency_us: "[[f64; 3]; 4]", late_commands: "[u64; 4]"]);
     layout!(s, LoggerProgress, "LoggerProgress", [header: "Header"]);
     s

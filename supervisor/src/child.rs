@@ -19,6 +19,7 @@ pub struct Child {
 }
 
 /// How to start the process again.
+#[derive(Clone)]
 struct Launch {
     exe: std::path::PathBuf,
     argv: Vec<String>,
@@ -54,9 +55,12 @@ impl Child {
         })
     }
 
-    /// Starts it again (after it exited), keeping its name and arguments.
-    pub fn restart(&mut self) -> Result<()> {
-        self.child = Self::start(&self.name, &self.launch, &self.last_line)?;
+    /// Starts it again (after it exited), keeping its name and arguments; `extra` are
+    /// added for this start only (the plant's `--resume`).
+    pub fn restart(&mut self, extra: &[String]) -> Result<()> {
+        let mut launch = self.launch.clone();
+        launch.argv.extend(extra.iter().cloned());
+        self.child = Self::start(&self.name, &launch, &self.last_line)?;
         self.exit = None;
         self.restarts += 1;
         Ok(())
@@ -66,9 +70,17 @@ impl Child {
         self.restarts
     }
 
-    /// SIGKILL, for fault injection (reaped later like any exit).
+    /// SIGKILL, for fault injection and hangs (reaped later like any exit).
     pub fn kill(&mut self) {
         let _ = self.child.kill();
+    }
+
+    /// Sends `signal` (SIGSTOP, SIGCONT) while it runs; never to a reaped pid.
+    pub fn signal(&mut self, signal: libc::c_int) {
+        if self.exited().is_none() {
+            // SAFETY: kill with a pid we own and have not reaped.
+            unsafe { libc::kill(self.child.id() as libc::pid_t, signal) };
+        }
     }
 
     fn start(

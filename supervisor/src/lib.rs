@@ -9,6 +9,7 @@
 
 mod child;
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -16,11 +17,15 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context, Result};
 use serde_json::json;
 use tandem_messages::bus::{
-    remove_stale_runs, Bus, Run, EVENTS, PHASE, PLANT_STATE, STATUS, TIMING,
+    remove_stale_runs, Bus, Inbox, Run, EVENTS, LOGGER_PROGRESS, PHASE, PLANT_STATE, RESTORE,
+    STATUS, TIMING,
 };
 use tandem_messages::process::{stop_flag, stopping, Mode};
-use tandem_messages::{ControllerStatus, EventKind, MissionPhase, PlantState, PlantTiming};
-use tandem_missions::{Mission, Summary};
+use tandem_messages::{
+    ControllerStatus, EventKind, LoggerProgress, MissionPhase, PlantState, PlantTiming,
+    ProcessEvent,
+};
+use tandem_missions::{FaultLimits, Mission, Summary};
 
 use child::Child;
 
@@ -42,53 +47,70 @@ pub struct Args {
     /// Do not start the logger (no recording).
     #[arg(long)]
     pub no_record: bool,
-    /// Fault injection: `kill:PROCESS@T` sends SIGKILL to PROCESS (e.g. `controller.left`)
-    /// when the simulated time reaches T seconds; `crashloop:PROCESS@T` kills it again at
-    /// every restart from then on (repeatable).
+    /// Fault injection (repeatable): `kill:PROCESS@T` sends SIGKILL to PROCESS (e.g.
+    /// `controller.left`, `plant`) when the simulated time reaches T seconds;
+    /// `stop:PROCESS@T+D` sends SIGSTOP at T, then SIGCONT after D seconds of wall time;
+    /// `crashloop:PROCESS@T` kills it again at every restart from then on. The restart
+    /// policy and the watchdogs are the config's `[faults]` values.
     #[arg(long, value_name = "kill:PROCESS@T")]
     pub inject: Vec<String>,
-    /// Restart policy: give up after this many restarts of one process within the window.
-    #[arg(long, default_value_t = 5)]
-    pub max_restarts: usize,
-    /// Restart policy: the window of `--max-restarts` (s).
-    #[arg(long, default_value_t = 10.0)]
-    pub restart_window_s: f64,
 }
 
 /// One `--inject` fault and what came of it.
 struct Injection {
-    spec: String,
     kind: String,
     target: String,
     at_s: f64,
+    /// `stop`: wall time between SIGSTOP and SIGCONT.
+    stop_for: Option<Duration>,
     /// When it fired: wall clock and monotonic stamp.
     done_at: Option<(Instant, u64)>,
-    /// The plant's tick at the kill.
-    kill_tick: Option<u64>,
+    continued: bool,
+    /// The plant's tick at the fault.
+    fault_tick: Option<u64>,
+    /// The plant's tick when the stack first noticed (a fault event, or the exit).
+    detected_tick: Option<u64>,
     restart_ms: Option<f64>,
     ticks_until_held: Option<u64>,
     max_stress_m: f64,
 }
 
-fn parse_injection(spec: &str) -> Result<Injection> {
+fn parse_injection(spec: &str, processes: &[String]) -> Result<Injection> {
     let bad = || {
         anyhow::anyhow!(
-            "--inject {spec}: expected kill:PROCESS@SECONDS, e.g. kill:controller.left@4.0"
+            "--inject {spec}: expected KIND:PROCESS@SECONDS (kill, crashloop) or \
+             stop:PROCESS@SECONDS+SECONDS, e.g. kill:controller.left@4.0 or stop:coordinator@5.0+0.3"
         )
     };
     let (kind, rest) = spec.split_once(':').ok_or_else(bad)?;
     let (target, at) = rest.split_once('@').ok_or_else(bad)?;
-    if kind != "kill" && kind != "crashloop" {
-        bail!("--inject {spec}: expected `kill` (once) or `crashloop` (every start from then on)");
+    let (at, stop_for) = match (kind, at.split_once('+')) {
+        ("stop", Some((at, d))) => {
+            let d: f64 = d.parse().map_err(|_| bad())?;
+            if !(d.is_finite() && d >= 0.0) {
+                return Err(bad());
+            }
+            (at, Some(Duration::from_secs_f64(d)))
+        }
+        ("kill" | "crashloop", None) => (at, None),
+        _ => return Err(bad()),
+    };
+    if !processes.iter().any(|p| p == target) {
+        bail!(
+            "--inject {spec}: no process `{target}` in this run (processes: {})",
+            processes.join(", ")
+        );
     }
     let at_s: f64 = at.parse().map_err(|_| bad())?;
     Ok(Injection {
-        spec: spec.to_string(),
         kind: kind.into(),
         target: target.into(),
         at_s,
+        stop_for,
         done_at: None,
-        kill_tick: None,
+        continued: false,
+        fault_tick: None,
+        detected_tick: None,
         restart_ms: None,
         ticks_until_held: None,
         max_stress_m: 0.0,
@@ -131,8 +153,36 @@ struct Latest {
     finished: bool,
     /// The states of the last drain, oldest first.
     new_states: Vec<PlantState>,
+    /// Fault events of the last drain: (stamp, tick).
+    new_faults: Vec<(u64, u64)>,
     /// Stamp of the first plant state seen (the loop's start).
     first_state_ns: Option<u64>,
+    /// Per process: when it was last heard from (any message, or its heartbeat).
+    heard: BTreeMap<String, Instant>,
+}
+
+impl Latest {
+    fn hear(&mut self, process: &str) {
+        match self.heard.get_mut(process) {
+            Some(at) => *at = Instant::now(),
+            None => {
+                self.heard.insert(process.to_string(), Instant::now());
+            }
+        }
+    }
+}
+
+/// The run's inboxes and who publishes what.
+struct Inboxes {
+    states: Inbox<PlantState>,
+    phases: Inbox<MissionPhase>,
+    statuses: Inbox<ControllerStatus>,
+    events: Inbox<ProcessEvent>,
+    timings: Inbox<PlantTiming>,
+    progress: Inbox<LoggerProgress>,
+    /// Process names of the controllers, by index, and of the phase owner.
+    controllers: Vec<String>,
+    phase_owner: String,
 }
 
 pub fn run(args: Args) -> Result<ExitCode> {
@@ -177,11 +227,6 @@ fn supervise(
     run_dir: &Path,
 ) -> Result<ExitCode> {
     let stop = stop_flag()?;
-    let mut injections = args
-        .inject
-        .iter()
-        .map(|i| parse_injection(i))
-        .collect::<Result<Vec<_>>>()?;
     let processes = mission.processes();
     // Where a third-party client finds the run (see docs/ABI.md and examples/).
     let run_info = json!({ "prefix": run.prefix, "root": run.root, "mission": mission.name, "config": config });
@@ -197,11 +242,27 @@ fn supervise(
     );
     let bus = Bus::join(run, "supervisor")?;
     let services = bus.create_all(&processes.woken())?;
-    let states = bus.inbox(&PLANT_STATE)?;
-    let phases = bus.inbox(&PHASE)?;
-    let statuses = bus.inbox(&STATUS)?;
-    let events = bus.inbox(&EVENTS)?;
-    let timings = bus.inbox(&TIMING)?;
+    let controller_names: Vec<String> = mission
+        .controllers()
+        .iter()
+        .map(|c| format!("controller.{}", c.name))
+        .collect();
+    let inboxes = Inboxes {
+        states: bus.inbox(&PLANT_STATE)?,
+        phases: bus.inbox(&PHASE)?,
+        statuses: bus.inbox(&STATUS)?,
+        events: bus.inbox(&EVENTS)?,
+        timings: bus.inbox(&TIMING)?,
+        progress: bus.inbox(&LOGGER_PROGRESS)?,
+        phase_owner: if processes.coordinator {
+            "coordinator".into()
+        } else {
+            controller_names[0].clone()
+        },
+        controllers: controller_names,
+    };
+    // A dead plant's last state, for its restart (see `tandem plant --resume`).
+    let mut restore = bus.outbox(&RESTORE, &["plant".to_string()])?;
 
     let common: Vec<String> = {
         let mut v = vec![
@@ -249,6 +310,12 @@ fn supervise(
         plant.push("--paced-by-logger".into());
     }
     plan.push(("plant".into(), plant));
+    let names: Vec<String> = plan.iter().map(|(n, _)| n.clone()).collect();
+    let mut injections = args
+        .inject
+        .iter()
+        .map(|i| parse_injection(i, &names))
+        .collect::<Result<Vec<_>>>()?;
 
     let bar = status_bar();
     let mut latest = Latest {
@@ -266,7 +333,7 @@ fn supervise(
         let deadline = Instant::now() + Duration::from_secs(20);
         loop {
             let mut ready = false;
-            events.drain(|e| {
+            inboxes.events.drain(|e| {
                 if e.kind == EventKind::Ready as u32 && e.process_name() == name {
                     ready = true;
                 }
@@ -292,15 +359,16 @@ fn supervise(
     }
 
     // Watch the run.
+    let limits = mission.faults;
     let mut last_line = Instant::now();
     let mut peak_rss: Vec<u64> = vec![0; children.len()];
     let mut failure: Option<String> = None;
     // Restarts per child: when they happened, and when the next one is due.
     let mut history: Vec<Vec<Instant>> = vec![Vec::new(); children.len()];
     let mut due: Vec<Option<Instant>> = vec![None; children.len()];
-    let window = Duration::from_secs_f64(args.restart_window_s);
+    let window = Duration::from_secs_f64(limits.restart_window_s);
     loop {
-        let ready = drain(&states, &phases, &statuses, &events, &timings, &mut latest)?;
+        let ready = inboxes.drain(&mut latest)?;
         if latest.finished || stopping(&stop) {
             break;
         }
@@ -308,35 +376,53 @@ fn supervise(
         for (i, c) in children.iter_mut().enumerate() {
             peak_rss[i] = peak_rss[i].max(c.peak_rss_kib());
             if due[i].is_none() {
+                if c.exited().is_none() {
+                    if let Some(why) = hung(c.name(), &latest, &limits) {
+                        bar.suspend(|| {
+                            eprintln!("[supervisor] {} hangs ({why}): killing it", c.name())
+                        });
+                        c.kill();
+                        latest.heard.remove(c.name());
+                    }
+                }
                 if let Some(code) = c.exited() {
-                    // The plant cannot rejoin yet (no checkpoint): its death ends the run.
-                    if c.name() == "plant" {
-                        failure = Some(format!(
-                            "plant exited ({code}); its last words: {}",
-                            c.last_line()
-                        ));
-                        break;
+                    let tick = latest.state.map_or(0, |s| s.header.tick);
+                    for inj in injections.iter_mut().filter(|j| j.target == c.name()) {
+                        if inj.done_at.is_some() && inj.detected_tick.is_none() {
+                            inj.detected_tick = Some(tick);
+                        }
                     }
                     history[i].retain(|t| t.elapsed() < window);
-                    if history[i].len() >= args.max_restarts {
+                    if history[i].len() as u64 >= limits.max_restarts {
                         failure = Some(format!(
                             "gave up on {} after {} restarts in {:.0} s; it exited ({code}); its last words: {}",
                             c.name(),
                             history[i].len(),
-                            args.restart_window_s,
+                            limits.restart_window_s,
                             c.last_line()
                         ));
                         break;
                     }
                     // Exponential backoff, capped.
-                    let backoff =
-                        Duration::from_millis((20u64 << history[i].len().min(7)).min(2000));
+                    let backoff = Duration::from_secs_f64(
+                        (limits.backoff_initial_s * 2f64.powi(history[i].len() as i32))
+                            .min(limits.backoff_max_s),
+                    );
                     bar.suspend(|| {
                         eprintln!(
                             "[supervisor] {} exited ({code}); restarting in {backoff:?}",
                             c.name()
                         )
                     });
+                    if c.name() == "plant" {
+                        // Its checkpoint: the newest state it published, all of which is
+                        // still readable before its resources go.
+                        latest.new_states.clear();
+                        inboxes.drain(&mut latest)?;
+                        if let Some(s) = latest.state {
+                            restore.send(s)?;
+                        }
+                    }
                     // Its iceoryx2 resources go before the new one joins.
                     bus.cleanup_dead_nodes();
                     due[i] = Some(Instant::now() + backoff);
@@ -344,12 +430,21 @@ fn supervise(
             } else if due[i].is_some_and(|t| Instant::now() >= t) {
                 due[i] = None;
                 history[i].push(Instant::now());
-                c.restart()?;
+                // Judged again once it is heard from.
+                latest.heard.remove(c.name());
+                let resume = c.name() == "plant" && latest.state.is_some();
+                c.restart(&if resume {
+                    vec!["--resume".into()]
+                } else {
+                    vec![]
+                })?;
             }
         }
         if failure.is_some() {
             break;
         }
+        // A restarting plant picks its checkpoint up as history.
+        restore.refresh()?;
         if last_line.elapsed() > Duration::from_millis(250) {
             bar.set_message(status_text(mission, &latest, started));
             bar.tick();
@@ -376,10 +471,10 @@ fn supervise(
         if children[i].name() == "plant" {
             // The plant's last state and timing.
             std::thread::sleep(Duration::from_millis(20));
-            drain(&states, &phases, &statuses, &events, &timings, &mut latest)?;
+            inboxes.drain(&mut latest)?;
         }
     }
-    drain(&states, &phases, &statuses, &events, &timings, &mut latest)?;
+    inboxes.drain(&mut latest)?;
     bar.finish_and_clear();
     drop(services);
 
@@ -443,8 +538,8 @@ fn supervise(
         .map(|i| json!({
             "kind": i.kind,
             "target": i.target,
-            "spec": i.spec,
             "at_s": i.at_s,
+            "ticks_until_detected": i.detected_tick.zip(i.fault_tick).map(|(d, f)| d.saturating_sub(f)),
             "ticks_until_held": i.ticks_until_held,
             "restart_ms": i.restart_ms,
             "max_grasp_stress_m": i.max_stress_m,
@@ -479,55 +574,100 @@ fn supervise(
     })
 }
 
-/// Drains every inbox into `latest`; returns the processes that reported ready.
-fn drain(
-    states: &tandem_messages::bus::Inbox<PlantState>,
-    phases: &tandem_messages::bus::Inbox<MissionPhase>,
-    statuses: &tandem_messages::bus::Inbox<ControllerStatus>,
-    events: &tandem_messages::bus::Inbox<tandem_messages::ProcessEvent>,
-    timings: &tandem_messages::bus::Inbox<PlantTiming>,
-    latest: &mut Latest,
-) -> Result<Vec<String>> {
-    let mut ready = Vec::new();
-    latest.new_states.clear();
-    states.drain(|s| {
-        latest.new_states.push(*s);
-        if s.header.tick == 0 && latest.first_state_ns.is_none() {
-            latest.first_state_ns = Some(s.header.stamp_ns);
-        }
-        if latest.state.is_none_or(|o| s.header.tick >= o.header.tick) {
-            latest.state = Some(*s);
-        }
-    })?;
-    phases.drain(|p| {
-        if latest.phase.is_none_or(|o| p.header.tick >= o.header.tick) {
-            latest.phase = Some(*p);
-        }
-    })?;
-    statuses.drain(|s| {
-        if let Some(slot) = latest.statuses.get_mut(s.controller as usize) {
-            if slot.is_none_or(|o| s.header.tick >= o.header.tick) {
-                *slot = Some(*s);
+impl Inboxes {
+    /// Drains every inbox into `latest`; returns the processes that reported ready.
+    fn drain(&self, latest: &mut Latest) -> Result<Vec<String>> {
+        let mut ready = Vec::new();
+        latest.new_states.clear();
+        latest.new_faults.clear();
+        self.states.drain(|s| {
+            latest.new_states.push(*s);
+            if s.header.tick == 0 && latest.first_state_ns.is_none() {
+                latest.first_state_ns = Some(s.header.stamp_ns);
             }
+            if latest.state.is_none_or(|o| s.header.tick >= o.header.tick) {
+                latest.state = Some(*s);
+            }
+        })?;
+        if !latest.new_states.is_empty() {
+            latest.hear("plant");
         }
-    })?;
-    events.drain(|e| {
-        if e.kind == EventKind::Fault as u32 {
-            latest.faults += 1;
+        if self.phases.drain(|p| {
+            if latest.phase.is_none_or(|o| p.header.tick >= o.header.tick) {
+                latest.phase = Some(*p);
+            }
+        })? > 0
+        {
+            latest.hear(&self.phase_owner);
         }
-        if e.kind == EventKind::Shutdown as u32 && e.process_name() == "plant" {
-            latest.finished = true;
+        let mut heard = [false; tandem_messages::MAX_ROBOTS];
+        self.statuses.drain(|s| {
+            if let Some(slot) = latest.statuses.get_mut(s.controller as usize) {
+                if slot.is_none_or(|o| s.header.tick >= o.header.tick) {
+                    let mut s = *s;
+                    if let Some(old) = slot {
+                        carry_final_errors(old, &mut s);
+                    }
+                    *slot = Some(s);
+                }
+                heard[s.controller as usize] = true;
+            }
+        })?;
+        for (name, _) in self.controllers.iter().zip(heard).filter(|(_, h)| *h) {
+            latest.hear(name);
         }
-        if e.kind == EventKind::Ready as u32 {
-            ready.push(e.process_name().to_string());
+        if self.progress.latest()?.is_some() {
+            latest.hear("logger");
         }
-    })?;
-    timings.drain(|t| latest.timing = Some(*t))?;
-    Ok(ready)
+        let mut senders: Vec<String> = Vec::new();
+        self.events.drain(|e| {
+            let who = e.process_name();
+            if !senders.iter().any(|s| s == who) {
+                senders.push(who.to_string());
+            }
+            if e.kind == EventKind::Fault as u32 {
+                latest.faults += 1;
+                latest.new_faults.push((e.header.stamp_ns, e.header.tick));
+            }
+            if e.kind == EventKind::Shutdown as u32 && e.process_name() == "plant" {
+                latest.finished = true;
+            }
+            if e.kind == EventKind::Ready as u32 {
+                ready.push(e.process_name().to_string());
+            }
+        })?;
+        for s in &senders {
+            latest.hear(s);
+        }
+        self.timings.drain(|t| latest.timing = Some(*t))?;
+        Ok(ready)
+    }
 }
 
-/// Fires due injections and follows their effect: ticks until every robot was held, time
-/// until the process was back, the largest grasp stress meanwhile.
+/// A restarted controller has not seen the tasks that were active before it started:
+/// their final errors come from its predecessor's statuses.
+fn carry_final_errors(old: &ControllerStatus, new: &mut ControllerStatus) {
+    let n = (new.task_count as usize).min(old.task_count as usize);
+    for (o, t) in old.tasks[..n].iter().zip(new.tasks[..n].iter_mut()) {
+        if o.task == t.task && o.was_active != 0 && t.was_active == 0 {
+            t.was_active = 1;
+            t.last_active_error = o.last_active_error;
+            t.last_active_angle_error = o.last_active_angle_error;
+        }
+    }
+}
+
+/// Whether `process` hangs: it has published nothing, not even its heartbeat, for
+/// `hang_timeout_s`.
+fn hung(process: &str, latest: &Latest, limits: &FaultLimits) -> Option<String> {
+    let at = *latest.heard.get(process)?;
+    let silent = at.elapsed();
+    (silent > Duration::from_secs_f64(limits.hang_timeout_s))
+        .then(|| format!("silent for {:.0} ms", silent.as_secs_f64() * 1e3))
+}
+
+/// Fires due injections and follows their effect: ticks until the stack noticed and until
+/// every robot was held, time until the process was back, the largest grasp stress meanwhile.
 fn track_injections(
     injections: &mut [Injection],
     children: &mut [Child],
@@ -536,28 +676,57 @@ fn track_injections(
 ) {
     let Some(state) = latest.state else { return };
     for inj in injections.iter_mut() {
-        match inj.done_at {
-            None if state.time_s >= inj.at_s => {
-                if let Some(c) = children.iter_mut().find(|c| c.name() == inj.target) {
+        let child = children.iter_mut().find(|c| c.name() == inj.target);
+        match (inj.done_at, child) {
+            (None, Some(c)) if state.time_s >= inj.at_s => {
+                if inj.kind == "stop" {
+                    c.signal(libc::SIGSTOP);
+                } else {
                     c.kill();
-                    // The tick counts from the plant's side: the first state stamped after
-                    // the kill (the supervisor polls, its newest state may be old).
-                    inj.done_at = Some((Instant::now(), tandem_messages::bus::now_ns()));
-                    inj.kill_tick = None;
                 }
+                // The tick counts from the plant's side: the first state stamped after
+                // the fault (the supervisor polls, its newest state may be old).
+                inj.done_at = Some((Instant::now(), tandem_messages::bus::now_ns()));
             }
-            Some((at, kill_ns)) => {
-                if inj.restart_ms.is_none() && ready.iter().any(|r| r == &inj.target) {
+            (Some((at, fault_ns)), child) => {
+                if let (Some(c), Some(d)) = (child, inj.stop_for) {
+                    if !inj.continued && at.elapsed() >= d {
+                        c.signal(libc::SIGCONT);
+                        inj.continued = true;
+                    }
+                }
+                // Back: restarted (after a kill, or a hang kill), or heard from after SIGCONT.
+                let back = ready.iter().any(|r| r == &inj.target)
+                    || (inj.continued
+                        && latest
+                            .heard
+                            .get(&inj.target)
+                            .is_some_and(|h| *h > at + inj.stop_for.unwrap_or_default()));
+                if inj.restart_ms.is_none() && back {
                     inj.restart_ms = Some(at.elapsed().as_secs_f64() * 1e3);
                 }
                 for s in &latest.new_states {
-                    if s.header.stamp_ns < kill_ns {
+                    if s.header.stamp_ns < fault_ns {
                         continue;
                     }
-                    let kill_tick = *inj.kill_tick.get_or_insert(s.header.tick.saturating_sub(1));
+                    // The plant's own fault: its first state after it is the one it
+                    // resumes from (or continues with).
+                    let own = inj.target == "plant";
+                    let tick = *inj.fault_tick.get_or_insert(if own {
+                        s.header.tick
+                    } else {
+                        s.header.tick.saturating_sub(1)
+                    });
                     let n = s.robot_count as usize;
-                    if inj.ticks_until_held.is_none() && s.robots[..n].iter().all(|r| r.held != 0) {
-                        inj.ticks_until_held = Some(s.header.tick.saturating_sub(kill_tick));
+                    if inj.ticks_until_held.is_none()
+                        && (own || s.robots[..n].iter().all(|r| r.held != 0))
+                    {
+                        inj.ticks_until_held = Some(s.header.tick.saturating_sub(tick));
+                    }
+                }
+                if inj.detected_tick.is_none() {
+                    if let Some((_, t)) = latest.new_faults.iter().find(|(ns, _)| *ns >= fault_ns) {
+                        inj.detected_tick = Some(*t);
                     }
                 }
                 // During the outage and a second of recovery.
@@ -568,7 +737,7 @@ fn track_injections(
                     inj.max_stress_m = inj.max_stress_m.max(state.object.stress_position_m);
                 }
             }
-            None => {}
+            _ => {}
         }
         // A crash loop: kill the target again as soon as it is back.
         if inj.kind == "crashloop" && inj.done_at.is_some() {

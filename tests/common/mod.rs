@@ -46,3 +46,37 @@ pub fn summary(dir: &Path) -> Value {
 pub fn shm_of(pid: u32) -> Vec<String> {
     tandem_messages::bus::shm_files_with_prefix(&format!("tdm{pid}x"))
 }
+
+/// `tandem sim` of the same binary: the processes and the simulation must agree bit for bit
+/// (another build of the same code, such as this test's, may round differently).
+pub fn sim_summary(config_name: &str) -> Value {
+    let path = std::env::temp_dir().join(format!(
+        "tandem-stack-{}-sim-{config_name}.json",
+        std::process::id()
+    ));
+    let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .args(["sim", &config(config_name), "--summary-json"])
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap()
+}
+
+/// The keys of a launch's summary that must equal `tandem sim`'s.
+pub fn assert_same_as_sim(config_name: &str, got: &Value) {
+    let want = sim_summary(config_name);
+    for key in [
+        "ticks",
+        "actions",
+        "final",
+        "grasp_stress",
+        "completed",
+        "max_joint_limit_violation_rad",
+    ] {
+        assert_eq!(
+            got[key], want[key],
+            "{config_name}: `{key}` differs from tandem sim"
+        );
+    }
+}
