@@ -87,7 +87,10 @@ impl Simulation {
     /// One tick: phase, plant state, controllers (two passes around the coordinator in a
     /// cooperative action), mission phase update, plant integration.
     pub fn step(&mut self, mut observe: impl FnMut(&Tick)) {
-        let phase = *self.sequencer.phase();
+        let mut phase = *self.sequencer.phase();
+        // Stamped with the tick it applies to, as the phase owner process does (the
+        // recording's log time of the phase).
+        phase.header.tick = self.plant.state().header.tick;
         self.plant.follow(&phase);
         let state = *self.plant.state();
         let tick = state.header.tick;

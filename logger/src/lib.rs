@@ -67,6 +67,10 @@ const LOG_SCHEMA: &str = r#"{
   }
 }"#;
 
+/// Name of the MCAP metadata record holding the mission config (keys `file`, `text` with the
+/// overrides applied, `overrides` as a JSON array).
+pub const MISSION_METADATA: &str = "tandem.mission";
+
 /// Topic names of the recording (one place).
 pub mod topics {
     pub const STATE: &str = "/plant/state";
@@ -168,6 +172,27 @@ impl Recorder {
         // death leaves a readable file.
         r.writer.flush()?;
         Ok(r)
+    }
+
+    /// Stores the mission's config (its text, with the overrides applied) as MCAP metadata
+    /// [`MISSION_METADATA`], so that a recording can be read back (`tandem plot`) without
+    /// its config file.
+    pub fn config(&mut self, file: &Path, overrides: &[String]) -> Result<()> {
+        let text =
+            std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display()))?;
+        let file = file.display().to_string();
+        let text = tandem_missions::apply_overrides(&text, &file, overrides)
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        let metadata = BTreeMap::from([
+            ("file".to_string(), file),
+            ("text".to_string(), text),
+            ("overrides".to_string(), serde_json::to_string(overrides)?),
+        ]);
+        self.writer.write_metadata(&mcap::records::Metadata {
+            name: MISSION_METADATA.to_string(),
+            metadata,
+        })?;
+        Ok(())
     }
 
     fn channel<T: schemars::JsonSchema>(&mut self, topic: &str) -> Result<()> {

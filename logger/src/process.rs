@@ -58,6 +58,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let stop = stop_flag()?;
     let path = segment(&args.out);
     let mut rec = Recorder::create(&path, &mission)?;
+    rec.config(&args.run.config, &args.run.overrides)?;
     events.send(ProcessEvent::new(
         EventKind::Ready,
         "logger",

@@ -36,7 +36,11 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let dt = mission.dt;
     let names: Vec<String> = mission.actions.iter().map(|a| a.name.clone()).collect();
     let mut recorder = match &args.record {
-        Some(path) => Some(tandem_logger::Recorder::create(path, &mission)?),
+        Some(path) => {
+            let mut rec = tandem_logger::Recorder::create(path, &mission)?;
+            rec.config(&args.config, &args.overrides)?;
+            Some(rec)
+        }
         None => None,
     };
     let mut sim = Simulation::new(mission).map_err(InputError)?;
