@@ -3,3 +3,4 @@
 //! coordinator steps, in the same order.
 
 pub mod sim;
+pub mod study;

@@ -38,6 +38,8 @@ enum Command {
     Logger(tandem_logger::process::Args),
     /// Print the services and payload layouts (docs/ABI.md).
     Abi(cmd::abi::Args),
+    /// Figures (PNG, SVG) of a recorded run, or a parameter study of a mission.
+    Plot(cmd::plot::Args),
 }
 
 fn main() -> ExitCode {
@@ -52,6 +54,7 @@ fn main() -> ExitCode {
         Command::Coordinator(args) => tandem_coordinator::process::run(args),
         Command::Logger(args) => tandem_logger::process::run(args),
         Command::Abi(args) => cmd::abi::run(args),
+        Command::Plot(args) => cmd::plot::run(args),
     };
     match result {
         Ok(code) => code,

@@ -4,6 +4,7 @@ use std::process::ExitCode;
 
 pub mod abi;
 pub mod kin;
+pub mod plot;
 pub mod sim;
 pub mod solve;
 
