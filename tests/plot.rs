@@ -1,0 +1,512 @@
+//! `tandem plot`: figures of recorded runs of every shipped mission (files, pixel size, not
+//! blank), the series they draw against what was recorded, segments and damaged files,
+//! clear errors, the gain study, and the Foxglove layout.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use tandem::sim::{Simulation, Summary, Tick};
+use tandem_messages::{ControllerStatus, CoopRequest, CoopVelocity, PlantState, PlantTiming};
+use tandem_missions::Mission;
+use tandem_plot::extract::{figures, task_status};
+use tandem_plot::{Content, Figure, Recording};
+
+/// What the run produced, captured in-process next to the recording.
+#[derive(Default)]
+struct Captured {
+    states: Vec<PlantState>,
+    statuses: Vec<ControllerStatus>,
+    requests: Vec<CoopRequest>,
+    coop: Vec<CoopVelocity>,
+}
+
+/// Records `config` (with `overrides`) to `path` as `tandem sim --record` does.
+fn record(config: &str, overrides: &[String], path: &Path) -> (Summary, Captured) {
+    let config = common::config(config);
+    let mission = Mission::load(&config, overrides).unwrap();
+    let mut rec = tandem_logger::Recorder::create(path, &mission).unwrap();
+    rec.config(Path::new(&config), overrides).unwrap();
+    let mut sim = Simulation::new(mission).unwrap();
+    let mut cap = Captured::default();
+    let summary = sim.run(|tick: &Tick| {
+        rec.phase(tick.phase).unwrap();
+        rec.state(tick.state).unwrap();
+        tick.requests.iter().for_each(|r| rec.request(r).unwrap());
+        if let Some(c) = tick.coop {
+            rec.coop(c).unwrap();
+            cap.coop.push(*c);
+        }
+        tick.commands
+            .iter()
+            .flatten()
+            .for_each(|c| rec.command(c).unwrap());
+        tick.statuses.iter().for_each(|s| rec.status(s).unwrap());
+        cap.states.push(*tick.state);
+        cap.statuses.extend_from_slice(tick.statuses);
+        cap.requests.extend_from_slice(tick.requests);
+    });
+    rec.state(sim.state()).unwrap();
+    cap.states.push(*sim.state());
+    rec.finish().unwrap();
+    (summary, cap)
+}
+
+fn dir(name: &str) -> PathBuf {
+    let d = common::run_dir("plot", name);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Decodes a PNG: `(width, height, variance of the grey levels)`.
+fn png_stats(path: &Path) -> (u32, u32, f64) {
+    let decoder = png::Decoder::new(std::fs::File::open(path).unwrap());
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    let channels = info.color_type.samples();
+    let grey: Vec<f64> = buf[..info.buffer_size()]
+        .chunks(channels)
+        .map(|p| p.iter().take(3).map(|&c| f64::from(c)).sum::<f64>() / 3.0)
+        .collect();
+    let mean = grey.iter().sum::<f64>() / grey.len() as f64;
+    let var = grey.iter().map(|g| (g - mean).powi(2)).sum::<f64>() / grey.len() as f64;
+    (info.width, info.height, var)
+}
+
+fn figure<'a>(figs: &'a [Figure], name: &str) -> &'a Figure {
+    figs.iter().find(|f| f.name == name).unwrap_or_else(|| {
+        panic!(
+            "no figure {name}: {:?}",
+            figs.iter().map(|f| &f.name).collect::<Vec<_>>()
+        )
+    })
+}
+
+fn ys(fig: &Figure, panel: &str, series: &str) -> Vec<(f64, f64)> {
+    fig.panel(panel)
+        .unwrap_or_else(|| panic!("{}: no panel {panel}", fig.name))
+        .series(series)
+        .unwrap_or_else(|| panic!("{}/{panel}: no series {series}", fig.name))
+        .points
+        .clone()
+}
+
+/// Every figure of a mission is written as PNG and SVG, at its size, and is not blank.
+fn check_written(figs: &[Figure], out: &Path, expected: &[&str]) {
+    let files = tandem_plot::write_all(figs, out).unwrap();
+    assert_eq!(files.len(), 2 * figs.len());
+    for name in expected {
+        let f = figure(figs, name);
+        let png = out.join(format!("{name}.png"));
+        let svg = out.join(format!("{name}.svg"));
+        let (w, h, var) = png_stats(&png);
+        assert_eq!((w, h), f.size(), "{name}");
+        // A white page has variance 0; lines, text and shades give hundreds.
+        assert!(var > 50.0, "{name}: pixel variance {var}");
+        let text = std::fs::read_to_string(&svg).unwrap();
+        assert!(
+            text.starts_with("<svg") && text.contains("<polyline"),
+            "{name}.svg"
+        );
+    }
+}
+
+#[test]
+fn uvms_figures_are_written_and_draw_the_recorded_altitude_and_actions() {
+    let d = dir("uvms");
+    let file = d.join("uvms.mcap");
+    let (summary, cap) = record("uvms_nodule", &[], &file);
+    let rec = Recording::read(&file).unwrap();
+    let mission = rec.mission(&file, None, &[]).unwrap();
+    let figs = figures(&mission, &rec);
+    check_written(
+        &figs,
+        &tandem_plot::default_out_dir(&file),
+        &[
+            "altitude_attitude",
+            "vehicle_goal",
+            "vehicle_nodule",
+            "tool_nodule",
+        ],
+    );
+    assert!(d.join("uvms-plots/altitude_attitude.png").is_file());
+
+    // One point per recorded state, at its time, with its altitude.
+    let alt = ys(
+        figure(&figs, "altitude_attitude"),
+        "vehicle altitude above the seabed",
+        "altitude",
+    );
+    assert_eq!(alt.len(), cap.states.len());
+    for (k, (t, a)) in alt.iter().enumerate() {
+        assert_eq!(*a, cap.states[k].robots[0].altitude);
+        assert!((t - cap.states[k].time_s).abs() < 1e-9);
+    }
+    // The actions shaded are the run's, from its starts to the end.
+    let spans = &figure(&figs, "vehicle_goal").spans;
+    assert_eq!(spans.len(), summary.actions.len());
+    for (s, a) in spans.iter().zip(&summary.actions) {
+        assert_eq!(s.name, a.name);
+        assert!(
+            (s.start - a.start_s).abs() < 1e-9,
+            "{}: {} vs {}",
+            s.name,
+            s.start,
+            a.start_s
+        );
+    }
+    for w in spans.windows(2) {
+        assert_eq!(w[0].end, w[1].start);
+    }
+    assert!((spans.last().unwrap().end - cap.states.last().unwrap().time_s).abs() < 1e-9);
+
+    // The derived distances agree with what the controller computed for its tasks.
+    let task = |name: &str| mission.task_index(name).unwrap();
+    let goal = ys(
+        figure(&figs, "vehicle_goal"),
+        "distance to the vehicle goal",
+        "|distance|",
+    );
+    let tool = ys(
+        figure(&figs, "tool_nodule"),
+        "tool distance to the nodule",
+        "|distance|",
+    );
+    for (k, s) in cap.statuses.iter().enumerate() {
+        let vp = task_status(s, task("vehicle_position")).unwrap();
+        assert!((goal[k].1 - vp.error).abs() < 1e-12, "tick {k}");
+        let tp = task_status(s, task("tool_position")).unwrap();
+        assert!((tool[k].1 - tp.error).abs() < 1e-12, "tick {k}");
+    }
+}
+
+#[test]
+fn panda_figures_draw_the_recorded_joints_goal_errors_and_cooperation() {
+    for config in ["bimanual", "cooperative", "cooperative_course"] {
+        let d = dir(config);
+        let file = d.join("run.mcap");
+        let (_, cap) = record(config, &[], &file);
+        let rec = Recording::read(&file).unwrap();
+        let mission = rec.mission(&file, None, &[]).unwrap();
+        let figs = figures(&mission, &rec);
+        let mut expected = vec!["grasp_stress"];
+        if mission.is_cooperative() {
+            expected.push("cooperation");
+        }
+        let names: Vec<String> = ["velocity", "goals", "joints"]
+            .iter()
+            .flat_map(|f| {
+                mission
+                    .robots
+                    .iter()
+                    .map(move |r| format!("{f}_{}", r.name))
+            })
+            .collect();
+        expected.extend(names.iter().map(String::as_str));
+        check_written(&figs, &d.join("plots"), &expected);
+
+        for (r, robot) in mission.robots.iter().enumerate() {
+            // Joint positions: every recorded state.
+            let q4 = ys(
+                figure(&figs, &format!("joints_{}", robot.name)),
+                "joint 4",
+                "q4",
+            );
+            assert_eq!(q4.len(), cap.states.len(), "{config}");
+            for (k, (_, q)) in q4.iter().enumerate() {
+                assert_eq!(*q, cap.states[k].robots[r].q[3]);
+            }
+            // Distance to each goal: the controller's status while its action runs.
+            let spec = mission
+                .controllers()
+                .into_iter()
+                .find(|c| c.robots.contains(&r))
+                .unwrap();
+            let statuses: Vec<_> = cap
+                .statuses
+                .iter()
+                .filter(|s| s.controller as usize == spec.index)
+                .collect();
+            let goals = figure(&figs, &format!("goals_{}", robot.name));
+            let Content::Lines(series) = &goals.panel("distance to the goal").unwrap().content
+            else {
+                panic!("lines")
+            };
+            assert!(!series.is_empty());
+            for s in series {
+                let i = mission.task_index(&s.label).unwrap();
+                assert_eq!(s.points.len(), statuses.len());
+                let mut drawn = 0;
+                for (p, st) in s.points.iter().zip(&statuses) {
+                    if mission.actions[st.action as usize].tasks.contains(i) {
+                        assert_eq!(p.1, task_status(st, i).unwrap().error);
+                        drawn += 1;
+                    } else {
+                        assert!(p.1.is_nan());
+                    }
+                }
+                assert!(drawn > 0, "{config}: {} never drawn", s.label);
+            }
+        }
+        if mission.is_cooperative() {
+            let coop = figure(&figs, "cooperation");
+            let left: Vec<_> = cap.requests.iter().filter(|q| q.robot == 0).collect();
+            let nc = ys(coop, "left: object linear velocity", "x non-cooperative");
+            assert_eq!(nc.len(), left.len());
+            for (p, q) in nc.iter().zip(&left) {
+                assert_eq!(p.1, q.xdot_nc[3]);
+            }
+            let mu = ys(coop, "cooperation weights mu", "right");
+            assert_eq!(mu.len(), cap.coop.len());
+            for (p, c) in mu.iter().zip(&cap.coop) {
+                assert_eq!(p.1, c.weights[1]);
+            }
+        }
+        let stress = ys(figure(&figs, "grasp_stress"), "position", "position");
+        for (p, s) in stress.iter().zip(&cap.states) {
+            assert_eq!(p.1, s.object.stress_position_m * 1e3);
+        }
+    }
+}
+
+#[test]
+fn a_restarted_loggers_segments_are_read_in_order_and_a_damaged_one_up_to_the_cut() {
+    let d = dir("segments");
+    let whole = d.join("whole.mcap");
+    let (_, cap) = record("cooperative_course", &[], &whole);
+    // Two segments that overlap by one tick (the history a restarted logger receives),
+    // the first cut short as a killed logger leaves it.
+    let mission = Mission::load(common::config("cooperative_course"), &[]).unwrap();
+    let split = cap.states.len() / 2;
+    for (name, range) in [
+        ("run.mcap", 0..split + 1),
+        ("run.1.mcap", split..cap.states.len()),
+    ] {
+        let mut rec = tandem_logger::Recorder::create(&d.join(name), &mission).unwrap();
+        rec.config(Path::new(&common::config("cooperative_course")), &[])
+            .unwrap();
+        for s in &cap.states[range] {
+            rec.phase(&s.phase).unwrap();
+            rec.state(s).unwrap();
+        }
+        rec.finish().unwrap();
+    }
+    let first = d.join("run.mcap");
+    let bytes = std::fs::read(&first).unwrap();
+    std::fs::write(&first, &bytes[..bytes.len() / 2]).unwrap();
+    std::fs::write(d.join("run.json"), "{}").unwrap();
+
+    let rec = Recording::read(&d).unwrap();
+    assert_eq!(rec.files, vec![first.clone(), d.join("run.1.mcap")]);
+    assert_eq!(rec.truncated, vec![first]);
+    // Tick order, each tick once, the second segment whole, the first up to the cut.
+    let ticks: Vec<u64> = rec.states.iter().map(|s| s.msg.header.tick).collect();
+    assert!(ticks.windows(2).all(|w| w[0] < w[1]));
+    let n = cap.states.len() as u64;
+    assert!(ticks.ends_with(&(split as u64..n).collect::<Vec<_>>()));
+    assert!(ticks.len() < cap.states.len() + 1);
+    assert_eq!(tandem_plot::default_out_dir(&d), d.join("plots"));
+    assert_eq!(
+        tandem_plot::default_out_dir(&d.join("run.mcap")),
+        d.join("plots")
+    );
+}
+
+#[test]
+fn a_real_time_runs_timing_is_drawn_from_its_summary_statistics() {
+    let d = dir("timing");
+    let file = d.join("rt.mcap");
+    let mission = Mission::load(common::config("cooperative_course"), &[]).unwrap();
+    let mut rec = tandem_logger::Recorder::create(&file, &mission).unwrap();
+    rec.state(&PlantState::default()).unwrap();
+    let timing = PlantTiming {
+        ticks: 1000,
+        lateness_us: [12.0, 48.0, 310.0],
+        deadline_misses: 2,
+        longest_miss_run: 1,
+        latency_us: [
+            [80.0, 150.0, 900.0],
+            [85.0, 160.0, 950.0],
+            [0.0; 3],
+            [0.0; 3],
+        ],
+        ..PlantTiming::default()
+    };
+    rec.timing(&timing).unwrap();
+    rec.finish().unwrap();
+    let rec = Recording::read(&file).unwrap();
+    // No config stored in this file: it must be given.
+    let err = rec.mission(&file, None, &[]).unwrap_err().to_string();
+    assert!(err.contains("--config"), "{err}");
+    let mission = rec
+        .mission(
+            &file,
+            Some(Path::new(&common::config("cooperative_course"))),
+            &[],
+        )
+        .unwrap();
+    let figs = figures(&mission, &rec);
+    let t = figure(&figs, "timing");
+    let Content::Bars(bars) = &t.panels[0].content else {
+        panic!("bars")
+    };
+    assert_eq!(
+        bars.iter().map(|b| b.1).collect::<Vec<_>>(),
+        timing.lateness_us.to_vec()
+    );
+    let Content::Bars(right) = &t.panels[2].content else {
+        panic!("bars")
+    };
+    assert_eq!(right[2].1, 950.0);
+    check_written(&figs, &d.join("plots"), &["timing"]);
+}
+
+#[test]
+fn errors_name_the_path_and_what_was_expected() {
+    let d = dir("errors");
+    let missing = d.join("nope");
+    let e = format!("{:#}", Recording::read(&missing).unwrap_err());
+    assert!(e.contains("nope") && e.contains("no such file"), "{e}");
+    let e = format!("{:#}", Recording::read(&d).unwrap_err());
+    assert!(
+        e.contains("not a run directory") && e.contains("run.mcap"),
+        "{e}"
+    );
+    let text = d.join("notes.mcap");
+    std::fs::write(&text, "hello").unwrap();
+    let e = format!("{:#}", Recording::read(&text).unwrap_err());
+    assert!(
+        e.contains("notes.mcap") && e.contains("not an MCAP file"),
+        "{e}"
+    );
+    // A valid MCAP without the tandem channels.
+    let other = d.join("other.mcap");
+    let mut w = mcap::Writer::new(std::io::BufWriter::new(
+        std::fs::File::create(&other).unwrap(),
+    ))
+    .unwrap();
+    let ch = w
+        .add_channel(0, "/camera", "json", &Default::default())
+        .unwrap();
+    w.write_to_known_channel(
+        &mcap::records::MessageHeader {
+            channel_id: ch,
+            sequence: 0,
+            log_time: 0,
+            publish_time: 0,
+        },
+        b"{}",
+    )
+    .unwrap();
+    w.finish().unwrap();
+    drop(w);
+    let e = format!("{:#}", Recording::read(&other).unwrap_err());
+    assert!(
+        e.contains("other.mcap") && e.contains("not a tandem recording"),
+        "{e}"
+    );
+
+    // The command: exit 2 with the message.
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .arg("plot")
+        .arg(&missing)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("nope"));
+}
+
+#[test]
+fn the_command_writes_the_figures_next_to_a_recording() {
+    let d = dir("cli");
+    let file = d.join("course.mcap");
+    record("cooperative_course", &[], &file);
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .arg("plot")
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let listed = String::from_utf8_lossy(&out.stdout);
+    assert!(listed.lines().count() >= 2 * 8, "{listed}");
+    for line in listed.lines() {
+        assert!(Path::new(line).is_file(), "{line}");
+        assert!(line.contains("course-plots"), "{line}");
+    }
+}
+
+#[test]
+fn the_gain_study_draws_one_line_per_value() {
+    let config = common::config("uvms_nodule");
+    let values = ["0.2".to_string(), "0.8".to_string()];
+    // A short mission: the alignment action starts at about 6 s.
+    let overrides = ["mission.max_time_s=12.0".to_string()];
+    let fig = tandem::study::run(&tandem::study::Study {
+        config: Path::new(&config),
+        overrides: &overrides,
+        param: "tasks.alignment.gain",
+        values: &values,
+        metric: None,
+    })
+    .unwrap();
+    let Content::Lines(lines) = &fig.panels[0].content else {
+        panic!("lines")
+    };
+    assert_eq!(lines.len(), 2);
+    assert!(lines[0].label.contains("= 0.2") && lines[1].label.contains("= 0.8"));
+    // Both start from the same misalignment; the higher gain aligns faster.
+    assert_eq!(lines[0].points[0], lines[1].points[0]);
+    assert_eq!(lines[0].points.len(), lines[1].points.len());
+    assert!(lines[0].points.len() > 2000);
+    let last = |i: usize| lines[i].points.last().unwrap().1;
+    assert!(last(1) < last(0), "{} vs {}", last(1), last(0));
+    let d = dir("study");
+    check_written(std::slice::from_ref(&fig), &d, &["gain_study"]);
+    assert!(tandem::study::run(&tandem::study::Study {
+        config: Path::new(&config),
+        overrides: &overrides,
+        param: "mission.dt",
+        values: &values,
+        metric: None,
+    })
+    .is_err());
+}
+
+#[test]
+fn the_foxglove_layout_parses_and_uses_recorded_topics() {
+    let path = format!("{}/docs/foxglove-layout.json", env!("CARGO_MANIFEST_DIR"));
+    let layout: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let configs = layout["configById"].as_object().expect("configById");
+    assert!(layout["layout"].is_object() || layout["layout"].is_string());
+    let text = serde_json::to_string(configs).unwrap();
+    assert!(
+        text.contains("\"followTf\":\"world\""),
+        "3D panel follows world"
+    );
+    // Every message path names a topic the recorder writes.
+    let known = [
+        "/plant/state",
+        "/mission/phase",
+        "/coop/velocity",
+        "/coop/request/",
+        "/controller/",
+        "/command/",
+        "/events",
+        "/tf",
+        "/plant/timing",
+    ];
+    let mut paths = 0;
+    for (_, panel) in configs {
+        for v in panel.to_string().split('"').filter(|s| s.starts_with('/')) {
+            assert!(known.iter().any(|k| v.starts_with(k)), "{v}");
+            paths += 1;
+        }
+    }
+    assert!(paths >= 5);
+}
