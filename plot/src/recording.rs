@@ -26,8 +26,9 @@ pub struct MissionSource {
 }
 
 impl MissionSource {
-    pub fn mission(&self) -> Result<Mission> {
-        Mission::parse(&self.text, &self.file, &[])
+    /// The mission, with further `key=value` overrides.
+    pub fn mission(&self, overrides: &[String]) -> Result<Mission> {
+        Mission::parse(&self.text, &self.file, overrides)
             .map_err(|e| anyhow!("the mission config stored in the recording: {e}"))
     }
 }
@@ -222,8 +223,8 @@ impl Recording {
         }
     }
 
-    /// The mission: `config` (with `overrides`) if given, else the config stored in the
-    /// recording, else the one a run directory's `run.json` names.
+    /// The mission: `config` if given, else the config stored in the recording, else the
+    /// one a run directory's `run.json` names; `overrides` applied to it.
     pub fn mission(
         &self,
         path: &Path,
@@ -234,7 +235,7 @@ impl Recording {
             return Mission::load(c, overrides).map_err(|e| anyhow!("{e}"));
         }
         if let Some(m) = &self.mission {
-            return m.mission();
+            return m.mission(overrides);
         }
         let run_json = path.join("run.json");
         if let Ok(text) = std::fs::read_to_string(&run_json) {
