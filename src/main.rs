@@ -40,6 +40,11 @@ enum Command {
     Abi(cmd::abi::Args),
     /// Figures (PNG, SVG) of a recorded run, or a parameter study of a mission.
     Plot(cmd::plot::Args),
+    /// Lockstep launches with random kills and stops across all processes; a reliability
+    /// report (docs/RELIABILITY.md).
+    Soak(cmd::soak::Args),
+    /// A live terminal view of a running stack (rates, latency, epochs, restarts, actions).
+    Top(cmd::top::Args),
 }
 
 fn main() -> ExitCode {
@@ -55,6 +60,8 @@ fn main() -> ExitCode {
         Command::Logger(args) => tandem_logger::process::run(args),
         Command::Abi(args) => cmd::abi::run(args),
         Command::Plot(args) => cmd::plot::run(args),
+        Command::Soak(args) => cmd::soak::run(args),
+        Command::Top(args) => cmd::top::run(args),
     };
     match result {
         Ok(code) => code,

@@ -470,3 +470,89 @@ fn a_nan_command_is_never_integrated() {
         "the refused commands are logged as faults ({sent} sent)"
     );
 }
+
+#[test]
+fn tandem_top_shows_every_process_and_a_restart_live() {
+    let _rt = realtime_slot();
+    let dir = run_dir("top");
+    let stack = launch(
+        "cooperative",
+        &dir,
+        &["--mode", "realtime", "--inject", "kill:controller.left@3.0"],
+    )
+    .spawn()
+    .unwrap();
+    let until = Instant::now() + Duration::from_secs(20);
+    while !dir.join("run.json").exists() && Instant::now() < until {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(1500)); // the loop is running
+    let top = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .arg("top")
+        .arg(&dir)
+        .args(["--once", "3.5"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&top.stdout).into_owned();
+    assert!(
+        top.status.success(),
+        "{}",
+        String::from_utf8_lossy(&top.stderr)
+    );
+    let out = stack.wait_with_output().unwrap();
+    assert!(out.status.success());
+    let row = |name: &str| {
+        text.lines()
+            .find(|l| l.starts_with(name))
+            .unwrap_or_else(|| panic!("no row for {name} in\n{text}"))
+            .split_whitespace()
+            .map(String::from)
+            .collect::<Vec<_>>()
+    };
+    // The plant runs at 1 kHz: its rate column says so.
+    let plant_rate: f64 = row("plant")[1].parse().unwrap();
+    assert!(plant_rate > 100.0, "{text}");
+    for p in ["controller.right", "coordinator", "logger"] {
+        assert!(
+            row(p)[1].parse::<f64>().unwrap() > 0.0,
+            "{p} silent in\n{text}"
+        );
+    }
+    // The killed controller came back with a new epoch while top watched.
+    let left = row("controller.left");
+    assert_eq!(
+        left[left.len() - 4],
+        "1",
+        "restarts of controller.left in\n{text}"
+    );
+    assert!(text.contains("action grasping"), "{text}");
+    assert!(
+        text.contains("goal1_left"),
+        "task activations shown:\n{text}"
+    );
+}
+
+#[test]
+fn the_soak_command_reports_every_fault_and_every_run_equals_the_simulation() {
+    let dir = run_dir("soak");
+    let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .args(["soak", &common::config("cooperative_course")])
+        .args(["--faults", "4", "--per-run", "2", "--seed", "7", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("soak.json")).unwrap()).unwrap();
+    assert_eq!(r["faults_injected"], 4);
+    assert_eq!(r["runs"], 2);
+    assert_eq!(r["recovered"], 4, "{r}");
+    assert_eq!(r["missions_completed"], 2);
+    assert_eq!(r["runs_equal_to_simulation"], 2, "{r}");
+    assert_eq!(r["faults"].as_array().unwrap().len(), 4);
+}

@@ -98,6 +98,8 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let mut commands: Vec<Command> = Vec::with_capacity(spec.robots.len());
     let mut state: Option<PlantState> = running;
     let mut phase: Option<MissionPhase> = None;
+    const RECENT: usize = 4;
+    let mut recent_phases = [None::<MissionPhase>; RECENT];
     let mut done_tick: Option<u64> = None;
     let mut coop_reported = false;
     let mut heartbeat = Heartbeat::new(&name);
@@ -156,11 +158,23 @@ pub fn run(args: Args) -> Result<ExitCode> {
             stale_reported = true;
         }
         phases.drain(|p| {
-            // Lockstep: the phase of the state's tick; real time: the newest.
+            recent_phases[(p.header.tick % RECENT as u64) as usize] = Some(*p);
             if phase.is_none_or(|old| p.header.tick >= old.header.tick) {
                 phase = Some(*p);
             }
         })?;
+        // Lockstep: the phase of the state's tick, which need not be the newest (a restart
+        // may find the owner one tick ahead); real time: the newest.
+        if !realtime {
+            if let Some(s) = &state {
+                let k = s.header.tick;
+                if let Some(p) = recent_phases[(k % RECENT as u64) as usize] {
+                    if p.header.tick == k {
+                        phase = Some(p);
+                    }
+                }
+            }
+        }
         // Real time: until the phase owner's phase arrives (a restart), the one the plant
         // follows.
         if phase.is_none() && realtime {

@@ -6,7 +6,9 @@ pub mod abi;
 pub mod kin;
 pub mod plot;
 pub mod sim;
+pub mod soak;
 pub mod solve;
+pub mod top;
 
 /// Bad input from the user (a malformed file or argument): exit code 2.
 #[derive(Debug, thiserror::Error)]

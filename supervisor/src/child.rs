@@ -169,6 +169,13 @@ impl Child {
         self.exit.map(|s| s.to_string())
     }
 
+    /// Its exit code (or `-signal` when a signal ended it); 0 while it runs.
+    pub fn exit_code(&self) -> i32 {
+        use std::os::unix::process::ExitStatusExt;
+        self.exit
+            .map_or(0, |s| s.code().unwrap_or_else(|| -s.signal().unwrap_or(0)))
+    }
+
     /// How it ended, for the summary.
     pub fn exit_text(&self) -> String {
         self.exit.map_or("running".into(), |s| s.to_string())

@@ -70,6 +70,8 @@ struct Injection {
     fault_tick: Option<u64>,
     /// The plant's tick when the stack first noticed (a fault event, or the exit).
     detected_tick: Option<u64>,
+    /// The newest tick the plant reached during the outage.
+    outage_tick: Option<u64>,
     restart_ms: Option<f64>,
     ticks_until_held: Option<u64>,
     max_stress_m: f64,
@@ -111,6 +113,7 @@ fn parse_injection(spec: &str, processes: &[String]) -> Result<Injection> {
         continued: false,
         fault_tick: None,
         detected_tick: None,
+        outage_tick: None,
         restart_ms: None,
         ticks_until_held: None,
         max_stress_m: 0.0,
@@ -229,7 +232,7 @@ fn supervise(
     let stop = stop_flag()?;
     let processes = mission.processes();
     // Where a third-party client finds the run (see docs/ABI.md and examples/).
-    let run_info = json!({ "prefix": run.prefix, "root": run.root, "mission": mission.name, "config": config });
+    let run_info = json!({ "prefix": run.prefix, "root": run.root, "mission": mission.name, "config": config, "overrides": overrides });
     std::fs::write(
         run_dir.join("run.json"),
         serde_json::to_string_pretty(&run_info)?,
@@ -261,6 +264,8 @@ fn supervise(
         },
         controllers: controller_names,
     };
+    // Exits, restarts and give-ups, for the recording and `tandem top`.
+    let mut events_out = bus.outbox(&EVENTS, &[])?;
     // A dead plant's last state, for its restart (see `tandem plant --resume`).
     let mut restore = bus.outbox(&RESTORE, &["plant".to_string()])?;
 
@@ -388,12 +393,20 @@ fn supervise(
                 if let Some(code) = c.exited() {
                     let tick = latest.state.map_or(0, |s| s.header.tick);
                     for inj in injections.iter_mut().filter(|j| j.target == c.name()) {
-                        if inj.done_at.is_some() && inj.detected_tick.is_none() {
+                        // Only a fault still in its outage: an earlier one is over.
+                        if inj.done_at.is_some()
+                            && inj.restart_ms.is_none()
+                            && inj.detected_tick.is_none()
+                        {
                             inj.detected_tick = Some(tick);
                         }
                     }
+                    let text = format!("exited ({code})");
+                    tell(&mut events_out, EventKind::Exited, c, tick, &text)?;
                     history[i].retain(|t| t.elapsed() < window);
                     if history[i].len() as u64 >= limits.max_restarts {
+                        let text = "restarted too often: given up";
+                        tell(&mut events_out, EventKind::GaveUp, c, tick, text)?;
                         failure = Some(format!(
                             "gave up on {} after {} restarts in {:.0} s; it exited ({code}); its last words: {}",
                             c.name(),
@@ -438,6 +451,9 @@ fn supervise(
                 } else {
                     vec![]
                 })?;
+                let tick = latest.state.map_or(0, |s| s.header.tick);
+                let text = format!("restart {} (pid {})", c.restarts(), c.pid());
+                tell(&mut events_out, EventKind::Restarted, c, tick, &text)?;
             }
         }
         if failure.is_some() {
@@ -644,6 +660,23 @@ impl Inboxes {
     }
 }
 
+/// Publishes a supervisor event about child `c` (its exit code, or its new pid).
+fn tell(
+    out: &mut tandem_messages::bus::Outbox<ProcessEvent>,
+    kind: EventKind,
+    c: &Child,
+    tick: u64,
+    text: &str,
+) -> Result<()> {
+    // From the supervisor (not the child: that would count as a sign of its life).
+    let mut e = ProcessEvent::new(kind, "supervisor", &format!("{}: {text}", c.name()));
+    e.code = c.exit_code();
+    e.pid = c.pid();
+    e.header.tick = tick;
+    out.send(e)?;
+    Ok(())
+}
+
 /// A restarted controller has not seen the tasks that were active before it started:
 /// their final errors come from its predecessor's statuses.
 fn carry_final_errors(old: &ControllerStatus, new: &mut ControllerStatus) {
@@ -695,6 +728,13 @@ fn track_injections(
                         inj.continued = true;
                     }
                 }
+                // Noticed: a fault event during the outage (a later one belongs to
+                // something else).
+                if inj.detected_tick.is_none() && inj.restart_ms.is_none() {
+                    if let Some((_, t)) = latest.new_faults.iter().find(|(ns, _)| *ns >= fault_ns) {
+                        inj.detected_tick = Some(*t);
+                    }
+                }
                 // Back: restarted (after a kill, or a hang kill), or heard from after SIGCONT.
                 let back = ready.iter().any(|r| r == &inj.target)
                     || (inj.continued
@@ -704,6 +744,15 @@ fn track_injections(
                             .is_some_and(|h| *h > at + inj.stop_for.unwrap_or_default()));
                 if inj.restart_ms.is_none() && back {
                     inj.restart_ms = Some(at.elapsed().as_secs_f64() * 1e3);
+                    // Lockstep: the plant waited for the process, so the world stood still
+                    // (at most the tick in progress was finished).
+                    if inj.ticks_until_held.is_none() && inj.target != "logger" {
+                        inj.ticks_until_held = match (inj.fault_tick, inj.outage_tick) {
+                            (_, None) => Some(0), // not a single state meanwhile
+                            (Some(f), Some(m)) if m <= f + 1 => Some(m - f),
+                            _ => None,
+                        };
+                    }
                 }
                 for s in &latest.new_states {
                     if s.header.stamp_ns < fault_ns {
@@ -717,16 +766,14 @@ fn track_injections(
                     } else {
                         s.header.tick.saturating_sub(1)
                     });
+                    if inj.restart_ms.is_none() {
+                        inj.outage_tick = Some(inj.outage_tick.unwrap_or(0).max(s.header.tick));
+                    }
                     let n = s.robot_count as usize;
                     if inj.ticks_until_held.is_none()
                         && (own || s.robots[..n].iter().all(|r| r.held != 0))
                     {
                         inj.ticks_until_held = Some(s.header.tick.saturating_sub(tick));
-                    }
-                }
-                if inj.detected_tick.is_none() {
-                    if let Some((_, t)) = latest.new_faults.iter().find(|(ns, _)| *ns >= fault_ns) {
-                        inj.detected_tick = Some(*t);
                     }
                 }
                 // During the outage and a second of recovery.

@@ -1,0 +1,292 @@
+//! `tandem soak`: lockstep launches of a mission, one after the other, with random kills and
+//! stops across all processes, until the requested number of faults was injected. Reports
+//! what was injected, detected and recovered, the worst hold latency and grasp stress, the
+//! missions completed, the recorded ticks lost, and whether each run still equals the
+//! uninterrupted simulation.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitCode, Stdio};
+
+use anyhow::{bail, Context, Result};
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+use serde_json::{json, Value};
+
+use super::sim::load;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Mission config (TOML).
+    pub config: PathBuf,
+    /// Faults to inject in total.
+    #[arg(long, default_value_t = 100)]
+    pub faults: usize,
+    /// Faults per launch (at least 1 s of simulated time apart).
+    #[arg(long, default_value_t = 4)]
+    pub per_run: usize,
+    /// Timing mode of the launches. Lockstep runs must also equal the uninterrupted
+    /// simulation; real-time runs show real hold latencies.
+    #[arg(long, value_enum, default_value = "lockstep")]
+    pub mode: tandem_messages::process::Mode,
+    /// Seed of the fault schedule (the same seed, the same schedule).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Where the runs go; `soak.json` holds the report. Default: runs/soak-<seed>/.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Keep every run's directory (recordings included), not only those that failed.
+    #[arg(long)]
+    pub keep: bool,
+}
+
+/// Stop durations (s): the longest outlasts the default hang limit, so the supervisor
+/// kills the stopped process and restarts it.
+const STOPS_S: [f64; 4] = [0.05, 0.2, 0.5, 1.5];
+
+pub fn run(args: Args) -> Result<ExitCode> {
+    let mission = load(&args.config, &[])?;
+    if args.per_run == 0 || args.faults == 0 {
+        bail!(super::InputError(
+            "--faults and --per-run must be at least 1".into()
+        ));
+    }
+    let exe = std::env::current_exe().context("locating the tandem executable")?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("runs/soak-{}", args.seed)));
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+
+    // The uninterrupted run every faulty one is compared with.
+    let reference = out.join("reference.json");
+    let status = Command::new(&exe)
+        .arg("sim")
+        .arg(&args.config)
+        .arg("--summary-json")
+        .arg(&reference)
+        .stderr(Stdio::null())
+        .status()?;
+    if !status.success() {
+        bail!("tandem sim {} failed", args.config.display());
+    }
+    let reference = read_json(&reference)?;
+    let end_s = reference["sim_time_s"]
+        .as_f64()
+        .unwrap_or(mission.max_time_s);
+    let processes = {
+        let p = mission.processes();
+        let mut v = vec!["plant".to_string(), "logger".to_string()];
+        if p.coordinator {
+            v.push("coordinator".into());
+        }
+        v.extend(p.controllers);
+        v
+    };
+
+    let mut rng = StdRng::seed_from_u64(args.seed);
+    let mut faults: Vec<Value> = Vec::new();
+    let mut runs: Vec<Value> = Vec::new();
+    let bar = indicatif::ProgressBar::new(args.faults as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{spinner} faults {pos}/{len} [{bar:30}] {msg}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    while faults.len() < args.faults {
+        let n = args.per_run.min(args.faults - faults.len());
+        let injections = schedule(&mut rng, n, &processes, end_s);
+        let dir = out.join(format!("run-{:03}", runs.len()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let mut cmd = Command::new(&exe);
+        cmd.arg("launch")
+            .arg(&args.config)
+            .arg("--run-dir")
+            .arg(&dir);
+        if args.mode == tandem_messages::process::Mode::Realtime {
+            cmd.args(["--mode", "realtime"]);
+        }
+        for i in &injections {
+            cmd.arg("--inject").arg(i);
+        }
+        let result = cmd
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status()?;
+        let summary = read_json(&dir.join("summary.json")).ok();
+        let lockstep = args.mode == tandem_messages::process::Mode::Lockstep;
+        let run = judge(
+            &dir,
+            lockstep.then_some(&reference),
+            summary.as_ref(),
+            result.success(),
+            &injections,
+        );
+        for f in summary
+            .as_ref()
+            .and_then(|s| s["faults"].as_array())
+            .into_iter()
+            .flatten()
+        {
+            let mut f = f.clone();
+            f["run"] = json!(runs.len());
+            faults.push(f);
+        }
+        let ok = run["completed"] == true && run["equals_simulation"] != false;
+        if ok && !args.keep {
+            let _ = std::fs::remove_dir_all(&dir);
+        }
+        bar.inc(n as u64);
+        bar.set_message(format!(
+            "{} runs, {} completed",
+            runs.len() + 1,
+            runs.iter().filter(|r| r["completed"] == true).count() + usize::from(ok)
+        ));
+        runs.push(run);
+    }
+    bar.finish_and_clear();
+
+    let report = report(&args, &faults, &runs);
+    let path = out.join("soak.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&report)?)?;
+    println!("{}", text(&report));
+    println!("report: {}", path.display());
+    Ok(if report["missions_completed"] == report["runs"] {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
+
+fn read_json(path: &Path) -> Result<Value> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    Ok(serde_json::from_str(&text)?)
+}
+
+/// `n` faults at least 1 s of simulated time apart, inside the mission.
+fn schedule(rng: &mut StdRng, n: usize, processes: &[String], end_s: f64) -> Vec<String> {
+    let (first, last) = (0.3, (end_s - 1.0).max(0.4));
+    let mut times: Vec<f64> = Vec::with_capacity(n);
+    while times.len() < n {
+        let t: f64 = rng.random_range(first..last);
+        if times.iter().all(|o| (o - t).abs() >= 1.0) || times.len() as f64 >= (last - first) {
+            times.push(t);
+        }
+    }
+    times.sort_by(f64::total_cmp);
+    times
+        .into_iter()
+        .map(|t| {
+            let target = &processes[rng.random_range(0..processes.len())];
+            if rng.random_bool(0.6) {
+                format!("kill:{target}@{t:.3}")
+            } else {
+                let d = STOPS_S[rng.random_range(0..STOPS_S.len())];
+                format!("stop:{target}@{t:.3}+{d}")
+            }
+        })
+        .collect()
+}
+
+/// One run's outcome: completed, equal to the simulation, recorded ticks lost.
+fn judge(
+    dir: &Path,
+    reference: Option<&Value>,
+    summary: Option<&Value>,
+    exited_ok: bool,
+    injections: &[String],
+) -> Value {
+    let Some(s) = summary else {
+        return json!({ "dir": dir, "injections": injections, "completed": false,
+                       "equals_simulation": false, "error": "no summary" });
+    };
+    // Lockstep only: real time is not deterministic.
+    let same = reference.map(|reference| {
+        [
+            "ticks",
+            "actions",
+            "final",
+            "grasp_stress",
+            "completed",
+            "max_joint_limit_violation_rad",
+        ]
+        .iter()
+        .all(|k| s[*k] == reference[*k])
+    });
+    // Every tick's state should be in the recording (segments of a restarted logger
+    // together); what is missing was lost with a killed logger's unflushed buffer.
+    let recorded = tandem_plot::recording::Recording::read(dir)
+        .map(|r| r.states.len() as u64)
+        .unwrap_or(0);
+    let expected = s["ticks"].as_u64().unwrap_or(0) + 1;
+    json!({
+        "dir": dir,
+        "injections": injections,
+        "exited_ok": exited_ok,
+        "completed": s["completed"],
+        "equals_simulation": same,
+        "ticks": expected,
+        "ticks_lost": expected.saturating_sub(recorded),
+    })
+}
+
+fn report(args: &Args, faults: &[Value], runs: &[Value]) -> Value {
+    let count = |pred: &dyn Fn(&Value) -> bool| faults.iter().filter(|f| pred(f)).count();
+    let max_of = |key: &str| {
+        faults
+            .iter()
+            .filter_map(|f| f[key].as_f64())
+            .fold(None, |m: Option<f64>, v| Some(m.map_or(v, |m| m.max(v))))
+    };
+    let by_kind = |kind: &str| count(&|f| f["kind"] == kind);
+    json!({
+        "config": args.config,
+        "seed": args.seed,
+        "runs": runs.len(),
+        "faults_injected": faults.len(),
+        "kills": by_kind("kill"),
+        "stops": by_kind("stop"),
+        "detected": count(&|f| !f["ticks_until_detected"].is_null()),
+        "recovered": count(&|f| !f["restart_ms"].is_null() && f["mission_completed"] == true),
+        "worst_ticks_until_detected": max_of("ticks_until_detected"),
+        "worst_ticks_until_held": max_of("ticks_until_held"),
+        "worst_restart_ms": max_of("restart_ms"),
+        "worst_grasp_stress_m": max_of("max_grasp_stress_m"),
+        "missions_completed": runs.iter().filter(|r| r["completed"] == true).count(),
+        "mode": format!("{:?}", args.mode).to_lowercase(),
+        "runs_equal_to_simulation": runs.iter().filter(|r| r["equals_simulation"] == true).count(),
+        "ticks_recorded_lost": runs.iter().filter_map(|r| r["ticks_lost"].as_u64()).sum::<u64>(),
+        "ticks_total": runs.iter().filter_map(|r| r["ticks"].as_u64()).sum::<u64>(),
+        "faults": faults,
+        "failed_runs": runs.iter().filter(|r| r["completed"] != true || r["equals_simulation"] == false).cloned().collect::<Vec<_>>(),
+    })
+}
+
+fn text(r: &Value) -> String {
+    format!(
+        "soak of {} ({}, seed {}): {} runs, {} faults injected ({} kills, {} stops)\n\
+         detected {}, recovered {}; worst: detection {} ticks, hold {} ticks, back in {} ms, grasp stress {} m\n\
+         missions completed {}/{}, equal to the uninterrupted simulation {}/{}\n\
+         recorded ticks lost {} of {}",
+        r["config"].as_str().unwrap_or("?"),
+        r["mode"].as_str().unwrap_or("?"),
+        r["seed"],
+        r["runs"],
+        r["faults_injected"],
+        r["kills"],
+        r["stops"],
+        r["detected"],
+        r["recovered"],
+        r["worst_ticks_until_detected"],
+        r["worst_ticks_until_held"],
+        r["worst_restart_ms"],
+        r["worst_grasp_stress_m"],
+        r["missions_completed"],
+        r["runs"],
+        r["runs_equal_to_simulation"],
+        r["runs"],
+        r["ticks_recorded_lost"],
+        r["ticks_total"],
+    )
+}

@@ -1,0 +1,500 @@
+//! `tandem top`: a live terminal view of a running stack. Joins the run read-only (it only
+//! subscribes) and shows, per process, its message rate, epoch and restarts, per robot the
+//! state-to-command latency, and the mission's action with each task's activation.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use ratatui::layout::{Constraint, Layout};
+use ratatui::style::{Modifier, Style};
+use ratatui::widgets::{Block, Paragraph, Row, Table};
+use tandem_messages::bus::{
+    now_ns, Bus, Inbox, Run, COMMAND, EVENTS, LOGGER_PROGRESS, PHASE, PLANT_STATE, STATUS,
+};
+use tandem_messages::process::{stop_flag, stopping};
+use tandem_messages::{
+    Command, ControllerStatus, EventKind, LoggerProgress, MissionPhase, PlantState, ProcessEvent,
+    MAX_ROBOTS,
+};
+use tandem_missions::Mission;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// A running `tandem launch`'s run directory (or its run.json).
+    pub run: PathBuf,
+    /// Print one snapshot as plain text after watching this long (s), then exit.
+    #[arg(long, value_name = "SECONDS")]
+    pub once: Option<f64>,
+    /// Screen refresh interval (s).
+    #[arg(long, default_value_t = 0.25)]
+    pub every: f64,
+}
+
+pub fn run(args: Args) -> Result<ExitCode> {
+    let info_path = if args.run.is_dir() {
+        args.run.join("run.json")
+    } else {
+        args.run.clone()
+    };
+    let info: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(&info_path)
+            .with_context(|| format!("reading {}", info_path.display()))?,
+    )
+    .with_context(|| format!("{}: not a run.json", info_path.display()))?;
+    let (Some(prefix), Some(root), Some(config)) = (
+        info["prefix"].as_str(),
+        info["root"].as_str(),
+        info["config"].as_str(),
+    ) else {
+        bail!(
+            "{}: expected the keys prefix, root and config (written by tandem launch)",
+            info_path.display()
+        );
+    };
+    if !std::path::Path::new(root).is_dir() {
+        bail!("run {prefix} is not running ({root} is gone)");
+    }
+    let overrides: Vec<String> = info["overrides"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .filter_map(|v| v.as_str().map(String::from))
+                .collect()
+        })
+        .unwrap_or_default();
+    let mission = Mission::load(config, &overrides)?;
+    // A name of its own per viewer: several may watch one run.
+    let bus = Bus::join(
+        &Run::new(prefix, root),
+        &format!("top{}", std::process::id()),
+    )
+    .context("joining the run")?;
+    let mut watch = Watch::new(&bus, mission)?;
+    let stop = stop_flag()?;
+
+    if let Some(secs) = args.once {
+        let until = Instant::now() + Duration::from_secs_f64(secs);
+        let mut last = Instant::now();
+        while Instant::now() < until && !stopping(&stop) {
+            std::thread::sleep(Duration::from_millis(20));
+            watch.drain()?;
+            if last.elapsed() > Duration::from_millis(250) {
+                watch.tally(last.elapsed());
+                last = Instant::now();
+            }
+        }
+        watch.tally(last.elapsed());
+        println!("{}", watch.text());
+        return Ok(ExitCode::SUCCESS);
+    }
+
+    let mut terminal = ratatui::init();
+    let result = (|| -> Result<()> {
+        let every = Duration::from_secs_f64(args.every.max(0.05));
+        let mut last = Instant::now();
+        while !stopping(&stop) {
+            watch.drain()?;
+            if last.elapsed() >= every {
+                watch.tally(last.elapsed());
+                last = Instant::now();
+                terminal.draw(|frame| watch.render(frame))?;
+            }
+            // q or Esc quits; the poll is the loop's wait.
+            if ratatui::crossterm::event::poll(Duration::from_millis(20))? {
+                if let ratatui::crossterm::event::Event::Key(k) = ratatui::crossterm::event::read()?
+                {
+                    use ratatui::crossterm::event::KeyCode;
+                    if matches!(k.code, KeyCode::Char('q') | KeyCode::Esc) {
+                        break;
+                    }
+                }
+            }
+        }
+        Ok(())
+    })();
+    ratatui::restore();
+    result?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// What one process has shown since the last tally.
+#[derive(Default)]
+struct ProcessView {
+    seen: u64,
+    rate: f64,
+    epoch: Option<u64>,
+    /// Epoch changes seen on the bus.
+    restarts: u64,
+    /// Restarts the supervisor announced.
+    restarts_told: u64,
+    last: Option<Instant>,
+}
+
+impl ProcessView {
+    fn saw(&mut self, epoch: u64) {
+        self.seen += 1;
+        // An epoch change is a restart seen from the bus, even without the supervisor's event.
+        if self.epoch.is_some_and(|e| e != epoch) && epoch != 0 {
+            self.restarts += 1;
+        }
+        if epoch != 0 {
+            self.epoch = Some(epoch);
+        }
+        self.last = Some(Instant::now());
+    }
+}
+
+/// State-to-command latency of one robot over the last tally (us).
+#[derive(Default, Clone, Copy)]
+struct Latency {
+    sum: f64,
+    n: u64,
+    max: f64,
+    shown: (f64, f64),
+}
+
+struct Watch {
+    mission: Mission,
+    states: Inbox<PlantState>,
+    commands: Inbox<Command>,
+    phases: Inbox<MissionPhase>,
+    statuses: Inbox<ControllerStatus>,
+    events: Inbox<ProcessEvent>,
+    progress: Inbox<LoggerProgress>,
+    processes: BTreeMap<String, ProcessView>,
+    controllers: Vec<String>,
+    phase_owner: String,
+    state: Option<PlantState>,
+    phase: Option<MissionPhase>,
+    status: Vec<Option<ControllerStatus>>,
+    /// Publish stamp of state(k) at k % 256.
+    state_stamps: [u64; 256],
+    latency: [Latency; MAX_ROBOTS],
+    notes: Vec<String>,
+}
+
+impl Watch {
+    fn new(bus: &Bus, mission: Mission) -> Result<Self> {
+        let p = mission.processes();
+        let mut processes = BTreeMap::new();
+        for name in std::iter::once("plant".to_string())
+            .chain(p.coordinator.then(|| "coordinator".to_string()))
+            .chain(p.controllers.iter().cloned())
+            .chain(std::iter::once("logger".to_string()))
+        {
+            processes.insert(name, ProcessView::default());
+        }
+        Ok(Self {
+            states: bus.inbox(&PLANT_STATE)?,
+            commands: bus.inbox(&COMMAND)?,
+            phases: bus.inbox(&PHASE)?,
+            statuses: bus.inbox(&STATUS)?,
+            events: bus.inbox(&EVENTS)?,
+            progress: bus.inbox(&LOGGER_PROGRESS)?,
+            processes,
+            phase_owner: if p.coordinator {
+                "coordinator".into()
+            } else {
+                p.controllers[0].clone()
+            },
+            status: vec![None; p.controllers.len()],
+            controllers: p.controllers,
+            mission,
+            state: None,
+            phase: None,
+            state_stamps: [0; 256],
+            latency: [Latency::default(); MAX_ROBOTS],
+            notes: Vec::new(),
+        })
+    }
+
+    fn saw(&mut self, process: &str, epoch: u64) {
+        if let Some(p) = self.processes.get_mut(process) {
+            p.saw(epoch);
+        }
+    }
+
+    fn drain(&mut self) -> Result<()> {
+        let mut states = Vec::new();
+        self.states.drain(|s| states.push(*s))?;
+        for s in states {
+            self.state_stamps[(s.header.tick % 256) as usize] = s.header.stamp_ns;
+            self.saw("plant", s.header.epoch);
+            self.state = Some(s);
+        }
+        let mut commands = Vec::new();
+        self.commands.drain(|c| commands.push(*c))?;
+        for c in commands {
+            let r = c.robot as usize;
+            let published = self.state_stamps[(c.header.tick % 256) as usize];
+            if r < MAX_ROBOTS && published != 0 && c.header.stamp_ns >= published {
+                let us = (c.header.stamp_ns - published) as f64 / 1e3;
+                let l = &mut self.latency[r];
+                l.sum += us;
+                l.n += 1;
+                l.max = l.max.max(us);
+            }
+        }
+        let mut phases = Vec::new();
+        self.phases.drain(|p| phases.push(*p))?;
+        for p in phases {
+            let owner = self.phase_owner.clone();
+            self.saw(&owner, p.header.epoch);
+            if self.phase.is_none_or(|o| p.header.tick >= o.header.tick) {
+                self.phase = Some(p);
+            }
+        }
+        let mut statuses = Vec::new();
+        self.statuses.drain(|s| statuses.push(*s))?;
+        for s in statuses {
+            let c = s.controller as usize;
+            if let Some(name) = self.controllers.get(c).cloned() {
+                self.saw(&name, s.header.epoch);
+                self.status[c] = Some(s);
+            }
+        }
+        if let Some(p) = self.progress.latest()? {
+            self.saw("logger", p.header.epoch);
+        }
+        let mut events = Vec::new();
+        self.events.drain(|e| events.push(*e))?;
+        for e in events {
+            let name = e.process_name().to_string();
+            // Heartbeats prove life (the epoch is the sender's).
+            self.saw(&name, e.header.epoch);
+            if e.kind == EventKind::Restarted as u32 {
+                // The supervisor's word: `<process>: restart <n> ...`.
+                let text = e.text();
+                let (child, rest) = text.split_once(": restart ").unwrap_or_default();
+                let n: u64 = rest
+                    .split(' ')
+                    .next()
+                    .and_then(|n| n.parse().ok())
+                    .unwrap_or(0);
+                if let Some(p) = self.processes.get_mut(child) {
+                    p.restarts_told = p.restarts_told.max(n);
+                }
+            }
+            if e.kind == EventKind::Fault as u32 || e.kind == EventKind::Exited as u32 {
+                self.notes.push(format!("{name}: {}", e.text()));
+                if self.notes.len() > 5 {
+                    self.notes.remove(0);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Turns the counts since the last tally into rates.
+    fn tally(&mut self, over: Duration) {
+        let s = over.as_secs_f64().max(1e-3);
+        for p in self.processes.values_mut() {
+            p.rate = p.seen as f64 / s;
+            p.seen = 0;
+        }
+        for l in &mut self.latency {
+            if l.n > 0 {
+                l.shown = (l.sum / l.n as f64, l.max);
+            }
+            *l = Latency {
+                shown: l.shown,
+                ..Latency::default()
+            };
+        }
+    }
+
+    fn header(&self) -> String {
+        let action = self.phase.map_or("-".to_string(), |p| {
+            format!(
+                "{} ({}/{}){}",
+                self.mission.actions[p.action as usize].name,
+                p.action + 1,
+                self.mission.actions.len(),
+                if p.completed != 0 { ", completed" } else { "" }
+            )
+        });
+        let (t, tick, age) = self.state.map_or((0.0, 0, f64::NAN), |s| {
+            (
+                s.time_s,
+                s.header.tick,
+                now_ns().saturating_sub(s.header.stamp_ns) as f64 / 1e6,
+            )
+        });
+        let stress = self.state.map_or(0.0, |s| s.object.stress_position_m * 1e3);
+        format!(
+            "{}  t = {t:.3} s  tick {tick}  state age {age:.1} ms  action {action}  grasp stress {stress:.3} mm",
+            self.mission.name
+        )
+    }
+
+    fn process_rows(&self) -> Vec<[String; 5]> {
+        self.processes
+            .iter()
+            .map(|(name, p)| {
+                [
+                    name.clone(),
+                    format!("{:.0}", p.rate),
+                    p.epoch.map_or("-".into(), started),
+                    p.restarts.max(p.restarts_told).to_string(),
+                    p.last.map_or("never".into(), |l| {
+                        format!("{:.0} ms ago", l.elapsed().as_secs_f64() * 1e3)
+                    }),
+                ]
+            })
+            .collect()
+    }
+
+    /// Per robot: name, latency, held, and its tasks with their activation.
+    fn robot_rows(&self) -> Vec<[String; 4]> {
+        let mut activations: BTreeMap<usize, f64> = BTreeMap::new();
+        for s in self.status.iter().flatten() {
+            for t in &s.tasks[..s.task_count as usize] {
+                activations.insert(t.task as usize, t.activation);
+            }
+        }
+        self.mission
+            .robots
+            .iter()
+            .enumerate()
+            .map(|(r, robot)| {
+                let (mean, max) = self.latency[r].shown;
+                let held = if self.state.is_some_and(|s| s.robots[r].held != 0) {
+                    "held"
+                } else {
+                    ""
+                };
+                let tasks = self
+                    .mission
+                    .tasks
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, t)| t.robot == r)
+                    .filter_map(|(i, t)| activations.get(&i).map(|a| (t, *a)))
+                    .map(|(t, a)| format!("{} {}", t.name, bar(a)))
+                    .collect::<Vec<_>>()
+                    .join("  ");
+                [
+                    robot.name.clone(),
+                    format!("{mean:.0} / {max:.0}"),
+                    held.to_string(),
+                    tasks,
+                ]
+            })
+            .collect()
+    }
+
+    /// The snapshot as plain text (`--once`).
+    fn text(&self) -> String {
+        let mut out = format!("{}\n\n", self.header());
+        out += &format!(
+            "{:<20} {:>8} {:>28} {:>8}  last heard\n",
+            "process", "msgs/s", "epoch (start, UTC)", "restarts"
+        );
+        for [n, rate, epoch, restarts, last] in self.process_rows() {
+            out += &format!("{n:<20} {rate:>8} {epoch:>28} {restarts:>8}  {last}\n");
+        }
+        out += &format!(
+            "\n{:<10} {:>22} {:<5} tasks (activation)\n",
+            "robot", "latency mean/max (us)", "held"
+        );
+        for [n, lat, held, tasks] in self.robot_rows() {
+            out += &format!("{n:<10} {lat:>22} {held:<5} {tasks}\n");
+        }
+        for note in &self.notes {
+            out += &format!("{note}\n");
+        }
+        out
+    }
+
+    fn render(&self, frame: &mut ratatui::Frame) {
+        let robots = self.robot_rows();
+        let areas = Layout::vertical([
+            Constraint::Length(1),
+            Constraint::Length(self.processes.len() as u16 + 3),
+            Constraint::Length(robots.len() as u16 + 3),
+            Constraint::Min(3),
+        ])
+        .split(frame.area());
+        frame.render_widget(
+            Paragraph::new(self.header()).style(Style::new().add_modifier(Modifier::BOLD)),
+            areas[0],
+        );
+        let bold = Style::new().add_modifier(Modifier::BOLD);
+        frame.render_widget(
+            Table::new(
+                self.process_rows().into_iter().map(Row::new),
+                [
+                    Constraint::Length(20),
+                    Constraint::Length(8),
+                    Constraint::Length(28),
+                    Constraint::Length(9),
+                    Constraint::Min(12),
+                ],
+            )
+            .header(
+                Row::new([
+                    "process",
+                    "msgs/s",
+                    "epoch (start, UTC)",
+                    "restarts",
+                    "last heard",
+                ])
+                .style(bold),
+            )
+            .block(Block::bordered().title(" processes ")),
+            areas[1],
+        );
+        frame.render_widget(
+            Table::new(
+                robots.into_iter().map(Row::new),
+                [
+                    Constraint::Length(10),
+                    Constraint::Length(22),
+                    Constraint::Length(5),
+                    Constraint::Min(20),
+                ],
+            )
+            .header(
+                Row::new([
+                    "robot",
+                    "latency mean/max (us)",
+                    "held",
+                    "tasks (activation)",
+                ])
+                .style(bold),
+            )
+            .block(Block::bordered().title(" robots ")),
+            areas[2],
+        );
+        frame.render_widget(
+            Paragraph::new(self.notes.join("\n"))
+                .block(Block::bordered().title(" faults (q quits) ")),
+            areas[3],
+        );
+    }
+}
+
+/// An epoch (the process's start, ns since 1970) as a UTC time of day and its age.
+fn started(epoch: u64) -> String {
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64);
+    let ms = epoch / 1_000_000 % 86_400_000;
+    format!(
+        "{:02}:{:02}:{:02}.{:03} (up {:.1} s)",
+        ms / 3_600_000,
+        ms / 60_000 % 60,
+        ms / 1000 % 60,
+        ms % 1000,
+        now.saturating_sub(epoch) as f64 / 1e9
+    )
+}
+
+/// An activation in [0, 1] as a number and a five-cell bar.
+fn bar(a: f64) -> String {
+    let cells = (a.clamp(0.0, 1.0) * 5.0).round() as usize;
+    format!("{a:.2} {}{}", "#".repeat(cells), ".".repeat(5 - cells))
+}
