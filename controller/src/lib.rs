@@ -163,16 +163,17 @@ where
             .find_map(|(_, o)| o.reference)
     }
 
-    /// Second pass: the cooperative velocity on top (zero object velocity when `coop` is
-    /// not valid: never non-cooperative motion while grasping), then the hierarchy.
+    /// Second pass: the cooperative velocity on top, then the hierarchy. Without a valid
+    /// answer from the coordinator the arms stand still (zero velocity): never the
+    /// non-cooperative motion while grasping.
     pub fn second_pass(&mut self, coop: &CoopVelocity) -> SVector<f64, N> {
+        if coop.valid == 0 {
+            self.ydot = SVector::zeros();
+            return self.ydot;
+        }
         self.stack.reset();
         for rv in &self.view.robots {
-            let xtilde = if coop.valid != 0 {
-                Twist::from(coop.xtilde[rv.robot])
-            } else {
-                Twist::zeros()
-            };
+            let xtilde = Twist::from(coop.xtilde[rv.robot]);
             apply_cooperative_velocity(
                 &self.view,
                 rv.robot,

@@ -145,16 +145,11 @@ pub fn run(args: Args) -> Result<ExitCode> {
                 command_out.send(*c)?;
             }
             let k = state.map_or(0, |s| s.header.tick);
-            let mut e = ProcessEvent::new(
-                EventKind::Fault,
-                &name,
-                &format!(
-                    "no plant state since tick {k} for {} ticks: commanding zero",
-                    mission.faults.stale_ticks
-                ),
+            let text = format!(
+                "no plant state since tick {k} for {} ticks: commanding zero",
+                mission.faults.stale_ticks
             );
-            e.header.tick = k;
-            events.send(e)?;
+            events.send(ProcessEvent::fault(&name, k, &text))?;
             stale_reported = true;
         }
         phases.drain(|p| {
@@ -207,16 +202,11 @@ pub fn run(args: Args) -> Result<ExitCode> {
                 heartbeat.beat(&mut events)
             })?;
             if coop.valid == 0 && !coop_reported && !stopping(&stop) {
-                let mut e = ProcessEvent::new(
-                    EventKind::Fault,
-                    &name,
-                    &format!(
-                        "tick {k}: no coordinator answer in {} ticks: object held still",
-                        mission.faults.coop_wait_ticks
-                    ),
+                let text = format!(
+                    "tick {k}: no coordinator answer in {} ticks: object held still",
+                    mission.faults.coop_wait_ticks
                 );
-                e.header.tick = k;
-                events.send(e)?;
+                events.send(ProcessEvent::fault(&name, k, &text))?;
             }
             coop_reported = coop.valid == 0;
             controller.second_pass(&coop);

@@ -312,6 +312,13 @@ impl ProcessEvent {
         e
     }
 
+    /// A fault event of `process` at `tick` (a held robot, a silent peer, ...).
+    pub fn fault(process: &str, tick: u64, text: &str) -> Self {
+        let mut e = Self::new(EventKind::Fault, process, text);
+        e.header.tick = tick;
+        e
+    }
+
     /// The process name.
     pub fn process_name(&self) -> &str {
         text_of(&self.process)

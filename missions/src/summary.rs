@@ -37,6 +37,17 @@ pub struct GraspStress {
     pub max_angle_rad: f64,
 }
 
+/// The keys of a summary that a lockstep launch must reproduce from `tandem sim` exactly
+/// (the rest, such as timing, is the launch's own).
+pub const DETERMINISTIC_KEYS: [&str; 6] = [
+    "ticks",
+    "actions",
+    "final",
+    "grasp_stress",
+    "completed",
+    "max_joint_limit_violation_rad",
+];
+
 /// The summary of a run (`tandem sim --summary-json`, `summary.json` of a launch).
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct Summary {

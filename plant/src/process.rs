@@ -144,9 +144,8 @@ fn report_faults(events: &mut Outbox<ProcessEvent>, faults: &[Fault]) -> Result<
                 format!("tick {}: robot {} no fresh command, held", f.tick, f.robot)
             }
         };
-        let mut e = ProcessEvent::new(EventKind::Fault, "plant", &text);
+        let mut e = ProcessEvent::fault("plant", f.tick, &text);
         e.code = f.robot as i32;
-        e.header.tick = f.tick;
         events.send(e)?;
     }
     Ok(())

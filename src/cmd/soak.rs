@@ -203,16 +203,9 @@ fn judge(
     };
     // Lockstep only: real time is not deterministic.
     let same = reference.map(|reference| {
-        [
-            "ticks",
-            "actions",
-            "final",
-            "grasp_stress",
-            "completed",
-            "max_joint_limit_violation_rad",
-        ]
-        .iter()
-        .all(|k| s[*k] == reference[*k])
+        tandem_missions::summary::DETERMINISTIC_KEYS
+            .iter()
+            .all(|k| s[*k] == reference[*k])
     });
     // Every tick's state should be in the recording (segments of a restarted logger
     // together); what is missing was lost with a killed logger's unflushed buffer.

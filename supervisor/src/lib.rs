@@ -72,6 +72,9 @@ struct Injection {
     detected_tick: Option<u64>,
     /// The newest tick the plant reached during the outage.
     outage_tick: Option<u64>,
+    /// The robots the fault concerns (set when it fires): its own robots, every arm while
+    /// the object is held; none for the logger.
+    affected: Vec<usize>,
     restart_ms: Option<f64>,
     ticks_until_held: Option<u64>,
     max_stress_m: f64,
@@ -114,6 +117,7 @@ fn parse_injection(spec: &str, processes: &[String]) -> Result<Injection> {
         fault_tick: None,
         detected_tick: None,
         outage_tick: None,
+        affected: Vec::new(),
         restart_ms: None,
         ticks_until_held: None,
         max_stress_m: 0.0,
@@ -316,6 +320,11 @@ fn supervise(
     }
     plan.push(("plant".into(), plant));
     let names: Vec<String> = plan.iter().map(|(n, _)| n.clone()).collect();
+    let robots_of: BTreeMap<String, Vec<usize>> = mission
+        .controllers()
+        .into_iter()
+        .map(|c| (format!("controller.{}", c.name), c.robots))
+        .collect();
     let mut injections = args
         .inject
         .iter()
@@ -377,7 +386,7 @@ fn supervise(
         if latest.finished || stopping(&stop) {
             break;
         }
-        track_injections(&mut injections, &mut children, &latest, &ready);
+        track_injections(&mut injections, &mut children, &latest, &ready, &robots_of);
         for (i, c) in children.iter_mut().enumerate() {
             peak_rss[i] = peak_rss[i].max(c.peak_rss_kib());
             if due[i].is_none() {
@@ -706,8 +715,12 @@ fn track_injections(
     children: &mut [Child],
     latest: &Latest,
     ready: &[String],
+    robots_of: &BTreeMap<String, Vec<usize>>,
 ) {
     let Some(state) = latest.state else { return };
+    let at_rest = |r: &tandem_messages::RobotState| {
+        r.qdot.iter().chain(&r.vehicle_velocity).all(|v| *v == 0.0)
+    };
     for inj in injections.iter_mut() {
         let child = children.iter_mut().find(|c| c.name() == inj.target);
         match (inj.done_at, child) {
@@ -720,6 +733,16 @@ fn track_injections(
                 // The tick counts from the plant's side: the first state stamped after
                 // the fault (the supervisor polls, its newest state may be old).
                 inj.done_at = Some((Instant::now(), tandem_messages::bus::now_ns()));
+                let all: Vec<usize> = (0..state.robot_count as usize).collect();
+                let held_object = state.object.attached != 0;
+                inj.affected = match inj.target.as_str() {
+                    "logger" => Vec::new(),
+                    "plant" => all,
+                    "coordinator" if held_object => all,
+                    "coordinator" => Vec::new(),
+                    _ if held_object => all,
+                    name => robots_of.get(name).cloned().unwrap_or_default(),
+                };
             }
             (Some((at, fault_ns)), child) => {
                 if let (Some(c), Some(d)) = (child, inj.stop_for) {
@@ -746,7 +769,7 @@ fn track_injections(
                     inj.restart_ms = Some(at.elapsed().as_secs_f64() * 1e3);
                     // Lockstep: the plant waited for the process, so the world stood still
                     // (at most the tick in progress was finished).
-                    if inj.ticks_until_held.is_none() && inj.target != "logger" {
+                    if inj.ticks_until_held.is_none() && !inj.affected.is_empty() {
                         inj.ticks_until_held = match (inj.fault_tick, inj.outage_tick) {
                             (_, None) => Some(0), // not a single state meanwhile
                             (Some(f), Some(m)) if m <= f + 1 => Some(m - f),
@@ -769,9 +792,11 @@ fn track_injections(
                     if inj.restart_ms.is_none() {
                         inj.outage_tick = Some(inj.outage_tick.unwrap_or(0).max(s.header.tick));
                     }
-                    let n = s.robot_count as usize;
+                    // Every affected robot at zero velocity, during the outage.
                     if inj.ticks_until_held.is_none()
-                        && (own || s.robots[..n].iter().all(|r| r.held != 0))
+                        && inj.restart_ms.is_none()
+                        && !inj.affected.is_empty()
+                        && (own || inj.affected.iter().all(|&r| at_rest(&s.robots[r])))
                     {
                         inj.ticks_until_held = Some(s.header.tick.saturating_sub(tick));
                     }

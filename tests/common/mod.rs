@@ -66,14 +66,7 @@ pub fn sim_summary(config_name: &str) -> Value {
 /// The keys of a launch's summary that must equal `tandem sim`'s.
 pub fn assert_same_as_sim(config_name: &str, got: &Value) {
     let want = sim_summary(config_name);
-    for key in [
-        "ticks",
-        "actions",
-        "final",
-        "grasp_stress",
-        "completed",
-        "max_joint_limit_violation_rad",
-    ] {
+    for key in tandem_missions::summary::DETERMINISTIC_KEYS {
         assert_eq!(
             got[key], want[key],
             "{config_name}: `{key}` differs from tandem sim"
