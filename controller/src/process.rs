@@ -113,9 +113,14 @@ pub fn run(args: Args) -> Result<ExitCode> {
     };
     while !stopping(&stop) {
         heartbeat.beat(&mut events)?;
-        if !wake.wait(idle)? || last_refresh.elapsed() > Duration::from_millis(50) {
-            // A restarted plant (or coordinator) gets our last commands and phase.
+        let woken = wake.wait(idle)?;
+        if !woken {
+            // Idle: the plant is gone or waits for us; a restarted one gets our last
+            // commands (only here: update_connections costs latency in the loop).
             command_out.refresh()?;
+        }
+        if !woken || last_refresh.elapsed() > Duration::from_millis(50) {
+            // Late and restarted processes get the phase even while we are busy.
             if let Some(out) = &phase_out {
                 out.refresh()?;
             }
@@ -211,12 +216,18 @@ pub fn run(args: Args) -> Result<ExitCode> {
             coop_reported = coop.valid == 0;
             controller.second_pass(&coop);
         }
-        // The status first: a command the plant may step on implies the status the phase
-        // owner needs for the next phase, even if we die in between.
-        status_out.send(controller.status())?;
+        // Lockstep: the status first, so that a command the plant may step on implies the
+        // status the phase owner needs for the next phase, even if we die in between. Real
+        // time: the command first (it is the latency), the phase owner takes the newest.
+        if !realtime {
+            status_out.send(controller.status())?;
+        }
         controller.commands(&mut commands);
         for c in &commands {
             command_out.send(*c)?;
+        }
+        if realtime {
+            status_out.send(controller.status())?;
         }
         if let (Some(seq), Some(out)) = (&mut sequencer, &mut phase_out) {
             controller.for_each_outcome(|i, o| outcomes[i] = *o);
