@@ -73,7 +73,8 @@ class PlantState(ctypes.Structure):
                 ("robots", RobotState * MAX_ROBOTS), ("object", ObjectState),
                 ("max_joint_limit_violation_rad", F64),
                 ("max_stress_position_m", F64), ("max_stress_angle_rad", F64),
-                ("phase", MissionPhase)]
+                ("phase", MissionPhase), ("lateness_us", F64),
+                ("command_latency_us", F64 * MAX_ROBOTS)]
 
     # iceoryx2's Python binding (get_type_name) takes the payload type name from a
     # `type_name()` method; it must equal the Rust #[type_name] or open() fails with
@@ -84,7 +85,7 @@ class PlantState(ctypes.Structure):
 
 
 for t, size in ((Header, 32), (RobotState, 224), (ObjectState, 304), (MissionPhase, 184),
-                (PlantState, 1456)):
+                (PlantState, 1496)):
     assert ctypes.sizeof(t) == size and ctypes.alignment(t) == 8, t.__name__
 
 

@@ -510,3 +510,48 @@ fn the_foxglove_layout_parses_and_uses_recorded_topics() {
     }
     assert!(paths >= 5);
 }
+
+#[test]
+fn a_real_time_runs_per_tick_timing_is_drawn_as_histograms() {
+    let d = dir("timing-per-tick");
+    let file = d.join("rt.mcap");
+    let mission = Mission::load(common::config("cooperative_course"), &[]).unwrap();
+    let mut rec = tandem_logger::Recorder::create(&file, &mission).unwrap();
+    rec.config(Path::new(&common::config("cooperative_course")), &[])
+        .unwrap();
+    // Lateness per tick; the left arm held (no command) at the last tick.
+    let lateness = [10.0, 30.0, 30.0, 260.0, 2500.0];
+    for (k, late) in lateness.iter().enumerate() {
+        let mut s = PlantState::default();
+        s.header.tick = k as u64;
+        s.lateness_us = *late;
+        s.command_latency_us = [if k == 4 { 0.0 } else { 120.0 }, 450.0, 0.0, 0.0];
+        rec.state(&s).unwrap();
+    }
+    rec.finish().unwrap();
+    let rec = Recording::read(&file).unwrap();
+    let mission = rec.mission(&file, None, &[]).unwrap();
+    let figs = figures(&mission, &rec);
+    let t = figure(&figs, "timing");
+    let counts = |panel: usize| -> Vec<(String, f64)> {
+        let Content::Bars(bars) = &t.panels[panel].content else {
+            panic!("bars")
+        };
+        bars.iter().filter(|b| b.1 > 0.0).cloned().collect()
+    };
+    let bin = |label: &str, n: f64| (label.to_string(), n);
+    assert_eq!(
+        counts(0),
+        [
+            bin("0", 1.0),
+            bin("25", 2.0),
+            bin("200", 1.0),
+            bin("2000+", 1.0)
+        ]
+    );
+    // Held ticks have no latency: four of the left arm's five.
+    assert_eq!(counts(1), [bin("100", 4.0)]);
+    assert_eq!(counts(2), [bin("400", 5.0)]);
+    assert_eq!(t.panels[0].y_label, "ticks");
+    check_written(&figs, &d.join("plots"), &["timing"]);
+}

@@ -109,6 +109,13 @@ pub struct PlantState {
     pub max_stress_angle_rad: f64,
     /// The mission phase the plant followed last: a restarted phase owner resumes from it.
     pub phase: MissionPhase,
+    /// Real time: how late the step that produced this state started after its deadline
+    /// (us); 0 in lockstep.
+    pub lateness_us: f64,
+    /// Real time: state-to-command latency of the command each robot got in that step
+    /// (us): from the plant's publish of the command's state to the controller's send; 0
+    /// when the robot was held or in lockstep.
+    pub command_latency_us: [f64; MAX_ROBOTS],
 }
 
 /// Velocity command for one robot, valid for one tick.

@@ -6,7 +6,7 @@
 pub mod process;
 
 use nalgebra::{Isometry3, SVector, Vector3};
-use tandem_messages::{Command, MissionPhase, PlantState, RobotState};
+use tandem_messages::{Command, MissionPhase, PlantState, RobotState, MAX_ROBOTS};
 use tandem_missions::view::{grasp_of, robot_kinematics, set_grasp, set_object_pose};
 use tandem_missions::{Mission, RobotModel};
 use tandem_robots::uvms::integrate_vehicle;
@@ -233,6 +233,12 @@ impl Plant {
         self.state.object.stress_angle_rad = angle;
         self.state.max_stress_position_m = self.state.max_stress_position_m.max(dist);
         self.state.max_stress_angle_rad = self.state.max_stress_angle_rad.max(angle);
+    }
+
+    /// Real time: writes the timing of the last step into the state (see [`PlantState`]).
+    pub fn stamp_timing(&mut self, lateness_us: f64, command_latency_us: [f64; MAX_ROBOTS]) {
+        self.state.lateness_us = lateness_us;
+        self.state.command_latency_us = command_latency_us;
     }
 
     /// Robot `i`'s state.

@@ -349,6 +349,15 @@ fn realtime(
             plant.follow(ph);
         }
         plant.step(&commands);
+        // Per tick, into the state (the recording's histograms).
+        let mut applied = [0.0; MAX_ROBOTS];
+        for (slot, c) in applied.iter_mut().zip(&commands) {
+            if let Some(c) = c {
+                let published = published_ns[(c.header.tick % 256) as usize];
+                *slot = c.header.stamp_ns.saturating_sub(published) as f64 / 1e3;
+            }
+        }
+        plant.stamp_timing(late as f64 / 1e3, applied);
         report_faults(&mut p.events, plant.faults())?;
         p.heartbeat.beat(&mut p.events)?;
         let next = plant.state().header.tick;

@@ -5,7 +5,7 @@
 use std::collections::BTreeMap;
 
 use nalgebra::{DMatrix, DVector, SMatrix, SVector, Vector3};
-use tandem_messages::{ControllerStatus, MissionPhase, PlantState, PlantTiming};
+use tandem_messages::{ControllerStatus, MissionPhase, PlantState};
 use tandem_missions::tasks::HeadingTarget;
 use tandem_missions::view::object_pose;
 use tandem_missions::{Kind, Mission, RobotModel, Task, View};
@@ -152,8 +152,8 @@ pub fn figures(mission: &Mission, rec: &Recording) -> Vec<Figure> {
     for f in &mut figs {
         f.spans = spans.clone();
     }
-    if let Some(t) = &rec.timing {
-        figs.push(timing_figure(mission, t));
+    if let Some(f) = timing_figure(mission, rec) {
+        figs.push(f);
     }
     figs
 }
@@ -678,9 +678,42 @@ fn cooperation_figure(mission: &Mission, rec: &Recording) -> Option<Figure> {
     ))
 }
 
-/// Real-time runs: the plant records summary statistics at the end (p50, p99, max), not
-/// per-tick samples, so these are bars of those statistics rather than histograms.
-fn timing_figure(mission: &Mission, t: &PlantTiming) -> Figure {
+/// Histogram buckets of the timing figure (us), finer where a 1 ms tick spends its time;
+/// the last bucket is open.
+pub const TIMING_BUCKETS_US: [f64; 12] = [
+    0.0, 25.0, 50.0, 100.0, 150.0, 200.0, 300.0, 400.0, 600.0, 800.0, 1000.0, 2000.0,
+];
+
+/// Ticks per bucket of [`TIMING_BUCKETS_US`], labelled by the bucket's lower edge.
+pub fn histogram(values: impl Iterator<Item = f64>) -> Vec<(String, f64)> {
+    let b = &TIMING_BUCKETS_US;
+    let mut counts = vec![0.0; b.len()];
+    for v in values {
+        let i = b.iter().rposition(|edge| v >= *edge).unwrap_or(0);
+        counts[i] += 1.0;
+    }
+    counts
+        .into_iter()
+        .enumerate()
+        .map(|(i, n)| {
+            // The lower edge: short enough for a dozen bars side by side.
+            let label = match b.get(i + 1) {
+                Some(_) => format!("{}", b[i]),
+                None => format!("{}+", b[i]),
+            };
+            (label, n)
+        })
+        .collect()
+}
+
+/// Real-time runs: histograms of the per-tick lateness and state-to-command latency the
+/// plant stamps into every state; for older recordings, bars of the summary statistics.
+fn timing_figure(mission: &Mission, rec: &Recording) -> Option<Figure> {
+    let per_tick = rec.states.iter().any(|s| s.msg.lateness_us > 0.0);
+    let t = rec.timing.as_ref();
+    if !per_tick && t.is_none() {
+        return None;
+    }
     let stats = |v: &[f64; 3]| {
         vec![
             ("p50".to_string(), v[0]),
@@ -688,35 +721,76 @@ fn timing_figure(mission: &Mission, t: &PlantTiming) -> Figure {
             ("max".to_string(), v[2]),
         ]
     };
-    let mut panels = vec![Panel {
-        title: format!(
-            "tick lateness behind the deadline ({} misses, longest run {})",
-            t.deadline_misses, t.longest_miss_run
-        ),
-        x_label: "statistic".into(),
-        y_label: "lateness (us)".into(),
-        content: Content::Bars(stats(&t.lateness_us)),
+    let summary = |v: &[f64; 3]| format!("p50 {:.0}, p99 {:.0}, max {:.0} us", v[0], v[1], v[2]);
+    let (x_label, y_label) = if per_tick {
+        ("from (us)", "ticks")
+    } else {
+        ("statistic", "us")
+    };
+    let panel = |title: String, content: Content| Panel {
+        title,
+        x_label: x_label.into(),
+        y_label: y_label.into(),
+        content,
         levels: Vec::new(),
-    }];
+    };
+    let lateness_title = match t {
+        Some(t) => format!(
+            "tick lateness ({}; {} misses, longest run {})",
+            summary(&t.lateness_us),
+            t.deadline_misses,
+            t.longest_miss_run
+        ),
+        None => "tick lateness behind the deadline".to_string(),
+    };
+    let lateness = if per_tick {
+        histogram(
+            rec.states
+                .iter()
+                .map(|s| s.msg.lateness_us)
+                .filter(|v| *v > 0.0),
+        )
+    } else {
+        stats(&t.expect("a summary without per-tick data").lateness_us)
+    };
+    let mut panels = vec![panel(lateness_title, Content::Bars(lateness))];
     for (r, robot) in mission.robots.iter().enumerate() {
-        panels.push(Panel {
-            title: format!(
-                "{}: state-to-command latency ({} late commands)",
-                robot.name, t.late_commands[r]
+        let title = match t {
+            Some(t) => format!(
+                "{}: state-to-command latency ({}; {} late)",
+                robot.name,
+                summary(&t.latency_us[r]),
+                t.late_commands[r]
             ),
-            x_label: "statistic".into(),
-            y_label: "latency (us)".into(),
-            content: Content::Bars(stats(&t.latency_us[r])),
-            levels: Vec::new(),
-        });
+            None => format!("{}: state-to-command latency", robot.name),
+        };
+        let content = if per_tick {
+            histogram(
+                rec.states
+                    .iter()
+                    .map(|s| s.msg.command_latency_us[r])
+                    .filter(|v| *v > 0.0),
+            )
+        } else {
+            stats(&t.expect("a summary without per-tick data").latency_us[r])
+        };
+        panels.push(panel(title, Content::Bars(content)));
     }
-    figure(
+    let ticks = t.map_or(rec.states.len() as u64, |t| t.ticks);
+    Some(figure(
         "timing",
         &format!(
-            "{}: real-time timing over {} ticks (summary statistics recorded by the plant)",
-            mission.name, t.ticks
+            "{}: real-time timing over {} ticks ({})",
+            mission.name,
+            ticks,
+            if per_tick {
+                "per tick, as the plant stamped each state"
+            } else {
+                "summary statistics recorded by the plant"
+            }
         ),
-        panels.len().min(3),
+        // Two per row: the titles carry the statistics.
+        panels.len().min(2),
         panels,
-    )
+    ))
 }

@@ -305,6 +305,11 @@ struct StateJson {
     max_stress_position_m: f64,
     max_stress_angle_rad: f64,
     phase: PhaseJson,
+    // Recordings made before these fields existed read as lockstep ones.
+    #[serde(default)]
+    lateness_us: f64,
+    #[serde(default)]
+    command_latency_us: [f64; MAX_ROBOTS],
 }
 
 impl From<StateJson> for PlantState {
@@ -317,6 +322,8 @@ impl From<StateJson> for PlantState {
             max_stress_position_m: s.max_stress_position_m,
             max_stress_angle_rad: s.max_stress_angle_rad,
             phase: s.phase.into(),
+            lateness_us: s.lateness_us,
+            command_latency_us: s.command_latency_us,
             object: ObjectState {
                 attached: s.object.attached,
                 position: s.object.position,

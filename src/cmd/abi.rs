@@ -100,7 +100,7 @@ pub fn document() -> String {
     layout!(s, Header, "Header", [tick: "u64", seq: "u64", epoch: "u64", stamp_ns: "u64 (CLOCK_MONOTONIC)"]);
     layout!(s, RobotState, "RobotState", [q: "[f64; 7]", qdot: "[f64; 7]", vehicle: "[f64; 6] eta", vehicle_velocity: "[f64; 6] [v; w] body", altitude: "f64", held: "u8", has_vehicle: "u8"]);
     layout!(s, ObjectState, "ObjectState", [attached: "u8", position: "[f64; 3]", orientation: "[f64; 4] xyzw", stress_position_m: "f64", stress_angle_rad: "f64", grasp: "[[f64; 7]; 4] tool-to-object xyz + xyzw"]);
-    layout!(s, PlantState, "PlantState", [header: "Header", time_s: "f64", robot_count: "u32", robots: "[RobotState; 4]", object: "ObjectState", max_joint_limit_violation_rad: "f64", max_stress_position_m: "f64", max_stress_angle_rad: "f64", phase: "MissionPhase (last followed)"]);
+    layout!(s, PlantState, "PlantState", [header: "Header", time_s: "f64", robot_count: "u32", robots: "[RobotState; 4]", object: "ObjectState", max_joint_limit_violation_rad: "f64", max_stress_position_m: "f64", max_stress_angle_rad: "f64", phase: "MissionPhase (last followed)", lateness_us: "f64 (real time)", command_latency_us: "[f64; 4] (real time; 0: held)"]);
     layout!(s, Command, "Command", [header: "Header", robot: "u32", qdot: "[f64; 7]", vehicle: "[f64; 6] [v; w] body"]);
     layout!(s, CoopRequest, "CoopRequest", [header: "Header", robot: "u32", xdot_nc: "[f64; 6] [w; v]", xref: "[f64; 6]", h: "[[f64; 6]; 6] rows", object_position: "[f64; 3]", object_orientation: "[f64; 4] xyzw"]);
     layout!(s, CoopVelocity, "CoopVelocity", [header: "Header", xtilde: "[[f64; 6]; 4] per robot", weights: "[f64; 4]", xhat: "[f64; 6]", valid: "u8"]);
