@@ -94,7 +94,8 @@ fn read_segment(path: &Path) -> Vec<(String, Value)> {
 fn killed_controller_coordinator_and_logger_come_back_and_the_mission_completes() {
     let _rt = realtime_slot();
     let dir = run_dir("kills");
-    let child = launch(
+    // Exit 0 and nothing left in /dev/shm: checked by `launched`.
+    let s = launched(
         "cooperative",
         &dir,
         &[
@@ -107,17 +108,7 @@ fn killed_controller_coordinator_and_logger_come_back_and_the_mission_completes(
             "--inject",
             "kill:logger@9.0",
         ],
-    )
-    .spawn()
-    .unwrap();
-    let pid = child.id();
-    let out = child.wait_with_output().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
     );
-    let s = summary(&dir);
     assert_eq!(s["completed"], true);
     let faults = s["faults"].as_array().unwrap();
     assert_eq!(faults.len(), 3);
@@ -173,7 +164,6 @@ fn killed_controller_coordinator_and_logger_come_back_and_the_mission_completes(
             .unwrap()
             .is_some()
     );
-    assert!(shm_of(pid).is_empty());
 }
 
 #[test]

@@ -16,7 +16,7 @@ pub mod process;
 
 pub use iceoryx2::prelude::ZeroCopySend;
 use schemars::JsonSchema;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Robots a mission may have.
 pub const MAX_ROBOTS: usize = 4;
@@ -29,8 +29,11 @@ pub const MAX_ACTIONS: usize = 16;
 
 /// Sent with every payload: which tick it belongs to and who sent it.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend, Serialize, JsonSchema)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize, JsonSchema,
+)]
 #[type_name("tandem.Header.v1")]
+#[serde(default)]
 pub struct Header {
     /// Control tick the payload belongs to.
     pub tick: u64,
@@ -44,8 +47,11 @@ pub struct Header {
 
 /// State of one robot, as measured by the plant.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, JsonSchema,
+)]
 #[type_name("tandem.RobotState.v1")]
+#[serde(default)]
 pub struct RobotState {
     /// Joint positions (rad).
     pub q: [f64; ARM_JOINTS],
@@ -67,8 +73,11 @@ pub struct RobotState {
 
 /// The carried object.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, JsonSchema,
+)]
 #[type_name("tandem.ObjectState.v2")]
+#[serde(default)]
 pub struct ObjectState {
     /// 1 once grasped.
     pub attached: u8,
@@ -89,8 +98,11 @@ pub struct ObjectState {
 
 /// Everything the plant measures, once per tick.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, JsonSchema,
+)]
 #[type_name("tandem.PlantState.v2")]
+#[serde(default)]
 pub struct PlantState {
     pub header: Header,
     /// Simulated time (s) = tick * dt.
@@ -120,8 +132,11 @@ pub struct PlantState {
 
 /// Velocity command for one robot, valid for one tick.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, JsonSchema,
+)]
 #[type_name("tandem.Command.v1")]
+#[serde(default)]
 pub struct Command {
     pub header: Header,
     /// Index of the robot in the mission.
@@ -136,8 +151,11 @@ pub struct Command {
 
 /// An arm's wish in a cooperative phase, after its first task-priority pass.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, JsonSchema,
+)]
 #[type_name("tandem.CoopRequest.v1")]
+#[serde(default)]
 pub struct CoopRequest {
     pub header: Header,
     pub robot: u32,
@@ -156,8 +174,11 @@ pub struct CoopRequest {
 
 /// The coordinator's answer: one feasible object twist per robot.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, JsonSchema,
+)]
 #[type_name("tandem.CoopVelocity.v1")]
+#[serde(default)]
 pub struct CoopVelocity {
     pub header: Header,
     /// Feasible cooperative object twist per robot index.
@@ -174,8 +195,9 @@ pub struct CoopVelocity {
 
 /// The mission phase: which action runs, which ran before, and since when.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ZeroCopySend, Serialize, JsonSchema)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize, JsonSchema)]
 #[type_name("tandem.MissionPhase.v1")]
+#[serde(default)]
 pub struct MissionPhase {
     pub header: Header,
     /// Index of the current action.
@@ -196,8 +218,11 @@ pub struct MissionPhase {
 
 /// One task as a controller saw it this tick.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, JsonSchema,
+)]
 #[type_name("tandem.TaskStatus.v1")]
+#[serde(default)]
 pub struct TaskStatus {
     /// Index in the mission's unified task list.
     pub task: u32,
@@ -222,8 +247,11 @@ pub struct TaskStatus {
 
 /// What a controller did this tick.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, JsonSchema,
+)]
 #[type_name("tandem.ControllerStatus.v1")]
+#[serde(default)]
 pub struct ControllerStatus {
     pub header: Header,
     /// Index of the controller in the mission.
@@ -356,8 +384,11 @@ fn as_text<S: serde::Serializer, const N: usize>(bytes: &[u8; N], s: S) -> Resul
 
 /// Timing of a real-time run, measured by the plant (published when it stops).
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, JsonSchema,
+)]
 #[type_name("tandem.PlantTiming.v1")]
+#[serde(default)]
 pub struct PlantTiming {
     pub header: Header,
     /// Ticks measured.
