@@ -26,7 +26,7 @@ fn tandem(args: &[&str], stdin: Option<&str>) -> Output {
 }
 
 fn reference(name: &str) -> Value {
-    let path = format!("{}/../shared/reference/{name}", env!("CARGO_MANIFEST_DIR"));
+    let path = format!("{}/tests/data/reference/{name}", env!("CARGO_MANIFEST_DIR"));
     serde_json::from_str(&std::fs::read_to_string(&path).expect(&path)).unwrap()
 }
 

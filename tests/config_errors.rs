@@ -202,3 +202,88 @@ fn a_negative_restart_window() {
         "expected a finite number > 0, found -1",
     );
 }
+
+#[test]
+fn a_start_pose_outside_the_joint_limits_starts_nothing() {
+    // The issue's own example: joint 4 of a Panda may not be 0 (its range ends at -0.0698).
+    let config = format!("{}/configs/cooperative.toml", env!("CARGO_MANIFEST_DIR"));
+    let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .args(["sim", &config, "--set", "robots.left.q0=[0,0,0,0,0,0,9]"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    let text = std::fs::read_to_string(&config).unwrap();
+    let line = line_of(&text, "q0 = ");
+    let want = format!(
+        "{config}:{line}:13: robots.left.q0: joint 4 is 0 rad, outside its limits [-3.0718, -0.0698]"
+    );
+    assert!(err.contains(&want), "expected `{want}` in:\n{err}");
+    // Nothing ran: no progress, no summary line.
+    assert!(
+        !err.contains("NOT completed") && out.stdout.is_empty(),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_start_joint_past_its_upper_limit_names_that_joint() {
+    let text = replace_once(&base(), "1.53975, 0.753872]", "1.53975, 3.0]");
+    check(
+        "q0_upper",
+        &text,
+        "1.53975, 3.0]",
+        text.lines()
+            .find(|l| l.contains("1.53975, 3.0]"))
+            .unwrap()
+            .find("3.0]")
+            .unwrap()
+            + 1,
+        "robots.left.q0",
+        "joint 7 is 3 rad, outside its limits [-2.8973, 2.8973]",
+    );
+}
+
+#[test]
+fn a_vehicle_pitched_to_the_singularity() {
+    let config = format!("{}/configs/uvms_nodule.toml", env!("CARGO_MANIFEST_DIR"));
+    let text = replace_once(
+        &std::fs::read_to_string(config).unwrap(),
+        "vehicle0 = [8.5, 38.5, -36.0, 0.0, -0.06, 0.5]",
+        "vehicle0 = [8.5, 38.5, -36.0, 0.0, -1.6, 0.5]",
+    );
+    check(
+        "vehicle_pitch",
+        &text,
+        "vehicle0 = ",
+        12,
+        "robots.robust.vehicle0",
+        "pitch (element 4) is -1.6 rad: expected |pitch| < pi/2",
+    );
+}
+
+#[test]
+fn a_bell_band_of_zero() {
+    let config = format!("{}/configs/uvms_nodule.toml", env!("CARGO_MANIFEST_DIR"));
+    let text = replace_once(
+        &std::fs::read_to_string(config).unwrap(),
+        "band = 0.02\n",
+        "band = 0.0\n",
+    );
+    let line = text.lines().position(|l| l == "band = 0.0").unwrap();
+    let task = text
+        .lines()
+        .take(line)
+        .filter(|l| l.starts_with("name = "))
+        .last()
+        .unwrap();
+    let name = task.trim_start_matches("name = ").trim_matches('"');
+    check(
+        "band_zero",
+        &text,
+        "band = 0.0",
+        8,
+        &format!("tasks.{name}.band"),
+        "expected a finite number > 0, found 0",
+    );
+}

@@ -137,7 +137,8 @@ pub struct RawRobot {
     #[serde(default)]
     pub tool: Option<Spanned<RawPose>>,
     #[serde(default)]
-    pub q0: Option<Spanned<[f64; 7]>>,
+    /// Each joint spanned, so a joint outside its limits is pointed at.
+    pub q0: Option<Spanned<[Spanned<f64>; 7]>>,
     #[serde(default)]
     pub vehicle0: Option<Spanned<[f64; 6]>>,
 }

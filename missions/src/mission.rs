@@ -115,7 +115,7 @@ pub struct Coordination {
     pub constraint_scale: f64,
 }
 
-/// How the stack reacts to faults (`[faults]`): every limit of DESIGN.md section 3.
+/// How the stack reacts to faults (`[faults]`): every limit of docs/MATH.md, section Faults.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FaultLimits {
     /// A command (at the plant) or a state (at a controller) older than this many ticks is
@@ -292,6 +292,51 @@ fn finite<const K: usize>(
             format!("expected finite numbers, element {i} is {}", x[i]),
         )),
     }
+}
+
+/// A start pose: every joint finite and inside the model's limits.
+fn start_pose(
+    src: Source,
+    q: &Spanned<[Spanned<f64>; 7]>,
+    model: &RobotModel,
+    key: &str,
+) -> Result<[f64; 7], ConfigError> {
+    let (lo, hi) = model.joint_limits();
+    let mut out = [0.0; 7];
+    for (j, v) in q.get_ref().iter().enumerate() {
+        let x = *v.get_ref();
+        if !(x.is_finite() && lo[j] <= x && x <= hi[j]) {
+            return Err(src.error(
+                v.span(),
+                key,
+                format!(
+                    "joint {} is {x} rad, outside its limits [{}, {}]",
+                    j + 1,
+                    lo[j],
+                    hi[j]
+                ),
+            ));
+        }
+        out[j] = x;
+    }
+    Ok(out)
+}
+
+/// A vehicle start pose: finite, and pitch away from the singularity of the ZYX rate map.
+fn vehicle_start(src: Source, v: &Spanned<[f64; 6]>, key: &str) -> Result<[f64; 6], ConfigError> {
+    let eta = finite(src, v, key)?;
+    let limit = std::f64::consts::FRAC_PI_2;
+    if eta[4].abs() >= limit {
+        return Err(src.error(
+            v.span(),
+            key,
+            format!(
+                "pitch (element 4) is {} rad: expected |pitch| < pi/2 (the attitude is singular there)",
+                eta[4]
+            ),
+        ));
+    }
+    Ok(eta)
 }
 
 fn finite_or(
@@ -472,10 +517,6 @@ fn compile(raw: RawConfig, src: Source) -> Result<Mission, ConfigError> {
             Some(b) => pose(src, b.get_ref(), &format!("{key}.base"))?,
             None => Isometry3::identity(),
         };
-        let q0 =
-            r.q0.as_ref()
-                .map(|q| finite(src, q, &format!("{key}.q0")))
-                .transpose()?;
         let (model, q0, vehicle0) = match r.model.get_ref() {
             ModelName::Panda => {
                 if let Some(v) = &r.vehicle0 {
@@ -489,7 +530,7 @@ fn compile(raw: RawConfig, src: Source) -> Result<Mission, ConfigError> {
                 if let Some(t) = &r.tool {
                     panda = panda.with_tool(pose(src, t.get_ref(), &format!("{key}.tool"))?);
                 }
-                (RobotModel::Panda(panda), q0.unwrap_or(PANDA_START_Q), None)
+                (RobotModel::Panda(panda), PANDA_START_Q, None)
             }
             ModelName::Uvms => {
                 if let Some(t) = r.tool.as_ref().or(r.base.as_ref()) {
@@ -500,7 +541,7 @@ fn compile(raw: RawConfig, src: Source) -> Result<Mission, ConfigError> {
                     ));
                 }
                 let vehicle = match &r.vehicle0 {
-                    Some(v) => finite(src, v, &format!("{key}.vehicle0"))?,
+                    Some(v) => vehicle_start(src, v, &format!("{key}.vehicle0"))?,
                     None => {
                         return Err(src.error(
                             span,
@@ -511,12 +552,16 @@ fn compile(raw: RawConfig, src: Source) -> Result<Mission, ConfigError> {
                 };
                 (
                     RobotModel::Uvms(Uvms::default()),
-                    q0.unwrap_or(ROBUST_START_Q),
+                    ROBUST_START_Q,
                     Some(VehiclePose::from_eta(vehicle)),
                 )
             }
         };
         let _ = i;
+        let q0 = match &r.q0 {
+            Some(q) => start_pose(src, q, &model, &format!("{key}.q0"))?,
+            None => q0,
+        };
         robots.push(Robot {
             name,
             model,
@@ -808,6 +853,11 @@ fn compile_task(
     let f = |v: &Option<Spanned<f64>>, field: &str, default: f64| {
         finite_or(src, v, &format!("{key}.{field}"), default)
     };
+    // Widths and tolerances: a bell over an empty or negative band has no meaning.
+    let p = |v: &Option<Spanned<f64>>, field: &str, default: f64| match v {
+        Some(x) => finite_positive(src, x, &format!("{key}.{field}")),
+        None => Ok(default),
+    };
     let need = |v: &Option<Spanned<f64>>, field: &str| -> Result<f64, ConfigError> {
         match v {
             Some(_) => f(v, field, 0.0),
@@ -828,8 +878,8 @@ fn compile_task(
         None => f64::INFINITY,
     };
     let tolerance = Tolerance {
-        position: f(&t.position_tolerance, "position_tolerance", 0.01)?,
-        angle: f(&t.angle_tolerance, "angle_tolerance", 0.1)?,
+        position: p(&t.position_tolerance, "position_tolerance", 0.01)?,
+        angle: p(&t.angle_tolerance, "angle_tolerance", 0.1)?,
     };
     let goal = || -> Result<Isometry3<f64>, ConfigError> {
         let Some(g) = &t.goal else {
@@ -877,7 +927,7 @@ fn compile_task(
     use TaskKind::*;
     let kind_spec = match kind {
         JointLimits => Kind::JointLimits {
-            buffer: f(&t.buffer, "buffer", 0.17)?,
+            buffer: p(&t.buffer, "buffer", 0.17)?,
             gain,
             saturation,
         },
@@ -916,7 +966,7 @@ fn compile_task(
         }
         MinAltitude | VehicleMinAltitude => {
             let min = need(&t.min, "min")?;
-            let band = f(&t.band, "band", 0.05)?;
+            let band = p(&t.band, "band", 0.05)?;
             Kind::MinAltitude {
                 vehicle: kind == VehicleMinAltitude,
                 min,
@@ -970,7 +1020,7 @@ fn compile_task(
         DistanceToNodule => Kind::DistanceToNodule {
             point: nodule()?,
             target: need(&t.target, "target")?,
-            band: f(&t.band, "band", 0.1)?,
+            band: p(&t.band, "band", 0.1)?,
             gain,
             saturation,
         },
@@ -983,7 +1033,7 @@ fn compile_task(
         VehicleNullVelocity => Kind::VehicleNullVelocity,
         Manipulability => Kind::Manipulability {
             min: need(&t.min, "min")?,
-            band: f(&t.band, "band", 0.02)?,
+            band: p(&t.band, "band", 0.02)?,
             gain,
         },
         RigidGrasp => {

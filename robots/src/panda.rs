@@ -115,7 +115,7 @@ pub struct Panda {
 
 impl Default for Panda {
     /// Base at the world origin, Franka Hand TCP tool (0.1034 m along flange z, rotated
-    /// -pi/4 about z), limits of the DESIGN table.
+    /// -pi/4 about z), limits of docs/MATH.md, section Robots.
     fn default() -> Self {
         Self {
             base: Isometry3::identity(),

@@ -2,7 +2,7 @@
 //!
 //! Everything is in the arm base frame. At `q = 0` the end-effector frame is the base
 //! frame translated by [`ROBUST_HOME_POSITION`]; joint `i` rotates about a fixed base axis
-//! (`z` or `y` at `q = 0`) through a point of the DESIGN table. The end-effector is the
+//! (`z` or `y` at `q = 0`) through a point of the table in docs/MATH.md. The end-effector is the
 //! tool. Jacobians: rows `[w; v]` in base axes, columns the 7 joint rates.
 
 use nalgebra::{Isometry3, Matrix3, SVector, Vector3};
@@ -55,7 +55,7 @@ pub struct RobustArm {
 }
 
 impl Default for RobustArm {
-    /// Limits of the DESIGN table.
+    /// Limits of docs/MATH.md, section Robots.
     fn default() -> Self {
         Self {
             q_min: SVector::from(ROBUST_Q_MIN),

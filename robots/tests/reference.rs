@@ -1,4 +1,4 @@
-//! Forward kinematics and Jacobians against the independent samples in shared/reference.
+//! Forward kinematics and Jacobians against the independent samples in tests/data/reference.
 
 use nalgebra::{Isometry3, Matrix3, SVector, Vector3};
 use serde::Deserialize;
@@ -8,11 +8,11 @@ use tandem_robots::Jacobian;
 
 const PANDA_FK: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
-    "/../../shared/reference/panda_fk.json"
+    "/../tests/data/reference/panda_fk.json"
 );
 const ROBUST_FK: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
-    "/../../shared/reference/robust_arm_fk.json"
+    "/../tests/data/reference/robust_arm_fk.json"
 );
 
 /// The references are printed with 12 decimals: the rounding alone is <= 5e-13.

@@ -96,7 +96,7 @@ fn constant_body_rate_matches_exact_rotation_to_first_order() {
             ep_fine < ep_coarse / 5.0 || ep_fine < 1e-9,
             "not first order"
         );
-        // One step is exactly the DESIGN formula.
+        // One step is exactly the formula of docs/MATH.md.
         let one = integrate_vehicle(&start, &v, &w, 0.01);
         let expect_p = start.position + rpy_rotation(&start.rpy) * v * 0.01;
         let expect_rpy = start.rpy + rpy_rates(&start.rpy, &w) * 0.01;

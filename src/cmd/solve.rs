@@ -12,7 +12,7 @@ use super::{read_input, InputError};
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Stack file in the format of a case of shared/reference/icat_stacks.json, or - for stdin.
+    /// Stack file in the format of a case of tests/data/reference/icat_stacks.json, or - for stdin.
     pub file: String,
     /// Per level: whether it acted, effective rank, residual, and control space denied to lower levels.
     #[arg(long)]

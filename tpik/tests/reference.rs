@@ -38,7 +38,7 @@ type RefCase = (usize, Vec<Level>, DVector<f64>);
 fn load() -> (SolverParams, Vec<RefCase>) {
     let path = concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/reference/icat_stacks.json"
+        "/../tests/data/reference/icat_stacks.json"
     );
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{path}: {e}"));
     let file: File = serde_json::from_str(&text).expect("reference JSON");
