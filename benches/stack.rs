@@ -6,8 +6,8 @@
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use tandem_messages::bus::{now_ns, Bus, Run, PLANT_STATE};
-use tandem_messages::PlantState;
+use tandem_bus::{now_ns, Bus, Run, PLANT_STATE};
+use tandem_messages::{PlantState, Role};
 
 fn tandem(args: &[&str]) -> std::process::Output {
     let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
@@ -101,7 +101,7 @@ fn one_hop(samples: usize) {
         let ready = std::sync::Arc::new(std::sync::Barrier::new(2));
         let (r2, run2) = (ready.clone(), run.clone());
         let receiver = std::thread::spawn(move || {
-            let bus = Bus::join(&run2, "receiver").unwrap();
+            let bus = Bus::join(&run2, &Role::observer("receiver")).unwrap();
             let inbox = bus.inbox(&PLANT_STATE).unwrap();
             let wake = bus.wake().unwrap();
             r2.wait();
@@ -118,8 +118,10 @@ fn one_hop(samples: usize) {
             }
             tx.send(lat).unwrap();
         });
-        let bus = Bus::join(&run, "sender").unwrap();
-        let mut out = bus.outbox(&PLANT_STATE, &["receiver".to_string()]).unwrap();
+        let bus = Bus::join(&run, &Role::observer("sender")).unwrap();
+        let mut out = bus
+            .outbox(&PLANT_STATE, &[Role::observer("receiver")])
+            .unwrap();
         ready.wait();
         std::thread::sleep(Duration::from_millis(50));
         for _ in 0..samples {

@@ -393,19 +393,20 @@ fn sigterm_while_a_child_is_down_is_still_an_orderly_stop() {
 #[test]
 fn a_nan_command_is_never_integrated() {
     // The plant alone, with this test as its only (bad) controller: deterministic.
-    use tandem_messages::bus::{Bus, Run, COMMAND, EVENTS, PLANT_STATE};
+    use tandem_bus::{Bus, Run, COMMAND, EVENTS, PLANT_STATE};
+    use tandem_messages::Role;
     let prefix = Run::fresh_prefix();
     let run = Run::new(
         prefix.clone(),
         std::env::temp_dir().join("tandem").join(&prefix),
     );
-    let bus = Bus::join(&run, "test").unwrap();
+    let bus = Bus::join(&run, &Role::observer("test")).unwrap();
     let services = bus
-        .create_all(&["plant".to_string(), "controller.central".to_string()])
+        .create_all(&[Role::Plant, Role::controller("central")])
         .unwrap();
     let states = bus.inbox(&PLANT_STATE).unwrap();
     let events = bus.inbox(&EVENTS).unwrap();
-    let mut commands = bus.outbox(&COMMAND, &["plant".to_string()]).unwrap();
+    let mut commands = bus.outbox(&COMMAND, &[Role::Plant]).unwrap();
     let mut plant = Command::new(env!("CARGO_BIN_EXE_tandem"))
         .args([
             "plant",

@@ -7,15 +7,17 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use tandem_messages::bus::{
-    Bus, COMMAND, COOP_REQUEST, COOP_VELOCITY, EVENTS, PHASE, PLANT_STATE, STATUS,
+use tandem_bus::{
+    Bus, TopicId, COMMAND, COOP_REQUEST, COOP_VELOCITY, EVENTS, PHASE, PLANT_STATE, STATUS,
 };
-use tandem_messages::process::{stop_flag, stopping, Heartbeat, Mode, RunArgs};
+use tandem_messages::Role;
 use tandem_messages::{
     Command, CoopRequest, CoopVelocity, EventKind, MissionPhase, PlantState, ProcessEvent,
 };
 use tandem_missions::phase::Sequencer;
 use tandem_missions::{Mission, Outcome};
+use tandem_runtime::rt::{stop_flag, stopping};
+use tandem_runtime::{Heartbeat, Mode, RunArgs, Topology};
 
 use crate::AnyController;
 
@@ -49,27 +51,28 @@ pub fn run(args: Args) -> Result<ExitCode> {
                 .join(", ")
         );
     };
-    let name = format!("controller.{}", spec.name);
-    let processes = mission.processes();
-    let owns_phase = !processes.coordinator;
+    let role = Role::controller(spec.name.clone());
+    let name = role.to_string();
+    let topology = Topology::of(&mission);
+    let owns_phase = topology.phase_owner() == role;
     let bus =
-        Bus::join(&args.run.run(), &name).with_context(|| format!("{name}: joining the run"))?;
+        Bus::join(&args.run.run(), &role).with_context(|| format!("{name}: joining the run"))?;
     let states = bus.inbox(&PLANT_STATE)?;
     let phases = bus.inbox(&PHASE)?;
     let coop_in = bus.inbox(&COOP_VELOCITY)?;
     let wake = bus.wake()?;
-    let mut command_out = bus.outbox(&COMMAND, &["plant".to_string()])?;
-    let mut request_out = bus.outbox(&COOP_REQUEST, &processes.request_consumers())?;
-    let mut status_out = bus.outbox(&STATUS, &processes.status_consumers())?;
+    let mut command_out = bus.outbox(&COMMAND, &topology.wakes(TopicId::Command))?;
+    let mut request_out = bus.outbox(&COOP_REQUEST, &topology.wakes(TopicId::Request))?;
+    let mut status_out = bus.outbox(&STATUS, &topology.wakes(TopicId::Status))?;
     let mut phase_out = if owns_phase {
-        Some(bus.outbox(&PHASE, &processes.phase_consumers())?)
+        Some(bus.outbox(&PHASE, &topology.wakes(TopicId::Phase))?)
     } else {
         None
     };
     let mut events = bus.outbox(&EVENTS, &[])?;
     let stop = stop_flag()?;
-    if args.run.mode == tandem_messages::process::Mode::Realtime {
-        for w in tandem_messages::process::realtime_setup(70) {
+    if args.run.mode == Mode::Realtime {
+        for w in tandem_runtime::rt::realtime_setup(70) {
             eprintln!("warning: {w}");
         }
     }
@@ -77,9 +80,9 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let mut controller = AnyController::new(&mission, &spec).map_err(anyhow::Error::msg)?;
     // A run in progress (this is a restart): start from the plant's latest state, and as
     // phase owner resume from the phase in it.
-    let running = tandem_messages::process::running_state(&states, &wake)?;
+    let running = tandem_runtime::running_state(&states, &wake)?;
     let mut sequencer = owns_phase.then(|| match &running {
-        Some(s) => Sequencer::resume(&mission, tandem_messages::process::resume_phase_of(s)),
+        Some(s) => Sequencer::resume(&mission, tandem_runtime::resume_phase_of(s)),
         None => Sequencer::new(&mission),
     });
     if let (Some(seq), Some(out)) = (&sequencer, &mut phase_out) {
@@ -102,7 +105,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let mut recent_phases = [None::<MissionPhase>; RECENT];
     let mut done_tick: Option<u64> = None;
     let mut coop_reported = false;
-    let mut heartbeat = Heartbeat::new(&name);
+    let mut heartbeat = Heartbeat::new(&role);
     events.send(ProcessEvent::new(EventKind::Ready, &name, "ready"))?;
 
     let mut last_refresh = Instant::now();
@@ -178,7 +181,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         // Real time: until the phase owner's phase arrives (a restart), the one the plant
         // follows.
         if phase.is_none() && realtime {
-            phase = state.map(|s| tandem_messages::process::resume_phase_of(&s));
+            phase = state.map(|s| tandem_runtime::resume_phase_of(&s));
         }
         let (Some(s), Some(mut ph)) = (state, phase) else {
             continue;
@@ -244,13 +247,13 @@ pub fn run(args: Args) -> Result<ExitCode> {
 /// The coordinator's answer for tick `k`. Lockstep waits as long as it takes; real time
 /// gives up after `limit` and returns an invalid answer (hold the object still).
 fn wait_coop(
-    coop_in: &tandem_messages::bus::Inbox<CoopVelocity>,
-    wake: &tandem_messages::bus::Wake,
+    coop_in: &tandem_bus::Inbox<CoopVelocity>,
+    wake: &tandem_bus::Wake,
     k: u64,
     realtime: bool,
     limit: Duration,
     stop: &std::sync::atomic::AtomicBool,
-    idle: &mut dyn FnMut() -> Result<(), tandem_messages::bus::BusError>,
+    idle: &mut dyn FnMut() -> Result<(), tandem_bus::BusError>,
 ) -> Result<CoopVelocity> {
     let started = Instant::now();
     loop {

@@ -5,13 +5,12 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
-use tandem_messages::bus::{Bus, COOP_REQUEST, COOP_VELOCITY, EVENTS, PHASE, PLANT_STATE, STATUS};
-use tandem_messages::process::{
-    resume_phase_of, running_state, stop_flag, stopping, Heartbeat, RunArgs,
-};
-use tandem_messages::{ControllerStatus, CoopRequest, EventKind, ProcessEvent, MAX_ROBOTS};
+use tandem_bus::{Bus, TopicId, COOP_REQUEST, COOP_VELOCITY, EVENTS, PHASE, PLANT_STATE, STATUS};
+use tandem_messages::{ControllerStatus, CoopRequest, EventKind, ProcessEvent, Role, MAX_ROBOTS};
 use tandem_missions::phase::Sequencer;
 use tandem_missions::{Mission, Outcome};
+use tandem_runtime::rt::{stop_flag, stopping};
+use tandem_runtime::{resume_phase_of, running_state, Heartbeat, Mode, RunArgs, Topology};
 
 use crate::Coordinator;
 
@@ -24,17 +23,18 @@ pub struct Args {
 
 pub fn run(args: Args) -> Result<ExitCode> {
     let mission = Mission::load(&args.run.config, &args.run.overrides)?;
-    let processes = mission.processes();
-    let bus = Bus::join(&args.run.run(), "coordinator").context("coordinator: joining the run")?;
+    let topology = Topology::of(&mission);
+    let bus =
+        Bus::join(&args.run.run(), &Role::Coordinator).context("coordinator: joining the run")?;
     let requests_in = bus.inbox(&COOP_REQUEST)?;
     let statuses_in = bus.inbox(&STATUS)?;
     let wake = bus.wake()?;
-    let mut coop_out = bus.outbox(&COOP_VELOCITY, &processes.controllers)?;
-    let mut phase_out = bus.outbox(&PHASE, &processes.phase_consumers())?;
+    let mut coop_out = bus.outbox(&COOP_VELOCITY, &topology.wakes(TopicId::Velocity))?;
+    let mut phase_out = bus.outbox(&PHASE, &topology.wakes(TopicId::Phase))?;
     let mut events = bus.outbox(&EVENTS, &[])?;
     let stop = stop_flag()?;
-    if args.run.mode == tandem_messages::process::Mode::Realtime {
-        for w in tandem_messages::process::realtime_setup(70) {
+    if args.run.mode == Mode::Realtime {
+        for w in tandem_runtime::rt::realtime_setup(70) {
             eprintln!("warning: {w}");
         }
     }
@@ -50,7 +50,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     phase_out.send(*sequencer.phase())?;
     events.send(ProcessEvent::new(EventKind::Ready, "coordinator", "ready"))?;
 
-    let realtime = args.run.mode == tandem_messages::process::Mode::Realtime;
+    let realtime = args.run.mode == Mode::Realtime;
     // Requests and statuses by tick, in small rings (no allocation per tick).
     const RING: usize = 8;
     let mut requests = [Slot::<CoopRequest>::default(); RING];
@@ -60,7 +60,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let mut answered: Option<u64> = None;
     let mut sequenced: Option<u64> = None;
     let mut last_refresh = std::time::Instant::now();
-    let mut heartbeat = Heartbeat::new("coordinator");
+    let mut heartbeat = Heartbeat::new(&Role::Coordinator);
     while !stopping(&stop) {
         heartbeat.beat(&mut events)?;
         // Idle, or every 50 ms anyway: late and restarted subscribers get the last phase.

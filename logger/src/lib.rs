@@ -6,15 +6,17 @@
 //! The logger process and `tandem sim --record` write the same channels through
 //! [`Recorder`]. Log time is the simulated time of the message's tick.
 
+mod node;
 pub mod process;
+
+pub use node::{Logger, LoggerError};
 
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, Result};
 use mcap::records::MessageHeader;
 use mcap::{Compression, WriteOptions, Writer};
 use nalgebra::{Isometry3, SVector};
@@ -95,6 +97,25 @@ struct Channel {
     seq: u32,
 }
 
+/// A recording that could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    #[error("{}", .path.display())]
+    File {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("writing the MCAP file")]
+    Mcap(#[from] mcap::McapError),
+    #[error("encoding a message as JSON")]
+    Json(#[from] serde_json::Error),
+    #[error(transparent)]
+    Config(#[from] tandem_missions::ConfigError),
+}
+
+type Result<T> = std::result::Result<T, RecordError>;
+
 /// Writes one run to an MCAP file.
 pub struct Recorder {
     writer: Writer<BufWriter<File>>,
@@ -127,7 +148,10 @@ fn transform(ns: u64, parent: &str, child: &str, pose: &Isometry3<f64>) -> serde
 impl Recorder {
     /// Creates `path` with every channel of `mission`'s run.
     pub fn create(path: &Path, mission: &Mission) -> Result<Self> {
-        let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
+        let file = File::create(path).map_err(|source| RecordError::File {
+            path: path.to_path_buf(),
+            source,
+        })?;
         let writer = WriteOptions::new()
             .compression(Some(Compression::Zstd))
             .compression_threads(0) // small chunks: one thread is faster
@@ -178,11 +202,12 @@ impl Recorder {
     /// [`MISSION_METADATA`], so that a recording can be read back (`tandem plot`) without
     /// its config file.
     pub fn config(&mut self, file: &Path, overrides: &[String]) -> Result<()> {
-        let text =
-            std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display()))?;
+        let text = std::fs::read_to_string(file).map_err(|source| RecordError::File {
+            path: file.to_path_buf(),
+            source,
+        })?;
         let file = file.display().to_string();
-        let text = tandem_missions::apply_overrides(&text, &file, overrides)
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        let text = tandem_missions::apply_overrides(&text, &file, overrides)?;
         let metadata = BTreeMap::from([
             ("file".to_string(), file),
             ("text".to_string(), text),

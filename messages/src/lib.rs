@@ -8,13 +8,16 @@
 //! Conventions: twists `[w; v]`; poses as position (m) plus unit quaternion `[x, y, z, w]`;
 //! vehicle pose `eta = [x, y, z, roll, pitch, yaw]`.
 //!
-//! [`bus`] opens the iceoryx2 services (one place, one set of limits); `docs/ABI.md` lists
-//! every service, type name and layout for third-party clients.
+//! No transport here: the iceoryx2 services are opened by `tandem-bus`; only iceoryx2's
+//! marker trait for shareable types (and its derive) is needed. `docs/ABI.md` lists every
+//! service, type name and layout for third-party clients.
 
-pub mod bus;
-pub mod process;
+pub mod protocol;
+mod role;
 
-pub use iceoryx2::prelude::ZeroCopySend;
+pub use iceoryx2_bb_derive_macros::ZeroCopySend;
+pub use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+pub use role::{ParseRoleError, Role};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
@@ -304,6 +307,31 @@ pub enum EventKind {
     Heartbeat = 9,
 }
 
+/// A number that is no [`EventKind`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{0} is not an event kind")]
+pub struct UnknownEventKind(pub u32);
+
+impl TryFrom<u32> for EventKind {
+    type Error = UnknownEventKind;
+
+    fn try_from(v: u32) -> Result<Self, Self::Error> {
+        use EventKind::*;
+        Ok(match v {
+            1 => Ready,
+            2 => Started,
+            3 => Exited,
+            4 => Restarted,
+            5 => GaveUp,
+            6 => Fault,
+            7 => Shutdown,
+            8 => Info,
+            9 => Heartbeat,
+            n => return Err(UnknownEventKind(n)),
+        })
+    }
+}
+
 /// Text of a [`ProcessEvent`] (UTF-8, zero-padded).
 pub const EVENT_TEXT: usize = 160;
 
@@ -352,6 +380,21 @@ impl ProcessEvent {
         let mut e = Self::new(EventKind::Fault, process, text);
         e.header.tick = tick;
         e
+    }
+
+    /// The kind, if the number is one.
+    pub fn kind(&self) -> Result<EventKind, UnknownEventKind> {
+        EventKind::try_from(self.kind)
+    }
+
+    /// Whether this is an event of `kind`.
+    pub fn is(&self, kind: EventKind) -> bool {
+        self.kind == kind as u32
+    }
+
+    /// The sender, if its name is a role.
+    pub fn role(&self) -> Result<Role, ParseRoleError> {
+        self.process_name().parse()
     }
 
     /// The process name.

@@ -17,7 +17,7 @@ pub mod view;
 pub use error::ConfigError;
 pub use mission::{
     Action, Condition, Control, ControllerSpec, Coordination, FaultLimits, Mission, ModelName,
-    ObjectSpec, Processes, Robot, RobotModel, TaskKind, World,
+    ObjectSpec, Robot, RobotModel, TaskKind, World,
 };
 pub use overrides::apply_overrides;
 pub use summary::Summary;

@@ -10,16 +10,19 @@ use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
-use tandem_messages::bus::{
-    now_ns, Bus, Inbox, Outbox, Wake, COMMAND, EVENTS, LOGGER_PROGRESS, LOGGER_WINDOW, PHASE,
+use tandem_bus::{
+    now_ns, Bus, Inbox, Outbox, TopicId, Wake, COMMAND, EVENTS, LOGGER_PROGRESS, PHASE,
     PLANT_STATE, RESTORE, TIMING,
 };
-use tandem_messages::process::{realtime_setup, stop_flag, stopping, Heartbeat, Mode, RunArgs};
+use tandem_messages::protocol::LOGGER_WINDOW;
+use tandem_messages::Role;
 use tandem_messages::{
     Command, EventKind, LoggerProgress, MissionPhase, PlantState, PlantTiming, ProcessEvent,
     MAX_ROBOTS,
 };
 use tandem_missions::Mission;
+use tandem_runtime::rt::{realtime_setup, stop_flag, stopping};
+use tandem_runtime::{Heartbeat, Mode, RunArgs, Topology};
 
 use crate::{Fault, FaultKind, Plant};
 
@@ -53,10 +56,10 @@ struct Ports {
 pub fn run(args: Args) -> Result<ExitCode> {
     let mission = Mission::load(&args.run.config, &args.run.overrides)?;
     let run = args.run.run();
-    let bus = Bus::join(&run, "plant").context("plant: joining the run")?;
-    let processes = mission.processes();
+    let bus = Bus::join(&run, &Role::Plant).context("plant: joining the run")?;
+    let topology = Topology::of(&mission);
     let mut ports = Ports {
-        state: bus.outbox(&PLANT_STATE, &processes.controllers)?,
+        state: bus.outbox(&PLANT_STATE, &topology.wakes(TopicId::State))?,
         events: bus.outbox(&EVENTS, &[])?,
         timing: bus.outbox(&TIMING, &[])?,
         commands: bus.inbox(&COMMAND)?,
@@ -67,7 +70,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
             None
         },
         wake: bus.wake()?,
-        heartbeat: Heartbeat::new("plant"),
+        heartbeat: Heartbeat::new(&Role::Plant),
     };
     let stop = stop_flag()?;
     if args.run.mode == Mode::Realtime {

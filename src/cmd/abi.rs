@@ -5,7 +5,7 @@ use std::mem::{align_of, offset_of, size_of};
 use std::process::ExitCode;
 
 use anyhow::Result;
-use tandem_messages::bus::{self, limits};
+use tandem_bus::{self as bus, limits};
 use tandem_messages::*;
 
 #[derive(clap::Args)]

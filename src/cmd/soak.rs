@@ -11,6 +11,7 @@ use anyhow::{bail, Context, Result};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use serde_json::{json, Value};
+use tandem_messages::Role;
 
 use super::sim::load;
 
@@ -27,7 +28,7 @@ pub struct Args {
     /// Timing mode of the launches. Lockstep runs must also equal the uninterrupted
     /// simulation; real-time runs show real hold latencies.
     #[arg(long, value_enum, default_value = "lockstep")]
-    pub mode: tandem_messages::process::Mode,
+    pub mode: tandem_runtime::Mode,
     /// Seed of the fault schedule (the same seed, the same schedule).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -73,15 +74,15 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let end_s = reference["sim_time_s"]
         .as_f64()
         .unwrap_or(mission.max_time_s);
-    let processes = {
-        let p = mission.processes();
-        let mut v = vec!["plant".to_string(), "logger".to_string()];
-        if p.coordinator {
-            v.push("coordinator".into());
-        }
-        v.extend(p.controllers);
-        v
-    };
+    // Fault targets, in the order the seeded schedule draws from (kept: same seed, same
+    // schedule as before).
+    let topology = tandem_runtime::Topology::of(&mission);
+    let mut processes = vec![Role::Plant, Role::Logger];
+    if topology.has_coordinator() {
+        processes.push(Role::Coordinator);
+    }
+    processes.extend(topology.controllers().cloned());
+    let processes: Vec<String> = processes.iter().map(ToString::to_string).collect();
 
     let mut rng = StdRng::seed_from_u64(args.seed);
     let mut faults: Vec<Value> = Vec::new();
@@ -102,7 +103,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
             .arg(&args.config)
             .arg("--run-dir")
             .arg(&dir);
-        if args.mode == tandem_messages::process::Mode::Realtime {
+        if args.mode == tandem_runtime::Mode::Realtime {
             cmd.args(["--mode", "realtime"]);
         }
         for i in &injections {
@@ -114,7 +115,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
             .stderr(Stdio::null())
             .status()?;
         let summary = read_json(&dir.join("summary.json")).ok();
-        let lockstep = args.mode == tandem_messages::process::Mode::Lockstep;
+        let lockstep = args.mode == tandem_runtime::Mode::Lockstep;
         let run = judge(
             &dir,
             lockstep.then_some(&reference),

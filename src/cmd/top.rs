@@ -11,15 +11,17 @@ use anyhow::{bail, Context, Result};
 use ratatui::layout::{Constraint, Layout};
 use ratatui::style::{Modifier, Style};
 use ratatui::widgets::{Block, Paragraph, Row, Table};
-use tandem_messages::bus::{
+use tandem_bus::{
     now_ns, Bus, Inbox, Run, COMMAND, EVENTS, LOGGER_PROGRESS, PHASE, PLANT_STATE, STATUS,
 };
-use tandem_messages::process::{stop_flag, stopping};
+use tandem_messages::Role;
 use tandem_messages::{
     Command, ControllerStatus, EventKind, LoggerProgress, MissionPhase, PlantState, ProcessEvent,
     MAX_ROBOTS,
 };
 use tandem_missions::Mission;
+use tandem_runtime::rt::{stop_flag, stopping};
+use tandem_runtime::Topology;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -69,7 +71,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     // A name of its own per viewer: several may watch one run.
     let bus = Bus::join(
         &Run::new(prefix, root),
-        &format!("top{}", std::process::id()),
+        &Role::observer(format!("top{}", std::process::id())),
     )
     .context("joining the run")?;
     let mut watch = Watch::new(&bus, mission)?;
@@ -178,15 +180,12 @@ struct Watch {
 
 impl Watch {
     fn new(bus: &Bus, mission: Mission) -> Result<Self> {
-        let p = mission.processes();
+        let topology = Topology::of(&mission);
         let mut processes = BTreeMap::new();
-        for name in std::iter::once("plant".to_string())
-            .chain(p.coordinator.then(|| "coordinator".to_string()))
-            .chain(p.controllers.iter().cloned())
-            .chain(std::iter::once("logger".to_string()))
-        {
-            processes.insert(name, ProcessView::default());
+        for role in topology.start_order(true) {
+            processes.insert(role.to_string(), ProcessView::default());
         }
+        let controllers: Vec<String> = topology.controllers().map(Role::to_string).collect();
         Ok(Self {
             states: bus.inbox(&PLANT_STATE)?,
             commands: bus.inbox(&COMMAND)?,
@@ -195,13 +194,9 @@ impl Watch {
             events: bus.inbox(&EVENTS)?,
             progress: bus.inbox(&LOGGER_PROGRESS)?,
             processes,
-            phase_owner: if p.coordinator {
-                "coordinator".into()
-            } else {
-                p.controllers[0].clone()
-            },
-            status: vec![None; p.controllers.len()],
-            controllers: p.controllers,
+            phase_owner: topology.phase_owner().to_string(),
+            status: vec![None; controllers.len()],
+            controllers,
             mission,
             state: None,
             phase: None,

@@ -16,16 +16,18 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use serde_json::json;
-use tandem_messages::bus::{
+use tandem_bus::{
     remove_stale_runs, Bus, Inbox, Run, EVENTS, LOGGER_PROGRESS, PHASE, PLANT_STATE, RESTORE,
     STATUS, TIMING,
 };
-use tandem_messages::process::{stop_flag, stopping, Mode};
+use tandem_messages::Role;
 use tandem_messages::{
     ControllerStatus, EventKind, LoggerProgress, MissionPhase, PlantState, PlantTiming,
     ProcessEvent,
 };
 use tandem_missions::{FaultLimits, Mission, Summary};
+use tandem_runtime::rt::{stop_flag, stopping};
+use tandem_runtime::{Mode, Topology};
 
 use child::Child;
 
@@ -234,7 +236,7 @@ fn supervise(
     run_dir: &Path,
 ) -> Result<ExitCode> {
     let stop = stop_flag()?;
-    let processes = mission.processes();
+    let topology = Topology::of(mission);
     // Where a third-party client finds the run (see docs/ABI.md and examples/).
     let run_info = json!({ "prefix": run.prefix, "root": run.root, "mission": mission.name, "config": config, "overrides": overrides });
     std::fs::write(
@@ -247,8 +249,8 @@ fn supervise(
         run.prefix,
         run.root.display()
     );
-    let bus = Bus::join(run, "supervisor")?;
-    let services = bus.create_all(&processes.woken())?;
+    let bus = Bus::join(run, &Role::Supervisor)?;
+    let services = bus.create_all(&topology.woken())?;
     let controller_names: Vec<String> = mission
         .controllers()
         .iter()
@@ -261,17 +263,13 @@ fn supervise(
         events: bus.inbox(&EVENTS)?,
         timings: bus.inbox(&TIMING)?,
         progress: bus.inbox(&LOGGER_PROGRESS)?,
-        phase_owner: if processes.coordinator {
-            "coordinator".into()
-        } else {
-            controller_names[0].clone()
-        },
+        phase_owner: topology.phase_owner().to_string(),
         controllers: controller_names,
     };
     // Exits, restarts and give-ups, for the recording and `tandem top`.
     let mut events_out = bus.outbox(&EVENTS, &[])?;
     // A dead plant's last state, for its restart (see `tandem plant --resume`).
-    let mut restore = bus.outbox(&RESTORE, &["plant".to_string()])?;
+    let mut restore = bus.outbox(&RESTORE, &[Role::Plant])?;
 
     let common: Vec<String> = {
         let mut v = vec![
@@ -305,7 +303,7 @@ fn supervise(
             ],
         ));
     }
-    if processes.coordinator {
+    if topology.has_coordinator() {
         plan.push(("coordinator".into(), vec!["coordinator".into()]));
     }
     for c in mission.controllers() {
@@ -671,7 +669,7 @@ impl Inboxes {
 
 /// Publishes a supervisor event about child `c` (its exit code, or its new pid).
 fn tell(
-    out: &mut tandem_messages::bus::Outbox<ProcessEvent>,
+    out: &mut tandem_bus::Outbox<ProcessEvent>,
     kind: EventKind,
     c: &Child,
     tick: u64,
@@ -732,7 +730,7 @@ fn track_injections(
                 }
                 // The tick counts from the plant's side: the first state stamped after
                 // the fault (the supervisor polls, its newest state may be old).
-                inj.done_at = Some((Instant::now(), tandem_messages::bus::now_ns()));
+                inj.done_at = Some((Instant::now(), tandem_bus::now_ns()));
                 let all: Vec<usize> = (0..state.robot_count as usize).collect();
                 let held_object = state.object.attached != 0;
                 inj.affected = match inj.target.as_str() {
@@ -838,7 +836,7 @@ fn status_text(mission: &Mission, latest: &Latest, started: Instant) -> String {
         .phase
         .map_or("-", |p| mission.actions[p.action as usize].name.as_str());
     let rate = s.header.tick as f64 / started.elapsed().as_secs_f64().max(1e-9);
-    let lag_us = (tandem_messages::bus::now_ns().saturating_sub(s.header.stamp_ns)) as f64 / 1e3;
+    let lag_us = (tandem_bus::now_ns().saturating_sub(s.header.stamp_ns)) as f64 / 1e3;
     format!(
         "t = {:7.2} s  action {:<14}  {:7.0} ticks/s  state age {:6.0} us  stress {:.3} mm",
         s.time_s,

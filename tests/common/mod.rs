@@ -44,7 +44,7 @@ pub fn summary(dir: &Path) -> Value {
 
 /// Files of runs started by `pid` still in /dev/shm.
 pub fn shm_of(pid: u32) -> Vec<String> {
-    tandem_messages::bus::shm_files_with_prefix(&format!("tdm{pid}x"))
+    tandem_bus::shm_files_with_prefix(&format!("tdm{pid}x"))
 }
 
 /// `tandem sim` of the same binary: the processes and the simulation must agree bit for bit

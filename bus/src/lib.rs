@@ -1,4 +1,4 @@
-//! The iceoryx2 services of a run: names, the one set of limits, and the ports.
+//! The iceoryx2 transport of a run: service names, the one set of limits, and the ports.
 //!
 //! Every process joins the run's [`Bus`] (its own node, under the run's prefix), then opens
 //! [`Outbox`]es and [`Inbox`]es on [`Topic`]s. A process waits on its own [`Wake`] event
@@ -11,19 +11,24 @@ use std::path::{Path as StdPath, PathBuf};
 use std::time::Duration;
 
 use iceoryx2::config::Config;
-use iceoryx2::port::listener::Listener;
-use iceoryx2::port::notifier::Notifier;
-use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::node::NodeCreationFailure;
+use iceoryx2::port::listener::{Listener, ListenerCreateError, ListenerWaitError};
+use iceoryx2::port::notifier::{Notifier, NotifierCreateError, NotifierNotifyError};
+use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
+use iceoryx2::port::subscriber::{Subscriber, SubscriberCreateError};
+use iceoryx2::port::update_connections::{ConnectionFailure, UpdateConnections};
+use iceoryx2::port::{LoanError, ReceiveError, SendError};
 use iceoryx2::prelude::*;
+use iceoryx2::service::builder::event::EventOpenOrCreateError;
+use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenOrCreateError;
 use iceoryx2::service::port_factory::{
     event as event_factory, publish_subscribe as pubsub_factory,
 };
+use iceoryx2::service::service_name::ServiceNameError;
 
-use crate::{
+use tandem_messages::{
     Command, ControllerStatus, CoopRequest, CoopVelocity, LoggerProgress, MissionPhase, Payload,
-    PlantState, PlantTiming, ProcessEvent,
+    PlantState, PlantTiming, ProcessEvent, Role,
 };
 
 /// Limits every service is opened with. Opening values are minimum requirements in
@@ -43,19 +48,101 @@ pub mod limits {
     pub const MAX_LISTENERS: usize = 4;
 }
 
-/// A failure to open the bus or one of its ports.
+/// A failure of the bus: which operation on which service, with iceoryx2's own error.
 #[derive(Debug, thiserror::Error)]
-#[error("{what}: {detail}")]
-pub struct BusError {
-    what: String,
-    detail: String,
-}
-
-fn err(what: impl Into<String>, e: impl std::fmt::Debug) -> BusError {
-    BusError {
-        what: what.into(),
-        detail: format!("{e:?}"),
-    }
+pub enum BusError {
+    #[error("`{name}` is not a valid iceoryx2 {what}")]
+    Name {
+        what: &'static str,
+        name: String,
+        #[source]
+        source: SemanticStringError,
+    },
+    #[error("`{name}` is not a valid iceoryx2 service name")]
+    ServiceName {
+        name: String,
+        #[source]
+        source: ServiceNameError,
+    },
+    #[error("joining run {prefix} as {role}")]
+    Join {
+        prefix: String,
+        role: String,
+        #[source]
+        source: NodeCreationFailure,
+    },
+    #[error("opening {service}")]
+    OpenTopic {
+        service: &'static str,
+        #[source]
+        source: PublishSubscribeOpenOrCreateError,
+    },
+    #[error("opening {service}")]
+    OpenEvent {
+        service: String,
+        #[source]
+        source: EventOpenOrCreateError,
+    },
+    #[error("publisher on {service}")]
+    Publisher {
+        service: &'static str,
+        #[source]
+        source: PublisherCreateError,
+    },
+    #[error("subscriber on {service}")]
+    Subscriber {
+        service: &'static str,
+        #[source]
+        source: SubscriberCreateError,
+    },
+    #[error("notifier on {service}")]
+    Notifier {
+        service: String,
+        #[source]
+        source: NotifierCreateError,
+    },
+    #[error("listener on {service}")]
+    Listener {
+        service: String,
+        #[source]
+        source: ListenerCreateError,
+    },
+    #[error("loaning a sample on {service}")]
+    Loan {
+        service: &'static str,
+        #[source]
+        source: LoanError,
+    },
+    #[error("sending on {service}")]
+    Send {
+        service: &'static str,
+        #[source]
+        source: SendError,
+    },
+    #[error("waking a consumer of {service}")]
+    Notify {
+        service: &'static str,
+        #[source]
+        source: NotifierNotifyError,
+    },
+    #[error("receiving on {service}")]
+    Receive {
+        service: &'static str,
+        #[source]
+        source: ReceiveError,
+    },
+    #[error("updating the connections of {service}")]
+    Connections {
+        service: &'static str,
+        #[source]
+        source: ConnectionFailure,
+    },
+    #[error("waiting on {service}")]
+    Wait {
+        service: String,
+        #[source]
+        source: ListenerWaitError,
+    },
 }
 
 /// A publish-subscribe topic of payload `T`.
@@ -69,6 +156,53 @@ impl<T> Topic<T> {
         Self {
             name,
             _payload: PhantomData,
+        }
+    }
+}
+
+/// Every topic of a run, for code that handles them by value (the logger, the runtime).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum TopicId {
+    State,
+    Command,
+    Request,
+    Velocity,
+    Phase,
+    Status,
+    Events,
+    Restore,
+    Timing,
+    Progress,
+}
+
+impl TopicId {
+    /// Every topic, in the order the logger drains them.
+    pub const ALL: [TopicId; 10] = [
+        TopicId::State,
+        TopicId::Command,
+        TopicId::Request,
+        TopicId::Velocity,
+        TopicId::Phase,
+        TopicId::Status,
+        TopicId::Events,
+        TopicId::Timing,
+        TopicId::Restore,
+        TopicId::Progress,
+    ];
+
+    /// The service name.
+    pub const fn name(self) -> &'static str {
+        match self {
+            TopicId::State => PLANT_STATE.name,
+            TopicId::Command => COMMAND.name,
+            TopicId::Request => COOP_REQUEST.name,
+            TopicId::Velocity => COOP_VELOCITY.name,
+            TopicId::Phase => PHASE.name,
+            TopicId::Status => STATUS.name,
+            TopicId::Events => EVENTS.name,
+            TopicId::Restore => RESTORE.name,
+            TopicId::Timing => TIMING.name,
+            TopicId::Progress => LOGGER_PROGRESS.name,
         }
     }
 }
@@ -95,13 +229,9 @@ pub const TIMING: Topic<PlantTiming> = Topic::new("tandem/plant/timing");
 /// How far the logger has recorded. Logger -> plant (lockstep pacing).
 pub const LOGGER_PROGRESS: Topic<LoggerProgress> = Topic::new("tandem/logger/progress");
 
-/// Lockstep with a recording: the plant stays at most this many ticks ahead of the logger,
-/// well inside the subscriber buffers (a tick puts at most two samples on a topic).
-pub const LOGGER_WINDOW: u64 = 32;
-
-/// Name of the wake-up event service of process `process`.
-pub fn wake_service(process: &str) -> String {
-    format!("tandem/wake/{process}")
+/// Name of the wake-up event service of `role`.
+pub fn wake_service(role: &Role) -> String {
+    format!("tandem/wake/{role}")
 }
 
 /// Which run this is: the iceoryx2 prefix (in `/dev/shm`) and root directory.
@@ -141,11 +271,18 @@ impl Run {
     pub fn config(&self) -> Result<Config, BusError> {
         let mut config = Config::default();
         config.global.prefix =
-            FileName::new(self.prefix.as_bytes()).map_err(|e| err("run prefix", e))?;
+            FileName::new(self.prefix.as_bytes()).map_err(|source| BusError::Name {
+                what: "run prefix",
+                name: self.prefix.clone(),
+                source,
+            })?;
         let root = self.root.to_string_lossy().into_owned();
-        config
-            .global
-            .set_root_path(&Path::new(root.as_bytes()).map_err(|e| err("run root", e))?);
+        let path = Path::new(root.as_bytes()).map_err(|source| BusError::Name {
+            what: "run root",
+            name: root.clone(),
+            source,
+        })?;
+        config.global.set_root_path(&path);
         Ok(config)
     }
 
@@ -216,30 +353,39 @@ pub fn remove_stale_runs() -> usize {
 pub struct Bus {
     node: Node<ipc::Service>,
     epoch: u64,
-    process: String,
+    role: Role,
 }
 
 impl Bus {
-    /// Joins the run as `process` (a node of that name). Dead nodes of the run are
+    /// Joins the run as `role` (a node of that name). Dead nodes of the run are
     /// cleaned up on the way (iceoryx2 does it at node creation).
-    pub fn join(run: &Run, process: &str) -> Result<Self, BusError> {
+    pub fn join(run: &Run, role: &Role) -> Result<Self, BusError> {
         set_log_level(LogLevel::Error);
         let config = run.config()?;
-        let name = NodeName::new(process).map_err(|e| err("node name", e))?;
+        let process = role.to_string();
+        let name = NodeName::new(&process).map_err(|source| BusError::Name {
+            what: "node name",
+            name: process.clone(),
+            source,
+        })?;
         let node = NodeBuilder::new()
             .name(&name)
             .config(&config)
             // We own SIGINT/SIGTERM (signal-hook); iceoryx2 must not replace the handlers.
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<ipc::Service>()
-            .map_err(|e| err(format!("joining run {}", run.prefix), e))?;
+            .map_err(|source| BusError::Join {
+                prefix: run.prefix.clone(),
+                role: process.clone(),
+                source,
+            })?;
         let epoch = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0, |d| d.as_nanos() as u64);
         Ok(Self {
             node,
             epoch,
-            process: process.to_string(),
+            role: role.clone(),
         })
     }
 
@@ -248,16 +394,19 @@ impl Bus {
         self.epoch
     }
 
-    /// The process name this bus was joined as.
-    pub fn process(&self) -> &str {
-        &self.process
+    /// The role this bus was joined as.
+    pub fn role(&self) -> &Role {
+        &self.role
     }
 
     fn pubsub<T: Payload>(
         &self,
         topic: &Topic<T>,
     ) -> Result<pubsub_factory::PortFactory<ipc::Service, T, ()>, BusError> {
-        let name = ServiceName::new(topic.name).map_err(|e| err(topic.name, e))?;
+        let name = ServiceName::new(topic.name).map_err(|source| BusError::ServiceName {
+            name: topic.name.to_string(),
+            source,
+        })?;
         self.node
             .service_builder(&name)
             .publish_subscribe::<T>()
@@ -268,11 +417,17 @@ impl Bus {
             .history_size(limits::HISTORY)
             .enable_safe_overflow(true)
             .open_or_create()
-            .map_err(|e| err(format!("opening {}", topic.name), e))
+            .map_err(|source| BusError::OpenTopic {
+                service: topic.name,
+                source,
+            })
     }
 
     fn event(&self, name: &str) -> Result<event_factory::PortFactory<ipc::Service>, BusError> {
-        let service = ServiceName::new(name).map_err(|e| err(name.to_string(), e))?;
+        let service = ServiceName::new(name).map_err(|source| BusError::ServiceName {
+            name: name.to_string(),
+            source,
+        })?;
         self.node
             .service_builder(&service)
             .event()
@@ -280,12 +435,15 @@ impl Bus {
             .max_listeners(limits::MAX_LISTENERS)
             .max_nodes(limits::MAX_NODES)
             .open_or_create()
-            .map_err(|e| err(format!("opening {name}"), e))
+            .map_err(|source| BusError::OpenEvent {
+                service: name.to_string(),
+                source,
+            })
     }
 
     /// Creates every service of the run (the topics and the wake services of `processes`)
     /// and returns them, to be held until the run ends.
-    pub fn create_all(&self, processes: &[String]) -> Result<Services, BusError> {
+    pub fn create_all(&self, processes: &[Role]) -> Result<Services, BusError> {
         Ok(Services {
             _state: self.pubsub(&PLANT_STATE)?,
             _command: self.pubsub(&COMMAND)?,
@@ -308,20 +466,24 @@ impl Bus {
     pub fn outbox<T: Payload>(
         &self,
         topic: &Topic<T>,
-        wake: &[String],
+        wake: &[Role],
     ) -> Result<Outbox<T>, BusError> {
         let publisher = self
             .pubsub(topic)?
             .publisher_builder()
             .create()
-            .map_err(|e| err(format!("publisher on {}", topic.name), e))?;
+            .map_err(|source| BusError::Publisher {
+                service: topic.name,
+                source,
+            })?;
         let notifiers = wake
             .iter()
             .map(|p| {
-                self.event(&wake_service(p))?
+                let service = wake_service(p);
+                self.event(&service)?
                     .notifier_builder()
                     .create()
-                    .map_err(|e| err(format!("notifier for {p}"), e))
+                    .map_err(|source| BusError::Notifier { service, source })
             })
             .collect::<Result<_, _>>()?;
         Ok(Outbox {
@@ -329,6 +491,7 @@ impl Bus {
             notifiers,
             seq: 0,
             epoch: self.epoch,
+            service: topic.name,
         })
     }
 
@@ -338,18 +501,28 @@ impl Bus {
             .pubsub(topic)?
             .subscriber_builder()
             .create()
-            .map_err(|e| err(format!("subscriber on {}", topic.name), e))?;
-        Ok(Inbox { subscriber })
+            .map_err(|source| BusError::Subscriber {
+                service: topic.name,
+                source,
+            })?;
+        Ok(Inbox {
+            subscriber,
+            service: topic.name,
+        })
     }
 
     /// This process's wake-up listener.
     pub fn wake(&self) -> Result<Wake, BusError> {
+        let service = wake_service(&self.role);
         let listener = self
-            .event(&wake_service(&self.process))?
+            .event(&service)?
             .listener_builder()
             .create()
-            .map_err(|e| err(format!("listener of {}", self.process), e))?;
-        Ok(Wake { listener })
+            .map_err(|source| BusError::Listener {
+                service: service.clone(),
+                source,
+            })?;
+        Ok(Wake { listener, service })
     }
 
     /// Removes the resources of dead processes of the run (before restarting one).
@@ -390,6 +563,7 @@ pub struct Outbox<T: Payload> {
     notifiers: Vec<Notifier<ipc::Service>>,
     seq: u64,
     epoch: u64,
+    service: &'static str,
 }
 
 impl<T: Payload> Outbox<T> {
@@ -401,13 +575,18 @@ impl<T: Payload> Outbox<T> {
         h.epoch = self.epoch;
         h.stamp_ns = now_ns();
         self.seq += 1;
-        let sample = self.publisher.loan_uninit().map_err(|e| err("loan", e))?;
+        let service = self.service;
+        let sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|source| BusError::Loan { service, source })?;
         sample
             .write_payload(value)
             .send()
-            .map_err(|e| err("send", e))?;
+            .map_err(|source| BusError::Send { service, source })?;
         for n in &self.notifiers {
-            n.notify().map_err(|e| err("notify", e))?;
+            n.notify()
+                .map_err(|source| BusError::Notify { service, source })?;
         }
         Ok(())
     }
@@ -417,20 +596,29 @@ impl<T: Payload> Outbox<T> {
     pub fn refresh(&self) -> Result<(), BusError> {
         self.publisher
             .update_connections()
-            .map_err(|e| err("update connections", e))
+            .map_err(|source| BusError::Connections {
+                service: self.service,
+                source,
+            })
     }
 }
 
 /// A subscriber.
 pub struct Inbox<T: Payload> {
     subscriber: Subscriber<ipc::Service, T, ()>,
+    service: &'static str,
 }
 
 impl<T: Payload> Inbox<T> {
     /// Calls `f` on every sample received since the last call, oldest first.
     pub fn drain(&self, mut f: impl FnMut(&T)) -> Result<usize, BusError> {
         let mut n = 0;
-        while let Some(sample) = self.subscriber.receive().map_err(|e| err("receive", e))? {
+        let service = self.service;
+        while let Some(sample) = self
+            .subscriber
+            .receive()
+            .map_err(|source| BusError::Receive { service, source })?
+        {
             f(&sample);
             n += 1;
         }
@@ -448,6 +636,7 @@ impl<T: Payload> Inbox<T> {
 /// A process's wake-up listener.
 pub struct Wake {
     listener: Listener<ipc::Service>,
+    service: String,
 }
 
 impl Wake {
@@ -458,12 +647,22 @@ impl Wake {
             Ok(n) => Ok(n > 0),
             // A signal (SIGTERM to stop us) interrupted the wait: the caller checks its flag.
             Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(false),
-            Err(e) => Err(err("wait", e)),
+            Err(source) => Err(BusError::Wait {
+                service: self.service.clone(),
+                source,
+            }),
         }
     }
 
     /// Consumes pending wake-ups without waiting; true if there were any.
     pub fn poll(&self) -> Result<bool, BusError> {
-        Ok(self.listener.try_wait(|_| {}).map_err(|e| err("poll", e))? > 0)
+        let n = self
+            .listener
+            .try_wait(|_| {})
+            .map_err(|source| BusError::Wait {
+                service: self.service.clone(),
+                source,
+            })?;
+        Ok(n > 0)
     }
 }

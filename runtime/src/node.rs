@@ -1,0 +1,140 @@
+//! The lifecycle every process implements, and the ports it sees.
+
+use std::time::Duration;
+
+use tandem_bus::{BusError, TopicId};
+use tandem_messages::{
+    Command, ControllerStatus, CoopRequest, CoopVelocity, LoggerProgress, MissionPhase, PlantState,
+    PlantTiming, ProcessEvent, Role,
+};
+
+/// One message of a topic, borrowed from where it arrived (shared memory, or a test).
+#[derive(Clone, Copy, Debug)]
+pub enum Msg<'a> {
+    State(&'a PlantState),
+    Command(&'a Command),
+    Request(&'a CoopRequest),
+    Velocity(&'a CoopVelocity),
+    Phase(&'a MissionPhase),
+    Status(&'a ControllerStatus),
+    Event(&'a ProcessEvent),
+    Restore(&'a PlantState),
+    Timing(&'a PlantTiming),
+    Progress(&'a LoggerProgress),
+}
+
+impl Msg<'_> {
+    /// The topic the message travels on.
+    pub fn topic(&self) -> TopicId {
+        match self {
+            Msg::State(_) => TopicId::State,
+            Msg::Command(_) => TopicId::Command,
+            Msg::Request(_) => TopicId::Request,
+            Msg::Velocity(_) => TopicId::Velocity,
+            Msg::Phase(_) => TopicId::Phase,
+            Msg::Status(_) => TopicId::Status,
+            Msg::Event(_) => TopicId::Events,
+            Msg::Restore(_) => TopicId::Restore,
+            Msg::Timing(_) => TopicId::Timing,
+            Msg::Progress(_) => TopicId::Progress,
+        }
+    }
+}
+
+/// A port operation that failed.
+#[derive(Debug, thiserror::Error)]
+pub enum IoError {
+    #[error(transparent)]
+    Bus(#[from] BusError),
+    #[error("{} is not an output of {role}", .topic.name())]
+    NotAnOutput { role: Role, topic: TopicId },
+    #[error("{} is not an input of {role}", .topic.name())]
+    NotAnInput { role: Role, topic: TopicId },
+}
+
+/// What a process does with the ports it was given.
+pub trait Io {
+    /// Publishes `msg` on its topic (header stamped with seq, epoch and clock) and wakes
+    /// the topic's consumers. No allocation.
+    fn send(&mut self, msg: Msg<'_>) -> Result<(), IoError>;
+    /// Delivers the history of `topic` to subscribers that connected since the last send.
+    /// Costs latency: call it while idle.
+    fn refresh(&mut self, topic: TopicId) -> Result<(), IoError>;
+    /// The monotonic clock (ns) that stamps every header.
+    fn now_ns(&self) -> u64;
+    /// Start only: the newest plant state on `topic` (`State` or `Restore`, an input of
+    /// the process), waiting up to `patience` for one.
+    fn newest_state(
+        &mut self,
+        topic: TopicId,
+        patience: Duration,
+    ) -> Result<Option<PlantState>, IoError>;
+}
+
+/// How the runtime waits before it delivers the next inputs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Next {
+    /// Until woken (a consumed topic got a sample) or the timeout passes. A process with
+    /// no wake-up service sleeps for the timeout.
+    Wait(Duration),
+    /// Sleep to this absolute deadline on the monotonic clock (ns), then take what came.
+    Until(u64),
+    /// Stop: the runtime calls [`Process::stop`] and the process exits.
+    Finish,
+}
+
+/// What ended a wait, given to [`Process::wake`] after the inputs were delivered.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct Woken {
+    /// A wake-up event came (false: the timeout passed, or the deadline).
+    pub by_event: bool,
+    /// When the wait ended (monotonic ns).
+    pub at_ns: u64,
+    /// Messages delivered since the last wake.
+    pub received: usize,
+}
+
+/// What a process is, for the runtime to set it up.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Spec {
+    /// Who it is.
+    pub role: Role,
+    /// Topics it reads, in the order they are drained after each wait.
+    pub inputs: Vec<TopicId>,
+    /// Topics it publishes (the events topic is always open: heartbeat and ready).
+    pub outputs: Vec<TopicId>,
+    /// SCHED_FIFO priority in real-time mode (None: not a loop process).
+    pub priority: Option<i32>,
+}
+
+/// A process of the run: started, fed its inputs, woken, stopped.
+///
+/// The runtime calls [`start`](Process::start) once, sends the ready event, then loops:
+/// wait as the last [`Next`] says, deliver every input that arrived (in [`Spec::inputs`]
+/// order) through [`input`](Process::input), then call [`wake`](Process::wake). On
+/// [`Next::Finish`] or a stop signal it delivers what is left and calls
+/// [`stop`](Process::stop).
+pub trait Process {
+    /// The process's own failures; port failures convert into it.
+    type Error: std::error::Error + Send + Sync + 'static + From<IoError>;
+
+    /// Its role, ports and priority.
+    fn spec(&self) -> Spec;
+
+    /// Before the ready event: take what a restart needs from the run, say how to wait.
+    fn start(&mut self, io: &mut dyn Io) -> Result<Next, Self::Error>;
+
+    /// The text of its ready event.
+    fn ready_text(&self) -> String {
+        "ready".into()
+    }
+
+    /// One message of an input topic.
+    fn input(&mut self, msg: Msg<'_>, io: &mut dyn Io) -> Result<(), Self::Error>;
+
+    /// After the inputs of one wait: act, and say how to wait next.
+    fn wake(&mut self, woken: Woken, io: &mut dyn Io) -> Result<Next, Self::Error>;
+
+    /// The end (finished, or a stop signal): last messages, files closed.
+    fn stop(&mut self, io: &mut dyn Io) -> Result<(), Self::Error>;
+}
