@@ -1,53 +1,14 @@
 //! `cooperate_pair` performs no heap allocation (a counting global allocator watches).
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
+use tandem_testkit::{allocations_in, CountingAlloc};
 
 use nalgebra::{Isometry3, SMatrix, Translation3, UnitQuaternion, Vector3};
 use tandem_coordinator::{
     cooperate, cooperate_pair, object_projector, ArmRequest, CoordinatorParams, Twist,
 };
 
-struct Counting;
-
-thread_local! {
-    // Per thread: the harness and the other tests allocate on their own threads meanwhile.
-    static WATCHED: Cell<bool> = const { Cell::new(false) };
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-fn count() {
-    if WATCHED.with(Cell::get) {
-        ALLOCATIONS.with(|a| a.set(a.get() + 1));
-    }
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
-
-/// Runs `f` with the current thread watched and returns how many allocations it made.
-fn allocations_in(f: impl FnOnce()) -> usize {
-    WATCHED.with(|w| w.set(true));
-    let before = ALLOCATIONS.with(Cell::get);
-    f();
-    let after = ALLOCATIONS.with(Cell::get);
-    WATCHED.with(|w| w.set(false));
-    after - before
-}
+static GLOBAL: CountingAlloc = CountingAlloc;
 
 fn request(k: usize) -> ArmRequest {
     let mut j =
