@@ -4,6 +4,7 @@
 //!   for tests that a hot path does not allocate. Declare it once per test binary:
 //!   `#[global_allocator] static ALLOC: CountingAlloc = CountingAlloc;`, then
 //!   `assert_eq!(allocations_in(|| step()), 0)`.
+//!   `TANDEM_TRACE_ALLOC=1` prints the backtrace of each counted allocation.
 //! - [`config`]: the path of a shipped mission config.
 
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -23,7 +24,21 @@ fn count() {
     // `try_with`: a thread being torn down may allocate after its locals are gone.
     if WATCHED.try_with(Cell::get).unwrap_or(false) {
         let _ = ALLOCATIONS.try_with(|a| a.set(a.get() + 1));
+        trace();
     }
+}
+
+/// With `TANDEM_TRACE_ALLOC=1`, prints where a watched allocation came from (unwatched
+/// meanwhile: the backtrace allocates itself).
+fn trace() {
+    WATCHED.with(|w| w.set(false));
+    if std::env::var_os("TANDEM_TRACE_ALLOC").is_some() {
+        eprintln!(
+            "watched allocation at:\n{}",
+            std::backtrace::Backtrace::force_capture()
+        );
+    }
+    WATCHED.with(|w| w.set(true));
 }
 
 // SAFETY: every call is forwarded unchanged to `System`, which upholds GlobalAlloc's

@@ -1,0 +1,67 @@
+//! Publishing a sample (loan, write, send, wake the consumers) and draining it allocate
+//! nothing of ours once the ports are open.
+//!
+//! iceoryx2 0.10 itself allocates one small block per loan (`SampleMutUninit::new` wraps
+//! the chunk's shared state in an `Rc`) and frees it when the sample is sent, so a send
+//! costs exactly one allocation from the same size class, reused every time. The test
+//! pins that number: any allocation of ours on top of it fails it.
+
+use tandem_bus::{Bus, Run, PLANT_STATE};
+use tandem_messages::{PlantState, Role};
+use tandem_testkit::{allocations_in, CountingAlloc};
+
+#[global_allocator]
+static GLOBAL: CountingAlloc = CountingAlloc;
+
+/// Allocations iceoryx2 0.10 makes per published sample (see the module doc).
+const ICEORYX2_PER_LOAN: usize = 1;
+
+#[test]
+fn sending_and_receiving_a_state_allocates_only_iceoryx2s_loan() {
+    let prefix = Run::fresh_prefix();
+    let run = Run::new(
+        prefix.clone(),
+        std::env::temp_dir().join("tandem").join(&prefix),
+    );
+    let publisher = Bus::join(&run, &Role::Plant).unwrap();
+    let subscriber = Bus::join(&run, &Role::controller("left")).unwrap();
+    let services = publisher
+        .create_all(&[Role::Plant, Role::controller("left")])
+        .unwrap();
+    let inbox = subscriber.inbox(&PLANT_STATE).unwrap();
+    let wake = subscriber.wake().unwrap();
+    let mut outbox = publisher
+        .outbox(&PLANT_STATE, &[Role::controller("left")])
+        .unwrap();
+    let mut state = PlantState::default();
+    let mut received = 0;
+    // Warm-up: the first sends may set up connections.
+    for k in 0..10 {
+        state.header.tick = k;
+        outbox.send(state).unwrap();
+        received += inbox.drain(|_| ()).unwrap();
+    }
+    const SENDS: usize = 1000;
+    let (mut sending, mut receiving, mut last) = (0, 0, 0);
+    for k in 10..10 + SENDS as u64 {
+        state.header.tick = k;
+        sending += allocations_in(|| outbox.send(state).unwrap());
+        receiving += allocations_in(|| {
+            wake.poll().unwrap();
+            received += inbox.drain(|s| last = s.header.tick).unwrap();
+        });
+    }
+    assert_eq!(received, 10 + SENDS, "every sample arrives");
+    assert_eq!(last, 9 + SENDS as u64);
+    assert_eq!(
+        receiving, 0,
+        "receiving {SENDS} samples allocated {receiving} times"
+    );
+    assert_eq!(
+        sending,
+        SENDS * ICEORYX2_PER_LOAN,
+        "{SENDS} sends allocated {sending} times: more than iceoryx2's own loans"
+    );
+    drop((outbox, inbox, wake, services, subscriber, publisher));
+    run.remove_files().unwrap();
+}
