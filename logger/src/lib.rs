@@ -366,9 +366,10 @@ impl Recorder {
 
     /// A process or fault event, as a `foxglove.Log`.
     pub fn event(&mut self, e: &ProcessEvent) -> Result<()> {
-        let level = match e.kind {
-            k if k == EventKind::Fault as u32 || k == EventKind::GaveUp as u32 => 4,
-            k if k == EventKind::Exited as u32 || k == EventKind::Restarted as u32 => 3,
+        // foxglove.Log levels: 2 info, 3 warning, 4 error.
+        let level = match e.kind() {
+            Ok(EventKind::Fault | EventKind::GaveUp) => 4,
+            Ok(EventKind::Exited | EventKind::Restarted) => 3,
             _ => 2,
         };
         let log = json!({
