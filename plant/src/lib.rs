@@ -1,9 +1,23 @@
 //! The plant: the simulated world. It integrates the robots' commands, carries the grasped
 //! object, measures grasp stress and vehicle altitude, and refuses bad commands.
 //!
-//! The in-process simulation and the plant process call [`Plant::step`] alike.
+//! The in-process simulation and the plant process call [`Plant::step`] alike; the
+//! process is [`PlantNode`], its decisions the small types of [`choice`], [`epoch`],
+//! [`timing`] and [`report`].
 
+pub mod choice;
+pub mod epoch;
+pub mod node;
 pub mod process;
+pub mod report;
+pub mod timing;
+
+pub use node::{PlantError, PlantNode, PlantOptions};
+
+// The unit tests count allocations (no allocation per tick).
+#[cfg(test)]
+#[global_allocator]
+static ALLOC: tandem_testkit::CountingAlloc = tandem_testkit::CountingAlloc;
 
 use nalgebra::{Isometry3, SVector, Vector3};
 use tandem_messages::{Command, MissionPhase, PlantState, RobotState, MAX_ROBOTS};
