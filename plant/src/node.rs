@@ -33,8 +33,10 @@ const LOGGER_WAIT: Duration = Duration::from_millis(20);
 /// A plant failure.
 #[derive(Debug, thiserror::Error)]
 pub enum PlantError {
+    /// A port failed.
     #[error(transparent)]
     Io(#[from] IoError),
+    /// `--resume`, but the supervisor published no checkpoint in time.
     #[error("--resume: no checkpoint on {} within {} s", TopicId::Restore.name(), CHECKPOINT_PATIENCE.as_secs())]
     NoCheckpoint,
 }
