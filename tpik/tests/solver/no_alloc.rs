@@ -1,12 +1,9 @@
-//! A fixed-size solve performs no heap allocation (a counting global allocator watches).
+//! A fixed-size solve performs no heap allocation (the binary's counting allocator watches).
 
-use tandem_testkit::{allocations_in, CountingAlloc};
+use tandem_testkit::allocations_in;
 
 use nalgebra::{Const, SMatrix, SVector};
 use tandem_tpik::{SolverParams, Stack};
-
-#[global_allocator]
-static GLOBAL: CountingAlloc = CountingAlloc;
 
 #[test]
 fn fixed_size_solve_does_not_allocate() {

@@ -1,0 +1,6 @@
+//! The robot models' integration tests, one binary.
+
+mod finite_differences;
+mod frames;
+mod reference;
+mod vehicle;
