@@ -5,7 +5,11 @@
 //! [`Controller::requests`] to the coordinator, and [`Controller::second_pass`] with its
 //! answer. The in-process simulation and the controller process call exactly these.
 
+pub mod decide;
+pub mod node;
 pub mod process;
+
+pub use node::{ControllerError, ControllerNode};
 
 use nalgebra::{Const, SMatrix, SVector};
 use tandem_messages::{

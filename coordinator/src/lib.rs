@@ -19,7 +19,11 @@
 //! The two-arm path ([`cooperate_pair`]) uses fixed-size matrices only and never touches the
 //! heap; the general `N > 2` path of [`cooperate`] uses dynamic matrices and allocates.
 
+pub mod collect;
+pub mod node;
 pub mod process;
+
+pub use node::{CoordinatorError, CoordinatorNode};
 
 pub use tandem_missions::tasks::{object_projector, PROJECTOR_EPS};
 

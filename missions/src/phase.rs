@@ -1,6 +1,6 @@
 //! Mission phases: which action runs, when it ends, and the transition factors it implies.
 
-use tandem_messages::MissionPhase;
+use tandem_messages::{MissionPhase, PlantState};
 use tandem_tpik::ActionTransition;
 
 use crate::mission::Mission;
@@ -78,6 +78,14 @@ impl Sequencer {
         }
         true
     }
+}
+
+/// The phase the plant followed in `state`, stamped with the state's tick: where a
+/// restarted phase owner resumes, and what a controller follows until the owner's arrives.
+pub fn phase_of_state(state: &PlantState) -> MissionPhase {
+    let mut p = state.phase;
+    p.header.tick = state.header.tick;
+    p
 }
 
 /// The transition state of `phase` at tick `tick`.

@@ -69,6 +69,12 @@ pub trait Io {
         topic: TopicId,
         patience: Duration,
     ) -> Result<Option<PlantState>, IoError>;
+    /// Start only: closes the input `topic`, read only by [`Io::newest_state`], so that
+    /// the loop neither drains it nor costs its publisher a subscriber.
+    fn close_input(&mut self, topic: TopicId) -> Result<(), IoError> {
+        let _ = topic;
+        Ok(())
+    }
 }
 
 /// How the runtime waits before it delivers the next inputs.

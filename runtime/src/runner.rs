@@ -335,6 +335,11 @@ impl Io for BusIo {
         now_ns()
     }
 
+    fn close_input(&mut self, topic: TopicId) -> Result<(), IoError> {
+        self.inboxes.retain(|i| i.topic() != topic);
+        Ok(())
+    }
+
     fn newest_state(
         &mut self,
         topic: TopicId,

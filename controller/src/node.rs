@@ -1,0 +1,703 @@
+//! The controller as a [`Process`]: waits for the plant state and the mission phase of a
+//! tick, runs its hierarchy (two passes around the coordinator in cooperative actions),
+//! and publishes its commands and status. The sole controller of a central mission also
+//! owns the mission phase.
+//!
+//! A state machine over the runtime's waits: idle until state(k) and phase(k) are in, or
+//! waiting for the coordinator's answer of tick k. Time is the runtime's clock
+//! ([`Io::now_ns`], [`Woken::at_ns`]), so tests set it.
+
+use std::time::Duration;
+
+use tandem_bus::TopicId;
+use tandem_messages::{Command, CoopRequest, CoopVelocity, PlantState, ProcessEvent, Role};
+use tandem_missions::phase::{phase_of_state, Sequencer};
+use tandem_missions::{Mission, Outcome};
+use tandem_runtime::{Io, IoError, Mode, Msg, Next, Process, Spec, Topology, Woken};
+
+use crate::decide::{CoopPoll, CoopWait, EpochFilter, Outage, PhaseTrack, StaleWatch};
+use crate::AnyController;
+
+/// Lockstep: how long the controller waits idle (then refreshes its publishers).
+const LOCKSTEP_IDLE: Duration = Duration::from_millis(50);
+/// The phase publisher is refreshed at least this often (late and restarted subscribers).
+const REFRESH_EVERY: Duration = Duration::from_millis(50);
+/// Waiting for the coordinator: without a wake-up this long, refresh the requests.
+const COOP_POLL: Duration = Duration::from_millis(20);
+/// Start: how long to look for the plant's state of a run in progress.
+const RESTART_PATIENCE: Duration = Duration::from_millis(100);
+
+/// A controller failure.
+#[derive(Debug, thiserror::Error)]
+pub enum ControllerError {
+    #[error("no controller `{name}` in {file} (controllers: {known})")]
+    Unknown {
+        name: String,
+        file: String,
+        known: String,
+    },
+    #[error("{0}")]
+    Size(String),
+    #[error(transparent)]
+    Io(#[from] IoError),
+}
+
+/// The controller process of one robot (or the central one).
+pub struct ControllerNode {
+    role: Role,
+    name: String,
+    mission: Mission,
+    controller: AnyController,
+    realtime: bool,
+    owns_phase: bool,
+    /// The phase owner's sequencer (made at start: a restart resumes it).
+    sequencer: Option<Sequencer>,
+    outcomes: Vec<Outcome>,
+    requests: Vec<CoopRequest>,
+    commands: Vec<Command>,
+    state: Option<PlantState>,
+    /// A state came since the last wake.
+    fresh: bool,
+    epochs: EpochFilter,
+    phases: PhaseTrack,
+    stale: StaleWatch,
+    coop: CoopWait,
+    outage: Outage,
+    done_tick: Option<u64>,
+    last_refresh_ns: u64,
+    idle: Duration,
+}
+
+impl ControllerNode {
+    /// The controller `robot` (`central` for a central mission) of `mission`.
+    pub fn new(mission: &Mission, robot: &str, mode: Mode) -> Result<Self, ControllerError> {
+        let specs = mission.controllers();
+        let Some(spec) = specs.iter().find(|c| c.name == robot) else {
+            return Err(ControllerError::Unknown {
+                name: robot.into(),
+                file: mission.file.clone(),
+                known: specs
+                    .iter()
+                    .map(|c| c.name.clone())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            });
+        };
+        let role = Role::controller(spec.name.clone());
+        let owns_phase = Topology::of(mission).phase_owner() == role;
+        let realtime = mode == Mode::Realtime;
+        let period = Duration::from_secs_f64(1.0 / mission.rate_hz);
+        let ns = |ticks: u64| (period * ticks as u32).as_nanos() as u64;
+        let stale = Duration::from_nanos(ns(mission.faults.stale_ticks));
+        Ok(Self {
+            name: role.to_string(),
+            role,
+            controller: AnyController::new(mission, spec).map_err(ControllerError::Size)?,
+            realtime,
+            owns_phase,
+            sequencer: None,
+            outcomes: vec![Outcome::default(); mission.tasks.len()],
+            requests: Vec::with_capacity(spec.robots.len()),
+            commands: Vec::with_capacity(spec.robots.len()),
+            state: None,
+            fresh: false,
+            epochs: EpochFilter::default(),
+            phases: PhaseTrack::default(),
+            stale: StaleWatch::new(stale.as_nanos() as u64, 0),
+            coop: CoopWait::new(realtime, ns(mission.faults.coop_wait_ticks)),
+            outage: Outage::default(),
+            done_tick: None,
+            last_refresh_ns: 0,
+            // Real time: idle for the stale limit, then look whether the plant went silent.
+            idle: if realtime { stale } else { LOCKSTEP_IDLE },
+            mission: mission.clone(),
+        })
+    }
+
+    /// Whether this controller owns the mission phase (the one of a central mission).
+    pub fn owns_phase(&self) -> bool {
+        self.owns_phase
+    }
+
+    /// The phase owner's sequencer (after start).
+    pub fn sequencer(&self) -> Option<&Sequencer> {
+        self.sequencer.as_ref()
+    }
+
+    /// Idle: refreshes, the stale-state watchdog, and the next tick if its state and
+    /// phase are in.
+    fn step(&mut self, woken: Woken, io: &mut dyn Io) -> Result<Next, ControllerError> {
+        let now = woken.at_ns;
+        if !woken.by_event {
+            // Idle: the plant is gone or waits for us; a restarted one gets our last
+            // commands (only here: refreshing costs latency).
+            io.refresh(TopicId::Command)?;
+        }
+        if !woken.by_event
+            || now.saturating_sub(self.last_refresh_ns) > REFRESH_EVERY.as_nanos() as u64
+        {
+            // Late and restarted processes get the phase even while we are busy.
+            if self.owns_phase {
+                io.refresh(TopicId::Phase)?;
+            }
+            self.last_refresh_ns = now;
+        }
+        if std::mem::take(&mut self.fresh) {
+            self.stale.fresh(now);
+        } else if self.realtime && self.state.is_some() && self.stale.due(now) {
+            self.command_zero(io)?;
+        }
+        let idle = Next::Wait(self.idle);
+        let Some(s) = self.state else {
+            return Ok(idle);
+        };
+        let k = s.header.tick;
+        let phase = if self.realtime {
+            Some(self.phases.realtime(&s))
+        } else {
+            self.phases.lockstep(k)
+        };
+        let Some(mut ph) = phase else {
+            return Ok(idle); // lockstep: the phase of this tick is on its way
+        };
+        if self.done_tick == Some(k) || ph.completed != 0 {
+            return Ok(idle);
+        }
+        ph.header.tick = k;
+        self.controller.observe(&s, &ph);
+        self.controller.solve();
+        if !self.controller.cooperative() {
+            self.finish(k, None, io)?;
+            return Ok(idle);
+        }
+        self.controller.requests(&mut self.requests);
+        for r in &self.requests {
+            io.send(Msg::Request(r))?;
+        }
+        self.coop.begin(k, io.now_ns());
+        self.await_coop(io.now_ns(), io)
+    }
+
+    /// Waiting for the coordinator: the answer, giving up (real time), or wait on.
+    fn await_coop(&mut self, now: u64, io: &mut dyn Io) -> Result<Next, ControllerError> {
+        match self.coop.poll(now) {
+            CoopPoll::Answered(k, answer) => {
+                self.finish(k, Some((answer, true)), io)?;
+                // What came meanwhile (the next state) is handled now: its wake-up was
+                // taken by the wait.
+                self.step(
+                    Woken {
+                        by_event: true,
+                        at_ns: now,
+                        received: 0,
+                    },
+                    io,
+                )
+            }
+            CoopPoll::Waiting(_) => Ok(Next::Wait(COOP_POLL)),
+            CoopPoll::Idle => Ok(Next::Wait(self.idle)),
+        }
+    }
+
+    /// The rest of tick `k`: the second pass with the coordinator's answer (and whether
+    /// an outage is reported), then status and commands, and the next phase as owner.
+    fn finish(
+        &mut self,
+        k: u64,
+        coop: Option<(CoopVelocity, bool)>,
+        io: &mut dyn Io,
+    ) -> Result<(), ControllerError> {
+        if let Some((answer, report)) = coop {
+            if self.outage.answer(answer.valid != 0) && report {
+                let text = format!(
+                    "tick {k}: no coordinator answer in {} ticks: object held still",
+                    self.mission.faults.coop_wait_ticks
+                );
+                io.send(Msg::Event(&ProcessEvent::fault(&self.name, k, &text)))?;
+            }
+            self.controller.second_pass(&answer);
+        }
+        // Lockstep: the status first, so that a command the plant may step on implies the
+        // status the phase owner needs for the next phase, even if we die in between. Real
+        // time: the command first (it is the latency), the phase owner takes the newest.
+        if !self.realtime {
+            io.send(Msg::Status(&self.controller.status()))?;
+        }
+        self.controller.commands(&mut self.commands);
+        for c in &self.commands {
+            io.send(Msg::Command(c))?;
+        }
+        if self.realtime {
+            io.send(Msg::Status(&self.controller.status()))?;
+        }
+        if let Some(seq) = &mut self.sequencer {
+            let outcomes = &mut self.outcomes;
+            self.controller.for_each_outcome(|i, o| outcomes[i] = *o);
+            seq.observe(k, outcomes);
+            let mut next = *seq.phase();
+            next.header.tick = k + 1;
+            io.send(Msg::Phase(&next))?;
+        }
+        self.done_tick = Some(k);
+        Ok(())
+    }
+
+    /// The plant is silent: command zero (a plant that comes back starts from rest).
+    fn command_zero(&mut self, io: &mut dyn Io) -> Result<(), ControllerError> {
+        for c in &mut self.commands {
+            c.qdot = [0.0; 7];
+            c.vehicle = [0.0; 6];
+            io.send(Msg::Command(c))?;
+        }
+        let k = self.state.map_or(0, |s| s.header.tick);
+        let text = format!(
+            "no plant state since tick {k} for {} ticks: commanding zero",
+            self.mission.faults.stale_ticks
+        );
+        io.send(Msg::Event(&ProcessEvent::fault(&self.name, k, &text)))?;
+        Ok(())
+    }
+}
+
+impl Process for ControllerNode {
+    type Error = ControllerError;
+
+    fn spec(&self) -> Spec {
+        use TopicId::*;
+        let mut outputs = vec![Command, Request, Status];
+        if self.owns_phase {
+            outputs.push(Phase);
+        }
+        Spec {
+            role: self.role.clone(),
+            inputs: vec![State, Phase, Velocity],
+            outputs,
+            priority: Some(70),
+        }
+    }
+
+    fn start(&mut self, io: &mut dyn Io) -> Result<Next, ControllerError> {
+        // A run in progress (this is a restart): start from the plant's latest state, and
+        // as phase owner resume from the phase in it.
+        let running = io
+            .newest_state(TopicId::State, RESTART_PATIENCE)?
+            .filter(|s| s.header.tick > 0);
+        if self.owns_phase {
+            let seq = match &running {
+                Some(s) => Sequencer::resume(&self.mission, phase_of_state(s)),
+                None => Sequencer::new(&self.mission),
+            };
+            io.send(Msg::Phase(seq.phase()))?;
+            self.sequencer = Some(seq);
+        }
+        self.state = running;
+        let now = io.now_ns();
+        self.stale.fresh(now);
+        self.last_refresh_ns = now;
+        Ok(Next::Wait(self.idle))
+    }
+
+    fn input(&mut self, msg: Msg<'_>, _io: &mut dyn Io) -> Result<(), ControllerError> {
+        match msg {
+            // A state of a plant restarted since is newer than anything of the dead one.
+            Msg::State(s) if self.epochs.admits(s.header.epoch) => {
+                self.state = Some(*s);
+                self.fresh = true;
+            }
+            Msg::Phase(p) => self.phases.put(p),
+            Msg::Velocity(c) => self.coop.put(c),
+            _ => {}
+        }
+        Ok(())
+    }
+
+    fn wake(&mut self, woken: Woken, io: &mut dyn Io) -> Result<Next, ControllerError> {
+        if !self.coop.waiting() {
+            return self.step(woken, io);
+        }
+        if !woken.by_event {
+            // While waiting: a restarted coordinator gets our requests.
+            io.refresh(TopicId::Request)?;
+        }
+        self.await_coop(woken.at_ns, io)
+    }
+
+    fn stop(&mut self, io: &mut dyn Io) -> Result<(), ControllerError> {
+        // Stopped while waiting for the coordinator: the tick ends without it (no outage
+        // reported: the run ends).
+        if let CoopPoll::Answered(k, answer) = self.coop.give_up() {
+            self.finish(k, Some((answer, false)), io)?;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tandem_messages::{EventKind, MissionPhase};
+    use tandem_plant::Plant;
+    use tandem_runtime::{MemoryIo, Owned};
+
+    const MS: u64 = 1_000_000;
+
+    fn mission(name: &str) -> Mission {
+        let config = format!("{}/../configs/{name}.toml", env!("CARGO_MANIFEST_DIR"));
+        Mission::load(config, &[]).unwrap()
+    }
+
+    /// The first cooperative action of `m`.
+    fn cooperative_action(m: &Mission) -> u32 {
+        m.actions.iter().position(|a| a.cooperative).unwrap() as u32
+    }
+
+    /// The phase of `action` (grasped if it is cooperative), stamped `tick`.
+    fn phase(m: &Mission, action: u32, tick: u64) -> MissionPhase {
+        let mut p = MissionPhase {
+            action,
+            grasped: u8::from(m.actions[..=action as usize].iter().any(|a| a.grasp)),
+            ..MissionPhase::default()
+        };
+        p.header.tick = tick;
+        p
+    }
+
+    /// The plant's initial state, stamped `tick` of plant `epoch`, following `phase`.
+    fn state(m: &Mission, tick: u64, epoch: u64, phase: &MissionPhase) -> PlantState {
+        let mut plant = Plant::new(m);
+        plant.follow(phase);
+        let mut s = *plant.state();
+        s.header.tick = tick;
+        s.header.epoch = epoch;
+        s
+    }
+
+    fn woken(at_ns: u64) -> Woken {
+        Woken {
+            by_event: true,
+            at_ns,
+            received: 1,
+        }
+    }
+
+    fn timeout(at_ns: u64) -> Woken {
+        Woken {
+            by_event: false,
+            at_ns,
+            received: 0,
+        }
+    }
+
+    /// The kinds of what was sent, in order (`R`equest, `C`ommand, `S`tatus, `P`hase,
+    /// `F`ault).
+    fn kinds(sent: &[Owned]) -> String {
+        sent.iter()
+            .map(|m| match m {
+                Owned::Request(_) => 'R',
+                Owned::Command(_) => 'C',
+                Owned::Status(_) => 'S',
+                Owned::Phase(_) => 'P',
+                Owned::Event(e) if e.is(EventKind::Fault) => 'F',
+                _ => '?',
+            })
+            .collect()
+    }
+
+    fn started(m: &Mission, robot: &str, mode: Mode, io: &mut MemoryIo) -> ControllerNode {
+        let mut node = ControllerNode::new(m, robot, mode).unwrap();
+        node.start(io).unwrap();
+        io.take();
+        node
+    }
+
+    #[test]
+    fn the_spec_names_the_ports_and_the_phase_only_for_its_owner() {
+        let m = mission("cooperative");
+        let node = ControllerNode::new(&m, "left", Mode::Lockstep).unwrap();
+        let spec = node.spec();
+        use TopicId::*;
+        assert_eq!(spec.role, Role::controller("left"));
+        assert_eq!(spec.inputs, [State, Phase, Velocity]);
+        assert_eq!(spec.outputs, [Command, Request, Status]);
+        assert_eq!(spec.priority, Some(70));
+        let central = ControllerNode::new(&mission("bimanual"), "central", Mode::Lockstep).unwrap();
+        assert!(central.owns_phase());
+        assert_eq!(central.spec().outputs, [Command, Request, Status, Phase]);
+        assert!(matches!(
+            ControllerNode::new(&m, "middle", Mode::Lockstep),
+            Err(ControllerError::Unknown { .. })
+        ));
+    }
+
+    #[test]
+    fn lockstep_sends_nothing_until_state_and_phase_of_a_tick_are_in_then_status_first() {
+        let m = mission("cooperative");
+        let mut io = MemoryIo::at(0);
+        let mut node = started(&m, "left", Mode::Lockstep, &mut io);
+        let p0 = phase(&m, 0, 0);
+        node.input(Msg::State(&state(&m, 0, 1, &p0)), &mut io)
+            .unwrap();
+        node.wake(woken(MS), &mut io).unwrap();
+        assert_eq!(kinds(&io.take()), "", "no phase yet");
+        // The phase of another tick is not the phase of this one.
+        node.input(Msg::Phase(&phase(&m, 0, 1)), &mut io).unwrap();
+        node.wake(woken(2 * MS), &mut io).unwrap();
+        assert_eq!(kinds(&io.take()), "");
+        node.input(Msg::Phase(&p0), &mut io).unwrap();
+        let next = node.wake(woken(3 * MS), &mut io).unwrap();
+        assert_eq!(next, Next::Wait(LOCKSTEP_IDLE));
+        let sent = io.take();
+        assert_eq!(kinds(&sent), "SC");
+        match (&sent[0], &sent[1]) {
+            (Owned::Status(s), Owned::Command(c)) => {
+                assert_eq!((s.header.tick, c.header.tick, c.robot), (0, 0, 0));
+            }
+            _ => unreachable!(),
+        }
+        // Once per tick.
+        node.wake(woken(4 * MS), &mut io).unwrap();
+        assert_eq!(kinds(&io.take()), "");
+        // The state of tick 1 first, then its phase.
+        node.input(Msg::State(&state(&m, 1, 1, &p0)), &mut io)
+            .unwrap();
+        node.wake(woken(5 * MS), &mut io).unwrap();
+        assert_eq!(kinds(&io.take()), "SC", "the phase of 1 came earlier");
+    }
+
+    #[test]
+    fn idle_it_refreshes_its_commands_and_as_owner_the_phase() {
+        let m = mission("bimanual");
+        let mut io = MemoryIo::at(0);
+        let mut node = started(&m, "central", Mode::Lockstep, &mut io);
+        node.wake(woken(10 * MS), &mut io).unwrap();
+        assert!(io.refreshed.is_empty(), "woken and not due");
+        node.wake(woken(61 * MS), &mut io).unwrap();
+        assert_eq!(io.refreshed, [TopicId::Phase], "the phase every 50 ms");
+        io.refreshed.clear();
+        node.wake(timeout(70 * MS), &mut io).unwrap();
+        assert_eq!(io.refreshed, [TopicId::Command, TopicId::Phase]);
+    }
+
+    #[test]
+    fn a_cooperative_tick_sends_its_requests_then_on_the_answer_its_commands() {
+        let m = mission("cooperative");
+        let mut io = MemoryIo::at(0);
+        let mut node = started(&m, "right", Mode::Lockstep, &mut io);
+        let p = phase(&m, cooperative_action(&m), 7);
+        node.input(Msg::State(&state(&m, 7, 1, &p)), &mut io)
+            .unwrap();
+        node.input(Msg::Phase(&p), &mut io).unwrap();
+        let next = node.wake(woken(MS), &mut io).unwrap();
+        assert_eq!(next, Next::Wait(COOP_POLL));
+        let sent = io.take();
+        assert_eq!(kinds(&sent), "R");
+        let Owned::Request(r) = sent[0] else {
+            unreachable!()
+        };
+        assert_eq!((r.robot, r.header.tick), (1, 7));
+        // Lockstep waits as long as it takes; idle, it refreshes its requests.
+        node.wake(timeout(10_000 * MS), &mut io).unwrap();
+        assert_eq!(kinds(&io.take()), "");
+        assert_eq!(io.refreshed, [TopicId::Request]);
+        // An answer of another tick does not count, the one of 7 does.
+        let mut answer = CoopVelocity {
+            valid: 1,
+            ..CoopVelocity::default()
+        };
+        answer.header.tick = 8;
+        node.input(Msg::Velocity(&answer), &mut io).unwrap();
+        node.wake(woken(10_001 * MS), &mut io).unwrap();
+        assert_eq!(kinds(&io.take()), "");
+        answer.header.tick = 7;
+        node.input(Msg::Velocity(&answer), &mut io).unwrap();
+        let next = node.wake(woken(10_002 * MS), &mut io).unwrap();
+        assert_eq!(next, Next::Wait(LOCKSTEP_IDLE));
+        let sent = io.take();
+        assert_eq!(kinds(&sent), "SC");
+        assert!(sent.iter().all(|m| match m {
+            Owned::Status(s) => s.header.tick == 7,
+            Owned::Command(c) => c.header.tick == 7 && c.robot == 1,
+            _ => false,
+        }));
+    }
+
+    #[test]
+    fn real_time_without_an_answer_commands_zero_and_reports_one_fault_per_outage() {
+        let m = mission("cooperative");
+        let limit = m.faults.coop_wait_ticks * MS; // 1 kHz
+        let mut io = MemoryIo::at(0);
+        let mut node = started(&m, "left", Mode::Realtime, &mut io);
+        let p = phase(&m, cooperative_action(&m), 100);
+        node.input(Msg::Phase(&p), &mut io).unwrap();
+        let mut faults = 0;
+        for k in 100..103 {
+            let t0 = (k - 99) * 10 * MS;
+            io.now_ns = t0;
+            node.input(Msg::State(&state(&m, k, 1, &p)), &mut io)
+                .unwrap();
+            node.wake(woken(t0), &mut io).unwrap();
+            assert_eq!(kinds(&io.take()), "R");
+            node.wake(woken(t0 + limit), &mut io).unwrap();
+            assert_eq!(kinds(&io.take()), "", "not given up at the limit");
+            node.wake(woken(t0 + limit + 1), &mut io).unwrap();
+            let sent = io.take();
+            // Real time: the command first.
+            let want = if k == 100 { "FCS" } else { "CS" };
+            assert_eq!(kinds(&sent), want, "tick {k}");
+            for m in &sent {
+                match m {
+                    Owned::Command(c) => {
+                        assert_eq!(c.header.tick, k);
+                        assert!(c.qdot.iter().all(|&v| v == 0.0), "{:?}", c.qdot);
+                    }
+                    Owned::Event(e) => {
+                        assert_eq!(e.header.tick, k);
+                        faults += 1;
+                    }
+                    _ => {}
+                }
+            }
+        }
+        assert_eq!(faults, 1, "one fault event per outage");
+        // An answer ends the outage; the next one is reported again.
+        let mut answer = CoopVelocity {
+            valid: 1,
+            ..CoopVelocity::default()
+        };
+        answer.header.tick = 104;
+        node.input(Msg::State(&state(&m, 103, 1, &p)), &mut io)
+            .unwrap();
+        node.input(Msg::Velocity(&answer), &mut io).unwrap();
+        node.wake(woken(100 * MS), &mut io).unwrap();
+        assert_eq!(kinds(&io.take()), "RCS", "104 pairs with 103 in real time");
+        node.input(Msg::State(&state(&m, 104, 1, &p)), &mut io)
+            .unwrap();
+        node.wake(woken(101 * MS), &mut io).unwrap();
+        node.wake(woken(101 * MS + limit + 1), &mut io).unwrap();
+        assert_eq!(kinds(&io.take()), "RFCS");
+    }
+
+    #[test]
+    fn real_time_commands_zero_once_when_the_plant_goes_silent() {
+        let m = mission("cooperative");
+        let stale = m.faults.stale_ticks * MS;
+        let mut io = MemoryIo::at(0);
+        let mut node = started(&m, "left", Mode::Realtime, &mut io);
+        let p = phase(&m, 0, 5);
+        node.input(Msg::Phase(&p), &mut io).unwrap();
+        node.input(Msg::State(&state(&m, 5, 1, &p)), &mut io)
+            .unwrap();
+        assert_eq!(
+            node.wake(woken(MS), &mut io).unwrap(),
+            Next::Wait(Duration::from_nanos(stale))
+        );
+        assert_eq!(kinds(&io.take()), "CS");
+        node.wake(timeout(MS + stale), &mut io).unwrap();
+        assert_eq!(kinds(&io.take()), "", "at the limit");
+        node.wake(timeout(MS + stale + 1), &mut io).unwrap();
+        let sent = io.take();
+        assert_eq!(kinds(&sent), "CF");
+        let Owned::Command(c) = sent[0] else {
+            unreachable!()
+        };
+        assert!(c.qdot.iter().all(|&v| v == 0.0));
+        node.wake(timeout(MS + 3 * stale), &mut io).unwrap();
+        assert_eq!(kinds(&io.take()), "", "once");
+        // The plant is back: its state runs, and a new silence is reported again.
+        node.input(Msg::State(&state(&m, 6, 2, &p)), &mut io)
+            .unwrap();
+        node.wake(woken(100 * MS), &mut io).unwrap();
+        assert_eq!(kinds(&io.take()), "CS");
+        node.wake(timeout(100 * MS + stale + 1), &mut io).unwrap();
+        assert_eq!(kinds(&io.take()), "CF");
+    }
+
+    #[test]
+    fn a_state_of_an_older_plant_epoch_is_ignored() {
+        let m = mission("cooperative");
+        let mut io = MemoryIo::at(0);
+        let mut node = started(&m, "left", Mode::Lockstep, &mut io);
+        let p = phase(&m, 0, 10);
+        node.input(Msg::Phase(&p), &mut io).unwrap();
+        node.input(Msg::State(&state(&m, 10, 2, &p)), &mut io)
+            .unwrap();
+        node.wake(woken(MS), &mut io).unwrap();
+        assert_eq!(kinds(&io.take()), "SC");
+        // The dead plant's late state of tick 11.
+        node.input(Msg::Phase(&phase(&m, 0, 11)), &mut io).unwrap();
+        node.input(Msg::State(&state(&m, 11, 1, &p)), &mut io)
+            .unwrap();
+        node.wake(woken(2 * MS), &mut io).unwrap();
+        assert_eq!(kinds(&io.take()), "");
+        node.input(Msg::State(&state(&m, 11, 2, &p)), &mut io)
+            .unwrap();
+        node.wake(woken(3 * MS), &mut io).unwrap();
+        assert_eq!(kinds(&io.take()), "SC");
+    }
+
+    #[test]
+    fn a_restarted_phase_owner_resumes_from_the_phase_of_the_plants_state() {
+        let m = mission("bimanual");
+        let mut running = phase(&m, 1, 0);
+        running.switch_tick = 400;
+        running.action_start_ticks[1] = 400;
+        let s = state(&m, 500, 1, &running);
+        let mut io = MemoryIo::at(0);
+        io.states.push((TopicId::State, s));
+        let mut node = ControllerNode::new(&m, "central", Mode::Lockstep).unwrap();
+        node.start(&mut io).unwrap();
+        let sent = io.take();
+        let [Owned::Phase(p)] = sent[..] else {
+            panic!("{sent:?}")
+        };
+        assert_eq!(
+            (p.action, p.switch_tick, p.grasped, p.header.tick),
+            (1, 400, 1, 500)
+        );
+        // It runs on from the running state (no new state needed), in its own phase.
+        node.input(Msg::Phase(&p), &mut io).unwrap();
+        node.wake(woken(MS), &mut io).unwrap();
+        let sent = io.take();
+        assert_eq!(kinds(&sent), "SCCP");
+        let Some(Owned::Phase(next)) = sent.last() else {
+            unreachable!()
+        };
+        assert_eq!(
+            (next.action, next.switch_tick, next.header.tick),
+            (1, 400, 501)
+        );
+    }
+
+    #[test]
+    fn a_fresh_phase_owner_starts_the_mission_and_a_state_of_tick_0_is_no_restart() {
+        let m = mission("bimanual");
+        let mut io = MemoryIo::at(0);
+        io.states
+            .push((TopicId::State, state(&m, 0, 1, &phase(&m, 2, 0))));
+        let mut node = ControllerNode::new(&m, "central", Mode::Lockstep).unwrap();
+        node.start(&mut io).unwrap();
+        let sent = io.take();
+        let [Owned::Phase(mut p)] = sent[..] else {
+            panic!("{sent:?}")
+        };
+        p.header = Default::default();
+        assert_eq!(p, *Sequencer::new(&m).phase());
+    }
+
+    #[test]
+    fn stopped_while_waiting_for_the_coordinator_it_ends_the_tick_standing_still() {
+        let m = mission("cooperative");
+        let mut io = MemoryIo::at(0);
+        let mut node = started(&m, "left", Mode::Lockstep, &mut io);
+        let p = phase(&m, cooperative_action(&m), 3);
+        node.input(Msg::Phase(&p), &mut io).unwrap();
+        node.input(Msg::State(&state(&m, 3, 1, &p)), &mut io)
+            .unwrap();
+        node.wake(woken(MS), &mut io).unwrap();
+        assert_eq!(kinds(&io.take()), "R");
+        node.stop(&mut io).unwrap();
+        let sent = io.take();
+        assert_eq!(kinds(&sent), "SC", "no outage reported at the end");
+        assert!(io.commands().iter().all(|c| c.qdot == [0.0; 7]));
+    }
+}
