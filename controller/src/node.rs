@@ -183,16 +183,12 @@ impl ControllerNode {
         match self.coop.poll(now) {
             CoopPoll::Answered(k, answer) => {
                 self.finish(k, Some((answer, true)), io)?;
-                // What came meanwhile (the next state) is handled now: its wake-up was
-                // taken by the wait.
-                self.step(
-                    Woken {
-                        by_event: true,
-                        at_ns: now,
-                        received: 0,
-                    },
-                    io,
-                )
+                // A state that came meanwhile waits for the next wake-up, and by then may
+                // have a newer one: an arm that fell a tick behind its partner (a late
+                // plant tick) skips one and is level again. Running it now would keep the
+                // arm a tick behind for good (the coordinator answers each tick once,
+                // when the first arm's request is in).
+                Ok(Next::Wait(self.idle))
             }
             CoopPoll::Waiting(_) => Ok(Next::Wait(COOP_POLL)),
             CoopPoll::Idle => Ok(Next::Wait(self.idle)),
@@ -519,6 +515,42 @@ mod tests {
             Owned::Command(c) => c.header.tick == 7 && c.robot == 1,
             _ => false,
         }));
+    }
+
+    #[test]
+    fn a_state_that_came_during_the_wait_runs_on_the_next_wake_up_the_newest_then() {
+        let m = mission("cooperative");
+        let mut io = MemoryIo::at(0);
+        let mut node = started(&m, "left", Mode::Realtime, &mut io);
+        let p = phase(&m, cooperative_action(&m), 20);
+        node.input(Msg::Phase(&p), &mut io).unwrap();
+        node.input(Msg::State(&state(&m, 20, 1, &p)), &mut io)
+            .unwrap();
+        node.wake(woken(MS), &mut io).unwrap();
+        assert_eq!(kinds(&io.take()), "R");
+        // The plant was late: 21 comes before the answer (of 21, which pairs with 20).
+        let mut answer = CoopVelocity {
+            valid: 1,
+            ..CoopVelocity::default()
+        };
+        answer.header.tick = 21;
+        node.input(Msg::State(&state(&m, 21, 1, &p)), &mut io)
+            .unwrap();
+        node.input(Msg::Velocity(&answer), &mut io).unwrap();
+        let next = node.wake(woken(MS + 100_000), &mut io).unwrap();
+        assert_eq!(
+            next,
+            Next::Wait(Duration::from_millis(m.faults.stale_ticks))
+        );
+        assert_eq!(kinds(&io.take()), "CS", "tick 20 only");
+        node.input(Msg::State(&state(&m, 22, 1, &p)), &mut io)
+            .unwrap();
+        node.wake(woken(2 * MS), &mut io).unwrap();
+        let sent = io.take();
+        let [Owned::Request(r)] = sent[..] else {
+            panic!("{sent:?}")
+        };
+        assert_eq!(r.header.tick, 22, "21 skipped");
     }
 
     #[test]
