@@ -30,14 +30,17 @@ const RESTART_PATIENCE: Duration = Duration::from_millis(100);
 /// A controller failure.
 #[derive(Debug, thiserror::Error)]
 pub enum ControllerError {
+    /// The mission has no controller of that name.
     #[error("no controller `{name}` in {file} (controllers: {known})")]
     Unknown {
         name: String,
         file: String,
         known: String,
     },
+    /// The controller's size is not supported.
     #[error("{0}")]
     Size(String),
+    /// A port failed.
     #[error(transparent)]
     Io(#[from] IoError),
 }

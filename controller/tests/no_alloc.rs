@@ -1,7 +1,8 @@
 //! A controller's tick does not touch the heap after warm-up: `observe` and `solve`, and in
 //! a cooperative action `requests` and `second_pass` too (a counting global allocator
 //! watches). The cooperative mission is run in-process (plant, both arm controllers, the
-//! coordinator, the sequencer) into its cooperative actions.
+//! coordinator, the sequencer) into its cooperative actions. The controller process's own
+//! tick (inputs, wake-ups, sends) does not allocate either.
 
 use tandem_controller::AnyController;
 use tandem_coordinator::Coordinator;
@@ -136,4 +137,64 @@ fn a_controllers_tick_does_not_allocate_after_warm_up() {
     // The test saw both kinds of tick, many of each.
     assert!(plain.0 > 100, "{plain:?} non-cooperative ticks");
     assert!(cooperative.0 > 100, "{cooperative:?} cooperative ticks");
+}
+
+#[test]
+fn the_controller_process_ticks_without_allocating() {
+    use tandem_controller::ControllerNode;
+    use tandem_messages::{CoopVelocity, MissionPhase};
+    use tandem_runtime::{MemoryIo, Mode, Msg, Process, Woken};
+
+    let mission = Mission::load(config("cooperative"), &[]).unwrap();
+    let action = mission.actions.iter().position(|a| a.cooperative).unwrap() as u32;
+    let mut phase = MissionPhase {
+        action,
+        grasped: 1,
+        ..MissionPhase::default()
+    };
+    let mut plant = Plant::new(&mission);
+    plant.follow(&phase);
+    let mut node = ControllerNode::new(&mission, "left", Mode::Realtime).unwrap();
+    let mut io = MemoryIo::at(0);
+    node.start(&mut io).unwrap();
+    // Room for everything sent, so that the in-memory ports do not allocate either.
+    io.sent.reserve(10_000);
+    io.refreshed.reserve(100);
+    let mut tick = |k: u64, io: &mut MemoryIo| {
+        let mut state = *plant.state();
+        state.header.tick = k;
+        phase.header.tick = k;
+        let mut answer = CoopVelocity {
+            valid: 1,
+            ..CoopVelocity::default()
+        };
+        answer.header.tick = k;
+        let at_ns = k * 1_000_000;
+        let woken = Woken {
+            by_event: true,
+            at_ns,
+            received: 2,
+        };
+        io.now_ns = at_ns;
+        node.input(Msg::State(&state), io).unwrap();
+        node.input(Msg::Phase(&phase), io).unwrap();
+        node.wake(woken, io).unwrap();
+        node.input(Msg::Velocity(&answer), io).unwrap();
+        node.wake(woken, io).unwrap();
+    };
+    for k in 1..5 {
+        tick(k, &mut io);
+    }
+    let sent = io.sent.len();
+    let n = allocations_in(|| {
+        for k in 5..105 {
+            tick(k, &mut io);
+        }
+    });
+    // Requests, commands and status of every tick.
+    assert_eq!(io.sent.len() - sent, 300);
+    assert_eq!(
+        n, 0,
+        "100 ticks of the controller process allocated {n} times"
+    );
 }

@@ -19,6 +19,7 @@ const RESTART_PATIENCE: Duration = Duration::from_millis(100);
 /// A coordinator failure.
 #[derive(Debug, thiserror::Error)]
 pub enum CoordinatorError {
+    /// A port failed.
     #[error(transparent)]
     Io(#[from] IoError),
 }

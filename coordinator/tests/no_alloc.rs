@@ -73,3 +73,59 @@ fn two_arm_cooperate_and_projector_do_not_allocate() {
     assert!(sum.is_finite());
     assert_eq!(n, 0, "two-arm path allocated {n} times");
 }
+
+#[test]
+fn the_coordinator_process_answers_and_sequences_without_allocating() {
+    use tandem_coordinator::CoordinatorNode;
+    use tandem_messages::{ControllerStatus, CoopRequest};
+    use tandem_missions::Mission;
+    use tandem_runtime::{MemoryIo, Mode, Msg, Process, Woken};
+
+    let mission = Mission::load(tandem_testkit::config("cooperative"), &[]).unwrap();
+    for mode in [Mode::Lockstep, Mode::Realtime] {
+        let mut node = CoordinatorNode::new(&mission, mode);
+        let mut io = MemoryIo::at(0);
+        node.start(&mut io).unwrap();
+        // Room for everything sent and refreshed: the in-memory ports do not allocate either.
+        io.sent.reserve(10_000);
+        io.refreshed.reserve(100);
+        let mut tick = |k: u64, io: &mut MemoryIo| {
+            for robot in 0..2 {
+                let mut r = CoopRequest {
+                    robot,
+                    ..CoopRequest::default()
+                };
+                for i in 0..6 {
+                    r.h[i][i] = 1.0;
+                }
+                r.xdot_nc[3] = 0.01 * robot as f64;
+                r.header.tick = k;
+                node.input(Msg::Request(&r), io).unwrap();
+                let mut s = ControllerStatus {
+                    controller: robot,
+                    ..ControllerStatus::default()
+                };
+                s.header.tick = k;
+                node.input(Msg::Status(&s), io).unwrap();
+            }
+            let woken = Woken {
+                by_event: true,
+                at_ns: k * 1_000_000,
+                received: 4,
+            };
+            node.wake(woken, io).unwrap();
+        };
+        for k in 1..5 {
+            tick(k, &mut io);
+        }
+        let sent = io.sent.len();
+        let mut per_tick = Vec::with_capacity(100);
+        for k in 5..105 {
+            per_tick.push((k, allocations_in(|| tick(k, &mut io))));
+        }
+        per_tick.retain(|(_, n)| *n > 0);
+        // An answer and a phase per tick.
+        assert_eq!(io.sent.len() - sent, 200, "{mode:?}");
+        assert_eq!(per_tick, [], "{mode:?}: (tick, allocations)");
+    }
+}
