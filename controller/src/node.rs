@@ -177,8 +177,9 @@ impl ControllerNode {
         for r in &self.requests {
             io.send(Msg::Request(r))?;
         }
-        self.coop.begin(k, io.now_ns());
-        self.await_coop(io.now_ns(), io)
+        let sent_ns = io.now_ns();
+        self.coop.begin(k, sent_ns);
+        self.await_coop(sent_ns, io)
     }
 
     /// Waiting for the coordinator: the answer, giving up (real time), or wait on.
