@@ -21,6 +21,3 @@ pub use memory::{MemoryIo, Owned};
 pub use node::{Io, IoError, Msg, Next, Process, Spec, Woken};
 pub use runner::{run, RunError};
 pub use topology::Topology;
-
-mod legacy;
-pub use legacy::{resume_phase_of, running_state, Heartbeat};

@@ -11,6 +11,9 @@ use tandem_messages::{
 use crate::node::{Io, IoError, Msg};
 
 /// An owned copy of a [`Msg`].
+// The variants are the payloads themselves (up to a few KiB): boxing them would allocate
+// per message, and these copies live only in tests.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Owned {
     State(PlantState),
