@@ -1,5 +1,6 @@
 //! A mission, compiled from its config: every name resolved, every number checked.
 
+use std::collections::BTreeMap;
 use std::ops::Range;
 use std::path::Path;
 
@@ -12,7 +13,10 @@ use tandem_tpik::{SolverParams, TaskSet, TransitionShape};
 use toml::Spanned;
 
 pub use crate::config::{Control, ModelName, TaskKind};
-use crate::config::{RawConfig, RawFaults, RawPose, RawTask, Shape};
+use crate::config::{
+    RawCondition, RawConfig, RawCoordination, RawFaults, RawMission, RawPose, RawRobot, RawSolver,
+    RawTask, RawWorld, Shape,
+};
 use crate::error::{ConfigError, Source};
 use crate::overrides::apply_overrides;
 use crate::tasks::{HeadingTarget, Kind, PosePart, Task, Tolerance};
@@ -438,8 +442,9 @@ fn pose(src: Source, p: &RawPose, key: &str) -> Result<Isometry3<f64>, ConfigErr
     ))
 }
 
-fn compile(raw: RawConfig, src: Source) -> Result<Mission, ConfigError> {
-    let m = &raw.mission;
+/// The timing of `[mission]`: `(dt, max_time_s, transition_s, rate_hz)`, all in seconds
+/// but the rate (Hz, `1 / dt` unless given).
+fn compile_timing(m: &RawMission, src: Source) -> Result<(f64, f64, f64, f64), ConfigError> {
     let dt = finite_positive(src, &m.dt, "mission.dt")?;
     let max_time_s = finite_positive(src, &m.max_time_s, "mission.max_time_s")?;
     let transition_s = match &m.transition_s {
@@ -450,24 +455,26 @@ fn compile(raw: RawConfig, src: Source) -> Result<Mission, ConfigError> {
         Some(r) => finite_positive(src, r, "mission.rate_hz")?,
         None => 1.0 / dt,
     };
+    Ok((dt, max_time_s, transition_s, rate_hz))
+}
+
+/// `[mission.solver]`: every parameter `>= 0`, the solver's defaults where unset.
+fn compile_solver(s: &RawSolver, src: Source) -> Result<SolverParams, ConfigError> {
     let defaults = SolverParams::default();
-    let solver = SolverParams {
-        lambda: non_negative_or(
-            src,
-            &m.solver.lambda,
-            "mission.solver.lambda",
-            defaults.lambda,
-        )?,
+    Ok(SolverParams {
+        lambda: non_negative_or(src, &s.lambda, "mission.solver.lambda", defaults.lambda)?,
         threshold: non_negative_or(
             src,
-            &m.solver.threshold,
+            &s.threshold,
             "mission.solver.threshold",
             defaults.threshold,
         )?,
-        eta: non_negative_or(src, &m.solver.eta, "mission.solver.eta", defaults.eta)?,
-    };
+        eta: non_negative_or(src, &s.eta, "mission.solver.eta", defaults.eta)?,
+    })
+}
 
-    let w = &raw.world;
+/// `[world]`: heights, the nodule and the carried object.
+fn compile_world(w: &RawWorld, src: Source) -> Result<World, ConfigError> {
     let object = match &w.object {
         Some(o) => {
             let o = o.get_ref();
@@ -486,7 +493,7 @@ fn compile(raw: RawConfig, src: Source) -> Result<Mission, ConfigError> {
         }
         None => None,
     };
-    let world = World {
+    Ok(World {
         table_z: finite_or(src, &w.table_z, "world.table_z", 0.0)?,
         seabed_z: finite_or(src, &w.seabed_z, "world.seabed_z", 0.0)?,
         nodule: match &w.nodule {
@@ -494,80 +501,25 @@ fn compile(raw: RawConfig, src: Source) -> Result<Mission, ConfigError> {
             None => None,
         },
         object,
-    };
+    })
+}
 
-    // Robots.
-    if raw.robots.is_empty() {
+/// `[[robots]]`: at least one, names unique, at most `MAX_ROBOTS`.
+fn compile_robots(raw: &[Spanned<RawRobot>], src: Source) -> Result<Vec<Robot>, ConfigError> {
+    if raw.is_empty() {
         return Err(src.error(0..0, "robots", "a mission needs at least one robot"));
     }
-    let mut robots = Vec::new();
-    for (i, r) in raw.robots.iter().enumerate() {
-        let span = r.span();
-        let r = r.get_ref();
-        let name = r.name.get_ref().clone();
-        let key = format!("robots.{name}");
-        if robots.iter().any(|x: &Robot| x.name == name) {
+    let mut robots: Vec<Robot> = Vec::new();
+    for r in raw {
+        let name = r.get_ref().name.get_ref();
+        if robots.iter().any(|x| &x.name == name) {
             return Err(src.error(
-                r.name.span(),
-                &key,
+                r.get_ref().name.span(),
+                format!("robots.{name}"),
                 format!("robot name `{name}` is used twice"),
             ));
         }
-        let base = match &r.base {
-            Some(b) => pose(src, b.get_ref(), &format!("{key}.base"))?,
-            None => Isometry3::identity(),
-        };
-        let (model, q0, vehicle0) = match r.model.get_ref() {
-            ModelName::Panda => {
-                if let Some(v) = &r.vehicle0 {
-                    return Err(src.error(
-                        v.span(),
-                        format!("{key}.vehicle0"),
-                        "a panda has no vehicle",
-                    ));
-                }
-                let mut panda = Panda::default().with_base(base);
-                if let Some(t) = &r.tool {
-                    panda = panda.with_tool(pose(src, t.get_ref(), &format!("{key}.tool"))?);
-                }
-                (RobotModel::Panda(panda), PANDA_START_Q, None)
-            }
-            ModelName::Uvms => {
-                if let Some(t) = r.tool.as_ref().or(r.base.as_ref()) {
-                    return Err(src.error(
-                        t.span(),
-                        &key,
-                        "a uvms has a fixed tool and no base: remove `tool`/`base`",
-                    ));
-                }
-                let vehicle = match &r.vehicle0 {
-                    Some(v) => vehicle_start(src, v, &format!("{key}.vehicle0"))?,
-                    None => {
-                        return Err(src.error(
-                            span,
-                            &key,
-                            "a uvms needs `vehicle0 = [x, y, z, roll, pitch, yaw]`",
-                        ))
-                    }
-                };
-                (
-                    RobotModel::Uvms(Uvms::default()),
-                    ROBUST_START_Q,
-                    Some(VehiclePose::from_eta(vehicle)),
-                )
-            }
-        };
-        let _ = i;
-        let q0 = match &r.q0 {
-            Some(q) => start_pose(src, q, &model, &format!("{key}.q0"))?,
-            None => q0,
-        };
-        robots.push(Robot {
-            name,
-            model,
-            q0: SVector::from(q0),
-            vehicle0,
-        });
+        robots.push(compile_robot(r, src)?);
     }
     if robots.len() > tandem_messages::MAX_ROBOTS {
         return Err(src.error(
@@ -576,17 +528,95 @@ fn compile(raw: RawConfig, src: Source) -> Result<Mission, ConfigError> {
             format!("at most {} robots", tandem_messages::MAX_ROBOTS),
         ));
     }
+    Ok(robots)
+}
 
-    // Goals.
-    let mut goals = std::collections::BTreeMap::new();
-    for (name, g) in &raw.goals {
+/// One robot: its model (a Panda with base and tool, or a UVMS with its vehicle start
+/// pose) and its start joint positions (the model's default unless given).
+fn compile_robot(r: &Spanned<RawRobot>, src: Source) -> Result<Robot, ConfigError> {
+    let span = r.span();
+    let r = r.get_ref();
+    let name = r.name.get_ref().clone();
+    let key = format!("robots.{name}");
+    let base = match &r.base {
+        Some(b) => pose(src, b.get_ref(), &format!("{key}.base"))?,
+        None => Isometry3::identity(),
+    };
+    let (model, q0, vehicle0) = match r.model.get_ref() {
+        ModelName::Panda => {
+            if let Some(v) = &r.vehicle0 {
+                return Err(src.error(
+                    v.span(),
+                    format!("{key}.vehicle0"),
+                    "a panda has no vehicle",
+                ));
+            }
+            let mut panda = Panda::default().with_base(base);
+            if let Some(t) = &r.tool {
+                panda = panda.with_tool(pose(src, t.get_ref(), &format!("{key}.tool"))?);
+            }
+            (RobotModel::Panda(panda), PANDA_START_Q, None)
+        }
+        ModelName::Uvms => {
+            if let Some(t) = r.tool.as_ref().or(r.base.as_ref()) {
+                return Err(src.error(
+                    t.span(),
+                    &key,
+                    "a uvms has a fixed tool and no base: remove `tool`/`base`",
+                ));
+            }
+            let vehicle = match &r.vehicle0 {
+                Some(v) => vehicle_start(src, v, &format!("{key}.vehicle0"))?,
+                None => {
+                    return Err(src.error(
+                        span,
+                        &key,
+                        "a uvms needs `vehicle0 = [x, y, z, roll, pitch, yaw]`",
+                    ))
+                }
+            };
+            (
+                RobotModel::Uvms(Uvms::default()),
+                ROBUST_START_Q,
+                Some(VehiclePose::from_eta(vehicle)),
+            )
+        }
+    };
+    let q0 = match &r.q0 {
+        Some(q) => start_pose(src, q, &model, &format!("{key}.q0"))?,
+        None => q0,
+    };
+    Ok(Robot {
+        name,
+        model,
+        q0: SVector::from(q0),
+        vehicle0,
+    })
+}
+
+/// `[goals]`: named poses the tasks refer to.
+fn compile_goals(
+    raw: &BTreeMap<String, Spanned<RawPose>>,
+    src: Source,
+) -> Result<BTreeMap<String, Isometry3<f64>>, ConfigError> {
+    let mut goals = BTreeMap::new();
+    for (name, g) in raw {
         goals.insert(
             name.clone(),
             pose(src, g.get_ref(), &format!("goals.{name}"))?,
         );
     }
+    Ok(goals)
+}
 
-    // Tasks, in priority order.
+/// `[[tasks]]`, in priority order: at most `TaskSet::CAPACITY`, names unique.
+fn compile_tasks(
+    raw: &RawConfig,
+    src: Source,
+    robots: &[Robot],
+    goals: &BTreeMap<String, Isometry3<f64>>,
+    world: &World,
+) -> Result<Vec<Task>, ConfigError> {
     if raw.tasks.len() > TaskSet::CAPACITY {
         return Err(src.error(
             0..0,
@@ -596,7 +626,7 @@ fn compile(raw: RawConfig, src: Source) -> Result<Mission, ConfigError> {
     }
     let mut tasks: Vec<Task> = Vec::new();
     for t in &raw.tasks {
-        let task = compile_task(src, t, &robots, &goals, &world, raw.mission.control)?;
+        let task = compile_task(src, t, robots, goals, world, raw.mission.control)?;
         if tasks.iter().any(|x| x.name == task.name) {
             return Err(src.error(
                 t.get_ref().name.span(),
@@ -606,8 +636,44 @@ fn compile(raw: RawConfig, src: Source) -> Result<Mission, ConfigError> {
         }
         tasks.push(task);
     }
+    Ok(tasks)
+}
 
-    // Actions.
+/// Index of the task `name` in the unified list, or an error at `key` listing the tasks.
+fn task_index(
+    src: Source,
+    tasks: &[Task],
+    name: &Spanned<String>,
+    key: &str,
+) -> Result<usize, ConfigError> {
+    tasks
+        .iter()
+        .position(|t| &t.name == name.get_ref())
+        .ok_or_else(|| {
+            src.error(
+                name.span(),
+                key,
+                format!(
+                    "no task named `{}` in the unified list (tasks are: {})",
+                    name.get_ref(),
+                    tasks
+                        .iter()
+                        .map(|t| t.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            )
+        })
+}
+
+/// `[[actions]]`: at least one, at most `MAX_ACTIONS`; while the object is held with
+/// per-robot control every action is cooperative.
+fn compile_actions(
+    raw: &RawConfig,
+    src: Source,
+    tasks: &[Task],
+    world: &World,
+) -> Result<Vec<Action>, ConfigError> {
     if raw.actions.is_empty() {
         return Err(src.error(0..0, "actions", "a mission needs at least one action"));
     }
@@ -618,44 +684,24 @@ fn compile(raw: RawConfig, src: Source) -> Result<Mission, ConfigError> {
             format!("at most {} actions", tandem_messages::MAX_ACTIONS),
         ));
     }
-    let task_index = |name: &Spanned<String>, key: &str| -> Result<usize, ConfigError> {
-        tasks
-            .iter()
-            .position(|t| &t.name == name.get_ref())
-            .ok_or_else(|| {
-                src.error(
-                    name.span(),
-                    key,
-                    format!(
-                        "no task named `{}` in the unified list (tasks are: {})",
-                        name.get_ref(),
-                        tasks
-                            .iter()
-                            .map(|t| t.name.as_str())
-                            .collect::<Vec<_>>()
-                            .join(", ")
-                    ),
-                )
-            })
-    };
-    let mut actions = Vec::new();
+    let control = raw.mission.control;
+    let mut actions: Vec<Action> = Vec::new();
     for a in &raw.actions {
         let a = a.get_ref();
-        let name = a.name.get_ref().clone();
-        let key = format!("actions.{name}");
+        let key = format!("actions.{}", a.name.get_ref());
         let mut set = TaskSet::empty();
         for t in &a.tasks {
-            set.insert(task_index(t, &format!("{key}.tasks"))?);
+            set.insert(task_index(src, tasks, t, &format!("{key}.tasks"))?);
         }
-        if a.cooperative && raw.mission.control != Control::PerRobot {
+        if a.cooperative && control != Control::PerRobot {
             return Err(src.error(
                 a.name.span(),
                 &key,
                 "a cooperative action needs `mission.control = \"per_robot\"`",
             ));
         }
-        let holding = a.grasp || actions.iter().any(|x: &Action| x.grasp);
-        if holding && raw.mission.control == Control::PerRobot && !a.cooperative {
+        let holding = a.grasp || actions.iter().any(|x| x.grasp);
+        if holding && control == Control::PerRobot && !a.cooperative {
             return Err(src.error(
                 a.name.span(),
                 &key,
@@ -666,41 +712,8 @@ fn compile(raw: RawConfig, src: Source) -> Result<Mission, ConfigError> {
         if (a.cooperative || a.grasp) && world.object.is_none() {
             return Err(src.error(a.name.span(), &key, "grasping needs `[world.object]`"));
         }
-        let until = match &a.until {
-            None => Condition {
-                engaged_above: 0.5,
-                ..Condition::default()
-            },
-            Some(c) => {
-                let c = c.get_ref();
-                let mut reached = Vec::new();
-                for t in &c.reached {
-                    reached.push(task_index(t, &format!("{key}.until.reached"))?);
-                }
-                let mut engaged = Vec::new();
-                for t in &c.engaged {
-                    engaged.push(task_index(t, &format!("{key}.until.engaged"))?);
-                }
-                Condition {
-                    reached,
-                    engaged,
-                    engaged_above: finite_or(
-                        src,
-                        &c.engaged_above,
-                        &format!("{key}.until.engaged_above"),
-                        0.5,
-                    )?,
-                    after_s: non_negative_or(
-                        src,
-                        &c.after_s,
-                        &format!("{key}.until.after_s"),
-                        0.0,
-                    )?,
-                }
-            }
-        };
         actions.push(Action {
-            name,
+            name: a.name.get_ref().clone(),
             tasks: set,
             cooperative: a.cooperative,
             grasp: a.grasp,
@@ -708,20 +721,90 @@ fn compile(raw: RawConfig, src: Source) -> Result<Mission, ConfigError> {
                 Some(Shape::Binary) => TransitionShape::Binary,
                 _ => TransitionShape::Smooth,
             },
-            until,
+            until: compile_condition(src, tasks, a.until.as_ref(), &key)?,
         });
     }
+    Ok(actions)
+}
 
-    let c = &raw.coordination;
-    let coordination = Coordination {
+/// An action's `until` (of the action at `key`): activation threshold 0.5 unless given.
+fn compile_condition(
+    src: Source,
+    tasks: &[Task],
+    until: Option<&Spanned<RawCondition>>,
+    key: &str,
+) -> Result<Condition, ConfigError> {
+    let Some(c) = until else {
+        return Ok(Condition {
+            engaged_above: 0.5,
+            ..Condition::default()
+        });
+    };
+    let c = c.get_ref();
+    let mut reached = Vec::new();
+    for t in &c.reached {
+        reached.push(task_index(src, tasks, t, &format!("{key}.until.reached"))?);
+    }
+    let mut engaged = Vec::new();
+    for t in &c.engaged {
+        engaged.push(task_index(src, tasks, t, &format!("{key}.until.engaged"))?);
+    }
+    Ok(Condition {
+        reached,
+        engaged,
+        engaged_above: finite_or(
+            src,
+            &c.engaged_above,
+            &format!("{key}.until.engaged_above"),
+            0.5,
+        )?,
+        after_s: non_negative_or(src, &c.after_s, &format!("{key}.until.after_s"), 0.0)?,
+    })
+}
+
+/// `[coordination]`: the coordinator's weights and scales.
+fn compile_coordination(c: &RawCoordination, src: Source) -> Result<Coordination, ConfigError> {
+    Ok(Coordination {
         mu0: non_negative_or(src, &c.mu0, "coordination.mu0", 1e-3)?,
         stress_gain: non_negative_or(src, &c.stress_gain, "coordination.stress_gain", 0.0)?,
         constraint_scale: match &c.constraint_scale {
             Some(v) => finite_positive(src, v, "coordination.constraint_scale")?,
             None => 1.0,
         },
-    };
+    })
+}
 
+/// Every controller's task list fits a status message (`MAX_TASKS`).
+fn check_controllers(mission: &Mission, src: Source) -> Result<(), ConfigError> {
+    for c in mission.controllers() {
+        if c.tasks.len() > tandem_messages::MAX_TASKS {
+            return Err(src.error(
+                0..0,
+                "tasks",
+                format!(
+                    "controller `{}` has {} tasks; at most {}",
+                    c.name,
+                    c.tasks.len(),
+                    tandem_messages::MAX_TASKS
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The mission from its checked config, section by section in file order (so the first
+/// error reported is the first one met).
+fn compile(raw: RawConfig, src: Source) -> Result<Mission, ConfigError> {
+    let m = &raw.mission;
+    let (dt, max_time_s, transition_s, rate_hz) = compile_timing(m, src)?;
+    let solver = compile_solver(&m.solver, src)?;
+    let world = compile_world(&raw.world, src)?;
+    let robots = compile_robots(&raw.robots, src)?;
+    let goals = compile_goals(&raw.goals, src)?;
+    let tasks = compile_tasks(&raw, src, &robots, &goals, &world)?;
+    let actions = compile_actions(&raw, src, &tasks, &world)?;
+    let coordination = compile_coordination(&raw.coordination, src)?;
     let mission = Mission {
         name: m.name.clone(),
         file: src.name.to_string(),
@@ -738,329 +821,452 @@ fn compile(raw: RawConfig, src: Source) -> Result<Mission, ConfigError> {
         coordination,
         faults: compile_faults(&raw.faults, src)?,
     };
-    for c in mission.controllers() {
-        if c.tasks.len() > tandem_messages::MAX_TASKS {
-            return Err(src.error(
-                0..0,
-                "tasks",
-                format!(
-                    "controller `{}` has {} tasks; at most {}",
-                    c.name,
-                    c.tasks.len(),
-                    tandem_messages::MAX_TASKS
-                ),
-            ));
-        }
-    }
+    check_controllers(&mission, src)?;
     Ok(mission)
 }
 
+/// A task config being compiled: its fields, the names they resolve against, and the key
+/// and span its errors point at.
+struct TaskConfig<'a> {
+    src: Source<'a>,
+    t: &'a RawTask,
+    kind: TaskKind,
+    /// `tasks.<name>`.
+    key: String,
+    span: Range<usize>,
+    goals: &'a BTreeMap<String, Isometry3<f64>>,
+    world: &'a World,
+}
+
+impl TaskConfig<'_> {
+    /// An optional finite number, `default` where unset.
+    fn finite(
+        &self,
+        v: &Option<Spanned<f64>>,
+        field: &str,
+        default: f64,
+    ) -> Result<f64, ConfigError> {
+        finite_or(self.src, v, &format!("{}.{field}", self.key), default)
+    }
+
+    /// Widths and tolerances: a bell over an empty or negative band has no meaning.
+    fn positive(
+        &self,
+        v: &Option<Spanned<f64>>,
+        field: &str,
+        default: f64,
+    ) -> Result<f64, ConfigError> {
+        match v {
+            Some(x) => finite_positive(self.src, x, &format!("{}.{field}", self.key)),
+            None => Ok(default),
+        }
+    }
+
+    /// A finite number the task kind cannot do without.
+    fn need(&self, v: &Option<Spanned<f64>>, field: &str) -> Result<f64, ConfigError> {
+        match v {
+            Some(_) => self.finite(v, field, 0.0),
+            None => Err(self.src.error(
+                self.span.clone(),
+                &self.key,
+                format!("a `{}` task needs `{field}`", self.kind.name()),
+            )),
+        }
+    }
+
+    /// The named goal pose of `goal`.
+    fn goal(&self) -> Result<Isometry3<f64>, ConfigError> {
+        let Some(g) = &self.t.goal else {
+            return Err(self.src.error(
+                self.span.clone(),
+                &self.key,
+                format!("a `{}` task needs `goal`", self.kind.name()),
+            ));
+        };
+        self.goals.get(g.get_ref()).copied().ok_or_else(|| {
+            self.src.error(
+                g.span(),
+                format!("{}.goal", self.key),
+                format!(
+                    "no goal named `{}` (goals are: {})",
+                    g.get_ref(),
+                    self.goals.keys().cloned().collect::<Vec<_>>().join(", ")
+                ),
+            )
+        })
+    }
+
+    /// An optional `[low, high]` band with `low < high`.
+    fn range(
+        &self,
+        v: &Option<Spanned<[f64; 2]>>,
+        field: &str,
+    ) -> Result<Option<[f64; 2]>, ConfigError> {
+        let Some(r) = v else {
+            return Ok(None);
+        };
+        let key = format!("{}.{field}", self.key);
+        let x = finite(self.src, r, &key)?;
+        if x[0] >= x[1] {
+            return Err(self
+                .src
+                .error(r.span(), key, "expected [low, high] with low < high"));
+        }
+        Ok(Some(x))
+    }
+
+    /// The world's nodule, which the task needs.
+    fn nodule(&self) -> Result<Vector3<f64>, ConfigError> {
+        self.world.nodule.ok_or_else(|| {
+            self.src.error(
+                self.span.clone(),
+                &self.key,
+                "this task needs `world.nodule`",
+            )
+        })
+    }
+
+    /// The `[world.object]` a task of this kind (`what`) needs.
+    fn object(&self, what: &str) -> Result<(), ConfigError> {
+        match self.world.object {
+            Some(_) => Ok(()),
+            None => Err(self.src.error(
+                self.span.clone(),
+                &self.key,
+                format!("{what} task needs `[world.object]`"),
+            )),
+        }
+    }
+
+    /// A heading's target: `toward` a point (the nodule or a goal's position) or a `yaw`.
+    fn heading_target(&self) -> Result<HeadingTarget, ConfigError> {
+        let t = self.t;
+        Ok(match (&t.toward, &t.yaw) {
+            (Some(_), Some(y)) => {
+                return Err(self.src.error(
+                    y.span(),
+                    format!("{}.yaw", self.key),
+                    "give either `toward` or `yaw`, not both",
+                ))
+            }
+            (Some(to), None) if to.get_ref() == "nodule" => HeadingTarget::Point(self.nodule()?),
+            (Some(to), None) => match self.goals.get(to.get_ref()) {
+                Some(g) => HeadingTarget::Point(g.translation.vector),
+                None => {
+                    return Err(self.src.error(
+                        to.span(),
+                        format!("{}.toward", self.key),
+                        format!(
+                            "expected \"nodule\" or a goal name, found `{}`",
+                            to.get_ref()
+                        ),
+                    ))
+                }
+            },
+            (None, Some(_)) => HeadingTarget::Yaw(self.finite(&t.yaw, "yaw", 0.0)?),
+            (None, None) => {
+                return Err(self.src.error(
+                    self.span.clone(),
+                    &self.key,
+                    "a heading task needs `toward` or `yaw`",
+                ))
+            }
+        })
+    }
+
+    /// Every set field applies to the task's kind.
+    fn check_fields(&self) -> Result<(), ConfigError> {
+        let allowed = self.kind.fields();
+        for (field, fspan) in self.t.set_fields() {
+            if !allowed.contains(&field) {
+                return Err(self.src.error(
+                    fspan,
+                    format!("{}.{field}", self.key),
+                    format!(
+                        "`{field}` does not apply to a `{}` task (it takes: {})",
+                        self.kind.name(),
+                        allowed.join(", ")
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The robots the task is about: the two of a rigid grasp (central control only), or
+    /// its one `robot` (which may be left out when the mission has one). The first has the
+    /// vehicle the kind may need.
+    fn robots(&self, robots: &[Robot], control: Control) -> Result<Vec<usize>, ConfigError> {
+        let (src, t, key, span) = (self.src, self.t, &self.key, &self.span);
+        let robot_by_name = |n: &Spanned<String>, k: &str| -> Result<usize, ConfigError> {
+            robots
+                .iter()
+                .position(|r| &r.name == n.get_ref())
+                .ok_or_else(|| {
+                    src.error(
+                        n.span(),
+                        k,
+                        format!(
+                            "no robot named `{}` (robots are: {})",
+                            n.get_ref(),
+                            robots
+                                .iter()
+                                .map(|r| r.name.as_str())
+                                .collect::<Vec<_>>()
+                                .join(", ")
+                        ),
+                    )
+                })
+        };
+        let mut task_robots = Vec::new();
+        if self.kind == TaskKind::RigidGrasp {
+            let Some(list) = &t.robots else {
+                return Err(src.error(
+                    span.clone(),
+                    key,
+                    "a rigid_grasp task needs `robots = [\"a\", \"b\"]`",
+                ));
+            };
+            if list.get_ref().len() != 2 {
+                return Err(src.error(
+                    list.span(),
+                    format!("{key}.robots"),
+                    "expected exactly two robots",
+                ));
+            }
+            for n in list.get_ref() {
+                let s = Spanned::new(list.span(), n.clone());
+                task_robots.push(robot_by_name(&s, &format!("{key}.robots"))?);
+            }
+            if control != Control::Central {
+                return Err(src.error(
+                    span.clone(),
+                    key,
+                    "a rigid_grasp task spans two robots: it needs `mission.control = \"central\"`",
+                ));
+            }
+        } else {
+            let robot = match &t.robot {
+                Some(r) => robot_by_name(r, &format!("{key}.robot"))?,
+                None if robots.len() == 1 => 0,
+                None => {
+                    return Err(src.error(
+                        span.clone(),
+                        key,
+                        "missing `robot` (the mission has several)",
+                    ))
+                }
+            };
+            task_robots.push(robot);
+        }
+        let has_vehicle = matches!(robots[task_robots[0]].model, RobotModel::Uvms(_));
+        if self.kind.needs_vehicle() && !has_vehicle {
+            return Err(src.error(
+                span.clone(),
+                key,
+                format!(
+                    "a `{}` task needs a robot with a vehicle (model = \"uvms\")",
+                    self.kind.name()
+                ),
+            ));
+        }
+        Ok(task_robots)
+    }
+}
+
+/// The parameters every kind that moves toward something shares.
+#[derive(Clone, Copy)]
+struct Common {
+    gain: f64,
+    saturation: f64,
+    tolerance: Tolerance,
+}
+
+impl TaskConfig<'_> {
+    /// `gain` (>= 0, 1 unless set), `saturation` (> 0, none unless set), tolerances.
+    fn common(&self) -> Result<Common, ConfigError> {
+        let t = self.t;
+        let gain = non_negative_or(self.src, &t.gain, &format!("{}.gain", self.key), 1.0)?;
+        let saturation = match &t.saturation {
+            Some(s) => finite_positive(self.src, s, &format!("{}.saturation", self.key))?,
+            None => f64::INFINITY,
+        };
+        let tolerance = Tolerance {
+            position: self.positive(&t.position_tolerance, "position_tolerance", 0.01)?,
+            angle: self.positive(&t.angle_tolerance, "angle_tolerance", 0.1)?,
+        };
+        Ok(Common {
+            gain,
+            saturation,
+            tolerance,
+        })
+    }
+
+    /// The kinds about a pose goal: the tool's, the vehicle's, the carried object's.
+    fn pose_kind(&self, c: Common) -> Result<Kind, ConfigError> {
+        use TaskKind::*;
+        let Common {
+            gain,
+            saturation,
+            tolerance,
+        } = c;
+        Ok(match self.kind {
+            ToolPose | ToolPosition | ToolOrientation => Kind::ToolPose {
+                goal: self.goal()?,
+                part: match self.kind {
+                    ToolPose => PosePart::Both,
+                    ToolPosition => PosePart::Position,
+                    _ => PosePart::Orientation,
+                },
+                gain,
+                saturation,
+                tolerance,
+            },
+            VehiclePosition | VehicleOrientation => Kind::VehiclePose {
+                goal: self.goal()?,
+                part: if self.kind == VehiclePosition {
+                    PosePart::Position
+                } else {
+                    PosePart::Orientation
+                },
+                gain,
+                saturation,
+                tolerance,
+            },
+            ObjectMotion => {
+                self.object("an object_motion")?;
+                Kind::ObjectMotion {
+                    goal: self.goal()?,
+                    gain,
+                    saturation,
+                    tolerance,
+                }
+            }
+            _ => unreachable!("not a pose kind: {:?}", self.kind),
+        })
+    }
+
+    /// The kinds about the vehicle and the seabed: altitudes, attitude, heading, nodule.
+    fn vehicle_kind(&self, c: Common) -> Result<Kind, ConfigError> {
+        use TaskKind::*;
+        let t = self.t;
+        let Common {
+            gain, saturation, ..
+        } = c;
+        Ok(match self.kind {
+            MinAltitude | VehicleMinAltitude => {
+                let min = self.need(&t.min, "min")?;
+                let band = self.positive(&t.band, "band", 0.05)?;
+                Kind::MinAltitude {
+                    vehicle: self.kind == VehicleMinAltitude,
+                    min,
+                    band,
+                    target: self.finite(&t.target, "target", min + band)?,
+                    gain,
+                    saturation,
+                }
+            }
+            HorizontalAttitude => Kind::HorizontalAttitude {
+                activation: self
+                    .range(&t.activation, "activation")?
+                    .unwrap_or([0.1, 0.2]),
+                gain,
+                saturation,
+            },
+            Heading => Kind::Heading {
+                target: self.heading_target()?,
+                activation: self.range(&t.activation, "activation")?,
+                gain,
+                saturation,
+                angle_tolerance: c.tolerance.angle,
+            },
+            DistanceToNodule => Kind::DistanceToNodule {
+                point: self.nodule()?,
+                target: self.need(&t.target, "target")?,
+                band: self.positive(&t.band, "band", 0.1)?,
+                gain,
+                saturation,
+            },
+            Altitude => Kind::Altitude {
+                target: self.need(&t.target, "target")?,
+                gain,
+                saturation,
+                tolerance: c.tolerance.position,
+            },
+            _ => unreachable!("not a vehicle kind: {:?}", self.kind),
+        })
+    }
+
+    /// The task's kind with its parameters; `robots` as [`TaskConfig::robots`] found them.
+    fn kind_spec(&self, robots: &[usize]) -> Result<Kind, ConfigError> {
+        use TaskKind::*;
+        let t = self.t;
+        let c = self.common()?;
+        Ok(match self.kind {
+            JointLimits => Kind::JointLimits {
+                buffer: self.positive(&t.buffer, "buffer", 0.17)?,
+                gain: c.gain,
+                saturation: c.saturation,
+            },
+            ToolPose | ToolPosition | ToolOrientation | VehiclePosition | VehicleOrientation
+            | ObjectMotion => self.pose_kind(c)?,
+            MinAltitude | VehicleMinAltitude | HorizontalAttitude | Heading | DistanceToNodule
+            | Altitude => self.vehicle_kind(c)?,
+            VehicleNullVelocity => Kind::VehicleNullVelocity,
+            Manipulability => Kind::Manipulability {
+                min: self.need(&t.min, "min")?,
+                band: self.positive(&t.band, "band", 0.02)?,
+                gain: c.gain,
+            },
+            RigidGrasp => {
+                self.object("a rigid_grasp")?;
+                Kind::RigidGrasp {
+                    other: robots[1],
+                    stress_gain: non_negative_or(
+                        self.src,
+                        &t.stress_gain,
+                        &format!("{}.stress_gain", self.key),
+                        0.0,
+                    )?,
+                    scale: match &t.scale {
+                        Some(v) => finite_positive(self.src, v, &format!("{}.scale", self.key))?,
+                        None => 1.0,
+                    },
+                    tolerance: c.tolerance,
+                }
+            }
+            Stop => Kind::Stop,
+        })
+    }
+}
+
+/// One task of the unified list: its fields apply to its kind, its robots exist (and have
+/// what the kind needs), its goal and numbers check.
 fn compile_task(
     src: Source,
     t: &Spanned<RawTask>,
     robots: &[Robot],
-    goals: &std::collections::BTreeMap<String, Isometry3<f64>>,
+    goals: &BTreeMap<String, Isometry3<f64>>,
     world: &World,
     control: Control,
 ) -> Result<Task, ConfigError> {
     let span: Range<usize> = t.span();
     let t = t.get_ref();
-    let name = t.name.get_ref().clone();
-    let kind = *t.kind.get_ref();
-    let key = format!("tasks.{name}");
-    let allowed = kind.fields();
-    for (field, fspan) in t.set_fields() {
-        if !allowed.contains(&field) {
-            return Err(src.error(
-                fspan,
-                format!("{key}.{field}"),
-                format!(
-                    "`{field}` does not apply to a `{}` task (it takes: {})",
-                    kind.name(),
-                    allowed.join(", ")
-                ),
-            ));
-        }
-    }
-    let robot_by_name = |n: &Spanned<String>, k: &str| -> Result<usize, ConfigError> {
-        robots
-            .iter()
-            .position(|r| &r.name == n.get_ref())
-            .ok_or_else(|| {
-                src.error(
-                    n.span(),
-                    k,
-                    format!(
-                        "no robot named `{}` (robots are: {})",
-                        n.get_ref(),
-                        robots
-                            .iter()
-                            .map(|r| r.name.as_str())
-                            .collect::<Vec<_>>()
-                            .join(", ")
-                    ),
-                )
-            })
+    let config = TaskConfig {
+        src,
+        t,
+        kind: *t.kind.get_ref(),
+        key: format!("tasks.{}", t.name.get_ref()),
+        span,
+        goals,
+        world,
     };
-    let mut task_robots = Vec::new();
-    if kind == TaskKind::RigidGrasp {
-        let Some(list) = &t.robots else {
-            return Err(src.error(
-                span,
-                &key,
-                "a rigid_grasp task needs `robots = [\"a\", \"b\"]`",
-            ));
-        };
-        if list.get_ref().len() != 2 {
-            return Err(src.error(
-                list.span(),
-                format!("{key}.robots"),
-                "expected exactly two robots",
-            ));
-        }
-        for n in list.get_ref() {
-            let s = Spanned::new(list.span(), n.clone());
-            task_robots.push(robot_by_name(&s, &format!("{key}.robots"))?);
-        }
-        if control != Control::Central {
-            return Err(src.error(
-                span,
-                &key,
-                "a rigid_grasp task spans two robots: it needs `mission.control = \"central\"`",
-            ));
-        }
-    } else {
-        let robot = match &t.robot {
-            Some(r) => robot_by_name(r, &format!("{key}.robot"))?,
-            None if robots.len() == 1 => 0,
-            None => return Err(src.error(span, &key, "missing `robot` (the mission has several)")),
-        };
-        task_robots.push(robot);
-    }
-    let robot = task_robots[0];
-    let has_vehicle = matches!(robots[robot].model, RobotModel::Uvms(_));
-    if kind.needs_vehicle() && !has_vehicle {
-        return Err(src.error(
-            span,
-            &key,
-            format!(
-                "a `{}` task needs a robot with a vehicle (model = \"uvms\")",
-                kind.name()
-            ),
-        ));
-    }
-
-    let f = |v: &Option<Spanned<f64>>, field: &str, default: f64| {
-        finite_or(src, v, &format!("{key}.{field}"), default)
-    };
-    // Widths and tolerances: a bell over an empty or negative band has no meaning.
-    let p = |v: &Option<Spanned<f64>>, field: &str, default: f64| match v {
-        Some(x) => finite_positive(src, x, &format!("{key}.{field}")),
-        None => Ok(default),
-    };
-    let need = |v: &Option<Spanned<f64>>, field: &str| -> Result<f64, ConfigError> {
-        match v {
-            Some(_) => f(v, field, 0.0),
-            None => Err(src.error(
-                span.clone(),
-                &key,
-                format!("a `{}` task needs `{field}`", kind.name()),
-            )),
-        }
-    };
-    let gain = non_negative_or(src, &t.gain, &format!("{key}.gain"), 1.0)?;
-    let saturation = match &t.saturation {
-        Some(_) => finite_positive(
-            src,
-            t.saturation.as_ref().unwrap(),
-            &format!("{key}.saturation"),
-        )?,
-        None => f64::INFINITY,
-    };
-    let tolerance = Tolerance {
-        position: p(&t.position_tolerance, "position_tolerance", 0.01)?,
-        angle: p(&t.angle_tolerance, "angle_tolerance", 0.1)?,
-    };
-    let goal = || -> Result<Isometry3<f64>, ConfigError> {
-        let Some(g) = &t.goal else {
-            return Err(src.error(
-                span.clone(),
-                &key,
-                format!("a `{}` task needs `goal`", kind.name()),
-            ));
-        };
-        goals.get(g.get_ref()).copied().ok_or_else(|| {
-            src.error(
-                g.span(),
-                format!("{key}.goal"),
-                format!(
-                    "no goal named `{}` (goals are: {})",
-                    g.get_ref(),
-                    goals.keys().cloned().collect::<Vec<_>>().join(", ")
-                ),
-            )
-        })
-    };
-    let range =
-        |v: &Option<Spanned<[f64; 2]>>, field: &str| -> Result<Option<[f64; 2]>, ConfigError> {
-            match v {
-                None => Ok(None),
-                Some(r) => {
-                    let x = finite(src, r, &format!("{key}.{field}"))?;
-                    if x[0] >= x[1] {
-                        return Err(src.error(
-                            r.span(),
-                            format!("{key}.{field}"),
-                            "expected [low, high] with low < high",
-                        ));
-                    }
-                    Ok(Some(x))
-                }
-            }
-        };
-    let nodule = || {
-        world
-            .nodule
-            .ok_or_else(|| src.error(span.clone(), &key, "this task needs `world.nodule`"))
-    };
-
-    use TaskKind::*;
-    let kind_spec = match kind {
-        JointLimits => Kind::JointLimits {
-            buffer: p(&t.buffer, "buffer", 0.17)?,
-            gain,
-            saturation,
-        },
-        ToolPose | ToolPosition | ToolOrientation => Kind::ToolPose {
-            goal: goal()?,
-            part: match kind {
-                ToolPose => PosePart::Both,
-                ToolPosition => PosePart::Position,
-                _ => PosePart::Orientation,
-            },
-            gain,
-            saturation,
-            tolerance,
-        },
-        VehiclePosition | VehicleOrientation => Kind::VehiclePose {
-            goal: goal()?,
-            part: if kind == VehiclePosition {
-                PosePart::Position
-            } else {
-                PosePart::Orientation
-            },
-            gain,
-            saturation,
-            tolerance,
-        },
-        ObjectMotion => {
-            if world.object.is_none() {
-                return Err(src.error(span, &key, "an object_motion task needs `[world.object]`"));
-            }
-            Kind::ObjectMotion {
-                goal: goal()?,
-                gain,
-                saturation,
-                tolerance,
-            }
-        }
-        MinAltitude | VehicleMinAltitude => {
-            let min = need(&t.min, "min")?;
-            let band = p(&t.band, "band", 0.05)?;
-            Kind::MinAltitude {
-                vehicle: kind == VehicleMinAltitude,
-                min,
-                band,
-                target: f(&t.target, "target", min + band)?,
-                gain,
-                saturation,
-            }
-        }
-        HorizontalAttitude => Kind::HorizontalAttitude {
-            activation: range(&t.activation, "activation")?.unwrap_or([0.1, 0.2]),
-            gain,
-            saturation,
-        },
-        Heading => {
-            let target = match (&t.toward, &t.yaw) {
-                (Some(_), Some(y)) => {
-                    return Err(src.error(
-                        y.span(),
-                        format!("{key}.yaw"),
-                        "give either `toward` or `yaw`, not both",
-                    ))
-                }
-                (Some(to), None) if to.get_ref() == "nodule" => HeadingTarget::Point(nodule()?),
-                (Some(to), None) => match goals.get(to.get_ref()) {
-                    Some(g) => HeadingTarget::Point(g.translation.vector),
-                    None => {
-                        return Err(src.error(
-                            to.span(),
-                            format!("{key}.toward"),
-                            format!(
-                                "expected \"nodule\" or a goal name, found `{}`",
-                                to.get_ref()
-                            ),
-                        ))
-                    }
-                },
-                (None, Some(_)) => HeadingTarget::Yaw(f(&t.yaw, "yaw", 0.0)?),
-                (None, None) => {
-                    return Err(src.error(span, &key, "a heading task needs `toward` or `yaw`"))
-                }
-            };
-            Kind::Heading {
-                target,
-                activation: range(&t.activation, "activation")?,
-                gain,
-                saturation,
-                angle_tolerance: tolerance.angle,
-            }
-        }
-        DistanceToNodule => Kind::DistanceToNodule {
-            point: nodule()?,
-            target: need(&t.target, "target")?,
-            band: p(&t.band, "band", 0.1)?,
-            gain,
-            saturation,
-        },
-        Altitude => Kind::Altitude {
-            target: need(&t.target, "target")?,
-            gain,
-            saturation,
-            tolerance: tolerance.position,
-        },
-        VehicleNullVelocity => Kind::VehicleNullVelocity,
-        Manipulability => Kind::Manipulability {
-            min: need(&t.min, "min")?,
-            band: p(&t.band, "band", 0.02)?,
-            gain,
-        },
-        RigidGrasp => {
-            if world.object.is_none() {
-                return Err(src.error(span, &key, "a rigid_grasp task needs `[world.object]`"));
-            }
-            Kind::RigidGrasp {
-                other: task_robots[1],
-                stress_gain: non_negative_or(
-                    src,
-                    &t.stress_gain,
-                    &format!("{key}.stress_gain"),
-                    0.0,
-                )?,
-                scale: match &t.scale {
-                    Some(v) => finite_positive(src, v, &format!("{key}.scale"))?,
-                    None => 1.0,
-                },
-                tolerance,
-            }
-        }
-        Stop => Kind::Stop,
-    };
+    config.check_fields()?;
+    let task_robots = config.robots(robots, control)?;
     Ok(Task {
-        name,
-        kind_name: kind,
-        robot,
-        kind: kind_spec,
+        name: t.name.get_ref().clone(),
+        kind_name: config.kind,
+        robot: task_robots[0],
+        kind: config.kind_spec(&task_robots)?,
     })
 }
