@@ -237,34 +237,7 @@ impl Task {
                 buffer,
                 gain,
                 saturation,
-            } => {
-                let (qmin, qmax) = rv.model.joint_limits();
-                let mut a = SVector::<f64, 7>::zeros();
-                let mut x = SVector::<f64, 7>::zeros();
-                let mut margin = f64::INFINITY;
-                for i in 0..7 {
-                    let q = rv.q[i];
-                    a[i] = decreasing(qmin[i], qmin[i] + buffer, 0.0, 1.0, q)
-                        + increasing(qmax[i] - buffer, qmax[i], 0.0, 1.0, q);
-                    let mid = 0.5 * (qmin[i] + qmax[i]);
-                    let toward = if q <= mid {
-                        qmin[i] + buffer
-                    } else {
-                        qmax[i] - buffer
-                    };
-                    x[i] = clamp(gain * (toward - q), *saturation);
-                    margin = margin.min(q - qmin[i]).min(qmax[i] - q);
-                }
-                let mut j = SMatrix::<f64, 7, N>::zeros();
-                j.fixed_view_mut::<7, 7>(0, off).fill_with_identity();
-                let activation = level(stack, factor, a, &j, &x);
-                Outcome {
-                    activation,
-                    error: margin,
-                    reached: margin >= 0.0,
-                    ..Outcome::default()
-                }
-            }
+            } => joint_limits(stack, factor, rv, *buffer, *gain, *saturation),
             Kind::ToolPose {
                 goal,
                 part,
@@ -306,188 +279,21 @@ impl Task {
                 }
                 None => Outcome::default(),
             },
-            Kind::MinAltitude {
-                vehicle,
-                min,
-                band,
-                target,
-                gain,
-                saturation,
-            } => {
-                let (altitude, j) = if *vehicle {
-                    let v = rv
-                        .vehicle
-                        .as_ref()
-                        .expect("validated: vehicle task on a uvms");
-                    let mut j = SMatrix::<f64, 1, N>::zeros();
-                    // d(altitude)/dt = e_z . (wRv v)
-                    j.fixed_view_mut::<1, 3>(0, off + 7)
-                        .copy_from(&v.rotation.fixed_rows::<1>(2));
-                    (v.altitude, j)
-                } else {
-                    (
-                        rv.tool.translation.vector.z - view.table_z,
-                        rv.tool_jacobian.fixed_rows::<1>(5).into_owned(),
-                    )
-                };
-                let a = SVector::<f64, 1>::new(decreasing(*min, min + band, 0.0, 1.0, altitude));
-                let x = SVector::<f64, 1>::new(clamp(gain * (target - altitude), *saturation));
-                let activation = level(stack, factor, a, &j, &x);
-                Outcome {
-                    activation,
-                    error: altitude,
-                    reached: altitude >= *min,
-                    ..Outcome::default()
-                }
-            }
+            Kind::MinAltitude { .. } => min_altitude(stack, factor, view, rv, &self.kind),
             Kind::HorizontalAttitude {
                 activation,
                 gain,
                 saturation,
-            } => {
-                let v = rv
-                    .vehicle
-                    .as_ref()
-                    .expect("validated: vehicle task on a uvms");
-                let kv: Vector3<f64> = v.rotation.column(2).into_owned();
-                let rho = reduced_versor_lemma(&Vector3::z(), &kv);
-                let theta = rho.norm();
-                let a = SVector::<f64, 1>::new(increasing(
-                    activation[0],
-                    activation[1],
-                    0.0,
-                    1.0,
-                    theta,
-                ));
-                let mut j = SMatrix::<f64, 1, N>::zeros();
-                if theta > 1e-12 {
-                    // d(theta)/dt = n . w_world, n the axis turning world z into vehicle z.
-                    let n = rho / theta;
-                    j.fixed_view_mut::<1, 3>(0, off + 10)
-                        .copy_from(&(n.transpose() * v.rotation));
-                }
-                let x = SVector::<f64, 1>::new(clamp(-gain * theta, *saturation));
-                let act = level(stack, factor, a, &j, &x);
-                Outcome {
-                    activation: act,
-                    error: theta,
-                    angle_error: theta,
-                    reached: theta < activation[0],
-                    ..Outcome::default()
-                }
-            }
-            Kind::Heading {
-                target,
-                activation,
-                gain,
-                saturation,
-                angle_tolerance,
-            } => {
-                let v = rv
-                    .vehicle
-                    .as_ref()
-                    .expect("validated: vehicle task on a uvms");
-                let (rho, j) = heading_jacobian::<N>(v, off, target);
-                let theta = rho.norm();
-                let a = activation.map_or(1.0, |r| increasing(r[0], r[1], 0.0, 1.0, theta));
-                let x = saturate(&(-rho * *gain), *saturation);
-                let act = level(stack, factor, SVector::<f64, 3>::repeat(a), &j, &x);
-                Outcome {
-                    activation: act,
-                    error: theta,
-                    angle_error: theta,
-                    reached: theta < *angle_tolerance,
-                    ..Outcome::default()
-                }
-            }
-            Kind::DistanceToNodule {
-                point,
-                target,
-                band,
-                gain,
-                saturation,
-            } => {
-                let v = rv
-                    .vehicle
-                    .as_ref()
-                    .expect("validated: vehicle task on a uvms");
-                let p = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, 0.0)); // I - k k^T
-                let d1 = p * (point - v.arm_base);
-                let dist = d1.norm();
-                let a = increasing(target - band, *target, 0.0, 1.0, dist);
-                // Pull to the inner edge of the band, where the task switches itself off.
-                let inner = target - band;
-                let t_bar = if dist > 1e-12 {
-                    d1 * (inner / dist)
-                } else {
-                    Vector3::zeros()
-                };
-                let x = saturate(&((t_bar - d1) * *gain), *saturation);
-                // d1' = -(I - kk^T)(wRv v + (wRv w) x (wRv r_b)) = -(I-kk^T) R v + (I-kk^T) R [r_b x] w
-                let pr = p * v.rotation;
-                let mut j = vehicle_block::<N>(off, &(-pr), false);
-                j += vehicle_block::<N>(off, &(pr * skew(&v.mount)), true);
-                let act = level(stack, factor, SVector::<f64, 3>::repeat(a), &j, &x);
-                Outcome {
-                    activation: act,
-                    error: dist,
-                    reached: dist <= *target,
-                    ..Outcome::default()
-                }
-            }
+            } => horizontal_attitude(stack, factor, rv, activation, *gain, *saturation),
+            Kind::Heading { .. } => heading(stack, factor, rv, &self.kind),
+            Kind::DistanceToNodule { .. } => distance_to_nodule(stack, factor, rv, &self.kind),
             Kind::Altitude {
                 target,
                 gain,
                 saturation,
                 tolerance,
-            } => {
-                let v = rv
-                    .vehicle
-                    .as_ref()
-                    .expect("validated: vehicle task on a uvms");
-                let mut j = SMatrix::<f64, 1, N>::zeros();
-                j.fixed_view_mut::<1, 3>(0, off + 7)
-                    .copy_from(&v.rotation.fixed_rows::<1>(2));
-                let err = v.altitude - target;
-                let x = SVector::<f64, 1>::new(clamp(-gain * err, *saturation));
-                let act = level(stack, factor, SVector::<f64, 1>::new(1.0), &j, &x);
-                Outcome {
-                    activation: act,
-                    error: err,
-                    reached: err.abs() < *tolerance,
-                    ..Outcome::default()
-                }
-            }
-            Kind::VehiclePose {
-                goal,
-                part,
-                gain,
-                saturation,
-                tolerance,
-            } => {
-                let v = rv
-                    .vehicle
-                    .as_ref()
-                    .expect("validated: vehicle task on a uvms");
-                let (ang, lin) = cartesian_error(&v.pose.isometry(), goal);
-                let (e, j) = match part {
-                    PosePart::Orientation => (ang, vehicle_block::<N>(off, &v.rotation, true)),
-                    _ => (lin, vehicle_block::<N>(off, &v.rotation, false)),
-                };
-                let x = saturate(&(e * *gain), *saturation);
-                let act = level(stack, factor, SVector::<f64, 3>::repeat(1.0), &j, &x);
-                let reached = match part {
-                    PosePart::Orientation => ang.norm() < tolerance.angle,
-                    _ => lin.norm() < tolerance.position,
-                };
-                Outcome {
-                    activation: act,
-                    error: lin.norm(),
-                    angle_error: ang.norm(),
-                    reached,
-                    ..Outcome::default()
-                }
-            }
+            } => altitude(stack, factor, rv, *target, *gain, *saturation, *tolerance),
+            Kind::VehiclePose { .. } => vehicle_pose(stack, factor, rv, &self.kind),
             Kind::VehicleNullVelocity => {
                 let mut j = SMatrix::<f64, 6, N>::zeros();
                 j.fixed_view_mut::<6, 6>(0, off + 7).fill_with_identity();
@@ -499,58 +305,9 @@ impl Task {
                 }
             }
             Kind::Manipulability { min, band, gain } => {
-                let mu = manipulability(&rv.model, &rv.q);
-                let a = decreasing(*min, min + band, 0.0, 1.0, mu);
-                let mut act = 0.0;
-                if a * factor > 0.0 {
-                    // d(mu)/dq by central differences: the analytic one needs the kinematic Hessian.
-                    let h = 1e-6;
-                    let mut j = SMatrix::<f64, 1, N>::zeros();
-                    for k in 0..7 {
-                        let mut qp = rv.q;
-                        let mut qm = rv.q;
-                        qp[k] += h;
-                        qm[k] -= h;
-                        j[(0, off + k)] = (manipulability(&rv.model, &qp)
-                            - manipulability(&rv.model, &qm))
-                            / (2.0 * h);
-                    }
-                    let x = SVector::<f64, 1>::new(gain * (min + band - mu));
-                    act = level(stack, factor, SVector::<f64, 1>::new(a), &j, &x);
-                }
-                Outcome {
-                    activation: act,
-                    error: mu,
-                    reached: mu >= *min,
-                    ..Outcome::default()
-                }
+                manipulability_task(stack, factor, rv, *min, *band, *gain)
             }
-            Kind::RigidGrasp {
-                other,
-                stress_gain,
-                scale,
-                tolerance,
-            } => {
-                let other = view.robot(*other);
-                match (&rv.object, &other.object) {
-                    (Some(a), Some(b)) => {
-                        let j = (a.jacobian - b.jacobian) * *scale;
-                        let (ang, lin) = cartesian_error(&a.pose, &b.pose);
-                        let x = pose_reference(&ang, &lin, *stress_gain, f64::INFINITY) * *scale;
-                        let act = level(stack, factor, Twist::repeat(1.0), &j, &x);
-                        let reached =
-                            lin.norm() < tolerance.position && ang.norm() < tolerance.angle;
-                        Outcome {
-                            activation: act,
-                            error: lin.norm(),
-                            angle_error: ang.norm(),
-                            reached,
-                            ..Outcome::default()
-                        }
-                    }
-                    _ => Outcome::default(),
-                }
-            }
+            Kind::RigidGrasp { .. } => rigid_grasp(stack, factor, view, rv, &self.kind),
             Kind::Stop => {
                 let act = match rv.model {
                     RobotModel::Panda(_) => stop_level::<7, N>(stack, factor, off),
@@ -563,6 +320,337 @@ impl Task {
                 }
             }
         }
+    }
+}
+
+/// The vehicle of a vehicle task's robot (the config checked that it has one).
+fn vehicle_of<const N: usize>(rv: &RobotView<N>) -> &crate::view::VehicleView {
+    rv.vehicle
+        .as_ref()
+        .expect("validated: vehicle task on a uvms")
+}
+
+/// [`Kind::JointLimits`]: every joint away from its limits by `buffer` (rad).
+fn joint_limits<const N: usize>(
+    stack: &mut impl Solver<N>,
+    factor: f64,
+    rv: &RobotView<N>,
+    buffer: f64,
+    gain: f64,
+    saturation: f64,
+) -> Outcome {
+    let (qmin, qmax) = rv.model.joint_limits();
+    let mut a = SVector::<f64, 7>::zeros();
+    let mut x = SVector::<f64, 7>::zeros();
+    let mut margin = f64::INFINITY;
+    for i in 0..7 {
+        let q = rv.q[i];
+        a[i] = decreasing(qmin[i], qmin[i] + buffer, 0.0, 1.0, q)
+            + increasing(qmax[i] - buffer, qmax[i], 0.0, 1.0, q);
+        let mid = 0.5 * (qmin[i] + qmax[i]);
+        let toward = if q <= mid {
+            qmin[i] + buffer
+        } else {
+            qmax[i] - buffer
+        };
+        x[i] = clamp(gain * (toward - q), saturation);
+        margin = margin.min(q - qmin[i]).min(qmax[i] - q);
+    }
+    let mut j = SMatrix::<f64, 7, N>::zeros();
+    j.fixed_view_mut::<7, 7>(0, rv.offset).fill_with_identity();
+    let activation = level(stack, factor, a, &j, &x);
+    Outcome {
+        activation,
+        error: margin,
+        reached: margin >= 0.0,
+        ..Outcome::default()
+    }
+}
+
+/// [`Kind::MinAltitude`]: the vehicle above the seabed, or the tool above the table.
+fn min_altitude<const N: usize>(
+    stack: &mut impl Solver<N>,
+    factor: f64,
+    view: &View<N>,
+    rv: &RobotView<N>,
+    kind: &Kind,
+) -> Outcome {
+    let Kind::MinAltitude {
+        vehicle,
+        min,
+        band,
+        target,
+        gain,
+        saturation,
+    } = kind
+    else {
+        unreachable!("min_altitude of another kind");
+    };
+    let (altitude, j) = if *vehicle {
+        let v = vehicle_of(rv);
+        let mut j = SMatrix::<f64, 1, N>::zeros();
+        // d(altitude)/dt = e_z . (wRv v)
+        j.fixed_view_mut::<1, 3>(0, rv.offset + 7)
+            .copy_from(&v.rotation.fixed_rows::<1>(2));
+        (v.altitude, j)
+    } else {
+        (
+            rv.tool.translation.vector.z - view.table_z,
+            rv.tool_jacobian.fixed_rows::<1>(5).into_owned(),
+        )
+    };
+    let a = SVector::<f64, 1>::new(decreasing(*min, min + band, 0.0, 1.0, altitude));
+    let x = SVector::<f64, 1>::new(clamp(gain * (target - altitude), *saturation));
+    let activation = level(stack, factor, a, &j, &x);
+    Outcome {
+        activation,
+        error: altitude,
+        reached: altitude >= *min,
+        ..Outcome::default()
+    }
+}
+
+/// [`Kind::HorizontalAttitude`]: the vehicle's z axis toward the world's.
+fn horizontal_attitude<const N: usize>(
+    stack: &mut impl Solver<N>,
+    factor: f64,
+    rv: &RobotView<N>,
+    activation: &[f64; 2],
+    gain: f64,
+    saturation: f64,
+) -> Outcome {
+    let v = vehicle_of(rv);
+    let kv: Vector3<f64> = v.rotation.column(2).into_owned();
+    let rho = reduced_versor_lemma(&Vector3::z(), &kv);
+    let theta = rho.norm();
+    let a = SVector::<f64, 1>::new(increasing(activation[0], activation[1], 0.0, 1.0, theta));
+    let mut j = SMatrix::<f64, 1, N>::zeros();
+    if theta > 1e-12 {
+        // d(theta)/dt = n . w_world, n the axis turning world z into vehicle z.
+        let n = rho / theta;
+        j.fixed_view_mut::<1, 3>(0, rv.offset + 10)
+            .copy_from(&(n.transpose() * v.rotation));
+    }
+    let x = SVector::<f64, 1>::new(clamp(-gain * theta, saturation));
+    let act = level(stack, factor, a, &j, &x);
+    Outcome {
+        activation: act,
+        error: theta,
+        angle_error: theta,
+        reached: theta < activation[0],
+        ..Outcome::default()
+    }
+}
+
+/// [`Kind::Heading`]: the vehicle's x axis toward its horizontal target direction.
+fn heading<const N: usize>(
+    stack: &mut impl Solver<N>,
+    factor: f64,
+    rv: &RobotView<N>,
+    kind: &Kind,
+) -> Outcome {
+    let Kind::Heading {
+        target,
+        activation,
+        gain,
+        saturation,
+        angle_tolerance,
+    } = kind
+    else {
+        unreachable!("heading of another kind");
+    };
+    let v = vehicle_of(rv);
+    let (rho, j) = heading_jacobian::<N>(v, rv.offset, target);
+    let theta = rho.norm();
+    let a = activation.map_or(1.0, |r| increasing(r[0], r[1], 0.0, 1.0, theta));
+    let x = saturate(&(-rho * *gain), *saturation);
+    let act = level(stack, factor, SVector::<f64, 3>::repeat(a), &j, &x);
+    Outcome {
+        activation: act,
+        error: theta,
+        angle_error: theta,
+        reached: theta < *angle_tolerance,
+        ..Outcome::default()
+    }
+}
+
+/// [`Kind::DistanceToNodule`]: the arm base horizontally within reach of the nodule.
+fn distance_to_nodule<const N: usize>(
+    stack: &mut impl Solver<N>,
+    factor: f64,
+    rv: &RobotView<N>,
+    kind: &Kind,
+) -> Outcome {
+    let Kind::DistanceToNodule {
+        point,
+        target,
+        band,
+        gain,
+        saturation,
+    } = kind
+    else {
+        unreachable!("distance_to_nodule of another kind");
+    };
+    let off = rv.offset;
+    let v = vehicle_of(rv);
+    let p = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, 0.0)); // I - k k^T
+    let d1 = p * (point - v.arm_base);
+    let dist = d1.norm();
+    let a = increasing(target - band, *target, 0.0, 1.0, dist);
+    // Pull to the inner edge of the band, where the task switches itself off.
+    let inner = target - band;
+    let t_bar = if dist > 1e-12 {
+        d1 * (inner / dist)
+    } else {
+        Vector3::zeros()
+    };
+    let x = saturate(&((t_bar - d1) * *gain), *saturation);
+    // d1' = -(I - kk^T)(wRv v + (wRv w) x (wRv r_b)) = -(I-kk^T) R v + (I-kk^T) R [r_b x] w
+    let pr = p * v.rotation;
+    let mut j = vehicle_block::<N>(off, &(-pr), false);
+    j += vehicle_block::<N>(off, &(pr * skew(&v.mount)), true);
+    let act = level(stack, factor, SVector::<f64, 3>::repeat(a), &j, &x);
+    Outcome {
+        activation: act,
+        error: dist,
+        reached: dist <= *target,
+        ..Outcome::default()
+    }
+}
+
+/// [`Kind::Altitude`]: the vehicle at `target` (m) above the seabed.
+fn altitude<const N: usize>(
+    stack: &mut impl Solver<N>,
+    factor: f64,
+    rv: &RobotView<N>,
+    target: f64,
+    gain: f64,
+    saturation: f64,
+    tolerance: f64,
+) -> Outcome {
+    let v = vehicle_of(rv);
+    let mut j = SMatrix::<f64, 1, N>::zeros();
+    j.fixed_view_mut::<1, 3>(0, rv.offset + 7)
+        .copy_from(&v.rotation.fixed_rows::<1>(2));
+    let err = v.altitude - target;
+    let x = SVector::<f64, 1>::new(clamp(-gain * err, saturation));
+    let act = level(stack, factor, SVector::<f64, 1>::new(1.0), &j, &x);
+    Outcome {
+        activation: act,
+        error: err,
+        reached: err.abs() < tolerance,
+        ..Outcome::default()
+    }
+}
+
+/// [`Kind::VehiclePose`]: the vehicle's position or orientation toward its goal.
+fn vehicle_pose<const N: usize>(
+    stack: &mut impl Solver<N>,
+    factor: f64,
+    rv: &RobotView<N>,
+    kind: &Kind,
+) -> Outcome {
+    let Kind::VehiclePose {
+        goal,
+        part,
+        gain,
+        saturation,
+        tolerance,
+    } = kind
+    else {
+        unreachable!("vehicle_pose of another kind");
+    };
+    let off = rv.offset;
+    let v = vehicle_of(rv);
+    let (ang, lin) = cartesian_error(&v.pose.isometry(), goal);
+    let (e, j) = match part {
+        PosePart::Orientation => (ang, vehicle_block::<N>(off, &v.rotation, true)),
+        _ => (lin, vehicle_block::<N>(off, &v.rotation, false)),
+    };
+    let x = saturate(&(e * *gain), *saturation);
+    let act = level(stack, factor, SVector::<f64, 3>::repeat(1.0), &j, &x);
+    let reached = match part {
+        PosePart::Orientation => ang.norm() < tolerance.angle,
+        _ => lin.norm() < tolerance.position,
+    };
+    Outcome {
+        activation: act,
+        error: lin.norm(),
+        angle_error: ang.norm(),
+        reached,
+        ..Outcome::default()
+    }
+}
+
+/// [`Kind::Manipulability`]: the arm's manipulability above `min`.
+fn manipulability_task<const N: usize>(
+    stack: &mut impl Solver<N>,
+    factor: f64,
+    rv: &RobotView<N>,
+    min: f64,
+    band: f64,
+    gain: f64,
+) -> Outcome {
+    let mu = manipulability(&rv.model, &rv.q);
+    let a = decreasing(min, min + band, 0.0, 1.0, mu);
+    let mut act = 0.0;
+    if a * factor > 0.0 {
+        // d(mu)/dq by central differences: the analytic one needs the kinematic Hessian.
+        let h = 1e-6;
+        let mut j = SMatrix::<f64, 1, N>::zeros();
+        for k in 0..7 {
+            let mut qp = rv.q;
+            let mut qm = rv.q;
+            qp[k] += h;
+            qm[k] -= h;
+            j[(0, rv.offset + k)] =
+                (manipulability(&rv.model, &qp) - manipulability(&rv.model, &qm)) / (2.0 * h);
+        }
+        let x = SVector::<f64, 1>::new(gain * (min + band - mu));
+        act = level(stack, factor, SVector::<f64, 1>::new(a), &j, &x);
+    }
+    Outcome {
+        activation: act,
+        error: mu,
+        reached: mu >= min,
+        ..Outcome::default()
+    }
+}
+
+/// [`Kind::RigidGrasp`]: both arms move the object alike (nothing until both hold it).
+fn rigid_grasp<const N: usize>(
+    stack: &mut impl Solver<N>,
+    factor: f64,
+    view: &View<N>,
+    rv: &RobotView<N>,
+    kind: &Kind,
+) -> Outcome {
+    let Kind::RigidGrasp {
+        other,
+        stress_gain,
+        scale,
+        tolerance,
+    } = kind
+    else {
+        unreachable!("rigid_grasp of another kind");
+    };
+    let other = view.robot(*other);
+    match (&rv.object, &other.object) {
+        (Some(a), Some(b)) => {
+            let j = (a.jacobian - b.jacobian) * *scale;
+            let (ang, lin) = cartesian_error(&a.pose, &b.pose);
+            let x = pose_reference(&ang, &lin, *stress_gain, f64::INFINITY) * *scale;
+            let act = level(stack, factor, Twist::repeat(1.0), &j, &x);
+            let reached = lin.norm() < tolerance.position && ang.norm() < tolerance.angle;
+            Outcome {
+                activation: act,
+                error: lin.norm(),
+                angle_error: ang.norm(),
+                reached,
+                ..Outcome::default()
+            }
+        }
+        _ => Outcome::default(),
     }
 }
 
