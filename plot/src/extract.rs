@@ -169,25 +169,83 @@ fn task_of(mission: &Mission, robot: usize, pick: impl Fn(&Kind) -> bool) -> Opt
 /// The UVMS: altitude and attitude; distance and misalignment to the vehicle goal, to the
 /// nodule; the tool's to its goal at the nodule.
 fn uvms_figures(mission: &Mission, rec: &Recording, r: usize) -> Vec<Figure> {
-    let name = &mission.robots[r].name;
-    let states = &rec.states;
-    let t = times(states);
-    let views = views::<13>(mission, r, states);
-    let vehicle = |v: &View<13>| v.robots[0].vehicle.expect("a UVMS view has its vehicle");
-    let mut figs = Vec::new();
+    let run = RobotRun {
+        mission,
+        rec,
+        r,
+        t: times(&rec.states),
+    };
+    let views = views::<13>(mission, r, &rec.states);
+    let mut figs = vec![altitude_attitude_figure(&run, &views)];
+    figs.extend(vehicle_goal_figure(&run, &views));
+    figs.extend(vehicle_nodule_figure(&run, &views));
+    figs.extend(tool_nodule_figure(&run, &views));
+    figs
+}
 
-    // Altitude (the plant's sensor) and horizontal attitude.
+/// One robot of a recorded run, with the times of its states (s).
+struct RobotRun<'a> {
+    mission: &'a Mission,
+    rec: &'a Recording,
+    /// The robot's index in the mission.
+    r: usize,
+    t: Vec<f64>,
+}
+
+impl RobotRun<'_> {
+    fn name(&self) -> &str {
+        &self.mission.robots[self.r].name
+    }
+
+    /// The first task of this robot whose kind `pick` accepts.
+    fn task(&self, pick: impl Fn(&Kind) -> bool) -> Option<&Task> {
+        task_of(self.mission, self.r, pick)
+    }
+}
+
+/// The vehicle of a UVMS view.
+fn vehicle(v: &View<13>) -> tandem_missions::view::VehicleView {
+    v.robots[0].vehicle.expect("a UVMS view has its vehicle")
+}
+
+/// Distance and misalignment panels (the two halves of a [`cartesian_error`] series).
+fn error_panels(
+    t: &[f64],
+    errors: &[(Vector3<f64>, Vector3<f64>)],
+    distance: &str,
+    misalignment: &str,
+) -> Vec<Panel> {
+    let lin: Vec<_> = errors.iter().map(|e| e.1).collect();
+    let ang: Vec<_> = errors.iter().map(|e| e.0).collect();
+    vec![
+        Panel::lines(
+            distance,
+            "distance (m)",
+            vector_series(t, &lin, "|distance|"),
+        ),
+        Panel::lines(
+            misalignment,
+            "misalignment (rad)",
+            vector_series(t, &ang, "|misalignment|"),
+        ),
+    ]
+}
+
+/// Altitude (the plant's sensor) against the altitude tasks' levels, and horizontal
+/// attitude.
+fn altitude_attitude_figure(run: &RobotRun, views: &[View<13>]) -> Figure {
+    let (states, t, r) = (&run.rec.states, &run.t, run.r);
     let mut altitude = Panel::lines(
         "vehicle altitude above the seabed",
         "altitude (m)",
         vec![series(
             "altitude",
             0,
-            &t,
+            t,
             states.iter().map(|s| s.msg.robots[r].altitude),
         )],
     );
-    for task in mission.tasks.iter().filter(|t| t.robot == r) {
+    for task in run.mission.tasks.iter().filter(|t| t.robot == r) {
         match task.kind {
             Kind::MinAltitude {
                 vehicle: true, min, ..
@@ -205,19 +263,19 @@ fn uvms_figures(mission: &Mission, rec: &Recording, r: usize) -> Vec<Figure> {
             series(
                 "roll",
                 0,
-                &t,
+                t,
                 states.iter().map(|s| s.msg.robots[r].vehicle[3]),
             ),
             series(
                 "pitch",
                 1,
-                &t,
+                t,
                 states.iter().map(|s| s.msg.robots[r].vehicle[4]),
             ),
             series(
                 "tilt from horizontal",
                 6,
-                &t,
+                t,
                 views.iter().map(|v| {
                     let kv: Vector3<f64> = vehicle(v).rotation.column(2).into_owned();
                     reduced_versor_lemma(&Vector3::z(), &kv).norm()
@@ -226,112 +284,115 @@ fn uvms_figures(mission: &Mission, rec: &Recording, r: usize) -> Vec<Figure> {
             .dashed(),
         ],
     );
-    figs.push(figure(
+    figure(
         "altitude_attitude",
-        &format!("{name}: altitude and horizontal attitude"),
+        &format!("{}: altitude and horizontal attitude", run.name()),
         1,
         vec![altitude, attitude],
-    ));
+    )
+}
 
-    // The vehicle goal (of the vehicle pose task).
-    if let Some(Kind::VehiclePose { goal, .. }) =
-        task_of(mission, r, |k| matches!(k, Kind::VehiclePose { .. })).map(|t| &t.kind)
-    {
-        let errors: Vec<_> = views
-            .iter()
-            .map(|v| cartesian_error(&vehicle(v).pose.isometry(), goal))
-            .collect();
-        let lin: Vec<_> = errors.iter().map(|e| e.1).collect();
-        let ang: Vec<_> = errors.iter().map(|e| e.0).collect();
-        figs.push(figure(
-            "vehicle_goal",
-            &format!("{name}: vehicle distance and misalignment to its goal"),
-            2,
-            vec![
-                Panel::lines(
-                    "distance to the vehicle goal",
-                    "distance (m)",
-                    vector_series(&t, &lin, "|distance|"),
-                ),
-                Panel::lines(
-                    "misalignment to the vehicle goal",
-                    "misalignment (rad)",
-                    vector_series(&t, &ang, "|misalignment|"),
-                ),
-            ],
-        ));
-    }
+/// The vehicle goal (of the vehicle pose task), if the robot has one.
+fn vehicle_goal_figure(run: &RobotRun, views: &[View<13>]) -> Option<Figure> {
+    let Some(Kind::VehiclePose { goal, .. }) = run
+        .task(|k| matches!(k, Kind::VehiclePose { .. }))
+        .map(|t| &t.kind)
+    else {
+        return None;
+    };
+    let errors: Vec<_> = views
+        .iter()
+        .map(|v| cartesian_error(&vehicle(v).pose.isometry(), goal))
+        .collect();
+    Some(figure(
+        "vehicle_goal",
+        &format!(
+            "{}: vehicle distance and misalignment to its goal",
+            run.name()
+        ),
+        2,
+        error_panels(
+            &run.t,
+            &errors,
+            "distance to the vehicle goal",
+            "misalignment to the vehicle goal",
+        ),
+    ))
+}
 
-    // The nodule: distance from the vehicle, misalignment of its x axis (horizontal).
-    if let Some(nodule) = mission.world.nodule {
-        let dist: Vec<_> = views
-            .iter()
-            .map(|v| nodule - vehicle(v).pose.position)
-            .collect();
-        let mis: Vec<_> = views
-            .iter()
-            .map(|v| heading_jacobian_rho(&vehicle(v), nodule))
-            .collect();
-        let mut distance = Panel::lines(
-            "distance from the vehicle to the nodule",
-            "distance (m)",
-            vector_series(&t, &dist, "|distance|"),
-        );
-        if let Some(task) = task_of(mission, r, |k| matches!(k, Kind::DistanceToNodule { .. })) {
-            let d: Vec<f64> = views.iter().map(|v| outcome(task, v).error).collect();
+/// The nodule: distance from the vehicle (and the distance task's), misalignment of its x
+/// axis (horizontal).
+fn vehicle_nodule_figure(run: &RobotRun, views: &[View<13>]) -> Option<Figure> {
+    let nodule = run.mission.world.nodule?;
+    let t = &run.t;
+    let dist: Vec<_> = views
+        .iter()
+        .map(|v| nodule - vehicle(v).pose.position)
+        .collect();
+    let mis: Vec<_> = views
+        .iter()
+        .map(|v| heading_jacobian_rho(&vehicle(v), nodule))
+        .collect();
+    let mut distance = Panel::lines(
+        "distance from the vehicle to the nodule",
+        "distance (m)",
+        vector_series(t, &dist, "|distance|"),
+    );
+    if let Some(task) = run.task(|k| matches!(k, Kind::DistanceToNodule { .. })) {
+        let d: Vec<f64> = views.iter().map(|v| outcome(task, v).error).collect();
+        distance
+            .content
+            .push(series("horizontal, from the arm base", 3, t, d).dashed());
+        if let Kind::DistanceToNodule { target, .. } = task.kind {
             distance
-                .content
-                .push(series("horizontal, from the arm base", 3, &t, d).dashed());
-            if let Kind::DistanceToNodule { target, .. } = task.kind {
-                distance
-                    .levels
-                    .push((format!("{} target", task.name), target));
-            }
+                .levels
+                .push((format!("{} target", task.name), target));
         }
-        figs.push(figure(
-            "vehicle_nodule",
-            &format!("{name}: vehicle distance and misalignment to the nodule"),
-            2,
-            vec![
-                distance,
-                Panel::lines(
-                    "misalignment of the vehicle x axis to the nodule (horizontal)",
-                    "misalignment (rad)",
-                    vector_series(&t, &mis, "|misalignment|"),
-                ),
-            ],
-        ));
     }
+    Some(figure(
+        "vehicle_nodule",
+        &format!(
+            "{}: vehicle distance and misalignment to the nodule",
+            run.name()
+        ),
+        2,
+        vec![
+            distance,
+            Panel::lines(
+                "misalignment of the vehicle x axis to the nodule (horizontal)",
+                "misalignment (rad)",
+                vector_series(t, &mis, "|misalignment|"),
+            ),
+        ],
+    ))
+}
 
-    // The tool toward its goal at the nodule.
-    if let Some(Kind::ToolPose { goal, .. }) =
-        task_of(mission, r, |k| matches!(k, Kind::ToolPose { .. })).map(|t| &t.kind)
-    {
-        let errors: Vec<_> = views
-            .iter()
-            .map(|v| cartesian_error(&v.robots[0].tool, goal))
-            .collect();
-        let lin: Vec<_> = errors.iter().map(|e| e.1).collect();
-        let ang: Vec<_> = errors.iter().map(|e| e.0).collect();
-        figs.push(figure(
-            "tool_nodule",
-            &format!("{name}: tool distance and misalignment to the nodule"),
-            2,
-            vec![
-                Panel::lines(
-                    "tool distance to the nodule",
-                    "distance (m)",
-                    vector_series(&t, &lin, "|distance|"),
-                ),
-                Panel::lines(
-                    "tool misalignment to its goal orientation",
-                    "misalignment (rad)",
-                    vector_series(&t, &ang, "|misalignment|"),
-                ),
-            ],
-        ));
-    }
-    figs
+/// The tool toward its goal at the nodule, if the robot has a tool pose task.
+fn tool_nodule_figure(run: &RobotRun, views: &[View<13>]) -> Option<Figure> {
+    let Some(Kind::ToolPose { goal, .. }) = run
+        .task(|k| matches!(k, Kind::ToolPose { .. }))
+        .map(|t| &t.kind)
+    else {
+        return None;
+    };
+    let errors: Vec<_> = views
+        .iter()
+        .map(|v| cartesian_error(&v.robots[0].tool, goal))
+        .collect();
+    Some(figure(
+        "tool_nodule",
+        &format!(
+            "{}: tool distance and misalignment to the nodule",
+            run.name()
+        ),
+        2,
+        error_panels(
+            &run.t,
+            &errors,
+            "tool distance to the nodule",
+            "tool misalignment to its goal orientation",
+        ),
+    ))
 }
 
 fn heading_jacobian_rho(
@@ -367,15 +428,24 @@ fn figure(name: &str, title: &str, columns: usize, panels: Vec<Panel>) -> Figure
 /// A Panda arm: desired vs actual velocity of its goal frame, distance to its goals, joints
 /// against their limits.
 fn arm_figures(mission: &Mission, rec: &Recording, r: usize) -> Vec<Figure> {
-    let name = &mission.robots[r].name;
-    let states = &rec.states;
-    let t = times(states);
-    let views = views::<7>(mission, r, states);
-    let mut figs = Vec::new();
+    let run = RobotRun {
+        mission,
+        rec,
+        r,
+        t: times(&rec.states),
+    };
+    let views = views::<7>(mission, r, &rec.states);
+    let mut figs = vec![velocity_figure(&run, &views)];
+    figs.extend(goals_figure(&run));
+    figs.push(joints_figure(&run, &views));
+    figs
+}
 
-    // The arm's motion task of the current action (tool pose while reaching, object motion
-    // while carrying): its reference ("desired") and the twist the applied joint
-    // velocities produce through the same task Jacobian ("actual").
+/// The arm's motion task of the current action (tool pose while reaching, object motion
+/// while carrying): its reference ("desired") and the twist the applied joint velocities
+/// produce through the same task Jacobian ("actual").
+fn velocity_figure(run: &RobotRun, views: &[View<7>]) -> Figure {
+    let (mission, states, r, t) = (run.mission, &run.rec.states, run.r, &run.t);
     let motion = |action: usize| {
         mission.tasks.iter().enumerate().find(|(i, task)| {
             task.robot == r
@@ -406,14 +476,14 @@ fn arm_figures(mission: &Mission, rec: &Recording, r: usize) -> Vec<Figure> {
             s.push(series(
                 &format!("{axis} actual"),
                 c,
-                &t,
+                t,
                 actual.iter().map(|v| v[row]),
             ));
             s.push(
                 series(
                     &format!("{axis} desired"),
                     c,
-                    &t,
+                    t,
                     desired.iter().map(|v| v[row]),
                 )
                 .dashed(),
@@ -421,7 +491,8 @@ fn arm_figures(mission: &Mission, rec: &Recording, r: usize) -> Vec<Figure> {
         }
         Panel::lines(title, unit, s)
     };
-    figs.push(figure(
+    let name = run.name();
+    figure(
         &format!("velocity_{name}"),
         &format!(
             "{name}: desired (task reference) and actual velocity of the tool / carried object"
@@ -431,51 +502,57 @@ fn arm_figures(mission: &Mission, rec: &Recording, r: usize) -> Vec<Figure> {
             twist_panel("angular velocity", "angular velocity (rad/s)", [0, 1, 2]),
             twist_panel("linear velocity", "linear velocity (m/s)", [3, 4, 5]),
         ],
-    ));
+    )
+}
 
-    // Distance and misalignment to each goal, as the controller reported them.
-    if let Some(statuses) = statuses_of(mission, rec, r) {
-        let mut dist = Vec::new();
-        let mut ang = Vec::new();
-        for (c, (i, task)) in mission
-            .tasks
-            .iter()
-            .enumerate()
-            .filter(|(_, task)| {
-                task.robot == r
-                    && matches!(task.kind, Kind::ToolPose { .. } | Kind::ObjectMotion { .. })
-            })
-            .enumerate()
-        {
-            let pick = |f: fn(&tandem_messages::TaskStatus) -> f64| {
-                statuses
-                    .iter()
-                    .map(|s| {
-                        let current = mission.actions[s.msg.action as usize].tasks.contains(i);
-                        match task_status(&s.msg, i) {
-                            Some(ts) if current => (s.t, f(ts)),
-                            _ => (s.t, f64::NAN),
-                        }
-                    })
-                    .collect::<Vec<_>>()
-            };
-            dist.push(Series::new(&task.name, c, pick(|ts| ts.error)));
-            ang.push(Series::new(&task.name, c, pick(|ts| ts.angle_error)));
-        }
-        figs.push(figure(
-            &format!("goals_{name}"),
-            &format!(
-                "{name}: distance and misalignment to its goals (while each goal's action runs)"
-            ),
-            1,
-            vec![
-                Panel::lines("distance to the goal", "distance (m)", dist),
-                Panel::lines("misalignment to the goal", "misalignment (rad)", ang),
-            ],
-        ));
+/// Distance and misalignment to each goal, as the controller reported them (while each
+/// goal's action runs); none without the controller's statuses.
+fn goals_figure(run: &RobotRun) -> Option<Figure> {
+    let (mission, r) = (run.mission, run.r);
+    let statuses = statuses_of(mission, run.rec, r)?;
+    let mut dist = Vec::new();
+    let mut ang = Vec::new();
+    for (c, (i, task)) in mission
+        .tasks
+        .iter()
+        .enumerate()
+        .filter(|(_, task)| {
+            task.robot == r
+                && matches!(task.kind, Kind::ToolPose { .. } | Kind::ObjectMotion { .. })
+        })
+        .enumerate()
+    {
+        let pick = |f: fn(&tandem_messages::TaskStatus) -> f64| {
+            statuses
+                .iter()
+                .map(|s| {
+                    let current = mission.actions[s.msg.action as usize].tasks.contains(i);
+                    match task_status(&s.msg, i) {
+                        Some(ts) if current => (s.t, f(ts)),
+                        _ => (s.t, f64::NAN),
+                    }
+                })
+                .collect::<Vec<_>>()
+        };
+        dist.push(Series::new(&task.name, c, pick(|ts| ts.error)));
+        ang.push(Series::new(&task.name, c, pick(|ts| ts.angle_error)));
     }
+    let name = run.name();
+    Some(figure(
+        &format!("goals_{name}"),
+        &format!("{name}: distance and misalignment to its goals (while each goal's action runs)"),
+        1,
+        vec![
+            Panel::lines("distance to the goal", "distance (m)", dist),
+            Panel::lines("misalignment to the goal", "misalignment (rad)", ang),
+        ],
+    ))
+}
 
-    // Joints against their limits, and the joint-limit task's activation.
+/// Joints against their limits, and the joint-limit task's activation (per joint as the
+/// task computes it, and as the controller reported it with the transition).
+fn joints_figure(run: &RobotRun, views: &[View<7>]) -> Figure {
+    let (mission, states, r, t) = (run.mission, &run.rec.states, run.r, &run.t);
     let (qmin, qmax) = mission.robots[r].model.joint_limits();
     let mut panels: Vec<Panel> = (0..7)
         .map(|j| {
@@ -485,7 +562,7 @@ fn arm_figures(mission: &Mission, rec: &Recording, r: usize) -> Vec<Figure> {
                 vec![series(
                     &format!("q{}", j + 1),
                     0,
-                    &t,
+                    t,
                     states.iter().map(|s| s.msg.robots[r].q[j]),
                 )],
             );
@@ -502,16 +579,9 @@ fn arm_figures(mission: &Mission, rec: &Recording, r: usize) -> Vec<Figure> {
         let per_joint: Vec<DVector<f64>> =
             views.iter().map(|v| probe(task, v).activation).collect();
         let mut s: Vec<Series> = (0..7)
-            .map(|j| {
-                series(
-                    &format!("q{}", j + 1),
-                    j,
-                    &t,
-                    per_joint.iter().map(|a| a[j]),
-                )
-            })
+            .map(|j| series(&format!("q{}", j + 1), j, t, per_joint.iter().map(|a| a[j])))
             .collect();
-        if let Some(statuses) = statuses_of(mission, rec, r) {
+        if let Some(statuses) = statuses_of(mission, run.rec, r) {
             s.push(
                 Series::new(
                     "task (with transition)",
@@ -531,13 +601,13 @@ fn arm_figures(mission: &Mission, rec: &Recording, r: usize) -> Vec<Figure> {
         }
         panels.push(Panel::lines("joint-limit activation", "activation (1)", s));
     }
-    figs.push(figure(
+    let name = run.name();
+    figure(
         &format!("joints_{name}"),
         &format!("{name}: joint positions against their limits"),
         4,
         panels,
-    ));
-    figs
+    )
 }
 
 /// Statuses of the controller that runs robot `r`'s tasks.
