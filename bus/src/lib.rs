@@ -5,6 +5,7 @@
 //! service; a publisher notifies the wake services of the processes that consume its topic.
 //! The supervisor calls [`Bus::create_all`] before it starts any child and keeps the
 //! services open: a child killed while creating a service can otherwise leave it unopenable.
+#![warn(missing_docs)]
 
 use std::marker::PhantomData;
 use std::path::{Path as StdPath, PathBuf};
@@ -37,109 +38,161 @@ pub mod limits {
     /// Publishers per topic (several controllers publish commands; a restarted process
     /// briefly overlaps with its dead predecessor until cleanup).
     pub const MAX_PUBLISHERS: usize = 8;
+    /// Subscribers per topic (the state has the most: controllers, logger, supervisor).
     pub const MAX_SUBSCRIBERS: usize = 8;
+    /// Nodes in a run: every process, with room for restarted ones and observers.
     pub const MAX_NODES: usize = 32;
     /// Samples a subscriber may hold unread: 128 ticks at 1 kHz.
     pub const BUFFER: usize = 128;
     /// A late or restarted subscriber gets the last two samples of each publisher: a
     /// restarted lockstep plant needs the phase of its tick, sent before the next one.
     pub const HISTORY: usize = 2;
+    /// Notifiers per wake service: every publisher that wakes the process, with room for
+    /// restarts.
     pub const MAX_NOTIFIERS: usize = 32;
+    /// Listeners per wake service: its one process (and a predecessor not yet cleaned up).
     pub const MAX_LISTENERS: usize = 4;
 }
 
 /// A failure of the bus: which operation on which service, with iceoryx2's own error.
 #[derive(Debug, thiserror::Error)]
 pub enum BusError {
+    /// A run prefix or root that iceoryx2 does not accept.
     #[error("`{name}` is not a valid iceoryx2 {what}")]
     Name {
+        /// What the string is (`run prefix`, `run root`).
         what: &'static str,
+        /// The string as given.
         name: String,
+        /// iceoryx2's error.
         #[source]
         source: SemanticStringError,
     },
+    /// A service name that iceoryx2 does not accept.
     #[error("`{name}` is not a valid iceoryx2 service name")]
     ServiceName {
+        /// The service name as built.
         name: String,
+        /// iceoryx2's error.
         #[source]
         source: ServiceNameError,
     },
+    /// The process could not create its node in the run.
     #[error("joining run {prefix} as {role}")]
     Join {
+        /// The run's prefix.
         prefix: String,
+        /// The process joining (its `Role` as text).
         role: String,
+        /// iceoryx2's error.
         #[source]
         source: NodeCreationFailure,
     },
+    /// A publish-subscribe service could not be opened or created.
     #[error("opening {service}")]
     OpenTopic {
+        /// The topic's service name.
         service: &'static str,
+        /// iceoryx2's error.
         #[source]
         source: PublishSubscribeOpenOrCreateError,
     },
+    /// An event (wake) service could not be opened or created.
     #[error("opening {service}")]
     OpenEvent {
+        /// The event service's name.
         service: String,
+        /// iceoryx2's error.
         #[source]
         source: EventOpenOrCreateError,
     },
+    /// A publisher could not be created.
     #[error("publisher on {service}")]
     Publisher {
+        /// The topic's service name.
         service: &'static str,
+        /// iceoryx2's error.
         #[source]
         source: PublisherCreateError,
     },
+    /// A subscriber could not be created.
     #[error("subscriber on {service}")]
     Subscriber {
+        /// The topic's service name.
         service: &'static str,
+        /// iceoryx2's error.
         #[source]
         source: SubscriberCreateError,
     },
+    /// A notifier on a wake service could not be created.
     #[error("notifier on {service}")]
     Notifier {
+        /// The wake service's name.
         service: String,
+        /// iceoryx2's error.
         #[source]
         source: NotifierCreateError,
     },
+    /// The process's listener on its wake service could not be created.
     #[error("listener on {service}")]
     Listener {
+        /// The wake service's name.
         service: String,
+        /// iceoryx2's error.
         #[source]
         source: ListenerCreateError,
     },
+    /// No sample could be loaned (every one is held by subscribers).
     #[error("loaning a sample on {service}")]
     Loan {
+        /// The topic's service name.
         service: &'static str,
+        /// iceoryx2's error.
         #[source]
         source: LoanError,
     },
+    /// A loaned sample could not be sent.
     #[error("sending on {service}")]
     Send {
+        /// The topic's service name.
         service: &'static str,
+        /// iceoryx2's error.
         #[source]
         source: SendError,
     },
+    /// A consumer's wake service could not be notified.
     #[error("waking a consumer of {service}")]
     Notify {
+        /// The topic whose consumer was woken.
         service: &'static str,
+        /// iceoryx2's error.
         #[source]
         source: NotifierNotifyError,
     },
+    /// A sample could not be received.
     #[error("receiving on {service}")]
     Receive {
+        /// The topic's service name.
         service: &'static str,
+        /// iceoryx2's error.
         #[source]
         source: ReceiveError,
     },
+    /// A port could not update its connections to new peers.
     #[error("updating the connections of {service}")]
     Connections {
+        /// The topic's service name.
         service: &'static str,
+        /// iceoryx2's error.
         #[source]
         source: ConnectionFailure,
     },
+    /// Waiting on the process's wake service failed.
     #[error("waiting on {service}")]
     Wait {
+        /// The wake service's name.
         service: String,
+        /// iceoryx2's error.
         #[source]
         source: ListenerWaitError,
     },
@@ -147,6 +200,7 @@ pub enum BusError {
 
 /// A publish-subscribe topic of payload `T`.
 pub struct Topic<T> {
+    /// The iceoryx2 service name (`tandem/...`, under the run's prefix).
     pub name: &'static str,
     _payload: PhantomData<T>,
 }
@@ -163,15 +217,25 @@ impl<T> Topic<T> {
 /// Every topic of a run, for code that handles them by value (the logger, the runtime).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum TopicId {
+    /// [`PLANT_STATE`].
     State,
+    /// [`COMMAND`].
     Command,
+    /// [`COOP_REQUEST`].
     Request,
+    /// [`COOP_VELOCITY`].
     Velocity,
+    /// [`PHASE`].
     Phase,
+    /// [`STATUS`].
     Status,
+    /// [`EVENTS`].
     Events,
+    /// [`RESTORE`].
     Restore,
+    /// [`TIMING`].
     Timing,
+    /// [`LOGGER_PROGRESS`].
     Progress,
 }
 

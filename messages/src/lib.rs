@@ -11,6 +11,7 @@
 //! No transport here: the iceoryx2 services are opened by `tandem-bus`; only iceoryx2's
 //! marker trait for shareable types (and its derive) is needed. `docs/ABI.md` lists every
 //! service, type name and layout for third-party clients.
+#![warn(missing_docs)]
 
 pub mod protocol;
 mod role;
@@ -70,6 +71,7 @@ pub struct RobotState {
     pub held: u8,
     /// 1 when the robot has a vehicle.
     pub has_vehicle: u8,
+    /// Padding (zero).
     #[serde(skip)]
     pub _pad: [u8; 6],
 }
@@ -84,6 +86,7 @@ pub struct RobotState {
 pub struct ObjectState {
     /// 1 once grasped.
     pub attached: u8,
+    /// Padding (zero).
     #[serde(skip)]
     pub _pad: [u8; 7],
     /// Object centre (m, world).
@@ -107,14 +110,18 @@ pub struct ObjectState {
 #[type_name("tandem.PlantState.v2")]
 #[serde(default)]
 pub struct PlantState {
+    /// Tick, sender sequence and epoch, send time (see [`Header`]).
     pub header: Header,
     /// Simulated time (s) = tick * dt.
     pub time_s: f64,
     /// Robots in use (the first `robot_count` entries of `robots`).
     pub robot_count: u32,
+    /// Padding (zero).
     #[serde(skip)]
     pub _pad: u32,
+    /// Each robot, by mission index (entries past `robot_count` unused).
     pub robots: [RobotState; MAX_ROBOTS],
+    /// The carried object (meaningful only when the mission has one).
     pub object: ObjectState,
     /// Largest joint-limit violation so far in the run (rad; 0 when never violated).
     pub max_joint_limit_violation_rad: f64,
@@ -141,9 +148,11 @@ pub struct PlantState {
 #[type_name("tandem.Command.v1")]
 #[serde(default)]
 pub struct Command {
+    /// Tick, sender sequence and epoch, send time (see [`Header`]).
     pub header: Header,
     /// Index of the robot in the mission.
     pub robot: u32,
+    /// Padding (zero).
     #[serde(skip)]
     pub _pad: u32,
     /// Joint velocities (rad/s).
@@ -160,8 +169,11 @@ pub struct Command {
 #[type_name("tandem.CoopRequest.v1")]
 #[serde(default)]
 pub struct CoopRequest {
+    /// Tick, sender sequence and epoch, send time (see [`Header`]).
     pub header: Header,
+    /// Index of the requesting robot in the mission.
     pub robot: u32,
+    /// Padding (zero).
     #[serde(skip)]
     pub _pad: u32,
     /// Object twist the arm would produce alone, `J_o qdot_nc`.
@@ -170,8 +182,9 @@ pub struct CoopRequest {
     pub xref: [f64; 6],
     /// `H = J_o pinv(J_o)`, rows.
     pub h: [[f64; 6]; 6],
-    /// Object pose this arm implies: position, quaternion `[x, y, z, w]`.
+    /// Object position this arm implies (m, world).
     pub object_position: [f64; 3],
+    /// Object orientation this arm implies, unit quaternion `[x, y, z, w]`.
     pub object_orientation: [f64; 4],
 }
 
@@ -183,6 +196,7 @@ pub struct CoopRequest {
 #[type_name("tandem.CoopVelocity.v1")]
 #[serde(default)]
 pub struct CoopVelocity {
+    /// Tick, sender sequence and epoch, send time (see [`Header`]).
     pub header: Header,
     /// Feasible cooperative object twist per robot index.
     pub xtilde: [[f64; 6]; MAX_ROBOTS],
@@ -192,6 +206,7 @@ pub struct CoopVelocity {
     pub xhat: [f64; 6],
     /// 1 when every expected request arrived; 0 means "hold the object still".
     pub valid: u8,
+    /// Padding (zero).
     #[serde(skip)]
     pub _pad: [u8; 7],
 }
@@ -202,6 +217,7 @@ pub struct CoopVelocity {
 #[type_name("tandem.MissionPhase.v1")]
 #[serde(default)]
 pub struct MissionPhase {
+    /// Tick, sender sequence and epoch, send time (see [`Header`]).
     pub header: Header,
     /// Index of the current action.
     pub action: u32,
@@ -213,6 +229,7 @@ pub struct MissionPhase {
     pub completed: u8,
     /// 1 once the object has been grasped.
     pub grasped: u8,
+    /// Padding (zero).
     #[serde(skip)]
     pub _pad: [u8; 6],
     /// Tick at which each action started (`u64::MAX` for actions not reached yet).
@@ -231,6 +248,7 @@ pub struct TaskStatus {
     pub task: u32,
     /// 1 when the task's goal condition holds (see the task kind).
     pub reached: u8,
+    /// Padding (zero).
     #[serde(skip)]
     pub _pad: [u8; 3],
     /// Largest diagonal entry of the task's activation, transition factor included.
@@ -239,11 +257,13 @@ pub struct TaskStatus {
     pub error: f64,
     /// The task's angular error where it has one (rad).
     pub angle_error: f64,
-    /// `error` and `angle_error` of the last tick the task was active (its final errors).
+    /// `error` of the last tick the task was active (its final error).
     pub last_active_error: f64,
+    /// `angle_error` of the last tick the task was active (rad).
     pub last_active_angle_error: f64,
     /// 1 once the task has been active.
     pub was_active: u8,
+    /// Padding (zero).
     #[serde(skip)]
     pub _pad2: [u8; 7],
 }
@@ -256,6 +276,7 @@ pub struct TaskStatus {
 #[type_name("tandem.ControllerStatus.v1")]
 #[serde(default)]
 pub struct ControllerStatus {
+    /// Tick, sender sequence and epoch, send time (see [`Header`]).
     pub header: Header,
     /// Index of the controller in the mission.
     pub controller: u32,
@@ -263,8 +284,10 @@ pub struct ControllerStatus {
     pub action: u32,
     /// Tasks reported (the first `task_count` entries of `tasks`).
     pub task_count: u32,
+    /// Padding (zero).
     #[serde(skip)]
     pub _pad: u32,
+    /// Each task of the controller, in its priority order.
     pub tasks: [TaskStatus; MAX_TASKS],
 }
 
@@ -292,8 +315,11 @@ impl Default for MissionPhase {
 pub enum EventKind {
     /// A process created its ports and is ready.
     Ready = 1,
+    /// A process was started.
     Started = 2,
+    /// A process exited (`code` its exit code, `text` says how).
     Exited = 3,
+    /// The supervisor started a process again after it exited or was killed as hung.
     Restarted = 4,
     /// The supervisor gave up on a crash-looping process.
     GaveUp = 5,
@@ -340,6 +366,7 @@ pub const EVENT_TEXT: usize = 160;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ZeroCopySend, Serialize, JsonSchema)]
 #[type_name("tandem.ProcessEvent.v1")]
 pub struct ProcessEvent {
+    /// Tick, sender sequence and epoch, send time (see [`Header`]).
     pub header: Header,
     /// One of [`EventKind`] as a number.
     pub kind: u32,
@@ -347,12 +374,14 @@ pub struct ProcessEvent {
     pub pid: u32,
     /// Exit code, or the robot index for a fault.
     pub code: i32,
+    /// Padding (zero).
     #[serde(skip)]
     pub _pad: u32,
     /// Who: `plant`, `controller.left`, `supervisor`, ...
     #[serde(serialize_with = "as_text")]
     #[schemars(with = "String")]
     pub process: [u8; 32],
+    /// What happened, in words (UTF-8, zero-padded).
     #[serde(serialize_with = "as_text")]
     #[schemars(with = "String")]
     pub text: [u8; EVENT_TEXT],
@@ -433,6 +462,7 @@ fn as_text<S: serde::Serializer, const N: usize>(bytes: &[u8; N], s: S) -> Resul
 #[type_name("tandem.PlantTiming.v1")]
 #[serde(default)]
 pub struct PlantTiming {
+    /// Tick, sender sequence and epoch, send time (see [`Header`]).
     pub header: Header,
     /// Ticks measured.
     pub ticks: u64,
@@ -454,12 +484,15 @@ pub struct PlantTiming {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend, Serialize, JsonSchema)]
 #[type_name("tandem.LoggerProgress.v1")]
 pub struct LoggerProgress {
+    /// Tick, sender sequence and epoch, send time (see [`Header`]).
     pub header: Header,
 }
 
 /// Every payload carries a [`Header`].
 pub trait Payload: ZeroCopySend + Copy + std::fmt::Debug + 'static {
+    /// The payload's header.
     fn header(&self) -> &Header;
+    /// The payload's header, to stamp before sending.
     fn header_mut(&mut self) -> &mut Header;
 }
 
