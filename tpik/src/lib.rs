@@ -16,6 +16,7 @@
 //! let ydot = stack.finish();
 //! assert!(((j * ydot)[0] - 0.5).abs() < 1e-3);
 //! ```
+#![warn(missing_docs)]
 
 pub mod bell;
 pub mod jacobi;

@@ -11,8 +11,11 @@ use crate::SolverParams;
 /// One priority level: the diagonal of `A`, `J` (rows), and `xdot`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Level {
+    /// Diagonal of the activation matrix `A` (one entry per row, in `[0, 1]`).
     pub activation: DVector<f64>,
+    /// Task Jacobian `J`: one row per task variable, one column per control variable.
     pub jacobian: DMatrix<f64>,
+    /// Reference rate `xdot` of the task variables.
     pub reference: DVector<f64>,
 }
 
