@@ -20,31 +20,40 @@ pub const TITLE_HEIGHT: u32 = 50;
 /// An action of the mission over `[start, end)` (s).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Span {
+    /// The action's name (its legend).
     pub name: String,
     /// Index of the action (its shade).
     pub action: usize,
+    /// When the action started (s).
     pub start: f64,
+    /// When the next action started, or the run ended (s).
     pub end: f64,
 }
 
 /// How a series is drawn.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Stroke {
+    /// A continuous line.
     Solid,
+    /// A dashed line: a reference, a norm or a second source beside the solid ones.
     Dashed,
 }
 
 /// One line: `(x, y)` points; a non-finite `y` breaks the line (a gap).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Series {
+    /// The legend entry.
     pub label: String,
     /// Index into the palette.
     pub color: usize,
+    /// Solid or dashed.
     pub stroke: Stroke,
+    /// `(x, y)` in the panel's units, x increasing.
     pub points: Vec<(f64, f64)>,
 }
 
 impl Series {
+    /// A solid line of `points` labelled `label` in palette colour `color`.
     pub fn new(label: impl Into<String>, color: usize, points: Vec<(f64, f64)>) -> Self {
         Self {
             label: label.into(),
@@ -54,6 +63,7 @@ impl Series {
         }
     }
 
+    /// The same line, dashed.
     pub fn dashed(mut self) -> Self {
         self.stroke = Stroke::Dashed;
         self
@@ -72,11 +82,13 @@ pub enum Content {
 /// One chart.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Panel {
+    /// Title above the chart (also how tests find it).
     pub title: String,
     /// The x axis, with its unit.
     pub x_label: String,
     /// The y axis, with its unit.
     pub y_label: String,
+    /// Lines or bars.
     pub content: Content,
     /// Horizontal reference lines `(label, y)` (limits, thresholds).
     pub levels: Vec<(String, f64)>,
@@ -112,9 +124,13 @@ impl Panel {
 pub struct Figure {
     /// File stem (`altitude_attitude` -> `altitude_attitude.png`, `.svg`).
     pub name: String,
+    /// Title above the panels.
     pub title: String,
+    /// Panels per row.
     pub columns: usize,
+    /// The charts, row by row.
     pub panels: Vec<Panel>,
+    /// The mission's actions, shaded on every time axis.
     pub spans: Vec<Span>,
 }
 

@@ -2,6 +2,7 @@
 //! into figures (data: panels of series, the actions as spans) with the project's own
 //! kinematics and tasks, [`figure`] draws them to PNG and SVG. No process wiring: the
 //! `tandem plot` command and the gain study call this.
+#![warn(missing_docs)]
 
 pub mod extract;
 pub mod figure;
@@ -46,10 +47,13 @@ pub fn write_all(figures: &[Figure], out: &Path) -> Result<Vec<PathBuf>> {
 /// One run of a parameter study: its label (the value) and the series to compare.
 #[derive(Clone, Debug, PartialEq)]
 pub struct StudyRun {
+    /// The parameter's value in this run (the legend).
     pub label: String,
+    /// `(time (s), quantity)` over the run.
     pub points: Vec<(f64, f64)>,
     /// When each action started (name, s), for the legend.
     pub actions: Vec<(String, f64)>,
+    /// Whether the mission completed in this run.
     pub completed: bool,
 }
 

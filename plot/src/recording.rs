@@ -34,7 +34,9 @@ impl MissionSource {
 /// One message with its log time (simulated time, s).
 #[derive(Clone, Debug)]
 pub struct Stamped<T> {
+    /// Log time: the simulated time of the message's tick (s).
     pub t: f64,
+    /// The message.
     pub msg: T,
 }
 
@@ -43,14 +45,19 @@ pub struct Stamped<T> {
 pub struct Recording {
     /// The files read, in order.
     pub files: Vec<PathBuf>,
+    /// The mission config the recorder stored (none in a recording without it).
     pub mission: Option<MissionSource>,
+    /// `/plant/state`: the plant state of every tick.
     pub states: Vec<Stamped<PlantState>>,
+    /// `/mission/phase`: the phase owner's phase of every tick.
     pub phases: Vec<Stamped<MissionPhase>>,
     /// Per controller name.
     pub statuses: BTreeMap<String, Vec<Stamped<ControllerStatus>>>,
     /// Per robot name.
     pub requests: BTreeMap<String, Vec<Stamped<CoopRequest>>>,
+    /// The coordinator's cooperative velocities (cooperative actions only).
     pub coop: Vec<Stamped<CoopVelocity>>,
+    /// The plant's timing statistics of a real-time run (published when it stops).
     pub timing: Option<PlantTiming>,
     /// Files that ended early (a killed logger's segment): read up to the damage.
     pub truncated: Vec<PathBuf>,
