@@ -30,7 +30,9 @@ pub enum ModelName {
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub enum Shape {
+    /// Activations blended over `mission.transition_s`.
     Smooth,
+    /// Activations switched at once.
     Binary,
 }
 
@@ -38,22 +40,39 @@ pub enum Shape {
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub enum TaskKind {
+    /// Every joint away from its limits.
     JointLimits,
+    /// The tool's pose toward a named goal.
     ToolPose,
+    /// The tool's position toward a named goal.
     ToolPosition,
+    /// The tool's orientation toward a named goal.
     ToolOrientation,
+    /// The tool at least `min` (m) above the table.
     MinAltitude,
+    /// The vehicle at least `min` (m) above the seabed.
     VehicleMinAltitude,
+    /// The vehicle's z axis along the world's (no roll, no pitch).
     HorizontalAttitude,
+    /// The vehicle's x axis toward the nodule, a goal's position or a yaw (horizontally).
     Heading,
+    /// The arm base within `target` (m) of the nodule, horizontally.
     DistanceToNodule,
+    /// The vehicle at `target` (m) above the seabed.
     Altitude,
+    /// The vehicle's position toward a named goal.
     VehiclePosition,
+    /// The vehicle's orientation toward a named goal.
     VehicleOrientation,
+    /// The vehicle at rest.
     VehicleNullVelocity,
+    /// The arm's manipulability above `min`.
     Manipulability,
+    /// The grasped object toward a named goal (the arm's wish in cooperative actions).
     ObjectMotion,
+    /// Two arms move the grasped object alike (central control).
     RigidGrasp,
+    /// Every control variable of the robot at zero.
     Stop,
 }
 

@@ -4,12 +4,15 @@
 //! poses, the unified task list in priority order, and the actions (ordered subsets of the
 //! list) with the condition that ends each. [`Mission::load`] checks every key and reports
 //! errors with file, line, column and key. Nothing here knows about processes or transport.
+#![warn(missing_docs)]
 
 mod config;
 mod error;
 mod mission;
 mod overrides;
 pub mod phase;
+// summary.rs is being reworked in another branch, which documents its fields.
+#[allow(missing_docs)]
 pub mod summary;
 pub mod tasks;
 pub mod view;

@@ -24,7 +24,9 @@ use crate::tasks::{HeadingTarget, Kind, PosePart, Task, Tolerance};
 /// A robot model with its parameters.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum RobotModel {
+    /// A Franka Panda on its base, with its tool (7 joints).
     Panda(Panda),
+    /// The underwater vehicle with the Robust arm (7 joints, 6 vehicle velocities).
     Uvms(Uvms),
 }
 
@@ -57,7 +59,9 @@ impl RobotModel {
 /// One robot of the mission.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Robot {
+    /// Its unique name (tasks, controllers and topics refer to it).
     pub name: String,
+    /// The model with its base and tool.
     pub model: RobotModel,
     /// Initial joint positions.
     pub q0: SVector<f64, 7>,
@@ -70,6 +74,7 @@ pub struct Robot {
 pub struct ObjectSpec {
     /// Initial pose of the object centre.
     pub pose: Isometry3<f64>,
+    /// Length along the object's x axis (m).
     pub length: f64,
 }
 
@@ -80,7 +85,9 @@ pub struct World {
     pub table_z: f64,
     /// Depth of the flat seabed (vehicle altitude is above it).
     pub seabed_z: f64,
+    /// Position of the nodule the UVMS reaches for (world, m).
     pub nodule: Option<Vector3<f64>>,
+    /// The object the arms carry, if any.
     pub object: Option<ObjectSpec>,
 }
 
@@ -91,6 +98,7 @@ pub struct Condition {
     pub reached: Vec<usize>,
     /// Tasks whose activation must exceed `engaged_above`.
     pub engaged: Vec<usize>,
+    /// Activation an `engaged` task must exceed (0.5 unless set).
     pub engaged_above: f64,
     /// Least time in the action (s).
     pub after_s: f64,
@@ -99,7 +107,9 @@ pub struct Condition {
 /// An action: the set of tasks it enables and when it ends.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Action {
+    /// Its name (for the figures and the summary).
     pub name: String,
+    /// The tasks of the unified list it enables (indices).
     pub tasks: TaskSet,
     /// Second pass with the coordinator's cooperative velocity (per-robot control).
     pub cooperative: bool,
@@ -107,13 +117,16 @@ pub struct Action {
     pub grasp: bool,
     /// Blend into this action.
     pub transition: TransitionShape,
+    /// When the action ends and the next one starts.
     pub until: Condition,
 }
 
 /// Coordinator parameters.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Coordination {
+    /// Floor of every coordinator weight `mu_i = mu0 + |xref_i - xdot_nc_i|`.
     pub mu0: f64,
+    /// The coordinator's grasp-stress feedback gain (1/s; 0 disables it).
     pub stress_gain: f64,
     /// Scale of the cooperative-velocity level (see `tasks::apply_cooperative_velocity`).
     pub constraint_scale: f64,
@@ -132,9 +145,11 @@ pub struct FaultLimits {
     pub lockstep_watchdog_s: f64,
     /// The supervisor gives up on a process restarted this often within `restart_window_s`.
     pub max_restarts: u64,
+    /// The window (s) over which restarts are counted.
     pub restart_window_s: f64,
     /// Restart backoff: the first delay, doubled at each restart up to `backoff_max_s`.
     pub backoff_initial_s: f64,
+    /// The longest restart delay (s).
     pub backoff_max_s: f64,
     /// The supervisor kills (and restarts) a process that published nothing this long while
     /// the run advanced: a hang.
@@ -163,6 +178,7 @@ pub struct ControllerSpec {
     pub index: usize,
     /// `central`, or the robot's name.
     pub name: String,
+    /// The robots it commands (mission indices), in the order of its control vector.
     pub robots: Vec<usize>,
     /// Indices into the unified task list, in priority order.
     pub tasks: Vec<usize>,
@@ -173,22 +189,33 @@ pub struct ControllerSpec {
 /// A compiled mission.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Mission {
+    /// `mission.name`.
     pub name: String,
     /// The file it came from (for messages and for child processes).
     pub file: String,
+    /// One central controller, or one per robot.
     pub control: Control,
+    /// Control period (s).
     pub dt: f64,
+    /// Simulated time after which the mission counts as not completed (s).
     pub max_time_s: f64,
+    /// Duration of the blend between two actions (s).
     pub transition_s: f64,
     /// Real-time rate (Hz); defaults to `1 / dt`.
     pub rate_hz: f64,
+    /// Regularization of the task-priority solver.
     pub solver: SolverParams,
+    /// The static world.
     pub world: World,
+    /// The robots, in the order of the plant state.
     pub robots: Vec<Robot>,
     /// The unified task list, in priority order.
     pub tasks: Vec<Task>,
+    /// The actions, run in order.
     pub actions: Vec<Action>,
+    /// The coordinator's parameters.
     pub coordination: Coordination,
+    /// How the stack reacts to faults.
     pub faults: FaultLimits,
 }
 

@@ -12,6 +12,7 @@ use crate::mission::{Mission, RobotModel};
 /// Vehicle quantities (UVMS only).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct VehicleView {
+    /// Vehicle pose `eta` (world).
     pub pose: VehiclePose,
     /// `wRv`.
     pub rotation: Matrix3<f64>,
@@ -39,22 +40,28 @@ pub struct RobotView<const N: usize> {
     pub robot: usize,
     /// First column of this robot in the controller's `ydot`.
     pub offset: usize,
+    /// Its model.
     pub model: RobotModel,
+    /// Joint positions (rad).
     pub q: SVector<f64, 7>,
     /// Tool pose (world).
     pub tool: Isometry3<f64>,
     /// Tool Jacobian (world axes, `[w; v]` rows), placed in the controller's columns.
     pub tool_jacobian: SMatrix<f64, 6, N>,
+    /// Vehicle quantities (UVMS only).
     pub vehicle: Option<VehicleView>,
     /// Stored at grasp: `tTo = inverse(wTt) wTo`.
     pub tool_to_object: Option<Isometry3<f64>>,
+    /// The grasped object as this robot's tool implies it (once grasped).
     pub object: Option<ObjectView<N>>,
 }
 
 /// A controller's view of its robots.
 #[derive(Clone, Debug, PartialEq)]
 pub struct View<const N: usize> {
+    /// The controller's robots, in the order of its control vector.
     pub robots: Vec<RobotView<N>>,
+    /// Height of the table (m): tool altitudes are above it.
     pub table_z: f64,
 }
 
