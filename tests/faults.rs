@@ -7,6 +7,9 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
+use tandem_messages::Role;
+use tandem_supervisor::files::{FaultReport, LaunchSummary};
+use tandem_supervisor::inject::FaultKind;
 
 mod common;
 use common::{launch, shm_of, summary};
@@ -22,8 +25,15 @@ fn realtime_slot() -> std::sync::MutexGuard<'static, ()> {
     REALTIME.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-/// Runs `tandem launch CONFIG` with `extra` to the end; its summary.
-fn launched(config: &str, dir: &Path, extra: &[&str]) -> Value {
+/// A finished launch: its summary and its stderr.
+struct Launched {
+    s: LaunchSummary,
+    stderr: String,
+}
+
+/// Runs `tandem launch CONFIG` with `extra` to the end; its summary, whose fault entries
+/// are checked for the documented keys.
+fn launched(config: &str, dir: &Path, extra: &[&str]) -> Launched {
     let child = launch(config, dir, extra).spawn().unwrap();
     let pid = child.id();
     let out = child.wait_with_output().unwrap();
@@ -33,46 +43,49 @@ fn launched(config: &str, dir: &Path, extra: &[&str]) -> Value {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(shm_of(pid).is_empty(), "left {:?}", shm_of(pid));
-    let mut s = summary(dir);
-    s["stderr"] = String::from_utf8_lossy(&out.stderr).into();
-    s
+    assert_fault_keys(dir);
+    Launched {
+        s: summary(dir),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+    }
 }
 
-/// The summary's `faults` entry for `target`, checked for the documented keys.
-fn fault<'a>(s: &'a Value, target: &str) -> &'a Value {
-    let f = s["faults"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|f| f["target"] == target)
-        .unwrap_or_else(|| panic!("no fault on {target}: {}", s["faults"]));
-    let mut keys: Vec<&str> = f.as_object().unwrap().keys().map(|k| k.as_str()).collect();
-    keys.sort_unstable();
-    assert_eq!(
-        keys,
-        [
-            "at_s",
-            "kind",
-            "max_grasp_stress_m",
-            "mission_completed",
-            "restart_ms",
-            "target",
-            "ticks_until_detected",
-            "ticks_until_held"
-        ]
-    );
-    f
+/// Every `faults` entry of the run's summary.json has exactly the documented keys.
+fn assert_fault_keys(dir: &Path) {
+    #[derive(serde::Deserialize)]
+    struct Faults {
+        faults: Vec<serde_json::Map<String, Value>>,
+    }
+    let text = std::fs::read_to_string(dir.join(LaunchSummary::FILE)).unwrap();
+    let raw: Faults = serde_json::from_str(&text).unwrap();
+    for f in raw.faults {
+        let mut keys: Vec<&str> = f.keys().map(|k| k.as_str()).collect();
+        keys.sort_unstable();
+        assert_eq!(
+            keys,
+            [
+                "at_s",
+                "kind",
+                "max_grasp_stress_m",
+                "mission_completed",
+                "restart_ms",
+                "target",
+                "ticks_until_detected",
+                "ticks_until_held"
+            ]
+        );
+    }
 }
 
-fn restarts(s: &Value, process: &str) -> u64 {
-    s["processes"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|p| p["name"] == process)
-        .unwrap()["restarts"]
-        .as_u64()
-        .unwrap()
+/// The summary's `faults` entry for `target` (its keys checked by `launched`).
+fn fault<'a>(s: &'a LaunchSummary, target: &str) -> &'a FaultReport {
+    let role: Role = target.parse().unwrap();
+    s.fault_on(&role)
+        .unwrap_or_else(|| panic!("no fault on {target}: {:?}", s.faults))
+}
+
+fn restarts(s: &LaunchSummary, process: &str) -> u32 {
+    s.process(&process.parse().unwrap()).unwrap().restarts
 }
 
 /// Messages of an MCAP segment, finished or cut short by a kill.
@@ -95,7 +108,7 @@ fn killed_controller_coordinator_and_logger_come_back_and_the_mission_completes(
     let _rt = realtime_slot();
     let dir = run_dir("kills");
     // Exit 0 and nothing left in /dev/shm: checked by `launched`.
-    let s = launched(
+    let Launched { s, .. } = launched(
         "cooperative",
         &dir,
         &[
@@ -109,47 +122,29 @@ fn killed_controller_coordinator_and_logger_come_back_and_the_mission_completes(
             "kill:logger@9.0",
         ],
     );
-    assert_eq!(s["completed"], true);
-    let faults = s["faults"].as_array().unwrap();
+    assert!(s.summary.completed);
+    let faults = &s.faults;
     assert_eq!(faults.len(), 3);
     for f in faults {
-        assert_eq!(f["mission_completed"], true);
-        assert!(
-            f["restart_ms"].as_f64().is_some(),
-            "{} came back: {f}",
-            f["target"]
-        );
+        assert!(f.mission_completed);
+        assert!(f.restart_ms.is_some(), "{} came back: {f:?}", f.target);
         // Transport is under way at 5-9 s: the object must not be stressed by an outage.
-        assert!(f["max_grasp_stress_m"].as_f64().unwrap() <= 1e-3, "{f}");
+        assert!(f.max_grasp_stress_m <= 1e-3, "{f:?}");
     }
     // The arm left alone is held within the stale limit: its partner's commands stop.
-    let left = faults
-        .iter()
-        .find(|f| f["target"] == "controller.left")
-        .unwrap();
-    assert!(left["ticks_until_held"].as_u64().unwrap() <= 5, "{left}");
-    assert!(
-        left["ticks_until_detected"].as_u64().unwrap() <= 5,
-        "{left}"
-    );
+    let left = fault(&s, "controller.left");
+    assert!(left.ticks_until_held.unwrap() <= 5, "{left:?}");
+    assert!(left.ticks_until_detected.unwrap() <= 5, "{left:?}");
     // The logger's death does not disturb the loop: no run of deadline misses long enough
     // to hold a robot (the stale limit).
-    assert!(
-        s["timing"]["longest_miss_run"].as_u64().unwrap() < 5,
-        "{}",
-        s["timing"]
-    );
-    for p in s["processes"].as_array().unwrap() {
-        let want = if ["controller.left", "coordinator", "logger"]
-            .contains(&p["name"].as_str().unwrap())
-        {
-            1
-        } else {
-            0
-        };
-        assert_eq!(p["restarts"], want, "{p}");
+    let rt = s.timing.realtime.as_ref().unwrap();
+    assert!(rt.longest_miss_run < 5, "{:?}", s.timing);
+    for p in &s.processes {
+        let restarted = [Role::controller("left"), Role::Coordinator, Role::Logger];
+        let want = u32::from(restarted.contains(&p.name));
+        assert_eq!(p.restarts, want, "{p:?}");
     }
-    assert!(s["grasp_stress"]["max_position_m"].as_f64().unwrap() <= 1e-3);
+    assert!(s.summary.grasp_stress.unwrap().max_position_m <= 1e-3);
     // Every segment is readable: the killed logger's up to its last flush, the new one whole.
     let first = read_segment(&dir.join("run.mcap"));
     let second = read_segment(&dir.join("run.1.mcap"));
@@ -171,7 +166,7 @@ fn a_stopped_controller_is_held_and_resumes_without_a_restart() {
     let _rt = realtime_slot();
     let dir = run_dir("stops");
     // 50 ms, then 500 ms (both under the 1 s hang limit), during transport.
-    let s = launched(
+    let Launched { s, .. } = launched(
         "cooperative",
         &dir,
         &[
@@ -183,20 +178,20 @@ fn a_stopped_controller_is_held_and_resumes_without_a_restart() {
             "stop:controller.right@8.0+0.5",
         ],
     );
-    assert_eq!(s["completed"], true);
+    assert!(s.summary.completed);
     for (target, stopped_ms) in [("controller.left", 50.0), ("controller.right", 500.0)] {
         let f = fault(&s, target);
-        assert_eq!(f["kind"], "stop");
-        assert_eq!(f["mission_completed"], true);
+        assert_eq!(f.kind, FaultKind::Stop);
+        assert!(f.mission_completed);
         // Its partner is held as soon as the stopped arm's commands go stale.
-        assert!(f["ticks_until_detected"].as_u64().unwrap() <= 5, "{f}");
-        assert!(f["ticks_until_held"].as_u64().unwrap() <= 5, "{f}");
-        assert!(f["max_grasp_stress_m"].as_f64().unwrap() <= 1e-3, "{f}");
+        assert!(f.ticks_until_detected.unwrap() <= 5, "{f:?}");
+        assert!(f.ticks_until_held.unwrap() <= 5, "{f:?}");
+        assert!(f.max_grasp_stress_m <= 1e-3, "{f:?}");
         // Back (heard from) only after SIGCONT; not restarted.
-        assert!(f["restart_ms"].as_f64().unwrap() >= stopped_ms, "{f}");
+        assert!(f.restart_ms.unwrap() >= stopped_ms, "{f:?}");
         assert_eq!(restarts(&s, target), 0);
     }
-    assert!(s["grasp_stress"]["max_position_m"].as_f64().unwrap() <= 1e-3);
+    assert!(s.summary.grasp_stress.unwrap().max_position_m <= 1e-3);
 }
 
 /// Joint positions of every recorded state, in recording order: (epoch, tick, q of each robot).
@@ -224,17 +219,17 @@ fn recorded_joints(path: &Path) -> Vec<(u64, u64, Vec<[f64; 7]>)> {
 fn a_killed_plant_resumes_from_its_checkpoint_without_a_jump() {
     let _rt = realtime_slot();
     let dir = run_dir("plant-kill");
-    let s = launched(
+    let Launched { s, stderr } = launched(
         "cooperative",
         &dir,
         &["--mode", "realtime", "--inject", "kill:plant@5.0"],
     );
-    assert_eq!(s["completed"], true);
+    assert!(s.summary.completed);
     assert_eq!(restarts(&s, "plant"), 1);
     let f = fault(&s, "plant");
-    assert!(f["restart_ms"].as_f64().is_some(), "{f}");
-    assert!(f["max_grasp_stress_m"].as_f64().unwrap() <= 1e-3, "{f}");
-    assert!(s["stderr"].as_str().unwrap().contains("resuming at tick"));
+    assert!(f.restart_ms.is_some(), "{f:?}");
+    assert!(f.max_grasp_stress_m <= 1e-3, "{f:?}");
+    assert!(stderr.contains("resuming at tick"));
     let states = recorded_joints(&dir.join("run.mcap"));
     let mission = tandem_missions::Mission::load(common::config("cooperative"), &[]).unwrap();
     let dt = 1.0 / mission.rate_hz;
@@ -281,15 +276,8 @@ fn lockstep_survives_every_fault_and_the_run_equals_the_simulation() {
     for k in kills {
         args.extend(["--inject", k]);
     }
-    let s = launched("cooperative", &dir, &args);
-    assert!(
-        s["stderr"]
-            .as_str()
-            .unwrap()
-            .contains("controller.right hangs"),
-        "{}",
-        s["stderr"]
-    );
+    let Launched { s, stderr } = launched("cooperative", &dir, &args);
+    assert!(stderr.contains("controller.right hangs"), "{stderr}");
     for target in [
         "plant",
         "coordinator",
@@ -299,8 +287,8 @@ fn lockstep_survives_every_fault_and_the_run_equals_the_simulation() {
     ] {
         assert_eq!(restarts(&s, target), 1, "{target}");
         let f = fault(&s, target);
-        assert_eq!(f["mission_completed"], true);
-        assert!(f["restart_ms"].as_f64().is_some(), "{f}");
+        assert!(f.mission_completed);
+        assert!(f.restart_ms.is_some(), "{f:?}");
     }
     // Lockstep loses no tick and no state: the very numbers of the uninterrupted simulation.
     common::assert_same_as_sim("cooperative", &s);
@@ -336,7 +324,7 @@ fn a_crash_loop_is_given_up_on_with_the_robots_held() {
         "{err}"
     );
     let s = summary(&dir);
-    assert_eq!(s["completed"], false);
+    assert!(!s.summary.completed);
     let plant_end = read_segment(&dir.join("run.mcap"))
         .into_iter()
         .any(|(t, v)| {
@@ -382,11 +370,7 @@ fn sigterm_while_a_child_is_down_is_still_an_orderly_stop() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    assert!(summary(&dir)["processes"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .any(|p| p["restarts"].as_u64().unwrap() > 0));
+    assert!(summary(&dir).processes.iter().any(|p| p.restarts > 0));
     assert!(shm_of(pid).is_empty(), "left {:?}", shm_of(pid));
 }
 

@@ -5,6 +5,7 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
+use tandem_runtime::Mode;
 
 mod common;
 use common::{assert_same_as_sim, config, launch, shm_of, summary};
@@ -47,9 +48,9 @@ fn lockstep_runs_equal_tandem_sim_for_every_shipped_config() {
         );
         let s = summary(&dir);
         assert_same_as_sim(name, &s);
-        assert_eq!(s["mode"], "lockstep");
-        for p in s["processes"].as_array().unwrap() {
-            assert_eq!(p["exit"], "exit status: 0", "{name}: {p}");
+        assert_eq!(s.mode, Mode::Lockstep);
+        for p in &s.processes {
+            assert_eq!(p.exit, "exit status: 0", "{name}: {p:?}");
         }
         assert!(
             shm_of(pid).is_empty(),
@@ -75,18 +76,20 @@ fn a_realtime_cooperative_run_completes_and_reports_its_timing() {
         String::from_utf8_lossy(&out.stderr)
     );
     let s = summary(&dir);
-    assert_eq!(s["completed"], true);
-    assert_eq!(s["mode"], "realtime");
-    let t = &s["timing"];
+    assert!(s.summary.completed);
+    assert_eq!(s.mode, Mode::Realtime);
+    // The real-time part (lateness, misses, per-robot latency) is there.
+    let t = s.timing.realtime.as_ref().expect("real-time timing");
     // At 1 kHz the mission takes about 12 900 ticks of 1 ms.
-    assert!(s["ticks"].as_u64().unwrap() > 10_000);
-    for key in ["p50", "p99", "max"] {
-        assert!(t["lateness_us"][key].as_f64().unwrap() >= 0.0);
+    assert!(s.summary.ticks > 10_000);
+    let l = t.lateness_us;
+    for v in [l.p50, l.p99, l.max] {
+        assert!(v >= 0.0);
     }
-    assert_eq!(t["latency_us"].as_array().unwrap().len(), 2);
-    assert!(t["deadline_misses"].as_u64().is_some() && t["longest_miss_run"].as_u64().is_some());
+    assert_eq!(t.latency_us.len(), 2);
+    assert!(t.longest_miss_run <= t.deadline_misses);
     // Held together in real time too (the feedback works on whatever the timing was).
-    assert!(s["grasp_stress"]["max_position_m"].as_f64().unwrap() < 1e-3);
+    assert!(s.summary.grasp_stress.unwrap().max_position_m < 1e-3);
 }
 
 #[test]
@@ -98,7 +101,7 @@ fn the_recording_holds_every_topic_and_one_state_per_tick() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let ticks = summary(&dir)["ticks"].as_u64().unwrap();
+    let ticks = summary(&dir).summary.ticks;
     let bytes = std::fs::read(dir.join("run.mcap")).unwrap();
     let mcap_summary = mcap::Summary::read(&bytes)
         .unwrap()
@@ -197,11 +200,11 @@ fn sigterm_mid_run_stops_in_order_and_leaves_nothing_behind() {
         String::from_utf8_lossy(&out.stderr)
     );
     let s = summary(&dir);
-    assert_eq!(s["completed"], false);
-    for p in s["processes"].as_array().unwrap() {
+    assert!(!s.summary.completed);
+    for p in &s.processes {
         assert_eq!(
-            p["exit"], "exit status: 0",
-            "every child stopped on its own: {p}"
+            p.exit, "exit status: 0",
+            "every child stopped on its own: {p:?}"
         );
     }
     // The recording was finished (it has its summary), and it ends with the plant holding

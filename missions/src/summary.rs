@@ -1,20 +1,20 @@
 //! The result of a run, computed from the last messages alone, so that the in-process
 //! simulation and the distributed stack report it the same way.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use tandem_messages::{ControllerStatus, MissionPhase, PlantState};
 
 use crate::mission::{Mission, TaskKind};
 
 /// One action of the run, as it happened.
-#[derive(Clone, Debug, Serialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct ActionRecord {
     pub name: String,
     pub start_s: f64,
 }
 
 /// Final errors of one robot: those of its tool tasks in the latest action that has them.
-#[derive(Clone, Debug, Serialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct RobotFinal {
     pub robot: String,
     pub task: Option<String>,
@@ -23,7 +23,7 @@ pub struct RobotFinal {
 }
 
 /// Final errors of the run.
-#[derive(Clone, Debug, Serialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct Final {
     pub robots: Vec<RobotFinal>,
     /// Distance of the object to the goal of the latest object-motion task.
@@ -31,7 +31,7 @@ pub struct Final {
 }
 
 /// Largest grasp stress seen.
-#[derive(Clone, Copy, Debug, Default, Serialize, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
 pub struct GraspStress {
     pub max_position_m: f64,
     pub max_angle_rad: f64,
@@ -49,7 +49,7 @@ pub const DETERMINISTIC_KEYS: [&str; 6] = [
 ];
 
 /// The summary of a run (`tandem sim --summary-json`, `summary.json` of a launch).
-#[derive(Clone, Debug, Serialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct Summary {
     pub mission: String,
     pub completed: bool,

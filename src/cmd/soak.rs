@@ -10,8 +10,12 @@ use std::process::{Command, ExitCode, Stdio};
 use anyhow::{bail, Context, Result};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
-use serde_json::{json, Value};
+use serde::Serialize;
 use tandem_messages::Role;
+use tandem_missions::Summary;
+use tandem_runtime::Mode;
+use tandem_supervisor::files::{self, deterministic_differences, FaultReport, LaunchSummary};
+use tandem_supervisor::inject::FaultKind;
 
 use super::sim::load;
 
@@ -28,7 +32,7 @@ pub struct Args {
     /// Timing mode of the launches. Lockstep runs must also equal the uninterrupted
     /// simulation; real-time runs show real hold latencies.
     #[arg(long, value_enum, default_value = "lockstep")]
-    pub mode: tandem_runtime::Mode,
+    pub mode: Mode,
     /// Seed of the fault schedule (the same seed, the same schedule).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -70,10 +74,8 @@ pub fn run(args: Args) -> Result<ExitCode> {
     if !status.success() {
         bail!("tandem sim {} failed", args.config.display());
     }
-    let reference = read_json(&reference)?;
-    let end_s = reference["sim_time_s"]
-        .as_f64()
-        .unwrap_or(mission.max_time_s);
+    let reference: Summary = files::read(&reference, "tandem sim summary")?;
+    let end_s = reference.sim_time_s;
     // Fault targets, in the order the seeded schedule draws from (kept: same seed, same
     // schedule as before).
     let topology = tandem_runtime::Topology::of(&mission);
@@ -85,8 +87,8 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let processes: Vec<String> = processes.iter().map(ToString::to_string).collect();
 
     let mut rng = StdRng::seed_from_u64(args.seed);
-    let mut faults: Vec<Value> = Vec::new();
-    let mut runs: Vec<Value> = Vec::new();
+    let mut faults: Vec<SoakFault> = Vec::new();
+    let mut runs: Vec<RunOutcome> = Vec::new();
     let bar = indicatif::ProgressBar::new(args.faults as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template("{spinner} faults {pos}/{len} [{bar:30}] {msg}")
@@ -103,7 +105,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
             .arg(&args.config)
             .arg("--run-dir")
             .arg(&dir);
-        if args.mode == tandem_runtime::Mode::Realtime {
+        if args.mode == Mode::Realtime {
             cmd.args(["--mode", "realtime"]);
         }
         for i in &injections {
@@ -114,8 +116,8 @@ pub fn run(args: Args) -> Result<ExitCode> {
             .stdout(Stdio::null())
             .stderr(Stdio::null())
             .status()?;
-        let summary = read_json(&dir.join("summary.json")).ok();
-        let lockstep = args.mode == tandem_runtime::Mode::Lockstep;
+        let summary = LaunchSummary::read(&dir).ok();
+        let lockstep = args.mode == Mode::Lockstep;
         let run = judge(
             &dir,
             lockstep.then_some(&reference),
@@ -123,17 +125,13 @@ pub fn run(args: Args) -> Result<ExitCode> {
             result.success(),
             &injections,
         );
-        for f in summary
-            .as_ref()
-            .and_then(|s| s["faults"].as_array())
-            .into_iter()
-            .flatten()
-        {
-            let mut f = f.clone();
-            f["run"] = json!(runs.len());
-            faults.push(f);
+        for fault in summary.into_iter().flat_map(|s| s.faults) {
+            faults.push(SoakFault {
+                fault,
+                run: runs.len(),
+            });
         }
-        let ok = run["completed"] == true && run["equals_simulation"] != false;
+        let ok = run.ok();
         if ok && !args.keep {
             let _ = std::fs::remove_dir_all(&dir);
         }
@@ -141,7 +139,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         bar.set_message(format!(
             "{} runs, {} completed",
             runs.len() + 1,
-            runs.iter().filter(|r| r["completed"] == true).count() + usize::from(ok)
+            runs.iter().filter(|r| r.completed).count() + usize::from(ok)
         ));
         runs.push(run);
     }
@@ -152,17 +150,11 @@ pub fn run(args: Args) -> Result<ExitCode> {
     std::fs::write(&path, serde_json::to_string_pretty(&report)?)?;
     println!("{}", text(&report));
     println!("report: {}", path.display());
-    Ok(if report["missions_completed"] == report["runs"] {
+    Ok(if report.missions_completed == report.runs {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(1)
     })
-}
-
-fn read_json(path: &Path) -> Result<Value> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    Ok(serde_json::from_str(&text)?)
 }
 
 /// `n` faults at least 1 s of simulated time apart, inside the mission.
@@ -190,97 +182,167 @@ fn schedule(rng: &mut StdRng, n: usize, processes: &[String], end_s: f64) -> Vec
         .collect()
 }
 
+/// One fault of the soak: what came of it, and in which run.
+#[derive(Clone, Debug, Serialize)]
+struct SoakFault {
+    #[serde(flatten)]
+    fault: FaultReport,
+    run: usize,
+}
+
 /// One run's outcome: completed, equal to the simulation, recorded ticks lost.
+#[derive(Clone, Debug, Serialize)]
+struct RunOutcome {
+    dir: PathBuf,
+    injections: Vec<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    exited_ok: Option<bool>,
+    completed: bool,
+    /// Lockstep only (null in real time: it is not deterministic).
+    equals_simulation: Option<bool>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    ticks: Option<u64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    ticks_lost: Option<u64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    error: Option<&'static str>,
+}
+
+impl RunOutcome {
+    /// Completed, and not different from the simulation.
+    fn ok(&self) -> bool {
+        self.completed && self.equals_simulation != Some(false)
+    }
+}
+
 fn judge(
     dir: &Path,
-    reference: Option<&Value>,
-    summary: Option<&Value>,
+    reference: Option<&Summary>,
+    summary: Option<&LaunchSummary>,
     exited_ok: bool,
     injections: &[String],
-) -> Value {
+) -> RunOutcome {
     let Some(s) = summary else {
-        return json!({ "dir": dir, "injections": injections, "completed": false,
-                       "equals_simulation": false, "error": "no summary" });
+        return RunOutcome {
+            dir: dir.to_path_buf(),
+            injections: injections.to_vec(),
+            exited_ok: None,
+            completed: false,
+            equals_simulation: Some(false),
+            ticks: None,
+            ticks_lost: None,
+            error: Some("no summary"),
+        };
     };
     // Lockstep only: real time is not deterministic.
-    let same = reference.map(|reference| {
-        tandem_missions::summary::DETERMINISTIC_KEYS
-            .iter()
-            .all(|k| s[*k] == reference[*k])
-    });
+    let same = reference.map(|r| deterministic_differences(&s.summary, r).is_empty());
     // Every tick's state should be in the recording (segments of a restarted logger
     // together); what is missing was lost with a killed logger's unflushed buffer.
     let recorded = tandem_plot::recording::Recording::read(dir)
         .map(|r| r.states.len() as u64)
         .unwrap_or(0);
-    let expected = s["ticks"].as_u64().unwrap_or(0) + 1;
-    json!({
-        "dir": dir,
-        "injections": injections,
-        "exited_ok": exited_ok,
-        "completed": s["completed"],
-        "equals_simulation": same,
-        "ticks": expected,
-        "ticks_lost": expected.saturating_sub(recorded),
-    })
+    let expected = s.summary.ticks + 1;
+    RunOutcome {
+        dir: dir.to_path_buf(),
+        injections: injections.to_vec(),
+        exited_ok: Some(exited_ok),
+        completed: s.summary.completed,
+        equals_simulation: same,
+        ticks: Some(expected),
+        ticks_lost: Some(expected.saturating_sub(recorded)),
+        error: None,
+    }
 }
 
-fn report(args: &Args, faults: &[Value], runs: &[Value]) -> Value {
-    let count = |pred: &dyn Fn(&Value) -> bool| faults.iter().filter(|f| pred(f)).count();
-    let max_of = |key: &str| {
+/// `soak.json`.
+#[derive(Clone, Debug, Serialize)]
+struct Report {
+    config: PathBuf,
+    seed: u64,
+    runs: usize,
+    faults_injected: usize,
+    kills: usize,
+    stops: usize,
+    detected: usize,
+    recovered: usize,
+    worst_ticks_until_detected: Option<f64>,
+    worst_ticks_until_held: Option<f64>,
+    worst_restart_ms: Option<f64>,
+    worst_grasp_stress_m: Option<f64>,
+    missions_completed: usize,
+    mode: Mode,
+    runs_equal_to_simulation: usize,
+    ticks_recorded_lost: u64,
+    ticks_total: u64,
+    faults: Vec<SoakFault>,
+    failed_runs: Vec<RunOutcome>,
+}
+
+fn report(args: &Args, faults: &[SoakFault], runs: &[RunOutcome]) -> Report {
+    let count =
+        |pred: &dyn Fn(&FaultReport) -> bool| faults.iter().filter(|f| pred(&f.fault)).count();
+    let max_of = |value: &dyn Fn(&FaultReport) -> Option<f64>| {
         faults
             .iter()
-            .filter_map(|f| f[key].as_f64())
+            .filter_map(|f| value(&f.fault))
             .fold(None, |m: Option<f64>, v| Some(m.map_or(v, |m| m.max(v))))
     };
-    let by_kind = |kind: &str| count(&|f| f["kind"] == kind);
-    json!({
-        "config": args.config,
-        "seed": args.seed,
-        "runs": runs.len(),
-        "faults_injected": faults.len(),
-        "kills": by_kind("kill"),
-        "stops": by_kind("stop"),
-        "detected": count(&|f| !f["ticks_until_detected"].is_null()),
-        "recovered": count(&|f| !f["restart_ms"].is_null() && f["mission_completed"] == true),
-        "worst_ticks_until_detected": max_of("ticks_until_detected"),
-        "worst_ticks_until_held": max_of("ticks_until_held"),
-        "worst_restart_ms": max_of("restart_ms"),
-        "worst_grasp_stress_m": max_of("max_grasp_stress_m"),
-        "missions_completed": runs.iter().filter(|r| r["completed"] == true).count(),
-        "mode": format!("{:?}", args.mode).to_lowercase(),
-        "runs_equal_to_simulation": runs.iter().filter(|r| r["equals_simulation"] == true).count(),
-        "ticks_recorded_lost": runs.iter().filter_map(|r| r["ticks_lost"].as_u64()).sum::<u64>(),
-        "ticks_total": runs.iter().filter_map(|r| r["ticks"].as_u64()).sum::<u64>(),
-        "faults": faults,
-        "failed_runs": runs.iter().filter(|r| r["completed"] != true || r["equals_simulation"] == false).cloned().collect::<Vec<_>>(),
-    })
+    let by_kind = |kind: FaultKind| count(&|f| f.kind == kind);
+    Report {
+        config: args.config.clone(),
+        seed: args.seed,
+        runs: runs.len(),
+        faults_injected: faults.len(),
+        kills: by_kind(FaultKind::Kill),
+        stops: by_kind(FaultKind::Stop),
+        detected: count(&|f| f.ticks_until_detected.is_some()),
+        recovered: count(&|f| f.restart_ms.is_some() && f.mission_completed),
+        worst_ticks_until_detected: max_of(&|f| f.ticks_until_detected.map(|t| t as f64)),
+        worst_ticks_until_held: max_of(&|f| f.ticks_until_held.map(|t| t as f64)),
+        worst_restart_ms: max_of(&|f| f.restart_ms),
+        worst_grasp_stress_m: max_of(&|f| Some(f.max_grasp_stress_m)),
+        missions_completed: runs.iter().filter(|r| r.completed).count(),
+        mode: args.mode,
+        runs_equal_to_simulation: runs
+            .iter()
+            .filter(|r| r.equals_simulation == Some(true))
+            .count(),
+        ticks_recorded_lost: runs.iter().filter_map(|r| r.ticks_lost).sum(),
+        ticks_total: runs.iter().filter_map(|r| r.ticks).sum(),
+        faults: faults.to_vec(),
+        failed_runs: runs.iter().filter(|r| !r.ok()).cloned().collect(),
+    }
 }
 
-fn text(r: &Value) -> String {
+/// A value as JSON writes it (`null` when absent).
+fn json<T: Serialize>(v: &T) -> String {
+    serde_json::to_string(v).unwrap_or_default()
+}
+
+fn text(r: &Report) -> String {
     format!(
         "soak of {} ({}, seed {}): {} runs, {} faults injected ({} kills, {} stops)\n\
          detected {}, recovered {}; worst: detection {} ticks, hold {} ticks, back in {} ms, grasp stress {} m\n\
          missions completed {}/{}, equal to the uninterrupted simulation {}/{}\n\
          recorded ticks lost {} of {}",
-        r["config"].as_str().unwrap_or("?"),
-        r["mode"].as_str().unwrap_or("?"),
-        r["seed"],
-        r["runs"],
-        r["faults_injected"],
-        r["kills"],
-        r["stops"],
-        r["detected"],
-        r["recovered"],
-        r["worst_ticks_until_detected"],
-        r["worst_ticks_until_held"],
-        r["worst_restart_ms"],
-        r["worst_grasp_stress_m"],
-        r["missions_completed"],
-        r["runs"],
-        r["runs_equal_to_simulation"],
-        r["runs"],
-        r["ticks_recorded_lost"],
-        r["ticks_total"],
+        r.config.display(),
+        r.mode.as_str(),
+        r.seed,
+        r.runs,
+        r.faults_injected,
+        r.kills,
+        r.stops,
+        r.detected,
+        r.recovered,
+        json(&r.worst_ticks_until_detected),
+        json(&r.worst_ticks_until_held),
+        json(&r.worst_restart_ms),
+        json(&r.worst_grasp_stress_m),
+        r.missions_completed,
+        r.runs,
+        r.runs_equal_to_simulation,
+        r.runs,
+        r.ticks_recorded_lost,
+        r.ticks_total,
     )
 }

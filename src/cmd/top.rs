@@ -22,6 +22,7 @@ use tandem_messages::{
 use tandem_missions::Mission;
 use tandem_runtime::rt::{stop_flag, stopping};
 use tandem_runtime::Topology;
+use tandem_supervisor::files::RunInfo;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -36,41 +37,18 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<ExitCode> {
-    let info_path = if args.run.is_dir() {
-        args.run.join("run.json")
-    } else {
-        args.run.clone()
-    };
-    let info: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(&info_path)
-            .with_context(|| format!("reading {}", info_path.display()))?,
-    )
-    .with_context(|| format!("{}: not a run.json", info_path.display()))?;
-    let (Some(prefix), Some(root), Some(config)) = (
-        info["prefix"].as_str(),
-        info["root"].as_str(),
-        info["config"].as_str(),
-    ) else {
+    let info = RunInfo::read(&args.run)?;
+    if !info.root.is_dir() {
         bail!(
-            "{}: expected the keys prefix, root and config (written by tandem launch)",
-            info_path.display()
+            "run {} is not running ({} is gone)",
+            info.prefix,
+            info.root.display()
         );
-    };
-    if !std::path::Path::new(root).is_dir() {
-        bail!("run {prefix} is not running ({root} is gone)");
     }
-    let overrides: Vec<String> = info["overrides"]
-        .as_array()
-        .map(|a| {
-            a.iter()
-                .filter_map(|v| v.as_str().map(String::from))
-                .collect()
-        })
-        .unwrap_or_default();
-    let mission = Mission::load(config, &overrides)?;
+    let mission = Mission::load(&info.config, &info.overrides)?;
     // A name of its own per viewer: several may watch one run.
     let bus = Bus::join(
-        &Run::new(prefix, root),
+        &Run::new(info.prefix.as_str(), info.root.as_path()),
         &Role::observer(format!("top{}", std::process::id())),
     )
     .context("joining the run")?;

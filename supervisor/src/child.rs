@@ -8,8 +8,11 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
+use tandem_messages::Role;
 
+/// A child process of the run, with what it takes to start it again.
 pub struct Child {
+    role: Role,
     name: String,
     child: std::process::Child,
     last_line: Arc<Mutex<String>>,
@@ -28,10 +31,10 @@ struct Launch {
 }
 
 impl Child {
-    /// Starts `exe argv...` as `name`; its stdout and stderr go to our stderr (and to
-    /// `<run_dir>/<name>.log`), prefixed `[name]`.
+    /// Starts `exe argv...` as `role`; its stdout and stderr go to our stderr (and to
+    /// `<run_dir>/<role>.log`), prefixed `[role]`.
     pub fn spawn(
-        name: &str,
+        role: &Role,
         exe: &Path,
         argv: &[String],
         bar: indicatif::ProgressBar,
@@ -43,10 +46,12 @@ impl Child {
             bar,
             run_dir: run_dir.to_path_buf(),
         };
+        let name = role.to_string();
         let last_line = Arc::new(Mutex::new(String::new()));
-        let child = Self::start(name, &launch, &last_line)?;
+        let child = Self::start(&name, &launch, &last_line)?;
         Ok(Self {
-            name: name.to_string(),
+            role: role.clone(),
+            name,
             child,
             last_line,
             exit: None,
@@ -148,6 +153,12 @@ impl Child {
         Ok(child)
     }
 
+    /// Its role.
+    pub fn role(&self) -> &Role {
+        &self.role
+    }
+
+    /// Its role's name.
     pub fn name(&self) -> &str {
         &self.name
     }

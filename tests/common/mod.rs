@@ -5,7 +5,8 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
-use serde_json::Value;
+use tandem_missions::Summary;
+use tandem_supervisor::files::{self, deterministic_differences, LaunchSummary};
 
 /// Path of a shipped config.
 pub fn config(name: &str) -> String {
@@ -34,12 +35,8 @@ pub fn launch(config_name: &str, dir: &Path, extra: &[&str]) -> Command {
 }
 
 /// The run's summary.json.
-pub fn summary(dir: &Path) -> Value {
-    let path = dir.join("summary.json");
-    serde_json::from_str(
-        &std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display())),
-    )
-    .unwrap()
+pub fn summary(dir: &Path) -> LaunchSummary {
+    LaunchSummary::read(dir).unwrap_or_else(|e| panic!("{e}: {:?}", std::error::Error::source(&e)))
 }
 
 /// Files of runs started by `pid` still in /dev/shm.
@@ -49,7 +46,7 @@ pub fn shm_of(pid: u32) -> Vec<String> {
 
 /// `tandem sim` of the same binary: the processes and the simulation must agree bit for bit
 /// (another build of the same code, such as this test's, may round differently).
-pub fn sim_summary(config_name: &str) -> Value {
+pub fn sim_summary(config_name: &str) -> Summary {
     let path = std::env::temp_dir().join(format!(
         "tandem-stack-{}-sim-{config_name}.json",
         std::process::id()
@@ -60,16 +57,16 @@ pub fn sim_summary(config_name: &str) -> Value {
         .output()
         .unwrap();
     assert!(out.status.success());
-    serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap()
+    files::read(&path, "tandem sim summary").unwrap()
 }
 
 /// The keys of a launch's summary that must equal `tandem sim`'s.
-pub fn assert_same_as_sim(config_name: &str, got: &Value) {
+pub fn assert_same_as_sim(config_name: &str, got: &LaunchSummary) {
     let want = sim_summary(config_name);
-    for key in tandem_missions::summary::DETERMINISTIC_KEYS {
-        assert_eq!(
-            got[key], want[key],
-            "{config_name}: `{key}` differs from tandem sim"
-        );
-    }
+    let differ = deterministic_differences(&got.summary, &want);
+    assert!(
+        differ.is_empty(),
+        "{config_name}: {differ:?} differ from tandem sim:\n{:?}\n{want:?}",
+        got.summary
+    );
 }

@@ -1,0 +1,394 @@
+//! The files a launch writes into its run directory, as types: `run.json` ([`RunInfo`],
+//! where a client finds the run) and `summary.json` ([`LaunchSummary`], what came of it).
+//! The supervisor writes them, `tandem top`, `tandem soak` and the tests read them; the keys
+//! are documented (docs/ABI.md, docs/RELIABILITY.md) and stay as they are.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use tandem_messages::{PlantTiming, Role};
+use tandem_missions::{Mission, Summary};
+use tandem_runtime::Mode;
+
+use crate::inject::FaultKind;
+
+/// A run file that could not be read, parsed or written.
+#[derive(Debug, thiserror::Error)]
+pub enum FileError {
+    /// Reading or writing it.
+    #[error("{path}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// Its content.
+    #[error("{path}: not a {what} written by tandem launch")]
+    Json {
+        path: PathBuf,
+        what: &'static str,
+        #[source]
+        source: serde_json::Error,
+    },
+}
+
+/// `run.json`: where a third-party client finds the run (see docs/ABI.md and examples/).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunInfo {
+    /// The iceoryx2 prefix of the run's files in `/dev/shm`.
+    pub prefix: String,
+    /// The iceoryx2 root directory of the run.
+    pub root: PathBuf,
+    /// The mission's name.
+    pub mission: String,
+    /// The mission config (canonical path).
+    pub config: PathBuf,
+    /// The `--set` overrides every process got.
+    pub overrides: Vec<String>,
+}
+
+impl RunInfo {
+    /// Its file name in a run directory.
+    pub const FILE: &'static str = "run.json";
+
+    /// Reads `run.json` from `path` (a run directory or the file itself).
+    pub fn read(path: &Path) -> Result<Self, FileError> {
+        let path = if path.is_dir() {
+            path.join(Self::FILE)
+        } else {
+            path.to_path_buf()
+        };
+        read(&path, "run.json")
+    }
+}
+
+/// How one child ended, for the summary.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ProcessReport {
+    /// Its role (`plant`, `controller.left`, ...).
+    pub name: Role,
+    /// Its last pid.
+    pub pid: u32,
+    /// How it ended (`exit status: 0`, `signal: 9 (SIGKILL)`), or `running`.
+    pub exit: String,
+    /// How often it was restarted.
+    pub restarts: u32,
+    /// Its largest peak resident set size over its lives (KiB).
+    pub peak_rss_kib: u64,
+}
+
+/// Median, 99th percentile and maximum.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Percentiles {
+    pub p50: f64,
+    pub p99: f64,
+    pub max: f64,
+}
+
+impl From<[f64; 3]> for Percentiles {
+    fn from([p50, p99, max]: [f64; 3]) -> Self {
+        Self { p50, p99, max }
+    }
+}
+
+/// State-to-command latency of one robot (real time).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RobotLatency {
+    /// The robot's name.
+    pub robot: String,
+    /// Latency (us).
+    #[serde(flatten)]
+    pub latency: Percentiles,
+    /// Commands that arrived after the plant had stepped on.
+    pub late_commands: u64,
+}
+
+/// The real-time part of the timing: the plant's own statistics.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RealtimeTiming {
+    /// Tick lateness behind its absolute deadline (us).
+    pub lateness_us: Percentiles,
+    /// Ticks that started more than one period late.
+    pub deadline_misses: u64,
+    /// `deadline_misses` per tick.
+    pub deadline_miss_ratio: f64,
+    /// Longest run of consecutive misses.
+    pub longest_miss_run: u64,
+    /// Per robot.
+    pub latency_us: Vec<RobotLatency>,
+}
+
+impl RealtimeTiming {
+    /// From the plant's timing message, with the robots' names of `mission`.
+    pub fn of(t: &PlantTiming, mission: &Mission) -> Self {
+        Self {
+            lateness_us: t.lateness_us.into(),
+            deadline_misses: t.deadline_misses,
+            deadline_miss_ratio: t.deadline_misses as f64 / t.ticks.max(1) as f64,
+            longest_miss_run: t.longest_miss_run,
+            latency_us: mission
+                .robots
+                .iter()
+                .enumerate()
+                .map(|(i, r)| RobotLatency {
+                    robot: r.name.clone(),
+                    latency: t.latency_us[i].into(),
+                    late_commands: t.late_commands[i],
+                })
+                .collect(),
+        }
+    }
+}
+
+/// How long the run took.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Timing {
+    /// Wall time of the watch (from the last start to the stop), s.
+    pub wall_s: f64,
+    /// The loop's own duration, from the plant's stamps of its first and last state, s.
+    pub loop_s: f64,
+    /// Ticks over `loop_s`.
+    pub ticks_per_s: f64,
+    /// Fault events published during the run.
+    pub fault_events: u64,
+    /// Real time only.
+    #[serde(flatten)]
+    pub realtime: Option<RealtimeTiming>,
+}
+
+/// One `--inject` fault and what came of it (docs/RELIABILITY.md).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FaultReport {
+    /// `kill`, `stop` or `crashloop`.
+    pub kind: FaultKind,
+    /// The process it hit.
+    pub target: Role,
+    /// When, in simulated time (s).
+    pub at_s: f64,
+    /// Plant ticks from the fault until the stack noticed (a fault event, or the exit).
+    pub ticks_until_detected: Option<u64>,
+    /// Plant ticks from the fault until every affected robot was held.
+    pub ticks_until_held: Option<u64>,
+    /// Wall time from the fault until the process was back (ms).
+    pub restart_ms: Option<f64>,
+    /// Largest grasp stress during the outage and a second of recovery (m).
+    pub max_grasp_stress_m: f64,
+    /// Whether the mission completed.
+    pub mission_completed: bool,
+}
+
+/// `summary.json` of a launch: the mission's summary (as `tandem sim` writes it), then the
+/// launch's own parts.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LaunchSummary {
+    /// What `tandem sim --summary-json` writes, at the top level.
+    #[serde(flatten)]
+    pub summary: Summary,
+    /// The timing mode.
+    pub mode: Mode,
+    /// Every child, in start order.
+    pub processes: Vec<ProcessReport>,
+    /// How long it took.
+    pub timing: Timing,
+    /// The run (as in `run.json`).
+    pub run: RunInfo,
+    /// The injected faults, in `--inject` order.
+    pub faults: Vec<FaultReport>,
+}
+
+impl LaunchSummary {
+    /// Its file name in a run directory.
+    pub const FILE: &'static str = "summary.json";
+
+    /// Reads `summary.json` of the run directory `dir`.
+    pub fn read(dir: &Path) -> Result<Self, FileError> {
+        read(&dir.join(Self::FILE), "summary.json")
+    }
+
+    /// The report of `process`, if it ran.
+    pub fn process(&self, process: &Role) -> Option<&ProcessReport> {
+        self.processes.iter().find(|p| p.name == *process)
+    }
+
+    /// The first injected fault on `target`.
+    pub fn fault_on(&self, target: &Role) -> Option<&FaultReport> {
+        self.faults.iter().find(|f| f.target == *target)
+    }
+}
+
+/// The parts of a summary in which a lockstep launch must equal `tandem sim`
+/// ([`tandem_missions::summary::DETERMINISTIC_KEYS`]) that differ between `a` and `b`.
+pub fn deterministic_differences(a: &Summary, b: &Summary) -> Vec<&'static str> {
+    let same = [
+        a.ticks == b.ticks,
+        a.actions == b.actions,
+        a.final_ == b.final_,
+        a.grasp_stress == b.grasp_stress,
+        a.completed == b.completed,
+        a.max_joint_limit_violation_rad.to_bits() == b.max_joint_limit_violation_rad.to_bits(),
+    ];
+    tandem_missions::summary::DETERMINISTIC_KEYS
+        .into_iter()
+        .zip(same)
+        .filter(|(_, same)| !same)
+        .map(|(k, _)| k)
+        .collect()
+}
+
+/// Writes `value` as pretty JSON to `path`.
+pub fn write<T: Serialize>(path: &Path, value: &T) -> Result<(), FileError> {
+    let text = serde_json::to_string_pretty(value).map_err(|source| FileError::Json {
+        path: path.to_path_buf(),
+        what: "run file",
+        source,
+    })?;
+    std::fs::write(path, text).map_err(|source| FileError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// Reads a JSON file of type `T`.
+pub fn read<T: for<'de> Deserialize<'de>>(path: &Path, what: &'static str) -> Result<T, FileError> {
+    let text = std::fs::read_to_string(path).map_err(|source| FileError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    serde_json::from_str(&text).map_err(|source| FileError::Json {
+        path: path.to_path_buf(),
+        what,
+        source,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tandem_missions::summary::{ActionRecord, Final, GraspStress};
+
+    fn sample(realtime: bool) -> LaunchSummary {
+        LaunchSummary {
+            summary: Summary {
+                mission: "m".into(),
+                completed: true,
+                sim_time_s: 1.5,
+                ticks: 1500,
+                actions: vec![ActionRecord {
+                    name: "a".into(),
+                    start_s: 0.0,
+                }],
+                final_: Final {
+                    robots: Vec::new(),
+                    object_position_error_m: Some(1e-4),
+                },
+                max_joint_limit_violation_rad: 0.0,
+                grasp_stress: Some(GraspStress::default()),
+            },
+            mode: if realtime {
+                Mode::Realtime
+            } else {
+                Mode::Lockstep
+            },
+            processes: vec![ProcessReport {
+                name: Role::controller("left"),
+                pid: 7,
+                exit: "exit status: 0".into(),
+                restarts: 1,
+                peak_rss_kib: 1024,
+            }],
+            timing: Timing {
+                wall_s: 2.0,
+                loop_s: 1.9,
+                ticks_per_s: 789.5,
+                fault_events: 0,
+                realtime: realtime.then(|| RealtimeTiming {
+                    lateness_us: [1.0, 2.0, 3.0].into(),
+                    deadline_misses: 1,
+                    deadline_miss_ratio: 0.001,
+                    longest_miss_run: 1,
+                    latency_us: vec![RobotLatency {
+                        robot: "left".into(),
+                        latency: [4.0, 5.0, 6.0].into(),
+                        late_commands: 0,
+                    }],
+                }),
+            },
+            run: RunInfo {
+                prefix: "tdm1x0_".into(),
+                root: "/tmp/tandem/tdm1x0_".into(),
+                mission: "m".into(),
+                config: "/c.toml".into(),
+                overrides: vec!["mission.dt=0.001".into()],
+            },
+            faults: vec![FaultReport {
+                kind: FaultKind::Kill,
+                target: Role::controller("left"),
+                at_s: 1.0,
+                ticks_until_detected: Some(2),
+                ticks_until_held: None,
+                restart_ms: Some(12.5),
+                max_grasp_stress_m: 0.0,
+                mission_completed: true,
+            }],
+        }
+    }
+
+    #[test]
+    fn the_summary_keeps_its_documented_keys_in_order_and_round_trips() {
+        for realtime in [false, true] {
+            let s = sample(realtime);
+            let v = serde_json::to_value(&s).unwrap();
+            let keys: Vec<&str> = v.as_object().unwrap().keys().map(String::as_str).collect();
+            assert_eq!(
+                keys,
+                [
+                    "mission",
+                    "completed",
+                    "sim_time_s",
+                    "ticks",
+                    "actions",
+                    "final",
+                    "max_joint_limit_violation_rad",
+                    "grasp_stress",
+                    "mode",
+                    "processes",
+                    "timing",
+                    "run",
+                    "faults"
+                ]
+            );
+            assert_eq!(v["mode"], if realtime { "realtime" } else { "lockstep" });
+            assert_eq!(v["processes"][0]["name"], "controller.left");
+            assert_eq!(v["faults"][0]["kind"], "kill");
+            assert!(v["faults"][0]["ticks_until_held"].is_null());
+            let timing: Vec<&str> = v["timing"]
+                .as_object()
+                .unwrap()
+                .keys()
+                .map(String::as_str)
+                .collect();
+            if realtime {
+                assert_eq!(timing.len(), 9);
+                let robot = v["timing"]["latency_us"][0].as_object().unwrap();
+                let robot: Vec<&str> = robot.keys().map(String::as_str).collect();
+                assert_eq!(robot, ["robot", "p50", "p99", "max", "late_commands"]);
+            } else {
+                assert_eq!(timing, ["wall_s", "loop_s", "ticks_per_s", "fault_events"]);
+            }
+            let back: LaunchSummary =
+                serde_json::from_str(&serde_json::to_string_pretty(&s).unwrap()).unwrap();
+            assert_eq!(back, s);
+        }
+    }
+
+    #[test]
+    fn deterministic_differences_name_the_documented_keys() {
+        let a = sample(false).summary;
+        assert!(deterministic_differences(&a, &a).is_empty());
+        let mut b = a.clone();
+        b.ticks += 1;
+        b.final_.object_position_error_m = None;
+        b.sim_time_s = 9.0; // not deterministic across modes: ignored
+        assert_eq!(deterministic_differences(&a, &b), ["ticks", "final"]);
+    }
+}
