@@ -94,13 +94,15 @@ impl Topology {
         v
     }
 
-    /// Processes that wait on a wake-up service (all but the logger, which polls).
+    /// Processes that wait on a wake-up service (all but the logger, which polls; the
+    /// supervisor is woken by events).
     pub fn woken(&self) -> Vec<Role> {
         let mut v = vec![Role::Plant];
         v.extend(self.controllers().cloned());
         if self.coordinator {
             v.push(Role::Coordinator);
         }
+        v.push(Role::Supervisor);
         v
     }
 
@@ -122,7 +124,9 @@ impl Topology {
                 v
             }
             TopicId::Request | TopicId::Status => coordinator(),
-            TopicId::Events | TopicId::Timing => Vec::new(),
+            // Ready, heartbeats, faults, the plant's end: the supervisor acts on them.
+            TopicId::Events => vec![Role::Supervisor],
+            TopicId::Timing => Vec::new(),
         }
     }
 }
@@ -188,6 +192,7 @@ mod tests {
         assert_eq!(t.wakes(TopicId::Phase).len(), 3);
         assert!(topology(false).wakes(TopicId::Status).is_empty());
         assert!(!t.woken().contains(&Role::Logger));
+        assert_eq!(t.wakes(TopicId::Events), [Role::Supervisor]);
         assert_eq!(t.robots_of(&Role::controller("right")), [1]);
         assert_eq!(t.robots_of(&Role::Plant), [0, 1]);
     }

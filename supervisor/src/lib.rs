@@ -21,7 +21,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use tandem_bus::{now_ns, remove_stale_runs, Bus, Outbox, Run, Services, EVENTS, RESTORE};
+use tandem_bus::{now_ns, remove_stale_runs, Bus, Outbox, Run, Services, Wake, EVENTS, RESTORE};
 use tandem_messages::{ControllerStatus, EventKind, PlantState, ProcessEvent, Role};
 use tandem_missions::{Mission, Summary};
 use tandem_runtime::rt::{stop_flag, stopping};
@@ -104,6 +104,8 @@ struct Supervisor<'a> {
     latest: Latest,
     policy: Policy,
     injections: Injections,
+    /// The supervisor's wake-up: every process's events wake it.
+    wake: Wake,
     bar: indicatif::ProgressBar,
     stop: Arc<AtomicBool>,
     started: Instant,
@@ -122,6 +124,7 @@ fn supervise(
     run: &Run,
     run_dir: &Path,
 ) -> Result<ExitCode> {
+    let stop = stop_flag()?;
     let topology = Topology::of(mission);
     let run_info = RunInfo {
         prefix: run.prefix.clone(),
@@ -155,6 +158,7 @@ fn supervise(
         inboxes: Inboxes::open(&bus, &topology)?,
         events_out: bus.outbox(&EVENTS, &[])?,
         restore: bus.outbox(&RESTORE, &[Role::Plant])?,
+        wake: bus.wake()?,
         bus,
         children: Vec::new(),
         peak_rss: BTreeMap::new(),
@@ -165,7 +169,7 @@ fn supervise(
         policy,
         injections: Injections::new(faults, &topology),
         bar: status_bar(),
-        stop: stop_flag()?,
+        stop,
         started: Instant::now(),
         wall: None,
         failure: None,
@@ -257,10 +261,25 @@ impl Supervisor<'_> {
                 self.bar.tick();
                 last_line = Instant::now();
             }
-            // Child exits are reaped with waitpid: a short poll.
-            let poll = if self.policy.started() { 10 } else { 5 };
-            std::thread::sleep(Duration::from_millis(poll));
+            self.wait()?;
         }
+        Ok(())
+    }
+
+    /// Waits until a process's event wakes the supervisor (a ready, a heartbeat, the
+    /// plant's end), the policy's next deadline, or at most a short poll: child exits are
+    /// reaped with waitpid and fault injection follows the plant's states, neither of which
+    /// wakes it.
+    fn wait(&mut self) -> Result<()> {
+        let poll = Duration::from_millis(if self.policy.started() { 10 } else { 5 });
+        let now = now_ns();
+        let until = self
+            .policy
+            .next_deadline()
+            .map_or(poll, |t| Duration::from_nanos(t.saturating_sub(now)));
+        // Never zero: a zero receive timeout of iceoryx2's socket-based wait blocks for good.
+        self.wake
+            .wait(poll.min(until).max(Duration::from_millis(1)))?;
         Ok(())
     }
 

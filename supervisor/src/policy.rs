@@ -181,6 +181,22 @@ impl Policy {
         }
     }
 
+    /// The nearest time (ns) at which [`Observed::Time`] may lead to an action: a due
+    /// restart, a hang timeout or a ready timeout.
+    pub fn next_deadline(&self) -> Option<u64> {
+        let hang = ns(Duration::from_secs_f64(self.limits.hang_timeout_s));
+        let judging = self.phase == Phase::Running;
+        self.slots
+            .iter()
+            .filter_map(|s| match s.state {
+                ChildState::BackingOff { until } => Some(until),
+                ChildState::Starting { since } => Some(since.saturating_add(ns(READY_TIMEOUT))),
+                ChildState::Running { heard: Some(at) } if judging => Some(at.saturating_add(hang)),
+                _ => None,
+            })
+            .min()
+    }
+
     /// The first action of the run: start the first child.
     pub fn start(&mut self, now: u64) -> Vec<Action> {
         let mut out = Vec::new();
@@ -465,6 +481,7 @@ mod tests {
                 .unwrap();
             assert_eq!(a.last(), Some(&Action::CleanDeadNodes));
             delays.push(delay.as_millis());
+            assert_eq!(p.next_deadline(), Some(now + ns(delay)));
             // Not before the delay, then exactly once.
             assert!(p.step(now + ns(delay) - 1, Observed::Time).is_empty());
             now += ns(delay);
@@ -529,6 +546,7 @@ mod tests {
         // Not heard from since its start: not judged.
         assert!(p.step(5_000 * MS, Observed::Time).is_empty());
         p.step(5_000 * MS, Observed::Heard(left()));
+        assert_eq!(p.next_deadline(), Some(6_000 * MS));
         assert!(p.step(6_000 * MS, Observed::Time).is_empty());
         assert_eq!(
             p.step(6_001 * MS, Observed::Time),

@@ -28,7 +28,7 @@ pub struct Latest {
     pub new_faults: Vec<(u64, u64)>,
     /// Processes that reported ready since the loop last took them.
     pub ready: Vec<Role>,
-    /// Processes heard from in the last drain.
+    /// Processes heard from since the loop last took them.
     pub new_heard: Vec<Role>,
     /// Stamp of the first plant state seen (the loop's start).
     pub first_state_ns: Option<u64>,
@@ -77,7 +77,6 @@ impl Inboxes {
     pub fn drain(&self, latest: &mut Latest, now_ns: u64) -> Result<(), BusError> {
         latest.new_states.clear();
         latest.new_faults.clear();
-        latest.new_heard.clear();
         self.states.drain(|s| {
             latest.new_states.push(*s);
             if s.header.tick == 0 && latest.first_state_ns.is_none() {
