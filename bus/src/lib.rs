@@ -707,6 +707,11 @@ impl Wake {
     /// Waits until woken or `timeout` passes; true when woken. Consumes every pending
     /// wake-up (one wait may stand for several samples: drain the inboxes after it).
     pub fn wait(&self, timeout: Duration) -> Result<bool, BusError> {
+        // iceoryx2 turns the timeout into a socket timeval: under 1 us it becomes 0, which
+        // the socket reads as "no timeout", and the wait would block for good.
+        if timeout < Duration::from_micros(1) {
+            return self.poll();
+        }
         match self.listener.timed_wait(|_| {}, timeout) {
             Ok(n) => Ok(n > 0),
             // A signal (SIGTERM to stop us) interrupted the wait: the caller checks its flag.

@@ -1,3 +1,5 @@
+//! The bus against real iceoryx2 services.
+//!
 //! Publishing a sample (loan, write, send, wake the consumers) and draining it allocate
 //! nothing of ours once the ports are open.
 //!
@@ -63,5 +65,36 @@ fn sending_and_receiving_a_state_allocates_only_iceoryx2s_loan() {
         "{SENDS} sends allocated {sending} times: more than iceoryx2's own loans"
     );
     drop((outbox, inbox, wake, services, subscriber, publisher));
+    run.remove_files().unwrap();
+}
+
+#[test]
+fn a_wait_shorter_than_a_microsecond_returns_at_once() {
+    let prefix = Run::fresh_prefix();
+    let run = Run::new(
+        prefix.clone(),
+        std::env::temp_dir().join("tandem").join(&prefix),
+    );
+    let bus = Bus::join(&run, &Role::Plant).unwrap();
+    let services = bus.create_all(&[Role::Plant]).unwrap();
+    let wake = bus.wake().unwrap();
+    // A zero socket timeout means none: without the guard this wait never returns. A hang
+    // detector, not a speed limit: the waits take microseconds.
+    let (done, finished) = std::sync::mpsc::channel::<()>();
+    let watchdog = std::thread::spawn(move || {
+        if finished
+            .recv_timeout(std::time::Duration::from_secs(30))
+            .is_err()
+        {
+            eprintln!("a sub-microsecond wait blocked");
+            std::process::exit(1);
+        }
+    });
+    for d in [0, 1, 999] {
+        assert!(!wake.wait(std::time::Duration::from_nanos(d)).unwrap());
+    }
+    done.send(()).unwrap();
+    watchdog.join().unwrap();
+    drop((wake, services, bus));
     run.remove_files().unwrap();
 }
