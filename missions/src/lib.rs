@@ -11,8 +11,6 @@ mod error;
 mod mission;
 mod overrides;
 pub mod phase;
-// summary.rs is being reworked in another branch, which documents its fields.
-#[allow(missing_docs)]
 pub mod summary;
 pub mod tasks;
 pub mod view;

@@ -9,22 +9,29 @@ use crate::mission::{Mission, TaskKind};
 /// One action of the run, as it happened.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct ActionRecord {
+    /// The action's name in the config.
     pub name: String,
+    /// Simulated time it started (s).
     pub start_s: f64,
 }
 
 /// Final errors of one robot: those of its tool tasks in the latest action that has them.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct RobotFinal {
+    /// The robot's name.
     pub robot: String,
+    /// The tool task the errors are of (none: the robot has none in any action that ran).
     pub task: Option<String>,
+    /// Distance of the tool to that task's goal at the end (m).
     pub tool_position_error_m: Option<f64>,
+    /// Angle between the tool and that task's goal orientation at the end (rad).
     pub tool_orientation_error_rad: Option<f64>,
 }
 
 /// Final errors of the run.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct Final {
+    /// Per robot, in mission order.
     pub robots: Vec<RobotFinal>,
     /// Distance of the object to the goal of the latest object-motion task.
     pub object_position_error_m: Option<f64>,
@@ -33,7 +40,9 @@ pub struct Final {
 /// Largest grasp stress seen.
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
 pub struct GraspStress {
+    /// Largest distance between the object poses the arms imply (m).
     pub max_position_m: f64,
+    /// Largest angle between them (rad).
     pub max_angle_rad: f64,
 }
 
@@ -51,14 +60,22 @@ pub const DETERMINISTIC_KEYS: [&str; 6] = [
 /// The summary of a run (`tandem sim --summary-json`, `summary.json` of a launch).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct Summary {
+    /// The mission's name.
     pub mission: String,
+    /// Whether the last action's condition held before the time limit.
     pub completed: bool,
+    /// Simulated time at the end (s).
     pub sim_time_s: f64,
+    /// Ticks run.
     pub ticks: u64,
+    /// The actions in the order they ran.
     pub actions: Vec<ActionRecord>,
+    /// Errors at the end.
     #[serde(rename = "final")]
     pub final_: Final,
+    /// Largest joint-limit violation of the run (rad; 0 when never violated).
     pub max_joint_limit_violation_rad: f64,
+    /// Missions with a grasp: the largest grasp stress of the run.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub grasp_stress: Option<GraspStress>,
 }

@@ -238,7 +238,7 @@ impl Watch {
             let name = e.process_name().to_string();
             // Heartbeats prove life (the epoch is the sender's).
             self.saw(&name, e.header.epoch);
-            if e.kind == EventKind::Restarted as u32 {
+            if e.is(EventKind::Restarted) {
                 // The supervisor's word: `<process>: restart <n> ...`.
                 let text = e.text();
                 let (child, rest) = text.split_once(": restart ").unwrap_or_default();
@@ -251,7 +251,7 @@ impl Watch {
                     p.restarts_told = p.restarts_told.max(n);
                 }
             }
-            if e.kind == EventKind::Fault as u32 || e.kind == EventKind::Exited as u32 {
+            if e.is(EventKind::Fault) || e.is(EventKind::Exited) {
                 self.notes.push(format!("{name}: {}", e.text()));
                 if self.notes.len() > 5 {
                     self.notes.remove(0);
