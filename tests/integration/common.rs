@@ -1,6 +1,4 @@
-//! Helpers of the tests that run the stack as processes.
-
-#![allow(dead_code)] // each test binary uses a part
+//! Helpers shared by the tests that run the stack as processes.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -69,4 +67,12 @@ pub fn assert_same_as_sim(config_name: &str, got: &LaunchSummary) {
         "{config_name}: {differ:?} differ from tandem sim:\n{:?}\n{want:?}",
         got.summary
     );
+}
+
+/// One real-time stack at a time: two at SCHED_FIFO on two cores would time each other.
+static REALTIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Held by every test that runs a real-time stack.
+pub fn realtime_slot() -> std::sync::MutexGuard<'static, ()> {
+    REALTIME.lock().unwrap_or_else(|e| e.into_inner())
 }

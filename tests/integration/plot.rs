@@ -2,7 +2,7 @@
 //! blank), the series they draw against what was recorded, segments and damaged files,
 //! clear errors, the gain study, and the Foxglove layout.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 

@@ -3,9 +3,7 @@
 use tandem::sim::{Simulation, Summary};
 use tandem_missions::Mission;
 
-fn config(name: &str) -> String {
-    format!("{}/configs/{name}.toml", env!("CARGO_MANIFEST_DIR"))
-}
+use crate::common::config;
 
 fn load(name: &str, overrides: &[&str]) -> Mission {
     let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();

@@ -7,8 +7,7 @@ use std::time::{Duration, Instant};
 use serde_json::Value;
 use tandem_runtime::Mode;
 
-mod common;
-use common::{assert_same_as_sim, config, launch, shm_of, summary};
+use crate::common::{self, assert_same_as_sim, config, launch, realtime_slot, shm_of, summary};
 
 fn run_dir(name: &str) -> PathBuf {
     common::run_dir("stack", name)
@@ -66,6 +65,7 @@ fn lockstep_runs_equal_tandem_sim_for_every_shipped_config() {
 
 #[test]
 fn a_realtime_cooperative_run_completes_and_reports_its_timing() {
+    let _rt = realtime_slot();
     let dir = run_dir("realtime");
     let out = launch("cooperative", &dir, &["--mode", "realtime", "--no-record"])
         .output()
@@ -179,6 +179,7 @@ fn sim_record_writes_the_same_channels() {
 
 #[test]
 fn sigterm_mid_run_stops_in_order_and_leaves_nothing_behind() {
+    let _rt = realtime_slot();
     let dir = run_dir("sigterm");
     let child = launch("cooperative", &dir, &["--mode", "realtime"])
         .spawn()

@@ -11,18 +11,10 @@ use tandem_messages::Role;
 use tandem_supervisor::files::{FaultReport, LaunchSummary};
 use tandem_supervisor::inject::FaultKind;
 
-mod common;
-use common::{launch, shm_of, summary};
+use crate::common::{self, launch, realtime_slot, shm_of, summary};
 
 fn run_dir(name: &str) -> PathBuf {
     common::run_dir("faults", name)
-}
-
-/// One real-time stack at a time: two at SCHED_FIFO on two cores would time each other.
-static REALTIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn realtime_slot() -> std::sync::MutexGuard<'static, ()> {
-    REALTIME.lock().unwrap_or_else(|e| e.into_inner())
 }
 
 /// A finished launch: its summary and its stderr.

@@ -1,14 +1,11 @@
 //! `cooperate_pair` performs no heap allocation (a counting global allocator watches).
 
-use tandem_testkit::{allocations_in, CountingAlloc};
+use tandem_testkit::allocations_in;
 
 use nalgebra::{Isometry3, SMatrix, Translation3, UnitQuaternion, Vector3};
 use tandem_coordinator::{
     cooperate, cooperate_pair, object_projector, ArmRequest, CoordinatorParams, Twist,
 };
-
-#[global_allocator]
-static GLOBAL: CountingAlloc = CountingAlloc;
 
 fn request(k: usize) -> ArmRequest {
     let mut j =

@@ -3,10 +3,7 @@
 use tandem_messages::{Command, MissionPhase};
 use tandem_missions::Mission;
 use tandem_plant::Plant;
-use tandem_testkit::{allocations_in, config, CountingAlloc};
-
-#[global_allocator]
-static ALLOC: CountingAlloc = CountingAlloc;
+use tandem_testkit::{allocations_in, config};
 
 fn commands(tick: u64, v: f64) -> [Option<Command>; 2] {
     std::array::from_fn(|r| {

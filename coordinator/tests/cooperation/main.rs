@@ -1,0 +1,9 @@
+//! The coordinator's integration tests, one binary (its allocator counts per thread).
+
+use tandem_testkit::CountingAlloc;
+
+#[global_allocator]
+static GLOBAL: CountingAlloc = CountingAlloc;
+
+mod cooperation;
+mod no_alloc;

@@ -1,0 +1,12 @@
+//! The command-line and system tests, one binary (ripgrep's layout): real processes, real
+//! signals, real shared memory, sharing the helpers in `common`. Real-time stacks run one
+//! at a time (`common::realtime_slot`).
+
+mod common;
+
+mod cli;
+mod config_errors;
+mod faults;
+mod missions;
+mod plot;
+mod stack;
