@@ -215,22 +215,8 @@ impl StaleWatch {
 }
 
 /// Plant states of a plant restarted since are newer than anything of the dead one: a
-/// state of an earlier epoch than one seen is dropped.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct EpochFilter {
-    epoch: u64,
-}
-
-impl EpochFilter {
-    /// Whether a state of `epoch` counts (and remembers it as the newest).
-    pub fn admits(&mut self, epoch: u64) -> bool {
-        if epoch < self.epoch {
-            return false;
-        }
-        self.epoch = epoch;
-        true
-    }
-}
+/// state of an earlier epoch than one seen is dropped (the protocol's one epoch rule).
+pub type EpochFilter = tandem_messages::protocol::NewestEpoch;
 
 #[cfg(test)]
 mod tests {

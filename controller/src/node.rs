@@ -373,11 +373,7 @@ mod tests {
     }
 
     fn woken(at_ns: u64) -> Woken {
-        Woken {
-            by_event: true,
-            at_ns,
-            received: 1,
-        }
+        Woken::event_at(at_ns)
     }
 
     fn timeout(at_ns: u64) -> Woken {

@@ -31,6 +31,24 @@ impl PairingWindow {
     }
 }
 
+/// A sender's newest epoch: a message from an earlier epoch (a process restarted since,
+/// whose predecessor may still have samples in flight) is refused.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct NewestEpoch {
+    epoch: u64,
+}
+
+impl NewestEpoch {
+    /// Whether a message of `epoch` counts; a newer epoch becomes the newest.
+    pub fn admits(&mut self, epoch: u64) -> bool {
+        if epoch < self.epoch {
+            return false;
+        }
+        self.epoch = epoch;
+        true
+    }
+}
+
 /// Real time: the coordinator pairs the arms' requests at most this far apart, and a
 /// controller takes an answer computed from its own request's tick up to this many later.
 pub const REQUEST_WINDOW: PairingWindow = PairingWindow { ticks: 2 };
@@ -62,5 +80,14 @@ mod tests {
         assert!(!w.all_pair([7, 5]));
         assert!(!w.all_pair([]));
         assert_eq!(PairingWindow::span([4, 9, 6]), Some((4, 9)));
+    }
+
+    #[test]
+    fn an_earlier_epoch_is_refused_once_a_newer_one_was_seen() {
+        let mut e = NewestEpoch::default();
+        assert!(e.admits(5) && e.admits(5));
+        assert!(e.admits(9), "a restart");
+        assert!(!e.admits(5), "the predecessor's late sample");
+        assert!(e.admits(9));
     }
 }

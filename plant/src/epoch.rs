@@ -1,26 +1,22 @@
 //! The epoch gate: a restarted controller's predecessor may still have commands in flight.
 
+use tandem_messages::protocol::NewestEpoch;
 use tandem_messages::{Command, MAX_ROBOTS};
 
 /// Keeps, per robot, the newest sender epoch seen: a command from an earlier epoch (a
 /// controller that has been restarted since) is refused.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct EpochGate {
-    epochs: [u64; MAX_ROBOTS],
+    epochs: [NewestEpoch; MAX_ROBOTS],
 }
 
 impl EpochGate {
     /// Whether `c` comes from its robot's current epoch (the newest seen, which it may
     /// itself start). A robot index out of range is refused.
     pub fn admit(&mut self, c: &Command) -> bool {
-        let Some(e) = self.epochs.get_mut(c.robot as usize) else {
-            return false;
-        };
-        if c.header.epoch < *e {
-            return false;
-        }
-        *e = c.header.epoch;
-        true
+        self.epochs
+            .get_mut(c.robot as usize)
+            .is_some_and(|e| e.admits(c.header.epoch))
     }
 }
 

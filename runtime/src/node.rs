@@ -100,6 +100,17 @@ pub struct Woken {
     pub received: usize,
 }
 
+impl Woken {
+    /// Woken by an event at `at_ns`, with one message delivered (what a test feeds).
+    pub fn event_at(at_ns: u64) -> Self {
+        Self {
+            by_event: true,
+            at_ns,
+            received: 1,
+        }
+    }
+}
+
 /// What a process is, for the runtime to set it up.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Spec {
