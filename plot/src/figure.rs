@@ -5,7 +5,10 @@
 use std::path::{Path, PathBuf};
 use std::sync::Once;
 
-use anyhow::{anyhow, Context, Result};
+use crate::PlotError;
+
+/// A drawing step's result: the backend's error as text (its type is the backend's).
+type Drawn = Result<(), String>;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
@@ -147,7 +150,7 @@ impl Figure {
     }
 
     /// Writes `<dir>/<name>.png` and `<dir>/<name>.svg`; returns both paths.
-    pub fn write(&self, dir: &Path) -> Result<[PathBuf; 2]> {
+    pub fn write(&self, dir: &Path) -> Result<[PathBuf; 2], PlotError> {
         register_font();
         let png = dir.join(format!("{}.png", self.name));
         let svg = dir.join(format!("{}.svg", self.name));
@@ -155,25 +158,25 @@ impl Figure {
         {
             let root = BitMapBackend::new(&png, size).into_drawing_area();
             self.draw(&root)
-                .with_context(|| format!("drawing {}", png.display()))?;
+                .map_err(|m| draw_error("drawing", &png, m))?;
             root.present()
-                .map_err(|e| anyhow!("writing {}: {e}", png.display()))?;
+                .map_err(|e| draw_error("writing", &png, e.to_string()))?;
         }
         {
             let root = SVGBackend::new(&svg, size).into_drawing_area();
             self.draw(&root)
-                .with_context(|| format!("drawing {}", svg.display()))?;
+                .map_err(|m| draw_error("drawing", &svg, m))?;
             root.present()
-                .map_err(|e| anyhow!("writing {}: {e}", svg.display()))?;
+                .map_err(|e| draw_error("writing", &svg, e.to_string()))?;
         }
         Ok([png, svg])
     }
 
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Drawn
     where
         DB::ErrorType: 'static,
     {
-        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("{e}");
+        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
         root.fill(&WHITE).map_err(err)?;
         let (title, body) = root.split_vertically(TITLE_HEIGHT);
         title
@@ -199,11 +202,11 @@ impl Figure {
         area: &DrawingArea<DB, Shift>,
         panel: &Panel,
         series: &[Series],
-    ) -> Result<()>
+    ) -> Drawn
     where
         DB::ErrorType: 'static,
     {
-        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("{e}");
+        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
         let (x0, x1) = self.time_range(series);
         let (y0, y1) = value_range(
             series
@@ -308,11 +311,11 @@ fn draw_bars<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     panel: &Panel,
     bars: &[(String, f64)],
-) -> Result<()>
+) -> Drawn
 where
     DB::ErrorType: 'static,
 {
-    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("{e}");
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
     let top = bars.iter().map(|b| b.1).fold(0.0_f64, f64::max);
     let top = if top > 0.0 { top * 1.15 } else { 1.0 };
     let n = bars.len().max(1) as f64;
@@ -430,6 +433,14 @@ fn register_font() {
             panic!("the embedded DejaVu Sans font does not parse");
         }
     });
+}
+
+fn draw_error(what: &'static str, path: &Path, message: String) -> PlotError {
+    PlotError::Draw {
+        what,
+        path: path.to_path_buf(),
+        message,
+    }
 }
 
 #[cfg(test)]

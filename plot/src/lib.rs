@@ -4,14 +4,14 @@
 //! `tandem plot` command and the gain study call this.
 #![warn(missing_docs)]
 
+mod error;
 pub mod extract;
 pub mod figure;
 pub mod recording;
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
-
+pub use error::PlotError;
 pub use figure::{Content, Figure, Panel, Series, Span, Stroke};
 pub use recording::Recording;
 
@@ -35,8 +35,12 @@ pub fn default_out_dir(input: &Path) -> PathBuf {
 }
 
 /// Writes every figure into `out` (created if needed); returns the files written.
-pub fn write_all(figures: &[Figure], out: &Path) -> Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+pub fn write_all(figures: &[Figure], out: &Path) -> Result<Vec<PathBuf>, PlotError> {
+    std::fs::create_dir_all(out).map_err(|source| PlotError::File {
+        what: "creating",
+        path: out.to_path_buf(),
+        source,
+    })?;
     let mut files = Vec::new();
     for f in figures {
         files.extend(f.write(out)?);

@@ -7,7 +7,9 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use anyhow::{anyhow, bail, Context, Result};
+use crate::PlotError;
+
+type Result<T> = std::result::Result<T, PlotError>;
 use tandem_logger::{topics, MISSION_METADATA};
 use tandem_messages::{
     ControllerStatus, CoopRequest, CoopVelocity, MissionPhase, PlantState, PlantTiming,
@@ -26,8 +28,10 @@ pub struct MissionSource {
 impl MissionSource {
     /// The mission, with further `key=value` overrides.
     pub fn mission(&self, overrides: &[String]) -> Result<Mission> {
-        Mission::parse(&self.text, &self.file, overrides)
-            .map_err(|e| anyhow!("the mission config stored in the recording: {e}"))
+        Mission::parse(&self.text, &self.file, overrides).map_err(|source| PlotError::Mission {
+            context: "the mission config stored in the recording",
+            source,
+        })
     }
 }
 
@@ -67,23 +71,27 @@ pub struct Recording {
 /// (a restarted logger's), in order; or the one file given.
 pub fn files_of(path: &Path) -> Result<Vec<PathBuf>> {
     if !path.exists() {
-        bail!(
-            "{}: no such file or directory (expected a run directory or an .mcap file)",
-            path.display()
-        );
+        return Err(not_a_recording(
+            path,
+            "no such file or directory (expected a run directory or an .mcap file)",
+        ));
     }
     if path.is_file() {
         return Ok(vec![path.to_path_buf()]);
     }
     let first = path.join("run.mcap");
     if !first.is_file() {
-        bail!(
-            "{}: not a run directory (expected run.mcap in it, as `tandem launch` writes)",
-            path.display()
-        );
+        return Err(not_a_recording(
+            path,
+            "not a run directory (expected run.mcap in it, as `tandem launch` writes)",
+        ));
     }
     let mut segments: Vec<(u64, PathBuf)> = std::fs::read_dir(path)
-        .with_context(|| format!("listing {}", path.display()))?
+        .map_err(|source| PlotError::File {
+            what: "listing",
+            path: path.to_path_buf(),
+            source,
+        })?
         .filter_map(|e| e.ok())
         .filter_map(|e| {
             let name = e.file_name().to_string_lossy().into_owned();
@@ -110,25 +118,34 @@ impl Recording {
         }
         rec.finish();
         if rec.states.is_empty() {
-            bail!(
-                "{}: no {} messages: not a tandem recording (expected the channels `tandem sim --record` and `tandem launch` write)",
-                path.display(),
-                topics::STATE
-            );
+            return Err(not_a_recording(
+                path,
+                &format!(
+                    "no {} messages: not a tandem recording (expected the channels `tandem sim --record` and `tandem launch` write)",
+                    topics::STATE
+                ),
+            ));
         }
         Ok(rec)
     }
 
     fn read_file(&mut self, file: &Path) -> Result<()> {
-        let bytes = std::fs::read(file).with_context(|| format!("reading {}", file.display()))?;
+        let bytes = std::fs::read(file).map_err(|source| PlotError::File {
+            what: "reading",
+            path: file.to_path_buf(),
+            source,
+        })?;
         if !bytes.starts_with(mcap::MAGIC) {
-            bail!("{}: not an MCAP file (bad magic)", file.display());
+            return Err(not_a_recording(file, "not an MCAP file (bad magic)"));
         }
         let records = mcap::read::ChunkFlattener::new_with_options(
             &bytes,
             mcap::read::Options::IgnoreEndMagic.into(),
         )
-        .with_context(|| format!("reading {}", file.display()))?;
+        .map_err(|source| PlotError::Mcap {
+            path: file.to_path_buf(),
+            source,
+        })?;
         let mut channels: BTreeMap<u16, String> = BTreeMap::new();
         for record in records {
             let record = match record {
@@ -156,9 +173,13 @@ impl Recording {
                         continue;
                     };
                     let t = header.log_time as f64 * 1e-9;
-                    self.message(topic, t, &data).with_context(|| {
-                        format!("{}: a {topic} message at t = {t} s", file.display())
-                    })?;
+                    self.message(topic, t, &data)
+                        .map_err(|source| PlotError::Message {
+                            path: file.to_path_buf(),
+                            topic: topic.clone(),
+                            t,
+                            source,
+                        })?;
                 }
                 _ => {}
             }
@@ -167,7 +188,7 @@ impl Recording {
         Ok(())
     }
 
-    fn message(&mut self, topic: &str, t: f64, data: &[u8]) -> Result<()> {
+    fn message(&mut self, topic: &str, t: f64, data: &[u8]) -> serde_json::Result<()> {
         match topic {
             topics::STATE => self.states.push(Stamped {
                 t,
@@ -234,23 +255,44 @@ impl Recording {
         config: Option<&Path>,
         overrides: &[String],
     ) -> Result<Mission> {
+        let load = |c: &Path| {
+            Mission::load(c, overrides).map_err(|source| PlotError::Mission {
+                context: "the mission config",
+                source,
+            })
+        };
         if let Some(c) = config {
-            return Mission::load(c, overrides).map_err(|e| anyhow!("{e}"));
+            return load(c);
         }
         if let Some(m) = &self.mission {
             return m.mission(overrides);
         }
         let run_json = path.join("run.json");
         if let Ok(text) = std::fs::read_to_string(&run_json) {
-            let v: serde_json::Value = serde_json::from_str(&text)
-                .with_context(|| format!("{}: not JSON", run_json.display()))?;
-            if let Some(c) = v.get("config").and_then(|c| c.as_str()) {
-                return Mission::load(c, overrides).map_err(|e| anyhow!("{e}"));
+            /// The one field of run.json needed here.
+            #[derive(serde::Deserialize)]
+            struct RunConfig {
+                config: Option<PathBuf>,
+            }
+            let run: RunConfig =
+                serde_json::from_str(&text).map_err(|source| PlotError::RunJson {
+                    path: run_json.clone(),
+                    source,
+                })?;
+            if let Some(c) = run.config {
+                return load(&c);
             }
         }
-        bail!(
-            "{}: the recording does not carry its mission config (recorded by an older tandem); pass --config CONFIG",
-            path.display()
-        )
+        Err(not_a_recording(
+            path,
+            "the recording does not carry its mission config (recorded by an older tandem); pass --config CONFIG",
+        ))
+    }
+}
+
+fn not_a_recording(path: &Path, expected: &str) -> PlotError {
+    PlotError::NotARecording {
+        path: path.to_path_buf(),
+        expected: expected.to_string(),
     }
 }
