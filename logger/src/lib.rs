@@ -7,9 +7,11 @@
 //! [`Recorder`]. Log time is the simulated time of the message's tick.
 
 mod node;
+pub mod observe;
 pub mod process;
 
 pub use node::{Logger, LoggerError};
+pub use observe::{Observe, RecordStatus, TopicFilter};
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -127,6 +129,7 @@ pub struct Recorder {
     last_flush: Instant,
     messages: u64,
     last_state_tick: Option<u64>,
+    filter: TopicFilter,
 }
 
 fn time_of(ns: u64) -> serde_json::Value {
@@ -148,6 +151,12 @@ fn transform(ns: u64, parent: &str, child: &str, pose: &Isometry3<f64>) -> serde
 impl Recorder {
     /// Creates `path` with every channel of `mission`'s run.
     pub fn create(path: &Path, mission: &Mission) -> Result<Self> {
+        Self::create_filtered(path, mission, TopicFilter::all())
+    }
+
+    /// Creates `path` with the channels of `mission`'s run that `filter` keeps; messages of
+    /// the others are not written.
+    pub fn create_filtered(path: &Path, mission: &Mission, filter: TopicFilter) -> Result<Self> {
         let file = File::create(path).map_err(|source| RecordError::File {
             path: path.to_path_buf(),
             source,
@@ -174,6 +183,7 @@ impl Recorder {
             last_flush: Instant::now(),
             messages: 0,
             last_state_tick: None,
+            filter,
         };
         r.channel::<PlantState>(topics::STATE)?;
         r.channel::<MissionPhase>(topics::PHASE)?;
@@ -233,6 +243,9 @@ impl Recorder {
     }
 
     fn raw_channel(&mut self, topic: &str, schema_name: &str, schema: &str) -> Result<()> {
+        if !self.filter.keeps(topic) {
+            return Ok(());
+        }
         let schema_id = self
             .writer
             .add_schema(schema_name, "jsonschema", schema.as_bytes())?;
@@ -272,6 +285,9 @@ impl Recorder {
     pub fn state(&mut self, s: &PlantState) -> Result<()> {
         self.write_json(topics::STATE, s.header.tick, s)?;
         self.last_state_tick = Some(s.header.tick);
+        if !self.channels.contains_key(topics::TF) {
+            return Ok(());
+        }
         let ns = self.tick_ns(s.header.tick);
         let mut transforms = Vec::with_capacity(4 * self.robots.len() + 1);
         for (i, (name, model)) in self.robots.iter().enumerate() {
@@ -397,6 +413,16 @@ impl Recorder {
         self.last_state_tick
     }
 
+    /// Topics with at least one message written.
+    pub fn topics_recorded(&self) -> usize {
+        self.channels.values().filter(|c| c.seq > 0).count()
+    }
+
+    /// The MCAP topics of the file.
+    pub fn topics(&self) -> impl Iterator<Item = &str> {
+        self.channels.keys().map(String::as_str)
+    }
+
     /// Messages written so far.
     pub fn messages(&self) -> u64 {
         self.messages
@@ -418,4 +444,55 @@ pub fn header_of(value: &serde_json::Value) -> Option<Header> {
         epoch: h.get("epoch")?.as_u64()?,
         stamp_ns: h.get("stamp_ns")?.as_u64()?,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_filtered_recording_has_only_the_matching_channels_and_their_messages() {
+        let config = concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/cooperative.toml");
+        let mission = Mission::load(config, &[]).unwrap();
+        let dir = std::env::temp_dir().join(format!("tandem-logger-lib-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("filtered.mcap");
+        let filter = TopicFilter::new(["/plant/*"]);
+        let mut rec = Recorder::create_filtered(&path, &mission, filter).unwrap();
+        let mut state = PlantState::default();
+        state.header.tick = 3;
+        rec.state(&state).unwrap();
+        rec.command(&Command::default()).unwrap();
+        rec.phase(&MissionPhase::default()).unwrap();
+        rec.timing(&PlantTiming::default()).unwrap();
+        assert_eq!(rec.messages(), 2);
+        assert_eq!(rec.topics_recorded(), 2);
+        rec.finish().unwrap();
+
+        let bytes = std::fs::read(&path).unwrap();
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        let mut channels: Vec<String> =
+            summary.channels.values().map(|c| c.topic.clone()).collect();
+        channels.sort();
+        assert_eq!(channels, [topics::STATE, topics::TIMING]);
+        let got: Vec<String> = mcap::MessageStream::new(&bytes)
+            .unwrap()
+            .map(|m| m.unwrap().channel.topic.clone())
+            .collect();
+        assert_eq!(got, [topics::STATE, topics::TIMING]);
+    }
+
+    #[test]
+    fn an_unfiltered_recording_has_every_channel() {
+        let config = concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/cooperative.toml");
+        let mission = Mission::load(config, &[]).unwrap();
+        let dir = std::env::temp_dir().join(format!("tandem-logger-lib-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let rec = Recorder::create(&dir.join("all.mcap"), &mission).unwrap();
+        let topics: Vec<&str> = rec.topics().collect();
+        for t in [topics::STATE, topics::TF, topics::EVENTS, "/command/left"] {
+            assert!(topics.contains(&t), "{t} in {topics:?}");
+        }
+        rec.finish().unwrap();
+    }
 }

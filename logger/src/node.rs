@@ -1,6 +1,10 @@
 //! The logger as a [`Process`]: records every topic it drains, reports its progress (the
 //! lockstep plant paces itself on it), flushes on time. Not in the control loop: it polls
 //! every millisecond while idle (the subscriber buffers hold 128 samples per topic).
+//!
+//! As an observer ([`Logger::observer`], `tandem record`) it publishes nothing, so that it
+//! can never pace or disturb the run, counts the plant states it missed, and ends on its
+//! own: the plant's shutdown (after [`SHUTDOWN_DRAIN`](crate::observe::SHUTDOWN_DRAIN)), the run's root gone, or a duration.
 
 use std::path::PathBuf;
 use std::time::Duration;
@@ -10,6 +14,7 @@ use tandem_messages::protocol::LOGGER_PROGRESS_EVERY;
 use tandem_messages::{EventKind, LoggerProgress, Role};
 use tandem_runtime::{Io, IoError, Msg, Next, Process, Spec, Woken};
 
+use crate::observe::{EndReason, EndWatch, Observe, RecordStatus, TickGaps, STATUS_EVERY};
 use crate::{RecordError, Recorder};
 
 /// How long the logger sleeps when a poll found nothing.
@@ -24,21 +29,90 @@ pub enum LoggerError {
     Record(#[from] RecordError),
 }
 
+/// An observer's state: its options and what it saw.
+struct Observer {
+    opts: Observe,
+    end: EndWatch,
+    gaps: TickGaps,
+    /// When the status and the root were last looked at (ns).
+    looked_ns: Option<u64>,
+    ended: Option<EndReason>,
+}
+
+impl Observer {
+    /// At most every [`STATUS_EVERY`]: the status, and whether the root is still there.
+    fn look(&mut self, now_ns: u64, rec: &Recorder, path: &std::path::Path) {
+        if self
+            .looked_ns
+            .is_some_and(|l| now_ns < l + STATUS_EVERY.as_nanos() as u64)
+        {
+            return;
+        }
+        self.looked_ns = Some(now_ns);
+        if !self.opts.root.exists() {
+            self.end.root_gone();
+        }
+        self.report(now_ns, rec, path);
+    }
+
+    fn report(&mut self, now_ns: u64, rec: &Recorder, path: &std::path::Path) {
+        let status = RecordStatus {
+            messages: rec.messages(),
+            bytes: std::fs::metadata(path).map_or(0, |m| m.len()),
+            topics: rec.topics_recorded(),
+            seconds: self.end.elapsed_s(now_ns),
+            dropped: self.gaps.dropped,
+        };
+        if let Some(f) = &mut self.opts.status {
+            f(&status);
+        }
+    }
+}
+
 /// The logger process: a [`Recorder`] fed from the bus.
 pub struct Logger {
     rec: Option<Recorder>,
     path: PathBuf,
     reported: Option<u64>,
+    observer: Option<Observer>,
 }
 
 impl Logger {
-    /// Records into `rec`, which writes `path`.
+    /// Records into `rec`, which writes `path`, as the run's logger (it reports its
+    /// progress, which paces the lockstep plant).
     pub fn new(rec: Recorder, path: PathBuf) -> Self {
         Self {
             rec: Some(rec),
             path,
             reported: None,
+            observer: None,
         }
+    }
+
+    /// Records into `rec`, which writes `path`, as an observer of the run: no progress
+    /// (nothing paces on it), it ends on its own (see [`Observe`]).
+    pub fn observer(rec: Recorder, path: PathBuf, opts: Observe) -> Self {
+        let end = EndWatch::new(opts.duration);
+        Self {
+            observer: Some(Observer {
+                opts,
+                end,
+                gaps: TickGaps::default(),
+                looked_ns: None,
+                ended: None,
+            }),
+            ..Self::new(rec, path)
+        }
+    }
+
+    /// Plant states missed so far (an observer falls behind; the run's logger paces).
+    pub fn dropped_states(&self) -> u64 {
+        self.observer.as_ref().map_or(0, |o| o.gaps.dropped)
+    }
+
+    /// Why the observer stopped (None: it was stopped, or it is not an observer).
+    pub fn ended(&self) -> Option<EndReason> {
+        self.observer.as_ref().and_then(|o| o.ended)
     }
 
     fn rec(&mut self) -> &mut Recorder {
@@ -66,17 +140,24 @@ impl Process for Logger {
 
     fn spec(&self) -> Spec {
         use TopicId::*;
+        let (role, outputs) = match &self.observer {
+            None => (Role::Logger, vec![Progress]),
+            Some(o) => (Role::observer(o.opts.name.clone()), vec![]),
+        };
         Spec {
-            role: Role::Logger,
+            role,
             inputs: vec![
                 State, Command, Request, Velocity, Phase, Status, Events, Timing,
             ],
-            outputs: vec![Progress],
+            outputs,
             priority: None,
         }
     }
 
-    fn start(&mut self, _io: &mut dyn Io) -> Result<Next, LoggerError> {
+    fn start(&mut self, io: &mut dyn Io) -> Result<Next, LoggerError> {
+        if let Some(o) = &mut self.observer {
+            o.end.start(io.now_ns());
+        }
         Ok(Next::Wait(Duration::ZERO))
     }
 
@@ -84,7 +165,16 @@ impl Process for Logger {
         format!("recording to {}", self.path.display())
     }
 
-    fn input(&mut self, msg: Msg<'_>, _io: &mut dyn Io) -> Result<(), LoggerError> {
+    fn input(&mut self, msg: Msg<'_>, io: &mut dyn Io) -> Result<(), LoggerError> {
+        if let Some(o) = &mut self.observer {
+            match msg {
+                Msg::State(s) => o.gaps.see(s.header.tick),
+                Msg::Event(e) if e.is(EventKind::Shutdown) && e.role() == Ok(Role::Plant) => {
+                    o.end.shutdown(io.now_ns());
+                }
+                _ => {}
+            }
+        }
         let rec = self.rec();
         match msg {
             Msg::State(m) => rec.state(m)?,
@@ -103,10 +193,20 @@ impl Process for Logger {
     }
 
     fn wake(&mut self, woken: Woken, io: &mut dyn Io) -> Result<Next, LoggerError> {
-        if let Some(p) = self.progress_due() {
-            io.send(Msg::Progress(&p))?;
+        if self.observer.is_none() {
+            if let Some(p) = self.progress_due() {
+                io.send(Msg::Progress(&p))?;
+            }
         }
         self.rec().flush_if_due()?;
+        if let (Some(o), Some(rec)) = (&mut self.observer, &self.rec) {
+            let now = io.now_ns();
+            o.look(now, rec, &self.path);
+            if let Some(reason) = o.end.done(now) {
+                o.ended = Some(reason);
+                return Ok(Next::Finish);
+            }
+        }
         Ok(Next::Wait(if woken.received == 0 {
             IDLE_POLL
         } else {
@@ -114,11 +214,23 @@ impl Process for Logger {
         }))
     }
 
-    fn stop(&mut self, _io: &mut dyn Io) -> Result<(), LoggerError> {
-        if let Some(rec) = self.rec.take() {
-            let n = rec.messages();
-            rec.finish()?;
-            eprintln!("recorded {n} messages to {}", self.path.display());
+    fn stop(&mut self, io: &mut dyn Io) -> Result<(), LoggerError> {
+        let Some(rec) = self.rec.take() else {
+            return Ok(());
+        };
+        if let Some(o) = &mut self.observer {
+            o.report(io.now_ns(), &rec, &self.path);
+        }
+        let n = rec.messages();
+        rec.finish()?;
+        eprintln!("recorded {n} messages to {}", self.path.display());
+        if let Some(o) = &self.observer {
+            if o.gaps.dropped > 0 {
+                eprintln!(
+                    "fell behind: {} plant states dropped ({} gaps)",
+                    o.gaps.dropped, o.gaps.gaps
+                );
+            }
         }
         Ok(())
     }
@@ -198,5 +310,133 @@ mod tests {
         .unwrap();
         assert_eq!(l.rec().messages(), 1);
         l.stop(&mut io).unwrap();
+    }
+
+    fn observer(name: &str, root: PathBuf, duration: Option<Duration>) -> (Logger, PathBuf) {
+        let (l, path) = logger(name);
+        let rec = l.rec.expect("a recorder");
+        let opts = Observe {
+            name: format!("record{name}"),
+            root,
+            duration,
+            status: None,
+        };
+        (Logger::observer(rec, path.clone(), opts), path)
+    }
+
+    fn busy() -> Woken {
+        Woken {
+            received: 1,
+            ..Woken::default()
+        }
+    }
+
+    #[test]
+    fn an_observer_sends_no_progress_and_has_no_progress_output() {
+        let root = std::env::temp_dir();
+        let (mut l, _) = observer("quiet", root, None);
+        let spec = l.spec();
+        assert_eq!(spec.role, Role::observer("recordquiet"));
+        assert!(spec.outputs.is_empty(), "{:?}", spec.outputs);
+        assert!(spec.inputs.contains(&TopicId::State));
+        let mut io = MemoryIo::at(0);
+        l.start(&mut io).unwrap();
+        for k in 0..40 {
+            l.input(Msg::State(&state(k)), &mut io).unwrap();
+            assert_eq!(l.wake(busy(), &mut io).unwrap(), Next::Wait(Duration::ZERO));
+            io.advance(Duration::from_millis(1));
+        }
+        assert!(io.sent.is_empty(), "{:?}", io.sent);
+        assert_eq!(l.rec().messages(), 80); // states and their transforms
+        l.stop(&mut io).unwrap();
+        assert!(io.sent.is_empty());
+        // The run's logger reports on the same input.
+        assert_eq!(
+            Logger::new(logger("loud").0.rec.unwrap(), "x".into())
+                .spec()
+                .outputs,
+            [TopicId::Progress]
+        );
+    }
+
+    #[test]
+    fn an_observer_counts_missed_states_and_ends_after_the_shutdown_drain() {
+        let (mut l, _) = observer("gaps", std::env::temp_dir(), None);
+        let mut io = MemoryIo::at(0);
+        l.start(&mut io).unwrap();
+        for k in [10, 11, 14, 15, 20] {
+            l.input(Msg::State(&state(k)), &mut io).unwrap();
+        }
+        assert_eq!(l.dropped_states(), 6);
+        // Another process's shutdown is not the run's end.
+        let other = ProcessEvent::new(EventKind::Shutdown, "controller.left", "");
+        l.input(Msg::Event(&other), &mut io).unwrap();
+        io.advance(Duration::from_secs(1));
+        assert_eq!(l.wake(busy(), &mut io).unwrap(), Next::Wait(Duration::ZERO));
+        let end = ProcessEvent::new(EventKind::Shutdown, "plant", "finished");
+        l.input(Msg::Event(&end), &mut io).unwrap();
+        io.advance(Duration::from_millis(100));
+        assert_eq!(l.wake(busy(), &mut io).unwrap(), Next::Wait(Duration::ZERO));
+        io.advance(Duration::from_millis(100));
+        assert_eq!(l.wake(Woken::default(), &mut io).unwrap(), Next::Finish);
+        assert_eq!(l.ended(), Some(EndReason::RunEnded));
+        l.stop(&mut io).unwrap();
+    }
+
+    #[test]
+    fn an_observer_ends_when_the_root_is_gone_or_the_duration_passed() {
+        let gone = std::env::temp_dir().join("tandem-logger-no-such-root");
+        let (mut l, _) = observer("root", gone, None);
+        let mut io = MemoryIo::at(0);
+        l.start(&mut io).unwrap();
+        assert_eq!(l.wake(Woken::default(), &mut io).unwrap(), Next::Finish);
+        assert_eq!(l.ended(), Some(EndReason::RootGone));
+        l.stop(&mut io).unwrap();
+
+        let (mut l, _) = observer(
+            "duration",
+            std::env::temp_dir(),
+            Some(Duration::from_secs(2)),
+        );
+        l.start(&mut io).unwrap();
+        io.advance(Duration::from_secs(1));
+        assert_eq!(
+            l.wake(Woken::default(), &mut io).unwrap(),
+            Next::Wait(IDLE_POLL)
+        );
+        io.advance(Duration::from_secs(1));
+        assert_eq!(l.wake(Woken::default(), &mut io).unwrap(), Next::Finish);
+        assert_eq!(l.ended(), Some(EndReason::Duration));
+        l.stop(&mut io).unwrap();
+    }
+
+    #[test]
+    fn the_status_comes_at_most_every_100_ms() {
+        use std::cell::RefCell;
+        use std::rc::Rc;
+        let seen = Rc::new(RefCell::new(Vec::new()));
+        let (l, path) = logger("status");
+        let log = Rc::clone(&seen);
+        let opts = Observe {
+            name: "recordstatus".into(),
+            root: std::env::temp_dir(),
+            duration: None,
+            status: Some(Box::new(move |s: &RecordStatus| log.borrow_mut().push(*s))),
+        };
+        let mut l = Logger::observer(l.rec.unwrap(), path, opts);
+        let mut io = MemoryIo::at(0);
+        l.start(&mut io).unwrap();
+        for k in 0..250 {
+            l.input(Msg::State(&state(k)), &mut io).unwrap();
+            l.wake(busy(), &mut io).unwrap();
+            io.advance(Duration::from_millis(1));
+        }
+        assert_eq!(seen.borrow().len(), 3); // at 0, 100 and 200 ms
+        l.stop(&mut io).unwrap();
+        let seen = seen.borrow();
+        let last = seen.last().unwrap();
+        assert_eq!((last.messages, last.topics, last.dropped), (500, 2, 0));
+        assert!(last.bytes > 0);
+        assert!((last.seconds - 0.25).abs() < 1e-9);
     }
 }

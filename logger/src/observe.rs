@@ -1,0 +1,263 @@
+//! The decisions of a recorder attached to a running stack (`tandem record`): which topics
+//! it keeps, whether it fell behind, when it ends. Small pure types; the [`Logger`] node
+//! applies them.
+//!
+//! [`Logger`]: crate::Logger
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// How long an observer keeps draining after the plant's shutdown event, for the last
+/// messages still on their way.
+pub const SHUTDOWN_DRAIN: Duration = Duration::from_millis(200);
+
+/// How often an observer looks at its status and at the run's root (not in the hot path).
+pub const STATUS_EVERY: Duration = Duration::from_millis(100);
+
+/// `*` (any run of characters, `/` included), `?` (one character), anything else itself.
+pub fn glob_match(pattern: &str, text: &str) -> bool {
+    let p: Vec<char> = pattern.chars().collect();
+    let t: Vec<char> = text.chars().collect();
+    // Greedy with backtracking to the last star: linear in practice, no recursion.
+    let (mut pi, mut ti) = (0, 0);
+    let mut star: Option<(usize, usize)> = None;
+    while ti < t.len() {
+        match p.get(pi) {
+            Some('*') => {
+                star = Some((pi, ti));
+                pi += 1;
+            }
+            Some(&c) if c == '?' || c == t[ti] => {
+                pi += 1;
+                ti += 1;
+            }
+            _ => match star {
+                Some((sp, st)) => {
+                    pi = sp + 1;
+                    ti = st + 1;
+                    star = Some((sp, st + 1));
+                }
+                None => return false,
+            },
+        }
+    }
+    p[pi..].iter().all(|&c| c == '*')
+}
+
+/// The MCAP topics a recording keeps: those matching one of its glob patterns
+/// ([`glob_match`]), or every topic when it has none.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct TopicFilter {
+    patterns: Vec<String>,
+}
+
+impl TopicFilter {
+    /// Every topic.
+    pub fn all() -> Self {
+        Self::default()
+    }
+
+    /// The topics matching one of `patterns` (none: every topic).
+    pub fn new(patterns: impl IntoIterator<Item = impl Into<String>>) -> Self {
+        Self {
+            patterns: patterns.into_iter().map(Into::into).collect(),
+        }
+    }
+
+    /// Whether `topic` is recorded.
+    pub fn keeps(&self, topic: &str) -> bool {
+        self.patterns.is_empty() || self.patterns.iter().any(|p| glob_match(p, topic))
+    }
+}
+
+/// Plant-state ticks missing between consecutive received states: the recorder fell
+/// behind (the plant never waits for an observer).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct TickGaps {
+    last: Option<u64>,
+    /// States missing so far.
+    pub dropped: u64,
+    /// Gaps (runs of missing states) so far.
+    pub gaps: u64,
+}
+
+impl TickGaps {
+    /// A state of `tick` was received. An older or repeated tick (history after a restart)
+    /// is no gap.
+    pub fn see(&mut self, tick: u64) {
+        if let Some(last) = self.last {
+            if tick <= last {
+                return;
+            }
+            if tick > last + 1 {
+                self.dropped += tick - last - 1;
+                self.gaps += 1;
+            }
+        }
+        self.last = Some(tick);
+    }
+}
+
+/// Why an observer stopped recording.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EndReason {
+    /// The plant's shutdown event came (and the drain after it passed).
+    RunEnded,
+    /// The run's iceoryx2 root directory disappeared.
+    RootGone,
+    /// `--duration` passed.
+    Duration,
+}
+
+impl std::fmt::Display for EndReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            EndReason::RunEnded => "the run ended",
+            EndReason::RootGone => "the run's root disappeared",
+            EndReason::Duration => "the duration passed",
+        })
+    }
+}
+
+/// When an observer's recording ends (times on the monotonic clock, ns).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct EndWatch {
+    duration_ns: Option<u64>,
+    started_ns: Option<u64>,
+    shutdown_ns: Option<u64>,
+    root_gone: bool,
+}
+
+impl EndWatch {
+    /// Ends after `duration` (None: at the run's end only).
+    pub fn new(duration: Option<Duration>) -> Self {
+        Self {
+            duration_ns: duration.map(|d| d.as_nanos() as u64),
+            ..Self::default()
+        }
+    }
+
+    /// The recording started at `now_ns`.
+    pub fn start(&mut self, now_ns: u64) {
+        self.started_ns = Some(now_ns);
+    }
+
+    /// The plant's shutdown event came at `now_ns` (the first one counts).
+    pub fn shutdown(&mut self, now_ns: u64) {
+        self.shutdown_ns.get_or_insert(now_ns);
+    }
+
+    /// The run's root is gone.
+    pub fn root_gone(&mut self) {
+        self.root_gone = true;
+    }
+
+    /// Seconds recorded at `now_ns`.
+    pub fn elapsed_s(&self, now_ns: u64) -> f64 {
+        self.started_ns
+            .map_or(0.0, |s| now_ns.saturating_sub(s) as f64 * 1e-9)
+    }
+
+    /// Whether the recording is over at `now_ns`, and why.
+    pub fn done(&self, now_ns: u64) -> Option<EndReason> {
+        let drain = SHUTDOWN_DRAIN.as_nanos() as u64;
+        if self.shutdown_ns.is_some_and(|s| now_ns >= s + drain) {
+            return Some(EndReason::RunEnded);
+        }
+        if self.root_gone {
+            return Some(EndReason::RootGone);
+        }
+        match (self.started_ns, self.duration_ns) {
+            (Some(s), Some(d)) if now_ns >= s + d => Some(EndReason::Duration),
+            _ => None,
+        }
+    }
+}
+
+/// What an observer reports on its status line.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RecordStatus {
+    /// Messages written.
+    pub messages: u64,
+    /// Bytes of the file so far.
+    pub bytes: u64,
+    /// Topics with at least one message.
+    pub topics: usize,
+    /// Seconds recorded.
+    pub seconds: f64,
+    /// Plant states missed so far.
+    pub dropped: u64,
+}
+
+/// How a [`Logger`](crate::Logger) records as an observer of a run: it publishes nothing
+/// (no progress: it never paces the plant) and ends on its own.
+pub struct Observe {
+    /// Its observer name (unique per recorder in a run).
+    pub name: String,
+    /// The run's iceoryx2 root: when it disappears the run is over.
+    pub root: PathBuf,
+    /// Record at most this long.
+    pub duration: Option<Duration>,
+    /// Called with the status at most every [`STATUS_EVERY`], and once at the end.
+    pub status: Option<Box<dyn FnMut(&RecordStatus)>>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn globs_match_topics() {
+        assert!(glob_match("/plant/*", "/plant/state"));
+        assert!(glob_match("/plant/*", "/plant/timing"));
+        assert!(!glob_match("/plant/*", "/mission/phase"));
+        assert!(glob_match("/command/*", "/command/left"));
+        assert!(glob_match(
+            "/controller/*/status",
+            "/controller/left/status"
+        ));
+        assert!(!glob_match("/controller/*/status", "/controller/left/x"));
+        assert!(glob_match("/tf", "/tf"));
+        assert!(!glob_match("/tf", "/tfx"));
+        assert!(glob_match("/command/?ight", "/command/right"));
+        assert!(glob_match("*", ""));
+        assert!(glob_match("**state", "/plant/state"));
+        assert!(!glob_match("", "/tf"));
+    }
+
+    #[test]
+    fn a_filter_without_patterns_keeps_everything() {
+        assert!(TopicFilter::all().keeps("/anything"));
+        let f = TopicFilter::new(["/plant/*", "/events"]);
+        assert!(f.keeps("/plant/state") && f.keeps("/events"));
+        assert!(!f.keeps("/tf") && !f.keeps("/coop/velocity"));
+    }
+
+    #[test]
+    fn gaps_count_missing_ticks_but_not_repeats() {
+        let mut g = TickGaps::default();
+        for t in [5, 6, 7, 7, 6, 10, 11, 13] {
+            g.see(t);
+        }
+        assert_eq!((g.dropped, g.gaps), (3, 2)); // 8, 9 and 12
+    }
+
+    #[test]
+    fn it_ends_after_the_drain_the_root_or_the_duration() {
+        const S: u64 = 1_000_000_000;
+        let mut w = EndWatch::new(Some(Duration::from_secs(10)));
+        w.start(S);
+        assert_eq!(w.done(5 * S), None);
+        assert_eq!(w.done(11 * S), Some(EndReason::Duration));
+        w.shutdown(3 * S);
+        w.shutdown(4 * S); // the first one counts
+        assert_eq!(w.done(3 * S + 100_000_000), None, "still draining");
+        assert_eq!(w.done(3 * S + 200_000_000), Some(EndReason::RunEnded));
+        let mut w = EndWatch::new(None);
+        w.start(0);
+        assert_eq!(w.done(1000 * S), None);
+        w.root_gone();
+        assert_eq!(w.done(1000 * S), Some(EndReason::RootGone));
+        assert!((w.elapsed_s(2 * S) - 2.0).abs() < 1e-12);
+    }
+}
