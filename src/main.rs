@@ -45,6 +45,9 @@ enum Command {
     Soak(cmd::soak::Args),
     /// A live terminal view of a running stack (rates, latency, epochs, restarts, actions).
     Top(cmd::top::Args),
+    /// Attach a recorder (MCAP) to a running stack, as an observer, until the run ends,
+    /// Ctrl-C or --duration.
+    Record(cmd::record::Args),
 }
 
 fn main() -> ExitCode {
@@ -62,6 +65,7 @@ fn main() -> ExitCode {
         Command::Plot(args) => cmd::plot::run(args),
         Command::Soak(args) => cmd::soak::run(args),
         Command::Top(args) => cmd::top::run(args),
+        Command::Record(args) => cmd::record::run(args),
     };
     match result {
         Ok(code) => code,

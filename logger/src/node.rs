@@ -225,6 +225,8 @@ impl Process for Logger {
         rec.finish()?;
         eprintln!("recorded {n} messages to {}", self.path.display());
         if let Some(o) = &self.observer {
+            let why = o.ended.map_or("stopped".to_string(), |r| r.to_string());
+            eprintln!("{why} after {:.1} s", o.end.elapsed_s(io.now_ns()));
             if o.gaps.dropped > 0 {
                 eprintln!(
                     "fell behind: {} plant states dropped ({} gaps)",

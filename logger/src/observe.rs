@@ -101,7 +101,7 @@ impl TickGaps {
 /// Why an observer stopped recording.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum EndReason {
-    /// The plant's shutdown event came (and the drain after it passed).
+    /// The plant's shutdown event came (and the drain after it passed, or the root went).
     RunEnded,
     /// The run's iceoryx2 root directory disappeared.
     RootGone,
@@ -161,7 +161,10 @@ impl EndWatch {
     /// Whether the recording is over at `now_ns`, and why.
     pub fn done(&self, now_ns: u64) -> Option<EndReason> {
         let drain = SHUTDOWN_DRAIN.as_nanos() as u64;
-        if self.shutdown_ns.is_some_and(|s| now_ns >= s + drain) {
+        if self
+            .shutdown_ns
+            .is_some_and(|s| self.root_gone || now_ns >= s + drain)
+        {
             return Some(EndReason::RunEnded);
         }
         if self.root_gone {
@@ -253,6 +256,10 @@ mod tests {
         w.shutdown(4 * S); // the first one counts
         assert_eq!(w.done(3 * S + 100_000_000), None, "still draining");
         assert_eq!(w.done(3 * S + 200_000_000), Some(EndReason::RunEnded));
+        // The run's teardown may remove the root during the drain: the run still ended.
+        let mut early = w;
+        early.root_gone();
+        assert_eq!(early.done(3 * S + 1), Some(EndReason::RunEnded));
         let mut w = EndWatch::new(None);
         w.start(0);
         assert_eq!(w.done(1000 * S), None);

@@ -5,6 +5,7 @@ use std::process::ExitCode;
 pub mod abi;
 pub mod kin;
 pub mod plot;
+pub mod record;
 pub mod sim;
 pub mod soak;
 pub mod solve;

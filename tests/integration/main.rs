@@ -9,4 +9,5 @@ mod config_errors;
 mod faults;
 mod missions;
 mod plot;
+mod record;
 mod stack;
