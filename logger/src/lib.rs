@@ -3,7 +3,8 @@
 //! panel), and `foxglove.Log` for process and fault events. Chunked, zstd-compressed, and
 //! flushed at least every 100 ms so that a killed logger loses at most that.
 //!
-//! The logger process and `tandem sim --record` write the same channels through
+//! The logger process, `tandem record` (an observer, [`Logger::observer`], which may keep
+//! only some topics: [`TopicFilter`]) and `tandem sim --record` write the same channels through
 //! [`Recorder`]. Log time is the simulated time of the message's tick.
 
 mod node;

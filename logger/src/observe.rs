@@ -192,6 +192,9 @@ pub struct RecordStatus {
     pub dropped: u64,
 }
 
+/// Shows an observer's status (its live status line).
+pub type StatusFn = Box<dyn FnMut(&RecordStatus)>;
+
 /// How a [`Logger`](crate::Logger) records as an observer of a run: it publishes nothing
 /// (no progress: it never paces the plant) and ends on its own.
 pub struct Observe {
@@ -202,7 +205,7 @@ pub struct Observe {
     /// Record at most this long.
     pub duration: Option<Duration>,
     /// Called with the status at most every [`STATUS_EVERY`], and once at the end.
-    pub status: Option<Box<dyn FnMut(&RecordStatus)>>,
+    pub status: Option<StatusFn>,
 }
 
 #[cfg(test)]

@@ -7,6 +7,7 @@ use std::time::Duration;
 
 use anyhow::Result;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use tandem_logger::observe::StatusFn;
 use tandem_logger::{Logger, Observe, RecordStatus, Recorder, TopicFilter};
 use tandem_missions::Mission;
 use tandem_runtime::{Mode, RunArgs, Topology};
@@ -67,7 +68,7 @@ fn running(run_dir: &Path) -> Result<RunInfo> {
 }
 
 /// The live status line on stderr (hidden when stderr is not a terminal).
-fn status_line() -> (ProgressBar, Box<dyn FnMut(&RecordStatus)>) {
+fn status_line() -> (ProgressBar, StatusFn) {
     let bar = ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr());
     bar.set_style(ProgressStyle::with_template("{spinner} {msg}").expect("a valid template"));
     let shown = bar.clone();

@@ -70,11 +70,15 @@ fn assert_contiguous(name: &str, ticks: &[u64]) {
 fn two_recorders_attach_to_a_realtime_run_and_one_is_interrupted() {
     let _rt = realtime_slot();
     let dir = run_dir("attach");
-    let stack = launch("cooperative", &dir, &["--mode", "realtime"])
+    let mut stack = launch("cooperative", &dir, &["--mode", "realtime"])
         .spawn()
         .unwrap();
     let launch_pid = stack.id();
     while !dir.join(RunInfo::FILE).exists() {
+        assert!(
+            stack.try_wait().unwrap().is_none(),
+            "the launch ended early"
+        );
         std::thread::sleep(Duration::from_millis(50));
     }
     std::thread::sleep(Duration::from_secs(2));
@@ -106,10 +110,8 @@ fn two_recorders_attach_to_a_realtime_run_and_one_is_interrupted() {
     );
     let full_err = String::from_utf8_lossy(&full_out.stderr);
     assert!(full_err.contains("the run ended"), "{full_err}");
-    assert!(
-        !String::from_utf8_lossy(&cut_out.stderr).contains("the run ended"),
-        "interrupted"
-    );
+    let cut_err = String::from_utf8_lossy(&cut_out.stderr);
+    assert!(cut_err.contains("stopped after"), "{cut_err}");
     // The run's logger was not disturbed: its recording is whole.
     let (run_ticks, _) = state_ticks(&dir.join("run.mcap"));
     assert_eq!(run_ticks, (0..=ticks).collect::<Vec<_>>());
