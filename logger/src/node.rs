@@ -52,16 +52,17 @@ impl Observer {
         if !self.opts.root.exists() {
             self.end.root_gone();
         }
-        self.report(now_ns, rec, path);
+        self.report(now_ns, rec, path, false);
     }
 
-    fn report(&mut self, now_ns: u64, rec: &Recorder, path: &std::path::Path) {
+    fn report(&mut self, now_ns: u64, rec: &Recorder, path: &std::path::Path, done: bool) {
         let status = RecordStatus {
             messages: rec.messages(),
             bytes: std::fs::metadata(path).map_or(0, |m| m.len()),
             topics: rec.topics_recorded(),
             seconds: self.end.elapsed_s(now_ns),
             dropped: self.gaps.dropped,
+            done,
         };
         if let Some(f) = &mut self.opts.status {
             f(&status);
@@ -219,7 +220,7 @@ impl Process for Logger {
             return Ok(());
         };
         if let Some(o) = &mut self.observer {
-            o.report(io.now_ns(), &rec, &self.path);
+            o.report(io.now_ns(), &rec, &self.path, true);
         }
         let n = rec.messages();
         rec.finish()?;
@@ -437,6 +438,8 @@ mod tests {
         l.stop(&mut io).unwrap();
         let seen = seen.borrow();
         let last = seen.last().unwrap();
+        assert_eq!(seen.len(), 4, "and once at the end");
+        assert!(seen[..3].iter().all(|s| !s.done) && last.done);
         assert_eq!((last.messages, last.topics, last.dropped), (500, 2, 0));
         assert!(last.bytes > 0);
         assert!((last.seconds - 0.25).abs() < 1e-9);

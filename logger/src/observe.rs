@@ -190,6 +190,8 @@ pub struct RecordStatus {
     pub seconds: f64,
     /// Plant states missed so far.
     pub dropped: u64,
+    /// The last status: the recording is over.
+    pub done: bool,
 }
 
 /// Shows an observer's status (its live status line).

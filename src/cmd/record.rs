@@ -78,14 +78,21 @@ fn status_line() -> (ProgressBar, StatusFn) {
         } else {
             String::new()
         };
-        shown.set_message(format!(
+        let text = format!(
             "{} messages, {:.1} MB, {} topics, {:.1} s{behind}",
             s.messages,
             s.bytes as f64 / 1e6,
             s.topics,
             s.seconds
-        ));
-        shown.tick();
+        );
+        if s.done {
+            // The last status stays, on its own line like what follows it.
+            shown.finish_and_clear();
+            eprintln!("{text}");
+        } else {
+            shown.set_message(text);
+            shown.tick();
+        }
     });
     (bar, update)
 }
