@@ -240,20 +240,6 @@ pub enum TopicId {
 }
 
 impl TopicId {
-    /// Every topic, in the order the logger drains them.
-    pub const ALL: [TopicId; 10] = [
-        TopicId::State,
-        TopicId::Command,
-        TopicId::Request,
-        TopicId::Velocity,
-        TopicId::Phase,
-        TopicId::Status,
-        TopicId::Events,
-        TopicId::Timing,
-        TopicId::Restore,
-        TopicId::Progress,
-    ];
-
     /// The service name.
     pub const fn name(self) -> &'static str {
         match self {

@@ -122,11 +122,6 @@ impl ControllerNode {
         self.owns_phase
     }
 
-    /// The phase owner's sequencer (after start).
-    pub fn sequencer(&self) -> Option<&Sequencer> {
-        self.sequencer.as_ref()
-    }
-
     /// Idle: refreshes, the stale-state watchdog, and the next tick if its state and
     /// phase are in.
     fn step(&mut self, woken: Woken, io: &mut dyn Io) -> Result<Next, ControllerError> {

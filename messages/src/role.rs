@@ -34,11 +34,6 @@ impl Role {
     pub fn observer(name: impl Into<String>) -> Self {
         Role::Observer(name.into())
     }
-
-    /// Whether this is a controller.
-    pub fn is_controller(&self) -> bool {
-        matches!(self, Role::Controller(_))
-    }
 }
 
 impl fmt::Display for Role {

@@ -25,7 +25,7 @@ use tandem_bus::{now_ns, remove_stale_runs, Bus, Outbox, Run, Services, Wake, EV
 use tandem_messages::{ControllerStatus, EventKind, PlantState, ProcessEvent, Role};
 use tandem_missions::{Mission, Summary};
 use tandem_runtime::rt::{stop_flag, stopping};
-use tandem_runtime::{Mode, Topology};
+use tandem_runtime::{Mode, RunArgs, Topology};
 
 use child::Child;
 use files::{LaunchSummary, ProcessReport, RealtimeTiming, RunInfo, Timing};
@@ -154,7 +154,15 @@ fn supervise(
         mission,
         exe,
         run_dir,
-        common: common_args(args, config, run, overrides),
+        // The arguments every child gets.
+        common: RunArgs {
+            config: config.to_path_buf(),
+            overrides: overrides.to_vec(),
+            run: run.prefix.clone(),
+            run_root: run.root.clone(),
+            mode: args.mode,
+        }
+        .to_argv(),
         inboxes: Inboxes::open(&bus, &topology)?,
         events_out: bus.outbox(&EVENTS, &[])?,
         restore: bus.outbox(&RESTORE, &[Role::Plant])?,
@@ -176,25 +184,6 @@ fn supervise(
     };
     s.watch()?;
     s.finish(services, run_info)
-}
-
-/// The arguments every child gets.
-fn common_args(args: &Args, config: &Path, run: &Run, overrides: &[String]) -> Vec<String> {
-    let mut v = vec![
-        "--config".into(),
-        config.display().to_string(),
-        "--run".into(),
-        run.prefix.clone(),
-        "--run-root".into(),
-        run.root.display().to_string(),
-        "--mode".into(),
-        args.mode.as_str().into(),
-    ];
-    for o in overrides {
-        v.push("--set".into());
-        v.push(o.clone());
-    }
-    v
 }
 
 impl Supervisor<'_> {
