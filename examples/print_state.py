@@ -7,7 +7,7 @@ Usage:
     python3 examples/print_state.py /tmp/pyrun            # run dir, or the path to its run.json
     python3 examples/print_state.py /tmp/pyrun --every 0.5 --count 10
 
-Subscribes to `tandem/plant/state` (payload `tandem.PlantState.v2`, layout in docs/ABI.md)
+Subscribes to `tandem/plant/state` (payload `tandem.PlantState.v3`, layout in docs/ABI.md)
 in the run's iceoryx2 prefix/root, read from run.json, and prints the newest state every
 `--every` seconds: tick, time, per-robot joint positions (and vehicle pose for a UVMS),
 object grasp stress. Stops on Ctrl-C, after `--count` lines, or when the plant's
@@ -74,18 +74,20 @@ class PlantState(ctypes.Structure):
                 ("max_joint_limit_violation_rad", F64),
                 ("max_stress_position_m", F64), ("max_stress_angle_rad", F64),
                 ("phase", MissionPhase), ("lateness_us", F64),
-                ("command_latency_us", F64 * MAX_ROBOTS)]
+                ("command_latency_us", F64 * MAX_ROBOTS),
+                ("command_tick", ctypes.c_uint64 * MAX_ROBOTS),
+                ("stage_us", (F64 * 6) * MAX_ROBOTS)]
 
     # iceoryx2's Python binding (get_type_name) takes the payload type name from a
     # `type_name()` method; it must equal the Rust #[type_name] or open() fails with
     # IncompatibleTypes.
     @staticmethod
     def type_name() -> str:
-        return "tandem.PlantState.v2"
+        return "tandem.PlantState.v3"
 
 
 for t, size in ((Header, 32), (RobotState, 224), (ObjectState, 304), (MissionPhase, 184),
-                (PlantState, 1496)):
+                (PlantState, 1720)):
     assert ctypes.sizeof(t) == size and ctypes.alignment(t) == 8, t.__name__
 
 

@@ -2,7 +2,6 @@
 //! in, which coordinator answer it takes (and when it gives up), when the plant counts as
 //! silent, and which plant states count at all.
 
-use tandem_messages::protocol::REQUEST_WINDOW;
 use tandem_messages::{CoopVelocity, MissionPhase, PlantState};
 use tandem_missions::phase::phase_of_state;
 
@@ -49,12 +48,11 @@ impl PhaseTrack {
     }
 }
 
-/// Whether the coordinator's answer stamped `answer_tick` serves a controller at tick `k`.
-///
-/// Lockstep: only the answer of `k` itself. Real time: also one paired with newer requests
-/// of the other arms, up to [`REQUEST_WINDOW`] ticks later.
-pub fn accepts_answer(realtime: bool, k: u64, answer_tick: u64) -> bool {
-    answer_tick == k || (realtime && REQUEST_WINDOW.pairs(k, answer_tick))
+/// Whether the coordinator's answer stamped `answer_tick` serves a controller at tick `k`:
+/// only the answer of `k` itself, in both modes (the coordinator pairs only requests of one
+/// tick, so an answer is computed from the very state this arm's request was).
+pub fn accepts_answer(k: u64, answer_tick: u64) -> bool {
+    answer_tick == k
 }
 
 /// Answers that arrive while no tick waits (kept for the next wait, newest last).
@@ -75,9 +73,11 @@ pub enum CoopPoll {
 
 /// A controller's wait for the coordinator's answer to its requests of one tick.
 ///
-/// Lockstep waits as long as it takes. Real time gives up once more than `limit_ns` passed
-/// since the requests went out, with an invalid answer (the arms hold the object still).
-/// Answers that come while no tick waits are kept for the next wait, as an inbox would.
+/// Lockstep waits as long as it takes. Real time gives up with an invalid answer (the arm
+/// holds) once more than `limit_ns` passed since the requests went out, or as soon as a
+/// state of a newer tick came: the other arms work on that one now, and the coordinator
+/// will answer it, not this one. Answers that come while no tick waits are kept for the
+/// next wait, as an inbox would.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CoopWait {
     realtime: bool,
@@ -111,7 +111,7 @@ impl CoopWait {
     pub fn put(&mut self, answer: &CoopVelocity) {
         match self.waiting {
             Some((k, _)) => {
-                if accepts_answer(self.realtime, k, answer.header.tick) {
+                if accepts_answer(k, answer.header.tick) {
                     self.found = Some(*answer);
                 }
             }
@@ -130,7 +130,7 @@ impl CoopWait {
         let (older, newer) = self.pending.split_at_mut(self.next);
         for slot in newer.iter_mut().chain(older.iter_mut()) {
             if let Some(a) = slot.take() {
-                if accepts_answer(self.realtime, k, a.header.tick) {
+                if accepts_answer(k, a.header.tick) {
                     self.found = Some(a);
                 }
             }
@@ -138,9 +138,10 @@ impl CoopWait {
         self.next = 0;
     }
 
-    /// At `now_ns`: the answer, the invalid one after the limit (real time), or still
-    /// waiting. An answered wait is over.
-    pub fn poll(&mut self, now_ns: u64) -> CoopPoll {
+    /// At `now_ns`, with the newest state at `state_tick`: the answer, the invalid one
+    /// after the limit or once a newer state came (real time), or still waiting. An
+    /// answered wait is over.
+    pub fn poll(&mut self, now_ns: u64, state_tick: u64) -> CoopPoll {
         let Some((k, since)) = self.waiting else {
             return CoopPoll::Idle;
         };
@@ -148,7 +149,8 @@ impl CoopWait {
             self.waiting = None;
             return CoopPoll::Answered(k, a);
         }
-        if self.realtime && now_ns.saturating_sub(since) > self.limit_ns {
+        let timed_out = now_ns.saturating_sub(since) > self.limit_ns;
+        if self.realtime && (timed_out || state_tick > k) {
             self.waiting = None;
             return CoopPoll::Answered(k, CoopVelocity::default());
         }
@@ -164,19 +166,27 @@ impl CoopWait {
     }
 }
 
-/// One fault event per outage of the coordinator: the first invalid answer after valid
-/// ones.
+/// One fault event per outage of the coordinator: once `limit` ticks in a row went
+/// without a valid answer (a single late tick is no outage: its arms are just held).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Outage {
-    on: bool,
+    limit: u64,
+    missed: u64,
 }
 
 impl Outage {
+    /// An outage is `limit` ticks in a row without an answer (at least one).
+    pub fn new(limit: u64) -> Self {
+        Self {
+            limit: limit.max(1),
+            missed: 0,
+        }
+    }
+
     /// Takes in whether this tick's answer was valid; true when an outage starts.
     pub fn answer(&mut self, valid: bool) -> bool {
-        let starts = !valid && !self.on;
-        self.on = !valid;
-        starts
+        self.missed = if valid { 0 } else { self.missed + 1 };
+        self.missed == self.limit
     }
 }
 
@@ -276,25 +286,22 @@ mod tests {
     }
 
     #[test]
-    fn answers_count_for_their_own_tick_and_in_real_time_within_the_request_window() {
-        assert!(accepts_answer(false, 10, 10));
-        assert!(!accepts_answer(false, 10, 11));
-        assert!(accepts_answer(true, 10, 10));
-        assert!(accepts_answer(true, 10, 10 + REQUEST_WINDOW.ticks));
-        assert!(!accepts_answer(true, 10, 11 + REQUEST_WINDOW.ticks));
-        assert!(!accepts_answer(true, 10, 9), "never an older tick's answer");
+    fn answers_count_for_their_own_tick_only() {
+        assert!(accepts_answer(10, 10));
+        assert!(!accepts_answer(10, 11), "a newer tick's answer: other states");
+        assert!(!accepts_answer(10, 9), "never an older tick's answer");
     }
 
     #[test]
     fn lockstep_waits_as_long_as_it_takes_for_the_answer_of_its_tick() {
         let mut w = CoopWait::new(false, 3);
-        assert_eq!(w.poll(0), CoopPoll::Idle);
+        assert_eq!(w.poll(0, 4), CoopPoll::Idle);
         w.begin(4, 0);
         w.put(&answer(3));
         w.put(&answer(5));
-        assert_eq!(w.poll(1_000_000_000), CoopPoll::Waiting(4));
+        assert_eq!(w.poll(1_000_000_000, 5), CoopPoll::Waiting(4), "never gives up");
         w.put(&answer(4));
-        assert_eq!(w.poll(2_000_000_000), CoopPoll::Answered(4, answer(4)));
+        assert_eq!(w.poll(2_000_000_000, 5), CoopPoll::Answered(4, answer(4)));
         assert!(!w.waiting());
     }
 
@@ -302,37 +309,53 @@ mod tests {
     fn real_time_gives_up_after_the_limit_with_an_invalid_answer() {
         let mut w = CoopWait::new(true, 3_000_000);
         w.begin(7, 1_000_000);
-        assert_eq!(w.poll(4_000_000), CoopPoll::Waiting(7), "at the limit");
-        match w.poll(4_000_001) {
+        assert_eq!(w.poll(4_000_000, 7), CoopPoll::Waiting(7), "at the limit");
+        match w.poll(4_000_001, 7) {
             CoopPoll::Answered(7, a) => assert_eq!(a.valid, 0),
             other => panic!("{other:?}"),
         }
-        assert_eq!(w.poll(5_000_000), CoopPoll::Idle);
+        assert_eq!(w.poll(5_000_000, 7), CoopPoll::Idle);
     }
 
     #[test]
-    fn answers_that_came_before_the_wait_count_the_last_acceptable_one_wins() {
+    fn real_time_gives_up_as_soon_as_a_newer_state_came_unless_the_answer_is_in() {
+        let mut w = CoopWait::new(true, 3_000_000);
+        w.begin(7, 0);
+        match w.poll(1, 8) {
+            CoopPoll::Answered(7, a) => assert_eq!(a.valid, 0, "tick 8 is the one now"),
+            other => panic!("{other:?}"),
+        }
+        w.begin(9, 0);
+        w.put(&answer(9));
+        assert_eq!(w.poll(1, 10), CoopPoll::Answered(9, answer(9)), "it came in time");
+    }
+
+    #[test]
+    fn an_answer_that_came_before_the_wait_counts_if_it_is_of_the_tick() {
         let mut w = CoopWait::new(true, 3);
-        for t in [5, 8, 9, 6] {
+        for t in [5, 8, 7, 6] {
             w.put(&answer(t));
         }
         w.begin(7, 0);
-        // 8 and 9 pair with 7; 9 came later (as the last of an inbox's drain).
-        assert_eq!(w.poll(0), CoopPoll::Answered(7, answer(9)));
+        assert_eq!(w.poll(0, 7), CoopPoll::Answered(7, answer(7)));
         // Used up: the next wait starts afresh.
         w.begin(8, 0);
-        assert_eq!(w.poll(0), CoopPoll::Waiting(8));
+        assert_eq!(w.poll(0, 8), CoopPoll::Waiting(8));
         assert_eq!(w.give_up(), CoopPoll::Answered(8, CoopVelocity::default()));
     }
 
     #[test]
     fn an_outage_is_reported_once() {
-        let mut o = Outage::default();
-        let reports: Vec<bool> = [true, false, false, false, true, false]
+        let mut o = Outage::new(2);
+        let reports: Vec<bool> = [true, false, true, false, false, false, true, false, false]
             .into_iter()
             .map(|valid| o.answer(valid))
             .collect();
-        assert_eq!(reports, [false, true, false, false, false, true]);
+        assert_eq!(
+            reports,
+            [false, false, false, false, true, false, false, false, true],
+            "one missed tick is no outage; two in a row are, once"
+        );
     }
 
     #[test]

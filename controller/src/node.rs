@@ -65,6 +65,8 @@ pub struct ControllerNode {
     phases: PhaseTrack,
     stale: StaleWatch,
     coop: CoopWait,
+    /// When this tick's requests went out (monotonic ns).
+    request_ns: u64,
     outage: Outage,
     done_tick: Option<u64>,
     last_refresh_ns: u64,
@@ -108,7 +110,8 @@ impl ControllerNode {
             phases: PhaseTrack::default(),
             stale: StaleWatch::new(stale.as_nanos() as u64, 0),
             coop: CoopWait::new(realtime, ns(mission.faults.coop_wait_ticks)),
-            outage: Outage::default(),
+            request_ns: 0,
+            outage: Outage::new(mission.faults.coop_wait_ticks),
             done_tick: None,
             last_refresh_ns: 0,
             // Real time: idle for the stale limit, then look whether the plant went silent.
@@ -173,20 +176,27 @@ impl ControllerNode {
             io.send(Msg::Request(r))?;
         }
         let sent_ns = io.now_ns();
+        self.request_ns = sent_ns;
         self.coop.begin(k, sent_ns);
-        self.await_coop(sent_ns, io)
+        self.await_coop(woken, sent_ns, io)
     }
 
     /// Waiting for the coordinator: the answer, giving up (real time), or wait on.
-    fn await_coop(&mut self, now: u64, io: &mut dyn Io) -> Result<Next, ControllerError> {
-        match self.coop.poll(now) {
+    fn await_coop(
+        &mut self,
+        woken: Woken,
+        now: u64,
+        io: &mut dyn Io,
+    ) -> Result<Next, ControllerError> {
+        let state_tick = self.state.map_or(0, |s| s.header.tick);
+        match self.coop.poll(now, state_tick) {
             CoopPoll::Answered(k, answer) => {
                 self.finish(k, Some((answer, true)), io)?;
-                // A state that came meanwhile waits for the next wake-up, and by then may
-                // have a newer one: an arm that fell a tick behind its partner (a late
-                // plant tick) skips one and is level again. Running it now would keep the
-                // arm a tick behind for good (the coordinator answers each tick once,
-                // when the first arm's request is in).
+                // Real time: a state that came meanwhile is the tick the other arms work
+                // on now (the coordinator pairs only one tick's requests): run it at once.
+                if self.realtime && self.fresh {
+                    return self.step(woken, io);
+                }
                 Ok(Next::Wait(self.idle))
             }
             CoopPoll::Waiting(_) => Ok(Next::Wait(COOP_POLL)),
@@ -202,15 +212,15 @@ impl ControllerNode {
         coop: Option<(CoopVelocity, bool)>,
         io: &mut dyn Io,
     ) -> Result<(), ControllerError> {
-        if let Some((answer, report)) = coop {
-            if self.outage.answer(answer.valid != 0) && report {
+        if let Some((answer, report)) = &coop {
+            if self.outage.answer(answer.valid != 0) && *report {
                 let text = format!(
-                    "tick {k}: no coordinator answer in {} ticks: object held still",
+                    "tick {k}: no coordinator answer for {} ticks: arms held",
                     self.mission.faults.coop_wait_ticks
                 );
                 io.send(Msg::Event(&ProcessEvent::fault(&self.name, k, &text)))?;
             }
-            self.controller.second_pass(&answer);
+            self.controller.second_pass(answer);
         }
         // Lockstep: the status first, so that a command the plant may step on implies the
         // status the phase owner needs for the next phase, even if we die in between. Real
@@ -219,7 +229,9 @@ impl ControllerNode {
             io.send(Msg::Status(&self.controller.status()))?;
         }
         self.controller.commands(&mut self.commands);
-        for c in &self.commands {
+        let answer = coop.map(|(a, _)| a);
+        for c in &mut self.commands {
+            stamp_cooperation(c, answer.as_ref(), self.request_ns);
             io.send(Msg::Command(c))?;
         }
         if self.realtime {
@@ -241,6 +253,7 @@ impl ControllerNode {
     fn command_zero(&mut self, io: &mut dyn Io) -> Result<(), ControllerError> {
         for c in &mut self.commands {
             c.qdot = [0.0; 7];
+            c.hold = 1;
             c.vehicle = [0.0; 6];
             io.send(Msg::Command(c))?;
         }
@@ -251,6 +264,20 @@ impl ControllerNode {
         );
         io.send(Msg::Event(&ProcessEvent::fault(&self.name, k, &text)))?;
         Ok(())
+    }
+}
+
+/// Marks command `c` of a cooperative tick: a hold without a valid answer (one arm's hold
+/// holds every arm at that tick), else the stamps of its period's stages.
+fn stamp_cooperation(c: &mut Command, answer: Option<&CoopVelocity>, request_ns: u64) {
+    match answer {
+        None => {}
+        Some(a) if a.valid == 0 => c.hold = 1,
+        Some(a) => {
+            c.request_ns = request_ns;
+            c.paired_ns = a.paired_ns;
+            c.answer_ns = a.header.stamp_ns;
+        }
     }
 }
 
@@ -314,7 +341,7 @@ impl Process for ControllerNode {
             // While waiting: a restarted coordinator gets our requests.
             io.refresh(TopicId::Request)?;
         }
-        self.await_coop(woken.at_ns, io)
+        self.await_coop(woken, woken.at_ns, io)
     }
 
     fn stop(&mut self, io: &mut dyn Io) -> Result<(), ControllerError> {
@@ -513,7 +540,7 @@ mod tests {
     }
 
     #[test]
-    fn a_state_that_came_during_the_wait_runs_on_the_next_wake_up_the_newest_then() {
+    fn a_state_that_came_during_the_wait_ends_it_with_a_hold_and_runs_at_once() {
         let m = mission("cooperative");
         let mut io = MemoryIo::at(0);
         let mut node = started(&m, "left", Mode::Realtime, &mut io);
@@ -523,29 +550,39 @@ mod tests {
             .unwrap();
         node.wake(woken(MS), &mut io).unwrap();
         assert_eq!(kinds(&io.take()), "R");
-        // The plant was late: 21 comes before the answer (of 21, which pairs with 20).
+        // The coordinator is late: 21 comes before 20's answer. The other arm runs 21 now
+        // and the coordinator will answer 21, not 20: hold 20, request 21.
+        node.input(Msg::State(&state(&m, 21, 1, &p)), &mut io)
+            .unwrap();
+        io.now_ns = MS + 110_000;
+        let next = node.wake(woken(MS + 100_000), &mut io).unwrap();
+        assert_eq!(next, Next::Wait(COOP_POLL));
+        let sent = io.take();
+        assert_eq!(kinds(&sent), "CSR", "one late tick is no outage");
+        for m in &sent {
+            match m {
+                Owned::Command(c) => assert_eq!((c.header.tick, c.hold), (20, 1)),
+                Owned::Request(r) => assert_eq!(r.header.tick, 21),
+                _ => {}
+            }
+        }
+        // 21's answer: the command of 21 carries the stamps of its period's stages.
         let mut answer = CoopVelocity {
             valid: 1,
+            paired_ns: MS + 150_000,
             ..CoopVelocity::default()
         };
         answer.header.tick = 21;
-        node.input(Msg::State(&state(&m, 21, 1, &p)), &mut io)
-            .unwrap();
+        answer.header.stamp_ns = MS + 160_000;
         node.input(Msg::Velocity(&answer), &mut io).unwrap();
-        let next = node.wake(woken(MS + 100_000), &mut io).unwrap();
-        assert_eq!(
-            next,
-            Next::Wait(Duration::from_millis(m.faults.stale_ticks))
-        );
-        assert_eq!(kinds(&io.take()), "CS", "tick 20 only");
-        node.input(Msg::State(&state(&m, 22, 1, &p)), &mut io)
-            .unwrap();
-        node.wake(woken(2 * MS), &mut io).unwrap();
+        node.wake(woken(MS + 200_000), &mut io).unwrap();
         let sent = io.take();
-        let [Owned::Request(r)] = sent[..] else {
+        let Some(Owned::Command(c)) = sent.first() else {
             panic!("{sent:?}")
         };
-        assert_eq!(r.header.tick, 22, "21 skipped");
+        assert_eq!((c.header.tick, c.hold), (21, 0));
+        assert_eq!((c.paired_ns, c.answer_ns), (MS + 150_000, MS + 160_000));
+        assert_eq!(c.request_ns, MS + 110_000);
     }
 
     #[test]
@@ -556,52 +593,52 @@ mod tests {
         let mut node = started(&m, "left", Mode::Realtime, &mut io);
         let p = phase(&m, cooperative_action(&m), 100);
         node.input(Msg::Phase(&p), &mut io).unwrap();
-        let mut faults = 0;
-        for k in 100..103 {
+        // Each tick times out: held; the outage is reported once it lasts the limit.
+        let time_out = |k: u64, node: &mut ControllerNode, io: &mut MemoryIo| {
             let t0 = (k - 99) * 10 * MS;
             io.now_ns = t0;
-            node.input(Msg::State(&state(&m, k, 1, &p)), &mut io)
-                .unwrap();
-            node.wake(woken(t0), &mut io).unwrap();
+            node.input(Msg::State(&state(&m, k, 1, &p)), io).unwrap();
+            node.wake(woken(t0), io).unwrap();
             assert_eq!(kinds(&io.take()), "R");
-            node.wake(woken(t0 + limit), &mut io).unwrap();
+            node.wake(woken(t0 + limit), io).unwrap();
             assert_eq!(kinds(&io.take()), "", "not given up at the limit");
-            node.wake(woken(t0 + limit + 1), &mut io).unwrap();
+            node.wake(woken(t0 + limit + 1), io).unwrap();
             let sent = io.take();
-            // Real time: the command first.
-            let want = if k == 100 { "FCS" } else { "CS" };
-            assert_eq!(kinds(&sent), want, "tick {k}");
             for m in &sent {
                 match m {
                     Owned::Command(c) => {
-                        assert_eq!(c.header.tick, k);
+                        assert_eq!((c.header.tick, c.hold), (k, 1));
                         assert!(c.qdot.iter().all(|&v| v == 0.0), "{:?}", c.qdot);
                     }
-                    Owned::Event(e) => {
-                        assert_eq!(e.header.tick, k);
-                        faults += 1;
-                    }
+                    Owned::Event(e) => assert_eq!(e.header.tick, k),
                     _ => {}
                 }
             }
+            kinds(&sent)
+        };
+        let first = 100 + m.faults.coop_wait_ticks - 1;
+        for k in 100..first + 2 {
+            // Real time: the command first.
+            let want = if k == first { "FCS" } else { "CS" };
+            assert_eq!(time_out(k, &mut node, &mut io), want, "tick {k}");
         }
-        assert_eq!(faults, 1, "one fault event per outage");
         // An answer ends the outage; the next one is reported again.
         let mut answer = CoopVelocity {
             valid: 1,
             ..CoopVelocity::default()
         };
-        answer.header.tick = 104;
-        node.input(Msg::State(&state(&m, 103, 1, &p)), &mut io)
+        let k = first + 2;
+        answer.header.tick = k;
+        io.now_ns = 100 * MS;
+        node.input(Msg::State(&state(&m, k, 1, &p)), &mut io)
             .unwrap();
         node.input(Msg::Velocity(&answer), &mut io).unwrap();
         node.wake(woken(100 * MS), &mut io).unwrap();
-        assert_eq!(kinds(&io.take()), "RCS", "104 pairs with 103 in real time");
-        node.input(Msg::State(&state(&m, 104, 1, &p)), &mut io)
-            .unwrap();
-        node.wake(woken(101 * MS), &mut io).unwrap();
-        node.wake(woken(101 * MS + limit + 1), &mut io).unwrap();
-        assert_eq!(kinds(&io.take()), "RFCS");
+        assert_eq!(kinds(&io.take()), "RCS", "its own answer");
+        let again: Vec<String> = (k + 1..k + 1 + m.faults.coop_wait_ticks)
+            .map(|k| time_out(k, &mut node, &mut io))
+            .collect();
+        assert_eq!(again.last().unwrap(), "FCS");
     }
 
     #[test]

@@ -3,7 +3,7 @@
 //!
 //! Messages are kept by tick in small rings: no allocation per tick.
 
-use tandem_messages::protocol::{PairingWindow, REQUEST_WINDOW};
+use tandem_messages::protocol::newest_common_tick;
 use tandem_messages::{ControllerStatus, CoopRequest, MissionPhase, PlantState, MAX_ROBOTS};
 use tandem_missions::phase::{phase_of_state, Sequencer};
 use tandem_missions::{Mission, Outcome};
@@ -73,16 +73,15 @@ fn oldest_complete<T: Copy + Default>(
 
 /// The arms' cooperation requests, paired into the ticks the coordinator answers.
 ///
-/// Lockstep: a tick with every arm's request of that tick. Real time: the arms' newest
-/// requests if they pair within [`REQUEST_WINDOW`], answered as the newest of their ticks,
-/// once per newer tick. Never twice for one tick, never an older tick after a newer one.
+/// Only requests of one tick pair. Lockstep: every complete tick, oldest first. Real time:
+/// the newest complete tick newer than the last answered (an older one is past use).
+/// Never twice for one tick, never an older tick after a newer one.
 #[derive(Clone, Debug)]
 pub struct RequestPairing {
     arms: usize,
     ring: [Slot<CoopRequest>; RING],
-    newest: [Option<CoopRequest>; MAX_ROBOTS],
+    newest: Option<u64>,
     answered: Option<u64>,
-    window: PairingWindow,
 }
 
 impl RequestPairing {
@@ -91,9 +90,8 @@ impl RequestPairing {
         Self {
             arms: arms.min(MAX_ROBOTS),
             ring: [Slot::default(); RING],
-            newest: [None; MAX_ROBOTS],
+            newest: None,
             answered: None,
-            window: REQUEST_WINDOW,
         }
     }
 
@@ -103,10 +101,14 @@ impl RequestPairing {
         if robot >= self.arms {
             return;
         }
-        if self.newest[robot].is_none_or(|o| r.header.tick >= o.header.tick) {
-            self.newest[robot] = Some(*r);
+        let k = r.header.tick;
+        let slot = &mut self.ring[(k % RING as u64) as usize];
+        // A request older than the ring holds would evict a newer tick.
+        if slot.tick != u64::MAX && slot.tick > k {
+            return;
         }
-        self.ring[(r.header.tick % RING as u64) as usize].put(r.header.tick, robot, *r);
+        slot.put(k, robot, *r);
+        self.newest = Some(self.newest.map_or(k, |n| n.max(k)));
     }
 
     /// The last tick answered.
@@ -124,25 +126,22 @@ impl RequestPairing {
         Some((k, &slot.items[..self.arms]))
     }
 
-    /// Real time: the tick to answer and the requests to answer it with, if every arm's
-    /// newest request is in, they pair, and their newest tick is newer than the last
-    /// answered. Every request is stamped with that tick.
-    pub fn realtime(&mut self) -> Option<(u64, [CoopRequest; MAX_ROBOTS])> {
-        let newest = &self.newest[..self.arms];
-        if !newest.iter().all(Option::is_some) {
-            return None;
-        }
-        let (lo, hi) = PairingWindow::span(newest.iter().flatten().map(|r| r.header.tick))?;
-        if !self.window.pairs(lo, hi) || self.answered.is_some_and(|a| hi <= a) {
-            return None;
-        }
-        let mut reqs = [CoopRequest::default(); MAX_ROBOTS];
-        for (slot, r) in reqs.iter_mut().zip(newest.iter().flatten()) {
-            *slot = *r;
-            slot.header.tick = hi;
-        }
-        self.answered = Some(hi);
-        Some((hi, reqs))
+    /// Real time: the newest tick newer than the last answered with every arm's request of
+    /// it (then counted as answered), and those requests.
+    pub fn realtime(&mut self) -> Option<(u64, &[CoopRequest])> {
+        let newest = self.newest?;
+        let oldest = self
+            .answered
+            .map_or(0, |a| a + 1)
+            .max((newest + 1).saturating_sub(RING as u64));
+        let (ring, arms) = (&self.ring, self.arms);
+        let complete = |t: u64| {
+            let s = &ring[(t % RING as u64) as usize];
+            s.tick == t && s.count == arms
+        };
+        let k = newest_common_tick(oldest, newest, complete)?;
+        self.answered = Some(k);
+        Some((k, &self.ring[(k % RING as u64) as usize].items[..self.arms]))
     }
 }
 
@@ -272,30 +271,39 @@ mod tests {
     }
 
     #[test]
-    fn real_time_pairs_the_newest_requests_within_the_window_once_per_newer_tick() {
+    fn real_time_answers_only_requests_of_one_tick_the_newest_first() {
         let mut p = RequestPairing::new(2);
+        let answer = |p: &mut RequestPairing| p.realtime().map(|(k, r)| (k, r[0].robot, r[1].robot));
         p.put(&request(0, 10));
         assert!(p.realtime().is_none(), "one arm only");
-        p.put(&request(1, 10 + REQUEST_WINDOW.ticks + 1));
-        assert!(p.realtime().is_none(), "too far apart");
-        p.put(&request(0, 12));
-        let (k, reqs) = p.realtime().unwrap();
-        assert_eq!(k, 13);
-        assert!(
-            reqs[..2].iter().all(|r| r.header.tick == 13),
-            "stamped with 13"
-        );
-        assert_eq!((reqs[0].robot, reqs[1].robot), (0, 1));
-        assert!(p.realtime().is_none(), "13 answered");
-        // The left arm's next request does not make a newer tick: still 13.
-        p.put(&request(0, 13));
-        assert!(p.realtime().is_none());
-        p.put(&request(1, 14));
-        assert_eq!(p.realtime().map(|(k, _)| k), Some(14));
-        // An old request does not replace a newer one.
         p.put(&request(1, 11));
-        p.put(&request(0, 15));
-        assert_eq!(p.realtime().map(|(k, _)| k), Some(15));
+        assert!(p.realtime().is_none(), "a tick apart: never paired");
+        p.put(&request(0, 11));
+        assert_eq!(answer(&mut p), Some((11, 0, 1)));
+        assert!(p.realtime().is_none(), "11 answered");
+        // The left arm's late request of 10 completes an older tick: past use.
+        p.put(&request(1, 10));
+        assert!(p.realtime().is_none());
+        // Two complete ticks at once: the newest; the older one is never answered after.
+        for k in [12, 13] {
+            p.put(&request(0, k));
+            p.put(&request(1, k));
+        }
+        assert_eq!(answer(&mut p), Some((13, 0, 1)));
+        assert!(p.realtime().is_none());
+    }
+
+    #[test]
+    fn real_time_a_missing_arm_is_never_answered_and_a_late_request_evicts_nothing() {
+        let mut p = RequestPairing::new(2);
+        for k in 20..30 {
+            p.put(&request(0, k));
+        }
+        assert!(p.realtime().is_none(), "the right arm is missing");
+        p.put(&request(1, 20)); // older than the ring holds: dropped
+        assert!(p.realtime().is_none());
+        p.put(&request(1, 29));
+        assert_eq!(p.realtime().map(|(k, _)| k), Some(29));
     }
 
     fn mission() -> Mission {

@@ -29,7 +29,6 @@ pub struct CoordinatorNode {
     mission: Mission,
     coordinator: Coordinator,
     realtime: bool,
-    arms: usize,
     pairing: RequestPairing,
     /// From the start of the mission; a restart resumes the plant's phase.
     keeper: PhaseKeeper,
@@ -45,7 +44,6 @@ impl CoordinatorNode {
         Self {
             coordinator: Coordinator::for_mission(mission),
             realtime: mode == Mode::Realtime,
-            arms,
             pairing: RequestPairing::new(arms),
             keeper: PhaseKeeper::new(mission, controllers, None),
             controllers,
@@ -59,12 +57,14 @@ impl CoordinatorNode {
         &self.keeper
     }
 
-    /// The answers due: a tick every arm's request is in for (lockstep), or the arms'
-    /// newest requests when they pair (real time).
+    /// The answers due: every tick every arm's request is in for (lockstep), or the newest
+    /// such tick (real time).
     fn answer(&mut self, io: &mut dyn Io) -> Result<(), CoordinatorError> {
         if self.realtime {
+            let paired_ns = io.now_ns();
             if let Some((k, reqs)) = self.pairing.realtime() {
-                let answer = self.coordinator.step(k, &reqs[..self.arms]);
+                let mut answer = self.coordinator.step(k, reqs);
+                answer.paired_ns = paired_ns;
                 io.send(Msg::Velocity(&answer))?;
             }
         } else {
@@ -220,22 +220,29 @@ mod tests {
     }
 
     #[test]
-    fn real_time_answers_the_newest_requests_that_pair_once_per_newer_tick() {
+    fn real_time_answers_the_newest_tick_with_both_requests_stamped_when_paired() {
         let mut io = MemoryIo::at(0);
         let mut node = started(Mode::Realtime, &mut io);
         node.input(Msg::Request(&request(0, 10)), &mut io).unwrap();
-        node.input(Msg::Request(&request(1, 12)), &mut io).unwrap();
+        node.input(Msg::Request(&request(1, 11)), &mut io).unwrap();
         node.wake(woken(1), &mut io).unwrap();
-        assert_eq!(answers(&mut io), (vec![12], vec![]));
+        assert_eq!(answers(&mut io), (vec![], vec![]), "10 and 11 never pair");
         node.input(Msg::Request(&request(0, 11)), &mut io).unwrap();
+        io.now_ns = 7_000;
         node.wake(woken(2), &mut io).unwrap();
-        assert_eq!(answers(&mut io), (vec![], vec![]), "12 answered");
-        node.input(Msg::Request(&request(0, 16)), &mut io).unwrap();
+        let paired: Vec<u64> = io
+            .sent
+            .iter()
+            .filter_map(|m| match m {
+                Owned::Velocity(v) => Some(v.paired_ns),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(paired, [7_000]);
+        assert_eq!(answers(&mut io), (vec![11], vec![]));
+        node.input(Msg::Request(&request(1, 10)), &mut io).unwrap();
         node.wake(woken(3), &mut io).unwrap();
-        assert_eq!(answers(&mut io), (vec![], vec![]), "16 and 12 do not pair");
-        node.input(Msg::Request(&request(1, 15)), &mut io).unwrap();
-        node.wake(woken(4), &mut io).unwrap();
-        assert_eq!(answers(&mut io), (vec![16], vec![]));
+        assert_eq!(answers(&mut io), (vec![], vec![]), "10 is past use");
     }
 
     #[test]

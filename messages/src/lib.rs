@@ -107,7 +107,7 @@ pub struct ObjectState {
 #[derive(
     Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, JsonSchema,
 )]
-#[type_name("tandem.PlantState.v2")]
+#[type_name("tandem.PlantState.v3")]
 #[serde(default)]
 pub struct PlantState {
     /// Tick, sender sequence and epoch, send time (see [`Header`]).
@@ -138,27 +138,45 @@ pub struct PlantState {
     /// (us): from the plant's publish of the command's state to the controller's send; 0
     /// when the robot was held or in lockstep.
     pub command_latency_us: [f64; MAX_ROBOTS],
+    /// The tick of the command each robot moved on in that step ([`NO_COMMAND`]: held
+    /// without one). While the object is held the arms' ticks are equal on every tick.
+    pub command_tick: [u64; MAX_ROBOTS],
+    /// Real time: the stages of that command's period (us, [`protocol::Stage`] order),
+    /// from the deadline of its state to the step that applied it; 0 when held or in
+    /// lockstep.
+    pub stage_us: [[f64; protocol::STAGES]; MAX_ROBOTS],
 }
+
+/// [`PlantState::command_tick`] of a robot held without a command.
+pub const NO_COMMAND: u64 = u64::MAX;
 
 /// Velocity command for one robot, valid for one tick.
 #[repr(C)]
 #[derive(
     Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, JsonSchema,
 )]
-#[type_name("tandem.Command.v1")]
+#[type_name("tandem.Command.v2")]
 #[serde(default)]
 pub struct Command {
-    /// Tick, sender sequence and epoch, send time (see [`Header`]).
+    /// Tick, sender sequence and epoch, send time (see [`Header`]); the tick is the one of
+    /// the state the command was computed from.
     pub header: Header,
     /// Index of the robot in the mission.
     pub robot: u32,
-    /// Padding (zero).
-    #[serde(skip)]
-    pub _pad: u32,
+    /// 1: a hold (zero velocity, sent when the tick's cooperation failed); while the
+    /// object is held one arm's hold holds every arm at that tick.
+    pub hold: u32,
     /// Joint velocities (rad/s).
     pub qdot: [f64; ARM_JOINTS],
     /// Vehicle velocity `[v; w]` in the vehicle frame (UVMS only).
     pub vehicle: [f64; 6],
+    /// Real time, a cooperative tick: when the controller sent its request (monotonic ns;
+    /// 0 otherwise).
+    pub request_ns: u64,
+    /// The answer's [`CoopVelocity::paired_ns`] (0 without an answer).
+    pub paired_ns: u64,
+    /// The answer's send stamp (0 without an answer).
+    pub answer_ns: u64,
 }
 
 /// An arm's wish in a cooperative phase, after its first task-priority pass.
@@ -193,7 +211,7 @@ pub struct CoopRequest {
 #[derive(
     Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, JsonSchema,
 )]
-#[type_name("tandem.CoopVelocity.v1")]
+#[type_name("tandem.CoopVelocity.v2")]
 #[serde(default)]
 pub struct CoopVelocity {
     /// Tick, sender sequence and epoch, send time (see [`Header`]).
@@ -209,6 +227,9 @@ pub struct CoopVelocity {
     /// Padding (zero).
     #[serde(skip)]
     pub _pad: [u8; 7],
+    /// When the coordinator had every arm's request of the tick (monotonic ns; 0 in the
+    /// in-process simulation).
+    pub paired_ns: u64,
 }
 
 /// The mission phase: which action runs, which ran before, and since when.
@@ -459,7 +480,7 @@ fn as_text<S: serde::Serializer, const N: usize>(bytes: &[u8; N], s: S) -> Resul
 #[derive(
     Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, JsonSchema,
 )]
-#[type_name("tandem.PlantTiming.v1")]
+#[type_name("tandem.PlantTiming.v2")]
 #[serde(default)]
 pub struct PlantTiming {
     /// Tick, sender sequence and epoch, send time (see [`Header`]).
@@ -476,6 +497,12 @@ pub struct PlantTiming {
     pub latency_us: [[f64; 3]; MAX_ROBOTS],
     /// Per robot: commands that arrived after the plant had stepped on (stale).
     pub late_commands: [u64; MAX_ROBOTS],
+    /// Per robot, per stage of the period ([`protocol::Stage`] order): p50, p99, max (us)
+    /// over the commands applied.
+    pub stages_us: [[[f64; 3]; protocol::STAGES]; MAX_ROBOTS],
+    /// Per robot: steps in which it was held while the object was held (no complete
+    /// tick of every arm's commands, or a hold among them).
+    pub held_ticks: [u64; MAX_ROBOTS],
 }
 
 /// How far the logger has recorded: `header.tick` is the last plant state it wrote. The

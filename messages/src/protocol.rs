@@ -1,34 +1,70 @@
-//! Protocol constants: the one definition of each, for every process and tool.
+//! The tick protocol: the one definition of each of its constants and rules, for every
+//! process and tool.
+//!
+//! Real time, one period of a cooperative tick `k` (docs/ARCHITECTURE.md, "One period"):
+//! the plant publishes state `k` at its deadline; each arm's controller answers it with
+//! its request of tick `k`; the coordinator answers only the pair of requests of one tick
+//! (never two ticks' requests together); each controller takes only the answer of its own
+//! tick and sends its command of tick `k`; at the next deadline the plant applies the
+//! newest tick for which every arm's command is in ([`newest_common_tick`]), and holds
+//! every arm if there is none or one of them is a hold. So the arms never move on
+//! commands computed from different states.
 
 use std::time::Duration;
 
-/// How many ticks apart two messages of a tick may be and still count as one pair.
-///
-/// "Ticks apart" is `hi - lo` of the messages' ticks: 0 is the very same tick.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct PairingWindow {
-    /// The largest `hi - lo` that still pairs.
-    pub ticks: u64,
+use serde::{Deserialize, Serialize};
+
+/// The stages of one real-time period, in order: each ends where the next begins.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum Stage {
+    /// The plant's deadline to its publish of the state (lateness and the step).
+    Publish,
+    /// The state's publish to the controller's request (its wake-up and first pass); for a
+    /// tick without cooperation, to its command (the whole pass).
+    FirstPass,
+    /// The request's send to the coordinator having every arm's request of the tick.
+    Request,
+    /// The pair to the coordinator's answer.
+    Coordinator,
+    /// The answer to the controller's command (its wake-up and second pass).
+    SecondPass,
+    /// The command's send to the plant's step that applies it (the slack of the period).
+    Command,
 }
 
-impl PairingWindow {
-    /// Whether ticks `lo <= hi` pair.
-    pub const fn pairs(self, lo: u64, hi: u64) -> bool {
-        hi >= lo && hi - lo <= self.ticks
-    }
+/// The number of [`Stage`]s.
+pub const STAGES: usize = 6;
 
-    /// The lowest and highest of `ticks`, or `None` if there are none.
-    pub fn span(ticks: impl IntoIterator<Item = u64>) -> Option<(u64, u64)> {
-        ticks.into_iter().fold(None, |acc, t| match acc {
-            None => Some((t, t)),
-            Some((lo, hi)) => Some((lo.min(t), hi.max(t))),
-        })
-    }
+impl Stage {
+    /// Every stage, in order.
+    pub const ALL: [Stage; STAGES] = [
+        Stage::Publish,
+        Stage::FirstPass,
+        Stage::Request,
+        Stage::Coordinator,
+        Stage::SecondPass,
+        Stage::Command,
+    ];
 
-    /// Whether all of `ticks` pair (false when there are none).
-    pub fn all_pair(self, ticks: impl IntoIterator<Item = u64>) -> bool {
-        Self::span(ticks).is_some_and(|(lo, hi)| self.pairs(lo, hi))
+    /// The stage's name (as in summaries and figures).
+    pub const fn name(self) -> &'static str {
+        match self {
+            Stage::Publish => "publish",
+            Stage::FirstPass => "first_pass",
+            Stage::Request => "request",
+            Stage::Coordinator => "coordinator",
+            Stage::SecondPass => "second_pass",
+            Stage::Command => "command",
+        }
     }
+}
+
+/// The newest tick from `oldest` to `newest` (counting down) for which `has(tick)` holds:
+/// the rule by which the plant (every arm's command of a tick) and the coordinator (every
+/// arm's request of a tick) find the tick to act on. Ticks pair only when equal.
+pub fn newest_common_tick(oldest: u64, newest: u64, has: impl Fn(u64) -> bool) -> Option<u64> {
+    (oldest..=newest).rev().find(|&t| has(t))
 }
 
 /// A sender's newest epoch: a message from an earlier epoch (a process restarted since,
@@ -49,14 +85,6 @@ impl NewestEpoch {
     }
 }
 
-/// Real time: the coordinator pairs the arms' requests at most this far apart, and a
-/// controller takes an answer computed from its own request's tick up to this many later.
-pub const REQUEST_WINDOW: PairingWindow = PairingWindow { ticks: 2 };
-
-/// Real time, while the object is held: the plant applies the arms' commands together only
-/// this close (else it holds every arm: one moving alone pulls the object apart).
-pub const COMMAND_WINDOW: PairingWindow = PairingWindow { ticks: 1 };
-
 /// Lockstep with a recording: the plant stays at most this many ticks ahead of the logger,
 /// well inside the subscriber buffers (a tick puts at most two samples on a topic).
 pub const LOGGER_WINDOW: u64 = 32;
@@ -72,14 +100,23 @@ mod tests {
     use super::*;
 
     #[test]
-    fn a_window_pairs_ticks_at_most_its_width_apart() {
-        let w = PairingWindow { ticks: 1 };
-        assert!(w.pairs(5, 5) && w.pairs(5, 6));
-        assert!(!w.pairs(5, 7) && !w.pairs(6, 5));
-        assert!(w.all_pair([7, 6, 7]));
-        assert!(!w.all_pair([7, 5]));
-        assert!(!w.all_pair([]));
-        assert_eq!(PairingWindow::span([4, 9, 6]), Some((4, 9)));
+    fn the_newest_common_tick_counts_down_and_pairs_only_equal_ticks() {
+        let have = [7u64, 9];
+        assert_eq!(newest_common_tick(5, 10, |t| have.contains(&t)), Some(9));
+        assert_eq!(newest_common_tick(5, 8, |t| have.contains(&t)), Some(7));
+        assert_eq!(newest_common_tick(8, 8, |t| have.contains(&t)), None);
+        assert_eq!(newest_common_tick(10, 5, |_| true), None, "an empty range");
+    }
+
+    #[test]
+    fn stages_are_in_order_and_named_once() {
+        let names: Vec<_> = Stage::ALL.iter().map(|s| s.name()).collect();
+        assert_eq!(names.len(), STAGES);
+        assert_eq!(names[0], "publish");
+        assert_eq!(names[STAGES - 1], "command");
+        let mut unique = names.clone();
+        unique.dedup();
+        assert_eq!(unique, names);
     }
 
     #[test]

@@ -20,7 +20,8 @@ pub use node::{PlantError, PlantNode, PlantOptions};
 static ALLOC: tandem_testkit::CountingAlloc = tandem_testkit::CountingAlloc;
 
 use nalgebra::{Isometry3, SVector, Vector3};
-use tandem_messages::{Command, MissionPhase, PlantState, RobotState, MAX_ROBOTS};
+use tandem_messages::protocol::STAGES;
+use tandem_messages::{Command, MissionPhase, PlantState, RobotState, MAX_ROBOTS, NO_COMMAND};
 use tandem_missions::view::{grasp_of, robot_kinematics, set_grasp, set_object_pose};
 use tandem_missions::{Mission, RobotModel};
 use tandem_robots::uvms::integrate_vehicle;
@@ -166,6 +167,11 @@ impl Plant {
                     (SVector::zeros(), SVector::zeros())
                 }
             };
+            self.state.command_tick[i] = commands
+                .get(i)
+                .copied()
+                .flatten()
+                .map_or(NO_COMMAND, |c| c.header.tick);
             let s = &mut self.state.robots[i];
             s.held = 0;
             if qdot.iter().chain(vehicle.iter()).any(|v| !v.is_finite()) {
@@ -197,8 +203,9 @@ impl Plant {
                     });
                 }
             }
-            if commands.get(i).copied().flatten().is_none() {
-                s.held = 1;
+            match commands.get(i).copied().flatten() {
+                Some(c) => s.held |= u8::from(c.hold != 0),
+                None => s.held = 1,
             }
             let q = SVector::<f64, 7>::from(s.q) + qdot * self.dt;
             s.q = q.into();
@@ -250,9 +257,15 @@ impl Plant {
     }
 
     /// Real time: writes the timing of the last step into the state (see [`PlantState`]).
-    pub fn stamp_timing(&mut self, lateness_us: f64, command_latency_us: [f64; MAX_ROBOTS]) {
+    pub fn stamp_timing(
+        &mut self,
+        lateness_us: f64,
+        command_latency_us: [f64; MAX_ROBOTS],
+        stage_us: [[f64; STAGES]; MAX_ROBOTS],
+    ) {
         self.state.lateness_us = lateness_us;
         self.state.command_latency_us = command_latency_us;
+        self.state.stage_us = stage_us;
     }
 
     /// Robot `i`'s state.

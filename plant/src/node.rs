@@ -3,21 +3,21 @@
 //! Lockstep: state(k) out; step once every robot's command of tick k and the phase of tick
 //! k are in (or the lockstep watchdog passes: robots without a command are held); paced by
 //! the logger, wait until it is close enough; then state(k+1) out. Real time: step on
-//! absolute deadlines and apply the newest fresh command of each robot (while the object
-//! is held, only the arms' commands together). Either way the run ends with the timing and
+//! absolute deadlines and apply the newest fresh command of each robot; while the object
+//! is held, every arm's command of the newest tick they all have, or hold every arm. Either way the run ends with the timing and
 //! a `Shutdown` event from the plant carrying the last tick.
 
 use std::time::Duration;
 
 use tandem_bus::TopicId;
-use tandem_messages::protocol::LOGGER_WINDOW;
+use tandem_messages::protocol::{LOGGER_WINDOW, STAGES};
 use tandem_messages::{
     Command, EventKind, MissionPhase, PlantTiming, ProcessEvent, Role, MAX_ROBOTS,
 };
 use tandem_missions::Mission;
 use tandem_runtime::{Io, IoError, Mode, Msg, Next, Process, Spec, Woken};
 
-use crate::choice::RecentCommands;
+use crate::choice::{RecentCommands, Together};
 use crate::epoch::EpochGate;
 use crate::report::fault_event;
 use crate::timing::{Deadlines, PublishRing, TimingStats};
@@ -84,6 +84,8 @@ struct Realtime {
     published: PublishRing,
     deadlines: Deadlines,
     stats: TimingStats,
+    /// Each robot's newest command tick applied so far.
+    applied: [Option<u64>; MAX_ROBOTS],
 }
 
 /// The plant process: a [`Plant`] stepped on the run's commands.
@@ -134,6 +136,7 @@ impl PlantNode {
                 published: PublishRing::default(),
                 deadlines: Deadlines::start(0, period_ns),
                 stats: TimingStats::new(period_ns, robots, room),
+                applied: [None; MAX_ROBOTS],
             },
             mission,
             options,
@@ -264,35 +267,58 @@ impl PlantNode {
         if self.rt.phase.is_some_and(|ph| ph.completed != 0) {
             return Ok(Next::Finish);
         }
-        let k = self.tick();
-        let n = self.robots;
         let late = self.rt.deadlines.lateness(woken.at_ns);
         self.rt.stats.tick(late);
-        let together = self.plant.state().object.attached != 0;
-        self.rt
-            .recent
-            .choose(k, self.rt.stale_ticks, together, &mut self.commands[..n]);
+        self.choose_realtime();
         if let Some(ph) = &self.rt.phase {
             self.plant.follow(ph);
         }
+        let n = self.robots;
         self.plant.step(&self.commands[..n]);
-        // Per tick, into the state (the recording's histograms).
-        let mut applied = [0.0; MAX_ROBOTS];
-        for (slot, c) in applied.iter_mut().zip(&self.commands[..n]) {
-            if let Some(c) = c {
-                *slot = self.rt.published.since(c.header.tick, c.header.stamp_ns) as f64 / 1e3;
-            }
-        }
-        self.plant.stamp_timing(late as f64 / 1e3, applied);
+        self.stamp_stages(late, woken.at_ns);
         self.report_faults(io)?;
         let next = self.tick();
         if next >= self.max_ticks {
             return Ok(Next::Finish);
         }
-        self.rt.published.record(next, io.now_ns());
+        let due = self.rt.deadlines.next();
+        self.rt.published.record(next, due, io.now_ns());
         self.publish(io)?;
         // The next deadline stays on the absolute schedule.
         Ok(Next::Until(self.rt.deadlines.advance(io.now_ns())))
+    }
+
+    /// Real time: the commands of this step. While the object is held, every arm's of one
+    /// tick or none (protocol::newest_common_tick); else each robot's newest.
+    fn choose_realtime(&mut self) {
+        let (k, n, stale) = (self.tick(), self.robots, self.rt.stale_ticks);
+        let out = &mut self.commands[..n];
+        if self.plant.state().object.attached == 0 {
+            self.rt.recent.choose(k, stale, out);
+        } else if self.rt.recent.choose_together(k, stale, out) == Together::Hold {
+            (0..n).for_each(|r| self.rt.stats.held(r));
+        }
+    }
+
+    /// Real time: the latency and stages of the commands just applied at `applied_ns`,
+    /// into the state (the recording's figures) and, the first time a command is applied,
+    /// into the run's statistics.
+    fn stamp_stages(&mut self, late_ns: u64, applied_ns: u64) {
+        let rt = &mut self.rt;
+        let mut latency = [0.0; MAX_ROBOTS];
+        let mut stages = [[0.0; STAGES]; MAX_ROBOTS];
+        for (r, c) in self.commands[..self.robots].iter().enumerate() {
+            let Some(c) = c.filter(|c| c.hold == 0) else {
+                continue;
+            };
+            latency[r] = rt.published.since(c.header.tick, c.header.stamp_ns) as f64 / 1e3;
+            stages[r] = rt.published.stages_us(&c, applied_ns);
+            if rt.applied[r].is_none_or(|t| c.header.tick > t) {
+                rt.applied[r] = Some(c.header.tick);
+                rt.stats.stages(r, &stages[r]);
+            }
+        }
+        self.plant.stamp_timing(late_ns as f64 / 1e3, latency, stages);
     }
 }
 
@@ -337,7 +363,8 @@ impl Process for PlantNode {
                 Ok(Next::Wait(GATHER_WAIT))
             }
             Mode::Realtime => {
-                self.rt.published.record(self.tick(), io.now_ns());
+                let now = io.now_ns();
+                self.rt.published.record(self.tick(), now, now);
                 self.publish(io)?;
                 self.rt.deadlines = Deadlines::start(io.now_ns(), self.rt.period_ns);
                 Ok(Next::Until(self.rt.deadlines.next()))
@@ -389,7 +416,8 @@ impl Process for PlantNode {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use tandem_messages::{LoggerProgress, PlantState};
+    use tandem_messages::protocol::Stage;
+    use tandem_messages::{LoggerProgress, PlantState, NO_COMMAND};
     use tandem_runtime::{MemoryIo, Owned};
 
     const MS: u64 = 1_000_000;
@@ -610,17 +638,15 @@ mod tests {
         on_time(&mut p, &mut io);
         assert_eq!(held(&p), [1, 1]);
         assert_eq!(p.plant().state().robots.map(|r| r.q), q);
-        // Both fresh, but two ticks apart: every arm held.
-        feed(
-            &mut p,
-            &mut io,
-            &[command(0, 2, 0.1), command(1, 0, 0.1)],
-            &[],
-        );
+        assert_eq!(p.plant().state().command_tick[..2], [NO_COMMAND; 2]);
+        // Robot 1's command of tick 0 only: both move on tick 0, the newest they share.
+        feed(&mut p, &mut io, &[command(1, 0, 0.1)], &[]);
         on_time(&mut p, &mut io);
-        assert_eq!(held(&p), [1, 1]);
-        assert_eq!(p.plant().state().robots.map(|r| r.q), q);
-        // One tick apart: they move together.
+        assert_eq!(held(&p), [0, 0]);
+        assert_eq!(p.plant().state().command_tick[..2], [0, 0]);
+        // A tick apart, with only these two fresh: never paired, every arm held.
+        p.rt.stale_ticks = 1;
+        let q = p.plant().state().robots.map(|r| r.q);
         feed(
             &mut p,
             &mut io,
@@ -628,10 +654,27 @@ mod tests {
             &[],
         );
         on_time(&mut p, &mut io);
+        assert_eq!(held(&p), [1, 1]);
+        assert_eq!(p.plant().state().robots.map(|r| r.q), q);
+        // The same tick: they move together, and the state says which tick they moved on.
+        feed(&mut p, &mut io, &[command(1, 3, 0.1)], &[]);
+        on_time(&mut p, &mut io);
         let s = p.plant().state();
         assert_eq!(held(&p), [0, 0]);
+        assert_eq!(s.command_tick[..2], [3, 3]);
         assert_ne!(s.robots[0].q, q[0]);
         assert_ne!(s.robots[1].q, q[1]);
+        // One arm's hold at the newest tick holds both.
+        let mut hold = command(0, 5, 0.0);
+        hold.hold = 1;
+        feed(&mut p, &mut io, &[hold, command(1, 5, 0.1)], &[]);
+        on_time(&mut p, &mut io);
+        assert_eq!(held(&p), [1, 1]);
+        p.stop(&mut io).unwrap();
+        let Some(Owned::Timing(t)) = io.sent.iter().rev().nth(1) else {
+            panic!("the timing, then the shutdown");
+        };
+        assert_eq!(t.held_ticks[..2], [3, 3], "ticks 1, 3 and 5");
     }
 
     #[test]
@@ -650,6 +693,10 @@ mod tests {
         let s = states(&io);
         assert_eq!(s[1].lateness_us, 250.0);
         assert_eq!(&s[1].command_latency_us[..2], &[200.0, 300.0]);
+        // From the deadline of state 0 (the start) to the wake that applied them.
+        let stages = s[1].stage_us[0];
+        assert_eq!(stages[Stage::FirstPass as usize], 200.0);
+        assert_eq!(stages[Stage::Command as usize], 1_050.0);
         // A late command (its tick is gone) counts; the timing goes out at the stop.
         let mut stale = command(1, 0, 0.0);
         stale.header.tick = 0;

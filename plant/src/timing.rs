@@ -1,7 +1,8 @@
 //! Real time: the plant's timing statistics of a run, and its clock bookkeeping (state
 //! publish stamps by tick, the absolute deadline schedule).
 
-use tandem_messages::{PlantTiming, MAX_ROBOTS};
+use tandem_messages::protocol::{Stage, STAGES};
+use tandem_messages::{Command, PlantTiming, MAX_ROBOTS};
 
 /// Percentiles p50, p99 and the max of `v` (sorted in place); zeros when empty.
 pub fn percentiles(v: &mut [f64]) -> [f64; 3] {
@@ -37,26 +38,45 @@ pub struct TimingStats {
     period_ns: u64,
     lateness: Samples,
     latency: [Samples; MAX_ROBOTS],
+    stages: [[Samples; STAGES]; MAX_ROBOTS],
     misses: u64,
     run: u64,
     longest: u64,
     late_commands: [u64; MAX_ROBOTS],
+    held: [u64; MAX_ROBOTS],
 }
 
 impl TimingStats {
     /// Statistics of a run of at most `ticks` ticks of `period_ns` for `robots` robots
     /// (every buffer allocated here).
     pub fn new(period_ns: u64, robots: usize, ticks: usize) -> Self {
+        let room = |r: usize| if r < robots { ticks } else { 0 };
         Self {
             period_ns,
             lateness: Samples::with_room(ticks),
-            latency: std::array::from_fn(|r| {
-                Samples::with_room(if r < robots { ticks } else { 0 })
-            }),
+            latency: std::array::from_fn(|r| Samples::with_room(room(r))),
+            stages: std::array::from_fn(|r| std::array::from_fn(|_| Samples::with_room(room(r)))),
             misses: 0,
             run: 0,
             longest: 0,
             late_commands: [0; MAX_ROBOTS],
+            held: [0; MAX_ROBOTS],
+        }
+    }
+
+    /// The stages (us) of the command robot `robot` moved on.
+    pub fn stages(&mut self, robot: usize, stages_us: &[f64; STAGES]) {
+        if let Some(s) = self.stages.get_mut(robot) {
+            for (samples, &us) in s.iter_mut().zip(stages_us) {
+                samples.push(us);
+            }
+        }
+    }
+
+    /// Robot `robot` was held with the object (no common tick of every arm's commands).
+    pub fn held(&mut self, robot: usize) {
+        if let Some(n) = self.held.get_mut(robot) {
+            *n += 1;
         }
     }
 
@@ -94,10 +114,16 @@ impl TimingStats {
             deadline_misses: self.misses,
             longest_miss_run: self.longest,
             late_commands: self.late_commands,
+            held_ticks: self.held,
             ..PlantTiming::default()
         };
         for (out, l) in t.latency_us.iter_mut().zip(&mut self.latency) {
             *out = percentiles(&mut l.0);
+        }
+        for (out, s) in t.stages_us.iter_mut().zip(&mut self.stages) {
+            for (o, samples) in out.iter_mut().zip(s.iter_mut()) {
+                *o = percentiles(&mut samples.0);
+            }
         }
         t
     }
@@ -106,28 +132,55 @@ impl TimingStats {
 /// Publish stamps kept of the states (a ring of this many ticks).
 pub const RING: usize = 256;
 
-/// When each state of the last [`RING`] ticks was published (monotonic ns): a command's
-/// latency is its send stamp minus the publish stamp of the state it answers.
+/// When each state of the last [`RING`] ticks was due and published (monotonic ns): a
+/// command's latency is its send stamp minus the publish stamp of the state it answers.
 #[derive(Clone, Debug)]
 pub struct PublishRing {
     ns: [u64; RING],
+    due: [u64; RING],
 }
 
 impl Default for PublishRing {
     fn default() -> Self {
-        Self { ns: [0; RING] }
+        Self {
+            ns: [0; RING],
+            due: [0; RING],
+        }
     }
 }
 
 impl PublishRing {
-    /// State `tick` was published at `ns`.
-    pub fn record(&mut self, tick: u64, ns: u64) {
-        self.ns[(tick % RING as u64) as usize] = ns;
+    /// State `tick`, due at `due_ns` (its step's deadline), was published at `ns`.
+    pub fn record(&mut self, tick: u64, due_ns: u64, ns: u64) {
+        let i = (tick % RING as u64) as usize;
+        self.ns[i] = ns;
+        self.due[i] = due_ns;
     }
 
     /// `stamp_ns` minus the publish stamp kept at `tick`'s slot (0 if earlier).
     pub fn since(&self, tick: u64, stamp_ns: u64) -> u64 {
         stamp_ns.saturating_sub(self.ns[(tick % RING as u64) as usize])
+    }
+
+    /// The stages (us) of command `c`'s period, applied at `applied_ns`: from the deadline
+    /// of its state through the stamps the controller copied into it. A tick without
+    /// cooperation has its whole pass as the first pass.
+    pub fn stages_us(&self, c: &Command, applied_ns: u64) -> [f64; STAGES] {
+        let i = (c.header.tick % RING as u64) as usize;
+        let sent = c.header.stamp_ns;
+        let us = |from: u64, to: u64| to.saturating_sub(from) as f64 / 1e3;
+        let mut out = [0.0; STAGES];
+        out[Stage::Publish as usize] = us(self.due[i], self.ns[i]);
+        if c.request_ns == 0 {
+            out[Stage::FirstPass as usize] = us(self.ns[i], sent);
+        } else {
+            out[Stage::FirstPass as usize] = us(self.ns[i], c.request_ns);
+            out[Stage::Request as usize] = us(c.request_ns, c.paired_ns);
+            out[Stage::Coordinator as usize] = us(c.paired_ns, c.answer_ns);
+            out[Stage::SecondPass as usize] = us(c.answer_ns, sent);
+        }
+        out[Stage::Command as usize] = us(sent, applied_ns);
+        out
     }
 
     /// The latency of a command of `tick` sent at `stamp_ns`, received while the plant is
@@ -224,6 +277,8 @@ mod tests {
                 s.tick(k);
                 s.latency(0, k);
                 s.latency(1, k);
+                s.stages(1, &[k as f64; STAGES]);
+                s.held(0);
             }
         });
         assert_eq!(n, 0);
@@ -233,8 +288,8 @@ mod tests {
     #[test]
     fn latency_is_measured_from_the_publish_of_the_state_answered() {
         let mut ring = PublishRing::default();
-        ring.record(300, 5_000);
-        ring.record(301, 6_000);
+        ring.record(300, 4_900, 5_000);
+        ring.record(301, 5_900, 6_000);
         assert_eq!(ring.latency(300, 5_700, 301), Some(700));
         assert_eq!(ring.latency(302, 9_000, 301), None, "not published yet");
         assert_eq!(
@@ -243,6 +298,49 @@ mod tests {
             "overwritten"
         );
         assert_eq!(ring.since(301, 5_000), 0, "a clock step back is no latency");
+    }
+
+    #[test]
+    fn the_stages_of_a_period_follow_the_stamps_and_add_up_to_deadline_to_apply() {
+        let mut ring = PublishRing::default();
+        ring.record(7, 10_000, 10_030);
+        let mut c = Command {
+            request_ns: 10_080,
+            paired_ns: 10_100,
+            answer_ns: 10_120,
+            ..Command::default()
+        };
+        c.header.tick = 7;
+        c.header.stamp_ns = 10_170;
+        let s = ring.stages_us(&c, 11_005);
+        let ns: Vec<f64> = s.iter().map(|us| us * 1e3).collect();
+        assert_eq!(ns, [30.0, 50.0, 20.0, 20.0, 50.0, 835.0]);
+        assert!((s.iter().sum::<f64>() * 1e3 - 1_005.0).abs() < 1e-9);
+        // No cooperation: the whole pass is the first.
+        let plain = Command {
+            request_ns: 0,
+            ..c
+        };
+        let s = ring.stages_us(&plain, 11_005);
+        assert_eq!(s[Stage::FirstPass as usize] * 1e3, 140.0);
+        assert_eq!(s[Stage::Request as usize], 0.0);
+    }
+
+    #[test]
+    fn stages_and_held_ticks_are_summarized_per_robot() {
+        let mut s = TimingStats::new(1000, 2, 16);
+        let mut st = [0.0; STAGES];
+        for v in [1.0, 3.0, 2.0] {
+            st[Stage::Coordinator as usize] = v;
+            s.stages(1, &st);
+        }
+        s.held(0);
+        s.held(0);
+        s.stages(MAX_ROBOTS, &st); // out of range: ignored
+        let t = s.finish();
+        assert_eq!(t.stages_us[1][Stage::Coordinator as usize], [2.0, 3.0, 3.0]);
+        assert_eq!(t.stages_us[0][Stage::Coordinator as usize], [0.0; 3]);
+        assert_eq!(t.held_ticks, [2, 0, 0, 0]);
     }
 
     #[test]

@@ -100,15 +100,15 @@ pub fn document() -> String {
     layout!(s, Header, "Header", [tick: "u64", seq: "u64", epoch: "u64", stamp_ns: "u64 (CLOCK_MONOTONIC)"]);
     layout!(s, RobotState, "RobotState", [q: "[f64; 7]", qdot: "[f64; 7]", vehicle: "[f64; 6] eta", vehicle_velocity: "[f64; 6] [v; w] body", altitude: "f64", held: "u8", has_vehicle: "u8"]);
     layout!(s, ObjectState, "ObjectState", [attached: "u8", position: "[f64; 3]", orientation: "[f64; 4] xyzw", stress_position_m: "f64", stress_angle_rad: "f64", grasp: "[[f64; 7]; 4] tool-to-object xyz + xyzw"]);
-    layout!(s, PlantState, "PlantState", [header: "Header", time_s: "f64", robot_count: "u32", robots: "[RobotState; 4]", object: "ObjectState", max_joint_limit_violation_rad: "f64", max_stress_position_m: "f64", max_stress_angle_rad: "f64", phase: "MissionPhase (last followed)", lateness_us: "f64 (real time)", command_latency_us: "[f64; 4] (real time; 0: held)"]);
-    layout!(s, Command, "Command", [header: "Header", robot: "u32", qdot: "[f64; 7]", vehicle: "[f64; 6] [v; w] body"]);
+    layout!(s, PlantState, "PlantState", [header: "Header", time_s: "f64", robot_count: "u32", robots: "[RobotState; 4]", object: "ObjectState", max_joint_limit_violation_rad: "f64", max_stress_position_m: "f64", max_stress_angle_rad: "f64", phase: "MissionPhase (last followed)", lateness_us: "f64 (real time)", command_latency_us: "[f64; 4] (real time; 0: held)", command_tick: "[u64; 4] tick of the command applied (u64::MAX: held without one)", stage_us: "[[f64; 6]; 4] (real time) publish, first_pass, request, coordinator, second_pass, command"]);
+    layout!(s, Command, "Command", [header: "Header (tick: of the state it answers)", robot: "u32", hold: "u32 (1: hold; while grasped it holds every arm)", qdot: "[f64; 7]", vehicle: "[f64; 6] [v; w] body", request_ns: "u64 (real time)", paired_ns: "u64 (real time)", answer_ns: "u64 (real time)"]);
     layout!(s, CoopRequest, "CoopRequest", [header: "Header", robot: "u32", xdot_nc: "[f64; 6] [w; v]", xref: "[f64; 6]", h: "[[f64; 6]; 6] rows", object_position: "[f64; 3]", object_orientation: "[f64; 4] xyzw"]);
-    layout!(s, CoopVelocity, "CoopVelocity", [header: "Header", xtilde: "[[f64; 6]; 4] per robot", weights: "[f64; 4]", xhat: "[f64; 6]", valid: "u8"]);
+    layout!(s, CoopVelocity, "CoopVelocity", [header: "Header", xtilde: "[[f64; 6]; 4] per robot", weights: "[f64; 4]", xhat: "[f64; 6]", valid: "u8", paired_ns: "u64 (real time)"]);
     layout!(s, MissionPhase, "MissionPhase", [header: "Header", action: "u32", previous: "u32", switch_tick: "u64", completed: "u8", grasped: "u8", action_start_ticks: "[u64; 16] (u64::MAX: not reached)"]);
     layout!(s, TaskStatus, "TaskStatus", [task: "u32", reached: "u8", activation: "f64", error: "f64", angle_error: "f64", last_active_error: "f64", last_active_angle_error: "f64", was_active: "u8"]);
     layout!(s, ControllerStatus, "ControllerStatus", [header: "Header", controller: "u32", action: "u32", task_count: "u32", tasks: "[TaskStatus; 32]"]);
     layout!(s, ProcessEvent, "ProcessEvent", [header: "Header", kind: "u32 (1 ready, 2 started, 3 exited, 4 restarted, 5 gave up, 6 fault, 7 shutdown, 8 info, 9 heartbeat)", pid: "u32", code: "i32", process: "[u8; 32] UTF-8, zero-padded", text: "[u8; 160] UTF-8, zero-padded"]);
-    layout!(s, PlantTiming, "PlantTiming", [header: "Header", ticks: "u64", lateness_us: "[f64; 3] p50 p99 max", deadline_misses: "u64", longest_miss_run: "u64", latency_us: "[[f64; 3]; 4]", late_commands: "[u64; 4]"]);
+    layout!(s, PlantTiming, "PlantTiming", [header: "Header", ticks: "u64", lateness_us: "[f64; 3] p50 p99 max", deadline_misses: "u64", longest_miss_run: "u64", latency_us: "[[f64; 3]; 4]", late_commands: "[u64; 4]", stages_us: "[[[f64; 3]; 6]; 4]", held_ticks: "[u64; 4]"]);
     layout!(s, LoggerProgress, "LoggerProgress", [header: "Header"]);
     s
 }

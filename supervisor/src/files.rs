@@ -6,6 +6,7 @@
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
+use tandem_messages::protocol::{Stage, STAGES};
 use tandem_messages::{PlantTiming, Role};
 use tandem_missions::{Mission, Summary};
 use tandem_runtime::Mode;
@@ -101,6 +102,41 @@ pub struct RobotLatency {
     pub latency: Percentiles,
     /// Commands that arrived after the plant had stepped on.
     pub late_commands: u64,
+    /// Steps it was held with the object (no tick with every arm's command, or a hold).
+    pub held_ticks: u64,
+    /// Its commands' period, stage by stage (docs/ARCHITECTURE.md, "One period").
+    pub stages_us: StageBudget,
+}
+
+/// The stages of one real-time period ([`Stage`]), each over the commands applied (us).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StageBudget {
+    /// The plant's deadline to the state's publish.
+    pub publish: Percentiles,
+    /// The state's publish to the controller's request (or command, alone).
+    pub first_pass: Percentiles,
+    /// The request to the coordinator having the tick's pair.
+    pub request: Percentiles,
+    /// The pair to the coordinator's answer.
+    pub coordinator: Percentiles,
+    /// The answer to the controller's command.
+    pub second_pass: Percentiles,
+    /// The command to the plant's step that applies it.
+    pub command: Percentiles,
+}
+
+impl From<&[[f64; 3]; STAGES]> for StageBudget {
+    fn from(s: &[[f64; 3]; STAGES]) -> Self {
+        let at = |stage: Stage| s[stage as usize].into();
+        Self {
+            publish: at(Stage::Publish),
+            first_pass: at(Stage::FirstPass),
+            request: at(Stage::Request),
+            coordinator: at(Stage::Coordinator),
+            second_pass: at(Stage::SecondPass),
+            command: at(Stage::Command),
+        }
+    }
 }
 
 /// The real-time part of the timing: the plant's own statistics.
@@ -134,6 +170,8 @@ impl RealtimeTiming {
                     robot: r.name.clone(),
                     latency: t.latency_us[i].into(),
                     late_commands: t.late_commands[i],
+                    held_ticks: t.held_ticks[i],
+                    stages_us: (&t.stages_us[i]).into(),
                 })
                 .collect(),
         }
@@ -310,6 +348,8 @@ mod tests {
                         robot: "left".into(),
                         latency: [4.0, 5.0, 6.0].into(),
                         late_commands: 0,
+                        held_ticks: 2,
+                        stages_us: (&[[1.0, 2.0, 3.0]; STAGES]).into(),
                     }],
                 }),
             },
@@ -371,7 +411,13 @@ mod tests {
                 assert_eq!(timing.len(), 9);
                 let robot = v["timing"]["latency_us"][0].as_object().unwrap();
                 let robot: Vec<&str> = robot.keys().map(String::as_str).collect();
-                assert_eq!(robot, ["robot", "p50", "p99", "max", "late_commands"]);
+                assert_eq!(
+                    robot,
+                    ["robot", "p50", "p99", "max", "late_commands", "held_ticks", "stages_us"]
+                );
+                let stages = v["timing"]["latency_us"][0]["stages_us"].as_object().unwrap();
+                let stages: Vec<&str> = stages.keys().map(String::as_str).collect();
+                assert_eq!(stages, Stage::ALL.map(Stage::name), "in the period's order");
             } else {
                 assert_eq!(timing, ["wall_s", "loop_s", "ticks_per_s", "fault_events"]);
             }
