@@ -288,7 +288,10 @@ mod tests {
     #[test]
     fn answers_count_for_their_own_tick_only() {
         assert!(accepts_answer(10, 10));
-        assert!(!accepts_answer(10, 11), "a newer tick's answer: other states");
+        assert!(
+            !accepts_answer(10, 11),
+            "a newer tick's answer: other states"
+        );
         assert!(!accepts_answer(10, 9), "never an older tick's answer");
     }
 
@@ -299,7 +302,11 @@ mod tests {
         w.begin(4, 0);
         w.put(&answer(3));
         w.put(&answer(5));
-        assert_eq!(w.poll(1_000_000_000, 5), CoopPoll::Waiting(4), "never gives up");
+        assert_eq!(
+            w.poll(1_000_000_000, 5),
+            CoopPoll::Waiting(4),
+            "never gives up"
+        );
         w.put(&answer(4));
         assert_eq!(w.poll(2_000_000_000, 5), CoopPoll::Answered(4, answer(4)));
         assert!(!w.waiting());
@@ -327,7 +334,11 @@ mod tests {
         }
         w.begin(9, 0);
         w.put(&answer(9));
-        assert_eq!(w.poll(1, 10), CoopPoll::Answered(9, answer(9)), "it came in time");
+        assert_eq!(
+            w.poll(1, 10),
+            CoopPoll::Answered(9, answer(9)),
+            "it came in time"
+        );
     }
 
     #[test]

@@ -273,7 +273,8 @@ mod tests {
     #[test]
     fn real_time_answers_only_requests_of_one_tick_the_newest_first() {
         let mut p = RequestPairing::new(2);
-        let answer = |p: &mut RequestPairing| p.realtime().map(|(k, r)| (k, r[0].robot, r[1].robot));
+        let answer =
+            |p: &mut RequestPairing| p.realtime().map(|(k, r)| (k, r[0].robot, r[1].robot));
         p.put(&request(0, 10));
         assert!(p.realtime().is_none(), "one arm only");
         p.put(&request(1, 11));

@@ -63,7 +63,8 @@ impl RecentCommands {
     }
 
     /// While the object is held: fills `out` with every arm's command of the newest fresh
-    /// tick at which all of them are in, or `None` for all (and says which).
+    /// tick at which all of them are in, or `None` for all (and says which): also when an
+    /// arm sent a hold at that tick or since.
     pub fn choose_together(
         &self,
         k: u64,
@@ -73,8 +74,10 @@ impl RecentCommands {
         let arms = out.len().min(MAX_ROBOTS);
         let oldest = Self::oldest_fresh(k, stale_ticks);
         let all_in = |t| (0..arms).all(|r| self.of(r, t).is_some());
-        let tick = newest_common_tick(oldest, k, all_in)
-            .filter(|&t| (0..arms).all(|r| self.of(r, t).is_some_and(|c| c.hold == 0)));
+        let no_hold_since =
+            |t: u64| (0..arms).all(|r| (t..=k).all(|u| self.of(r, u).is_none_or(|c| c.hold == 0)));
+        // An arm's hold at or after the common tick: it gave up on cooperating there.
+        let tick = newest_common_tick(oldest, k, all_in).filter(|&t| no_hold_since(t));
         for (r, slot) in out.iter_mut().enumerate().take(arms) {
             *slot = tick.and_then(|t| self.of(r, t)).copied();
         }
@@ -158,7 +161,11 @@ mod tests {
         assert_eq!(recent.choose_together(10, 3, &mut out), Together::Hold);
         recent.record(&command(1, 10, 1.0));
         assert_eq!(recent.choose_together(13, 3, &mut out), Together::Move(10));
-        assert_eq!(recent.choose_together(14, 3, &mut out), Together::Hold, "stale");
+        assert_eq!(
+            recent.choose_together(14, 3, &mut out),
+            Together::Hold,
+            "stale"
+        );
         assert_eq!(ticks(&out), [None, None]);
     }
 
@@ -179,12 +186,28 @@ mod tests {
     }
 
     #[test]
+    fn while_held_a_hold_newer_than_the_common_tick_holds_every_arm() {
+        let mut recent = RecentCommands::default();
+        recent.record(&command(0, 9, 1.0));
+        recent.record(&command(1, 9, 1.0));
+        let mut out = [None; 2];
+        assert_eq!(recent.choose_together(10, 3, &mut out), Together::Move(9));
+        // Arm 0 stopped; arm 1 gave up waiting for the pair of 10.
+        recent.record(&hold(1, 10));
+        assert_eq!(recent.choose_together(11, 3, &mut out), Together::Hold);
+    }
+
+    #[test]
     fn a_stale_limit_beyond_the_ring_stops_at_the_ring() {
         let mut recent = RecentCommands::default();
         recent.record(&command(0, 1, 1.0));
         let mut out = [None; 1];
         recent.choose(1 + KEEP as u64, 100, &mut out);
-        assert_eq!(ticks(&out), [None], "overwritten or not, it is past the ring");
+        assert_eq!(
+            ticks(&out),
+            [None],
+            "overwritten or not, it is past the ring"
+        );
     }
 
     #[test]

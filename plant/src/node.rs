@@ -318,7 +318,8 @@ impl PlantNode {
                 rt.stats.stages(r, &stages[r]);
             }
         }
-        self.plant.stamp_timing(late_ns as f64 / 1e3, latency, stages);
+        self.plant
+            .stamp_timing(late_ns as f64 / 1e3, latency, stages);
     }
 }
 

@@ -317,10 +317,7 @@ mod tests {
         assert_eq!(ns, [30.0, 50.0, 20.0, 20.0, 50.0, 835.0]);
         assert!((s.iter().sum::<f64>() * 1e3 - 1_005.0).abs() < 1e-9);
         // No cooperation: the whole pass is the first.
-        let plain = Command {
-            request_ns: 0,
-            ..c
-        };
+        let plain = Command { request_ns: 0, ..c };
         let s = ring.stages_us(&plain, 11_005);
         assert_eq!(s[Stage::FirstPass as usize] * 1e3, 140.0);
         assert_eq!(s[Stage::Request as usize], 0.0);

@@ -413,9 +413,19 @@ mod tests {
                 let robot: Vec<&str> = robot.keys().map(String::as_str).collect();
                 assert_eq!(
                     robot,
-                    ["robot", "p50", "p99", "max", "late_commands", "held_ticks", "stages_us"]
+                    [
+                        "robot",
+                        "p50",
+                        "p99",
+                        "max",
+                        "late_commands",
+                        "held_ticks",
+                        "stages_us"
+                    ]
                 );
-                let stages = v["timing"]["latency_us"][0]["stages_us"].as_object().unwrap();
+                let stages = v["timing"]["latency_us"][0]["stages_us"]
+                    .as_object()
+                    .unwrap();
                 let stages: Vec<&str> = stages.keys().map(String::as_str).collect();
                 assert_eq!(stages, Stage::ALL.map(Stage::name), "in the period's order");
             } else {
