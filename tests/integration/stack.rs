@@ -5,6 +5,7 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
+use tandem_messages::NO_COMMAND;
 use tandem_runtime::Mode;
 
 use crate::common::{self, assert_same_as_sim, config, launch, realtime_slot, shm_of, summary};
@@ -64,10 +65,10 @@ fn lockstep_runs_equal_tandem_sim_for_every_shipped_config() {
 }
 
 #[test]
-fn a_realtime_cooperative_run_completes_and_reports_its_timing() {
+fn a_realtime_cooperative_run_moves_the_arms_only_on_one_ticks_commands() {
     let _rt = realtime_slot();
     let dir = run_dir("realtime");
-    let out = launch("cooperative", &dir, &["--mode", "realtime", "--no-record"])
+    let out = launch("cooperative", &dir, &["--mode", "realtime"])
         .output()
         .unwrap();
     assert!(
@@ -78,18 +79,59 @@ fn a_realtime_cooperative_run_completes_and_reports_its_timing() {
     let s = summary(&dir);
     assert!(s.summary.completed);
     assert_eq!(s.mode, Mode::Realtime);
-    // The real-time part (lateness, misses, per-robot latency) is there.
-    let t = s.timing.realtime.as_ref().expect("real-time timing");
-    // At 1 kHz the mission takes about 12 900 ticks of 1 ms.
+    // At 1 kHz the mission takes about 12 700 ticks of 1 ms.
     assert!(s.summary.ticks > 10_000);
-    let l = t.lateness_us;
-    for v in [l.p50, l.p99, l.max] {
-        assert!(v >= 0.0);
-    }
-    assert_eq!(t.latency_us.len(), 2);
+    let t = s.timing.realtime.as_ref().expect("real-time timing");
     assert!(t.longest_miss_run <= t.deadline_misses);
-    // Held together in real time too (the feedback works on whatever the timing was).
+    assert_eq!(t.latency_us.len(), 2);
+
+    // The protocol's invariant, from the recording: while grasped, both arms moved on
+    // commands of the same state tick, or both were held.
+    let (mut grasped, mut moved, mut held) = (0u64, 0u64, [0u64; 2]);
+    for v in recorded_states(&dir.join("run.mcap")) {
+        if v["object"]["attached"].as_u64() != Some(1) {
+            continue;
+        }
+        let ticks: Vec<u64> = (0..2)
+            .map(|r| v["command_tick"][r].as_u64().unwrap())
+            .collect();
+        let tick = v["header"]["tick"].as_u64().unwrap();
+        assert_eq!(ticks[0], ticks[1], "state {tick}: the arms moved on different ticks");
+        grasped += 1;
+        if ticks[0] == NO_COMMAND {
+            held.iter_mut().for_each(|h| *h += 1);
+        } else {
+            assert!(ticks[0] < tick, "state {tick} from a command of {}", ticks[0]);
+            moved += 1;
+        }
+    }
+    assert!(grasped > 5_000, "{grasped} grasped states");
+    assert!(moved * 10 > grasped * 9, "moved on {moved} of {grasped} grasped ticks");
+    for (r, l) in t.latency_us.iter().enumerate() {
+        // The plant's count agrees with the recording (the grasp tick chose before it).
+        assert!(l.held_ticks.abs_diff(held[r]) <= 1, "{l:?} vs {held:?}");
+        // Every stage of a cooperative period was measured.
+        let b = &l.stages_us;
+        for stage in [&b.publish, &b.first_pass, &b.command] {
+            assert!(stage.p50 > 0.0, "{b:?}");
+        }
+        for stage in [&b.request, &b.coordinator, &b.second_pass] {
+            assert!(stage.p99 > 0.0 && stage.p50 <= stage.p99, "{b:?}");
+        }
+    }
+    // Held together in real time too.
     assert!(s.summary.grasp_stress.unwrap().max_position_m < 1e-3);
+}
+
+/// Every recorded plant state, as JSON.
+fn recorded_states(path: &Path) -> Vec<Value> {
+    let bytes = std::fs::read(path).unwrap();
+    mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(Result::unwrap)
+        .filter(|m| m.channel.topic == "/plant/state")
+        .map(|m| serde_json::from_slice(&m.data).unwrap())
+        .collect()
 }
 
 #[test]
