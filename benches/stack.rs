@@ -1,7 +1,9 @@
 //! The multi-process stack, measured: lockstep throughput against `tandem sim` in the same
 //! run, the one-hop latency of the transport as used here, and a real-time run.
 //!
-//! `cargo bench --bench stack` (add `-- --realtime` for the 60 s real-time run).
+//! `cargo bench --bench stack` (add `-- --realtime` for the 60 s real-time run;
+//! `-- --cooperation` for the real-time cooperation table of docs/BENCHMARKS.md: 5 runs
+//! fault-free, 5 under a CPU hog on every core, against lockstep's grasp stress).
 
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -193,10 +195,97 @@ fn realtime() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// One busy process per core at the default priority, until dropped.
+struct Hog(Vec<std::process::Child>);
+
+impl Hog {
+    fn start() -> Self {
+        let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
+        Self(
+            (0..cores)
+                .map(|_| {
+                    Command::new("sh")
+                        .args(["-c", "while :; do :; done"])
+                        .spawn()
+                        .expect("sh runs")
+                })
+                .collect(),
+        )
+    }
+}
+
+impl Drop for Hog {
+    fn drop(&mut self) {
+        for c in &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// Grasp stress (mm) of a launch of `cooperative` with `extra` arguments; its summary.
+fn cooperative_launch(dir: &std::path::Path, extra: &[&str]) -> (f64, serde_json::Value) {
+    let _ = std::fs::remove_dir_all(dir);
+    let file = config("cooperative");
+    let mut args = vec!["launch", file.as_str()];
+    args.extend_from_slice(&["--no-record", "--run-dir", dir.to_str().unwrap()]);
+    args.extend_from_slice(extra);
+    tandem(&args);
+    let s = summary(dir);
+    let stress = s["grasp_stress"]["max_position_m"].as_f64().unwrap() * 1e3;
+    (stress, s)
+}
+
+/// The real-time cooperation table: per run, stress, its ratio to lockstep's, misses,
+/// and per arm latency p50/p99/max and held ticks.
+fn cooperation(runs: usize) {
+    let dir = std::env::temp_dir().join(format!("tandem-bench-coop-{}", std::process::id()));
+    let (lockstep, _) = cooperative_launch(&dir, &[]);
+    println!("lockstep cooperative: grasp stress {lockstep:.4} mm");
+    println!("| load | run | completed | stress (mm) | / lockstep | misses | left p50/p99/max (us) | right p50/p99/max (us) | held ticks |");
+    for load in ["none", "hog"] {
+        let hog = (load == "hog").then(Hog::start);
+        for run in 1..=runs {
+            let (stress, s) = cooperative_launch(&dir, &["--mode", "realtime"]);
+            let t = &s["timing"];
+            let arm = |r: usize| {
+                let l = &t["latency_us"][r];
+                format!(
+                    "{:.0} / {:.0} / {:.0}",
+                    l["p50"].as_f64().unwrap(),
+                    l["p99"].as_f64().unwrap(),
+                    l["max"].as_f64().unwrap()
+                )
+            };
+            println!(
+                "| {load} | {run} | {} | {stress:.4} | {:.2} | {} of {} | {} | {} | {} |",
+                s["completed"],
+                stress / lockstep,
+                t["deadline_misses"],
+                s["ticks"],
+                arm(0),
+                arm(1),
+                t["latency_us"][0]["held_ticks"],
+            );
+            if run == runs {
+                for (r, l) in t["latency_us"].as_array().unwrap().iter().enumerate() {
+                    println!("  arm {r} stages of the last run: {}", l["stages_us"]);
+                }
+            }
+        }
+        drop(hog);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     if args.iter().any(|a| a == "--list") {
         return; // cargo bench -- --list
+    }
+    if args.iter().any(|a| a == "--cooperation") {
+        cooperation(5);
+        return;
     }
     one_hop(5000);
     throughput("cooperative", 5);

@@ -5,6 +5,7 @@
 use std::collections::BTreeMap;
 
 use nalgebra::{DMatrix, DVector, SMatrix, SVector, Vector3};
+use tandem_messages::protocol::{Stage, STAGES};
 use tandem_messages::{ControllerStatus, MissionPhase, PlantState};
 use tandem_missions::tasks::HeadingTarget;
 use tandem_missions::view::object_pose;
@@ -776,6 +777,40 @@ pub fn histogram(values: impl Iterator<Item = f64>) -> Vec<(String, f64)> {
         .collect()
 }
 
+/// Short names of the stages, for a dozen bars side by side.
+const STAGE_SHORT: [&str; STAGES] = ["pub", "1st", "req", "coord", "2nd", "cmd"];
+
+/// Per robot: the stages of its commands' periods (docs/ARCHITECTURE.md, "One period"),
+/// p50 and p99 side by side, from the plant's timing summary.
+fn stage_panels(mission: &Mission, rec: &Recording) -> Vec<Panel> {
+    let Some(t) = &rec.timing else {
+        return Vec::new();
+    };
+    let mut panels = Vec::new();
+    for (r, robot) in mission.robots.iter().enumerate() {
+        let stages = t.stages_us[r];
+        if stages.iter().all(|s| s[2] == 0.0) {
+            continue;
+        }
+        let bars = Stage::ALL
+            .iter()
+            .zip(STAGE_SHORT)
+            .flat_map(|(st, short)| {
+                let [p50, p99, _] = stages[*st as usize];
+                [(format!("{short} 50"), p50), (format!("{short} 99"), p99)]
+            })
+            .collect();
+        panels.push(Panel {
+            title: format!("{}: the period, stage by stage (p50, p99)", robot.name),
+            x_label: "stage".into(),
+            y_label: "us".into(),
+            content: Content::Bars(bars),
+            levels: Vec::new(),
+        });
+    }
+    panels
+}
+
 /// Real-time runs: histograms of the per-tick lateness and state-to-command latency the
 /// plant stamps into every state; for older recordings, bars of the summary statistics.
 fn timing_figure(mission: &Mission, rec: &Recording) -> Option<Figure> {
@@ -846,6 +881,7 @@ fn timing_figure(mission: &Mission, rec: &Recording) -> Option<Figure> {
         };
         panels.push(panel(title, Content::Bars(content)));
     }
+    panels.extend(stage_panels(mission, rec));
     let ticks = t.map_or(rec.states.len() as u64, |t| t.ticks);
     Some(figure(
         "timing",

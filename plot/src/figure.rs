@@ -270,7 +270,11 @@ impl Figure {
         for s in series {
             let color = PALETTE[s.color % PALETTE.len()];
             let style = color.stroke_width(2);
-            for segment in segments(&s.points) {
+            let paths = segments(&s.points)
+                .into_iter()
+                .flat_map(|seg| strokes(seg, |p| chart.backend_coord(p)))
+                .collect::<Vec<_>>();
+            for segment in paths {
                 match s.stroke {
                     Stroke::Solid => chart.draw_series(LineSeries::new(segment, style)),
                     Stroke::Dashed => {
@@ -327,9 +331,11 @@ where
         .y_label_area_size(70)
         .build_cartesian_2d(-0.5..n - 0.5, 0.0..top)
         .map_err(err)?;
+    let counts = bars.iter().all(|b| b.1.fract() == 0.0);
     chart
         .configure_mesh()
         .disable_x_mesh()
+        .y_label_formatter(&|y| axis_text(*y, counts))
         .x_labels(bars.len().max(1))
         .x_label_formatter(&|x| {
             let i = x.round();
@@ -354,7 +360,7 @@ where
     chart
         .draw_series(bars.iter().enumerate().map(|(i, (_, v))| {
             Text::new(
-                format!("{v:.1}"),
+                bar_text(*v),
                 (i as f64 - 0.2, *v + top * 0.02),
                 ("sans-serif", 12).into_font().color(&BLACK),
             )
@@ -363,9 +369,56 @@ where
     Ok(())
 }
 
+/// A bar's value: a count as an integer, a duration to 0.1.
+fn bar_text(v: f64) -> String {
+    if v.fract() == 0.0 {
+        format!("{v:.0}")
+    } else {
+        format!("{v:.1}")
+    }
+}
+
+/// A value axis label: for counts only whole numbers are labelled.
+fn axis_text(y: f64, counts: bool) -> String {
+    match (counts, y.fract() == 0.0) {
+        (true, true) => format!("{y:.0}"),
+        (true, false) => String::new(),
+        (false, _) => format!("{y}"),
+    }
+}
+
 fn text_anchor_right() -> plotters::style::text_anchor::Pos {
     use plotters::style::text_anchor::{HPos, Pos, VPos};
     Pos::new(HPos::Right, VPos::Bottom)
+}
+
+/// `points` as paths a wide stroke draws whole: one point per pixel, and a new path
+/// where the line turns back (the bitmap backend's wide strokes lose the part of a path
+/// after a turn sharper than a right angle: a steep drop of the mu curves vanished).
+fn strokes(
+    points: Vec<(f64, f64)>,
+    pixel: impl Fn(&(f64, f64)) -> (i32, i32),
+) -> Vec<Vec<(f64, f64)>> {
+    let mut paths = vec![Vec::with_capacity(points.len())];
+    let mut kept: Vec<(i32, i32)> = Vec::new();
+    for p in points {
+        let px = pixel(&p);
+        if kept.last() == Some(&px) {
+            continue;
+        }
+        if let [.., a, b] = kept[..] {
+            let turn = (b.0 - a.0) * (px.0 - b.0) + (b.1 - a.1) * (px.1 - b.1);
+            if turn < 0 {
+                let from = *paths.last().and_then(|p: &Vec<_>| p.last()).expect("b");
+                paths.push(vec![from]);
+                kept.clear();
+                kept.push(b);
+            }
+        }
+        paths.last_mut().expect("one path").push(p);
+        kept.push(px);
+    }
+    paths
 }
 
 /// Runs of finite points.
@@ -454,6 +507,36 @@ mod tests {
             segments(&p),
             vec![vec![(0.0, 1.0)], vec![(2.0, 2.0), (3.0, 3.0)]]
         );
+    }
+
+    #[test]
+    fn a_stroke_keeps_one_point_per_pixel_and_breaks_where_the_line_turns_back() {
+        let px = |p: &(f64, f64)| (p.0.floor() as i32, p.1.floor() as i32);
+        let pts = vec![
+            (0.1, 0.0),
+            (0.2, 0.0),
+            (1.0, 5.0),
+            (2.0, 9.0),
+            (2.0, 0.5),
+            (3.0, 0.2),
+        ];
+        assert_eq!(
+            strokes(pts, px),
+            [
+                vec![(0.1, 0.0), (1.0, 5.0), (2.0, 9.0)],
+                vec![(2.0, 9.0), (2.0, 0.5), (3.0, 0.2)],
+            ],
+            "the drop from 9 is a path of its own, joined at its top"
+        );
+    }
+
+    #[test]
+    fn counts_are_written_as_integers_and_durations_to_a_tenth() {
+        assert_eq!(bar_text(5992.0), "5992");
+        assert_eq!(bar_text(12.25), "12.2");
+        assert_eq!(axis_text(2000.0, true), "2000");
+        assert_eq!(axis_text(0.5, true), "", "no half ticks");
+        assert_eq!(axis_text(0.5, false), "0.5");
     }
 
     #[test]

@@ -331,6 +331,19 @@ fn a_real_time_runs_timing_is_drawn_from_its_summary_statistics() {
             [0.0; 3],
             [0.0; 3],
         ],
+        stages_us: [
+            [
+                [20.0, 30.0, 40.0],
+                [60.0, 90.0, 120.0],
+                [10.0, 40.0, 50.0],
+                [5.0, 9.0, 12.0],
+                [40.0, 70.0, 90.0],
+                [870.0, 980.0, 1500.0],
+            ],
+            [[0.0; 3]; 6],
+            [[0.0; 3]; 6],
+            [[0.0; 3]; 6],
+        ],
         ..PlantTiming::default()
     };
     rec.timing(&timing).unwrap();
@@ -359,6 +372,15 @@ fn a_real_time_runs_timing_is_drawn_from_its_summary_statistics() {
         panic!("bars")
     };
     assert_eq!(right[2].1, 950.0);
+    // The left arm's period, stage by stage: p50 and p99 side by side.
+    let Content::Bars(stages) = &t.panels[3].content else {
+        panic!("bars")
+    };
+    assert!(t.panels[3].title.starts_with("left: the period"));
+    assert_eq!(stages.len(), 12);
+    assert_eq!((stages[2].1, stages[3].1), (60.0, 90.0), "first pass");
+    assert_eq!(stages[11].1, 980.0, "command p99");
+    assert_eq!(t.panels.len(), 4, "no stages measured for the right arm: no panel");
     check_written(&figs, &d.join("plots"), &["timing"]);
 }
 

@@ -96,17 +96,27 @@ fn a_realtime_cooperative_run_moves_the_arms_only_on_one_ticks_commands() {
             .map(|r| v["command_tick"][r].as_u64().unwrap())
             .collect();
         let tick = v["header"]["tick"].as_u64().unwrap();
-        assert_eq!(ticks[0], ticks[1], "state {tick}: the arms moved on different ticks");
+        assert_eq!(
+            ticks[0], ticks[1],
+            "state {tick}: the arms moved on different ticks"
+        );
         grasped += 1;
         if ticks[0] == NO_COMMAND {
             held.iter_mut().for_each(|h| *h += 1);
         } else {
-            assert!(ticks[0] < tick, "state {tick} from a command of {}", ticks[0]);
+            assert!(
+                ticks[0] < tick,
+                "state {tick} from a command of {}",
+                ticks[0]
+            );
             moved += 1;
         }
     }
     assert!(grasped > 5_000, "{grasped} grasped states");
-    assert!(moved * 10 > grasped * 9, "moved on {moved} of {grasped} grasped ticks");
+    assert!(
+        moved * 10 > grasped * 9,
+        "moved on {moved} of {grasped} grasped ticks"
+    );
     for (r, l) in t.latency_us.iter().enumerate() {
         // The plant's count agrees with the recording (the grasp tick chose before it).
         assert!(l.held_ticks.abs_diff(held[r]) <= 1, "{l:?} vs {held:?}");
