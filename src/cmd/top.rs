@@ -14,6 +14,7 @@ use ratatui::widgets::{Block, Paragraph, Row, Table};
 use tandem_bus::{
     now_ns, Bus, Inbox, Run, COMMAND, EVENTS, LOGGER_PROGRESS, PHASE, PLANT_STATE, STATUS,
 };
+use tandem_messages::protocol::{Stage, STAGES};
 use tandem_messages::Role;
 use tandem_messages::{
     Command, ControllerStatus, EventKind, LoggerProgress, MissionPhase, PlantState, ProcessEvent,
@@ -127,13 +128,35 @@ impl ProcessView {
     }
 }
 
-/// State-to-command latency of one robot over the last tally (us).
+/// State-to-command latency of one robot over the last tally (us), and the mean of each
+/// stage of its commands' periods, as the plant stamped them into its states.
 #[derive(Default, Clone, Copy)]
 struct Latency {
     sum: f64,
     n: u64,
     max: f64,
     shown: (f64, f64),
+    stages: [f64; STAGES],
+    stages_n: u64,
+    shown_stages: Option<[f64; STAGES]>,
+}
+
+impl Latency {
+    fn stages(&mut self, stage_us: &[f64; STAGES]) {
+        if stage_us[Stage::Command as usize] > 0.0 {
+            self.stages
+                .iter_mut()
+                .zip(stage_us)
+                .for_each(|(s, v)| *s += v);
+            self.stages_n += 1;
+        }
+    }
+
+    /// The stages' means as `pub/1st/req/coord/2nd/cmd`, or `-` in lockstep.
+    fn stages_text(&self) -> String {
+        self.shown_stages
+            .map_or("-".into(), |s| s.map(|v| format!("{v:.0}")).join("/"))
+    }
 }
 
 struct Watch {
@@ -194,6 +217,9 @@ impl Watch {
         let mut states = Vec::new();
         self.states.drain(|s| states.push(*s))?;
         for s in states {
+            for (l, st) in self.latency.iter_mut().zip(&s.stage_us) {
+                l.stages(st);
+            }
             self.state_stamps[(s.header.tick % 256) as usize] = s.header.stamp_ns;
             self.saw("plant", s.header.epoch);
             self.state = Some(s);
@@ -272,8 +298,12 @@ impl Watch {
             if l.n > 0 {
                 l.shown = (l.sum / l.n as f64, l.max);
             }
+            if l.stages_n > 0 {
+                l.shown_stages = Some(l.stages.map(|v| v / l.stages_n as f64));
+            }
             *l = Latency {
                 shown: l.shown,
+                shown_stages: l.shown_stages,
                 ..Latency::default()
             };
         }
@@ -320,8 +350,8 @@ impl Watch {
             .collect()
     }
 
-    /// Per robot: name, latency, held, and its tasks with their activation.
-    fn robot_rows(&self) -> Vec<[String; 4]> {
+    /// Per robot: name, latency, stages, held, and its tasks with their activation.
+    fn robot_rows(&self) -> Vec<[String; 5]> {
         let mut activations: BTreeMap<usize, f64> = BTreeMap::new();
         for s in self.status.iter().flatten() {
             for t in &s.tasks[..s.task_count as usize] {
@@ -352,6 +382,7 @@ impl Watch {
                 [
                     robot.name.clone(),
                     format!("{mean:.0} / {max:.0}"),
+                    self.latency[r].stages_text(),
                     held.to_string(),
                     tasks,
                 ]
@@ -370,11 +401,11 @@ impl Watch {
             out += &format!("{n:<20} {rate:>8} {epoch:>28} {restarts:>8}  {last}\n");
         }
         out += &format!(
-            "\n{:<10} {:>22} {:<5} tasks (activation)\n",
-            "robot", "latency mean/max (us)", "held"
+            "\n{:<10} {:>22} {:>30} {:<5} tasks (activation)\n",
+            "robot", "latency mean/max (us)", STAGES_HEADER, "held"
         );
-        for [n, lat, held, tasks] in self.robot_rows() {
-            out += &format!("{n:<10} {lat:>22} {held:<5} {tasks}\n");
+        for [n, lat, stages, held, tasks] in self.robot_rows() {
+            out += &format!("{n:<10} {lat:>22} {stages:>30} {held:<5} {tasks}\n");
         }
         for note in &self.notes {
             out += &format!("{note}\n");
@@ -426,6 +457,7 @@ impl Watch {
                 [
                     Constraint::Length(10),
                     Constraint::Length(22),
+                    Constraint::Length(30),
                     Constraint::Length(5),
                     Constraint::Min(20),
                 ],
@@ -434,6 +466,7 @@ impl Watch {
                 Row::new([
                     "robot",
                     "latency mean/max (us)",
+                    STAGES_HEADER,
                     "held",
                     "tasks (activation)",
                 ])
@@ -449,6 +482,9 @@ impl Watch {
         );
     }
 }
+
+/// The stages column: each stage's mean over the last tally (docs/ARCHITECTURE.md).
+const STAGES_HEADER: &str = "pub/1st/req/coord/2nd/cmd (us)";
 
 /// An epoch (the process's start, ns since 1970) as a UTC time of day and its age.
 fn started(epoch: u64) -> String {

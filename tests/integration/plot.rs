@@ -380,7 +380,11 @@ fn a_real_time_runs_timing_is_drawn_from_its_summary_statistics() {
     assert_eq!(stages.len(), 12);
     assert_eq!((stages[2].1, stages[3].1), (60.0, 90.0), "first pass");
     assert_eq!(stages[11].1, 980.0, "command p99");
-    assert_eq!(t.panels.len(), 4, "no stages measured for the right arm: no panel");
+    assert_eq!(
+        t.panels.len(),
+        4,
+        "no stages measured for the right arm: no panel"
+    );
     check_written(&figs, &d.join("plots"), &["timing"]);
 }
 
