@@ -67,8 +67,35 @@ fn lockstep_runs_equal_tandem_sim_for_every_shipped_config() {
 #[test]
 fn a_realtime_cooperative_run_moves_the_arms_only_on_one_ticks_commands() {
     let _rt = realtime_slot();
-    let dir = run_dir("realtime");
-    let out = launch("cooperative", &dir, &["--mode", "realtime"])
+    assert_one_tick_protocol(&run_dir("realtime"));
+}
+
+#[test]
+fn under_a_cpu_hog_on_every_core_the_arms_still_move_only_together() {
+    let _rt = realtime_slot();
+    let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
+    let mut hogs: Vec<_> = (0..cores)
+        .map(|_| {
+            Command::new("sh")
+                .args(["-c", "while :; do :; done"])
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    let result = std::panic::catch_unwind(|| assert_one_tick_protocol(&run_dir("hog")));
+    for h in &mut hogs {
+        let _ = h.kill();
+        let _ = h.wait();
+    }
+    if let Err(e) = result {
+        std::panic::resume_unwind(e);
+    }
+}
+
+/// A real-time cooperative launch in `dir` completes, and its recording shows the arms
+/// moving only on one tick's commands while grasped; the summary's stages are measured.
+fn assert_one_tick_protocol(dir: &Path) {
+    let out = launch("cooperative", dir, &["--mode", "realtime"])
         .output()
         .unwrap();
     assert!(
@@ -76,7 +103,7 @@ fn a_realtime_cooperative_run_moves_the_arms_only_on_one_ticks_commands() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let s = summary(&dir);
+    let s = summary(dir);
     assert!(s.summary.completed);
     assert_eq!(s.mode, Mode::Realtime);
     // At 1 kHz the mission takes about 12 700 ticks of 1 ms.
