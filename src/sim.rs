@@ -39,6 +39,8 @@ pub struct Simulation {
     scratch_requests: Vec<CoopRequest>,
     commands: Vec<Option<Command>>,
     scratch_commands: Vec<Command>,
+    /// The last state before the robots were brought to rest (once the run ended).
+    before_rest: Option<PlantState>,
 }
 
 impl Simulation {
@@ -64,6 +66,7 @@ impl Simulation {
             scratch_requests: Vec::with_capacity(n_robots),
             commands: vec![None; n_robots],
             scratch_commands: Vec::with_capacity(n_robots),
+            before_rest: None,
             mission,
         })
     }
@@ -74,6 +77,15 @@ impl Simulation {
 
     pub fn state(&self) -> &PlantState {
         self.plant.state()
+    }
+
+    /// The states no tick observed, as a recording ends: the last one the run reached and
+    /// the robots at rest after it (the plant process publishes both); before the end,
+    /// the current state.
+    pub fn final_states(&self) -> impl Iterator<Item = &PlantState> {
+        self.before_rest
+            .iter()
+            .chain(std::iter::once(self.plant.state()))
     }
 
     pub fn phase(&self) -> &MissionPhase {
@@ -143,6 +155,9 @@ impl Simulation {
         while !self.completed() && self.plant.state().header.tick < max {
             self.step(&mut observe);
         }
+        // As the plant process ends every run: the robots brought to rest.
+        self.before_rest = Some(*self.plant.state());
+        self.plant.rest();
         self.summary()
     }
 

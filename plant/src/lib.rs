@@ -116,6 +116,15 @@ impl Plant {
         &self.faults
     }
 
+    /// The end of a run: one more step with every robot held (zero velocity), so that the
+    /// last state says the robots are at rest. No faults (nothing is missing: the run is
+    /// over).
+    pub fn rest(&mut self) {
+        let held = [None; MAX_ROBOTS];
+        self.step(&held[..self.models.len()]);
+        self.faults.clear();
+    }
+
     /// Follows the mission phase: at the grasp, every robot stores its tool-to-object
     /// transform (the same formula the controllers use, on the same state).
     pub fn follow(&mut self, phase: &MissionPhase) {

@@ -278,12 +278,12 @@ impl PlantNode {
         self.stamp_stages(late, woken.at_ns);
         self.report_faults(io)?;
         let next = self.tick();
-        if next >= self.max_ticks {
-            return Ok(Next::Finish);
-        }
         let due = self.rt.deadlines.next();
         self.rt.published.record(next, due, io.now_ns());
         self.publish(io)?;
+        if next >= self.max_ticks {
+            return Ok(Next::Finish);
+        }
         // The next deadline stays on the absolute schedule.
         Ok(Next::Until(self.rt.deadlines.advance(io.now_ns())))
     }
@@ -395,9 +395,13 @@ impl Process for PlantNode {
         }
     }
 
-    /// The end: the plant integrates nothing more, so every robot stays at rest. The
-    /// timing (zeros in lockstep), then the shutdown event with the plant's last tick.
+    /// The end, however it came: one step with every robot held, published, so that the
+    /// last state (and the recording) says every robot is at rest; the plant integrates
+    /// nothing more. The timing (zeros in lockstep), then the shutdown event with the
+    /// plant's last tick.
     fn stop(&mut self, io: &mut dyn Io) -> Result<(), PlantError> {
+        self.plant.rest();
+        self.publish(io)?;
         let timing = match self.options.mode {
             Mode::Lockstep => PlantTiming::default(),
             Mode::Realtime => self.rt.stats.finish(),
@@ -742,7 +746,7 @@ mod tests {
     }
 
     #[test]
-    fn a_completed_phase_finishes_and_stop_sends_timing_then_shutdown_with_the_last_tick() {
+    fn a_completed_phase_finishes_and_stop_rests_the_robots_then_timing_then_shutdown() {
         for mode in [Mode::Lockstep, Mode::Realtime] {
             let mut p = node(mode, false, false);
             let mut io = MemoryIo::at(0);
@@ -765,18 +769,28 @@ mod tests {
             );
             assert_eq!(p.tick(), 1, "{mode:?}: no step once completed");
             io.take();
+            let q = p.plant().state().robots.map(|r| r.q);
             p.stop(&mut io).unwrap();
             let sent = io.take();
-            assert_eq!(sent.len(), 2);
-            let Owned::Timing(t) = sent[0] else {
-                panic!("{mode:?}: the timing first");
+            assert_eq!(sent.len(), 3);
+            let Owned::State(rest) = sent[0] else {
+                panic!("{mode:?}: the robots at rest first");
+            };
+            assert_eq!(rest.header.tick, 2, "{mode:?}: one step, every robot held");
+            for (r, robot) in rest.robots[..2].iter().enumerate() {
+                assert_eq!((robot.held, robot.qdot), (1, [0.0; 7]), "{mode:?}");
+                assert_eq!(robot.q, q[r], "{mode:?}: no motion");
+                assert_eq!(rest.command_tick[r], NO_COMMAND);
+            }
+            let Owned::Timing(t) = sent[1] else {
+                panic!("{mode:?}: the timing");
             };
             assert_eq!(t.ticks, u64::from(mode == Mode::Realtime));
-            let Owned::Event(e) = sent[1] else {
+            let Owned::Event(e) = sent[2] else {
                 panic!("{mode:?}: then the shutdown");
             };
             assert!(e.is(EventKind::Shutdown));
-            assert_eq!((e.process_name(), e.header.tick), ("plant", 1));
+            assert_eq!((e.process_name(), e.header.tick), ("plant", 2));
         }
     }
 

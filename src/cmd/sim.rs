@@ -73,7 +73,9 @@ pub fn run(args: Args) -> Result<ExitCode> {
         return Err(e.context("recording"));
     }
     if let Some(mut rec) = recorder {
-        rec.state(sim.state())?;
+        for s in sim.final_states() {
+            rec.state(s)?;
+        }
         rec.finish()?;
     }
 

@@ -3,6 +3,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
+use serde_json::Value;
 use tandem_missions::Summary;
 use tandem_supervisor::files::{self, deterministic_differences, LaunchSummary};
 
@@ -75,4 +76,35 @@ static REALTIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 /// Held by every test that runs a real-time stack.
 pub fn realtime_slot() -> std::sync::MutexGuard<'static, ()> {
     REALTIME.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// The recording's last plant state has every robot at rest: held, zero velocity, and it
+/// is the newest tick recorded.
+pub fn assert_ends_at_rest(path: &Path) {
+    let states = recorded_states(path);
+    let last = states.last().expect("states recorded");
+    let tick = |v: &Value| v["header"]["tick"].as_u64().unwrap();
+    assert_eq!(tick(last), states.iter().map(tick).max().unwrap());
+    for r in 0..last["robot_count"].as_u64().unwrap() as usize {
+        let robot = &last["robots"][r];
+        assert_eq!(robot["held"], 1, "robot {r} not held at the end: {robot}");
+        let moving = robot["qdot"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .chain(robot["vehicle_velocity"].as_array().unwrap())
+            .any(|v| v.as_f64() != Some(0.0));
+        assert!(!moving, "robot {r} moving at the end: {robot}");
+    }
+}
+
+/// Every recorded plant state, as JSON.
+pub fn recorded_states(path: &Path) -> Vec<Value> {
+    let bytes = std::fs::read(path).unwrap();
+    mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(Result::unwrap)
+        .filter(|m| m.channel.topic == "/plant/state")
+        .map(|m| serde_json::from_slice(&m.data).unwrap())
+        .collect()
 }

@@ -46,8 +46,10 @@ fn record(config: &str, overrides: &[String], path: &Path) -> (Summary, Captured
         cap.statuses.extend_from_slice(tick.statuses);
         cap.requests.extend_from_slice(tick.requests);
     });
-    rec.state(sim.state()).unwrap();
-    cap.states.push(*sim.state());
+    for s in sim.final_states() {
+        rec.state(s).unwrap();
+        cap.states.push(*s);
+    }
     rec.finish().unwrap();
     (summary, cap)
 }

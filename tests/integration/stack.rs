@@ -8,7 +8,10 @@ use serde_json::Value;
 use tandem_messages::NO_COMMAND;
 use tandem_runtime::Mode;
 
-use crate::common::{self, assert_same_as_sim, config, launch, realtime_slot, shm_of, summary};
+use crate::common::{
+    self, assert_ends_at_rest, assert_same_as_sim, config, launch, realtime_slot, recorded_states,
+    shm_of, summary,
+};
 
 fn run_dir(name: &str) -> PathBuf {
     common::run_dir("stack", name)
@@ -140,6 +143,7 @@ fn assert_one_tick_protocol(dir: &Path) {
         }
     }
     assert!(grasped > 5_000, "{grasped} grasped states");
+    assert_ends_at_rest(&dir.join("run.mcap"));
     assert!(
         moved * 10 > grasped * 9,
         "moved on {moved} of {grasped} grasped ticks"
@@ -158,17 +162,6 @@ fn assert_one_tick_protocol(dir: &Path) {
     }
     // Held together in real time too.
     assert!(s.summary.grasp_stress.unwrap().max_position_m < 1e-3);
-}
-
-/// Every recorded plant state, as JSON.
-fn recorded_states(path: &Path) -> Vec<Value> {
-    let bytes = std::fs::read(path).unwrap();
-    mcap::MessageStream::new(&bytes)
-        .unwrap()
-        .map(Result::unwrap)
-        .filter(|m| m.channel.topic == "/plant/state")
-        .map(|m| serde_json::from_slice(&m.data).unwrap())
-        .collect()
 }
 
 #[test]
@@ -219,6 +212,7 @@ fn the_recording_holds_every_topic_and_one_state_per_tick() {
         (0..=ticks).collect::<Vec<_>>(),
         "one state per tick, in order"
     );
+    assert_ends_at_rest(&dir.join("run.mcap"));
     assert_eq!(
         mcap_summary.stats.unwrap().message_count,
         counts.values().sum::<u64>()
@@ -305,6 +299,7 @@ fn sigterm_mid_run_stops_in_order_and_leaves_nothing_behind() {
         plant_end.is_some(),
         "the plant's last word is in the recording"
     );
+    assert_ends_at_rest(&dir.join("run.mcap"));
     assert!(shm_of(pid).is_empty(), "left {:?} in /dev/shm", shm_of(pid));
     assert!(iceoryx2_roots_of(pid).is_empty());
 }
