@@ -1,7 +1,9 @@
 //! MCAP recording of a run: one channel per topic (JSON Schema + JSON, so Foxglove can plot
 //! every field), `foxglove.FrameTransforms` for bases, vehicle, tools and object (its 3D
 //! panel), and `foxglove.Log` for process and fault events. Chunked, zstd-compressed, and
-//! flushed at least every 100 ms so that a killed logger loses at most that.
+//! flushed at least every 100 ms so that a killed logger loses at most that: after every
+//! flush the file on disk is a complete MCAP (every chunk closed, a footer), readable by any
+//! standard reader ([`sink`]).
 //!
 //! The logger process, `tandem record` (an observer, [`Logger::observer`], which may keep
 //! only some topics: [`TopicFilter`]) and `tandem sim --record` write the same channels through
@@ -10,13 +12,13 @@
 mod node;
 pub mod observe;
 pub mod process;
+mod sink;
 
 pub use node::{Logger, LoggerError};
 pub use observe::{Observe, RecordStatus, TopicFilter};
 
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -32,6 +34,8 @@ use tandem_messages::{
 use tandem_missions::view::object_pose;
 use tandem_missions::{Mission, RobotModel};
 use tandem_robots::uvms::VehiclePose;
+
+use sink::CompleteAtFlush;
 
 /// At most this much recording is lost when the logger dies.
 pub const FLUSH_INTERVAL: Duration = Duration::from_millis(100);
@@ -121,7 +125,7 @@ type Result<T> = std::result::Result<T, RecordError>;
 
 /// Writes one run to an MCAP file.
 pub struct Recorder {
-    writer: Writer<BufWriter<File>>,
+    writer: Writer<CompleteAtFlush>,
     channels: BTreeMap<String, Channel>,
     dt: f64,
     robots: Vec<(String, RobotModel)>,
@@ -165,7 +169,9 @@ impl Recorder {
         let writer = WriteOptions::new()
             .compression(Some(Compression::Zstd))
             .compression_threads(0) // small chunks: one thread is faster
-            .create(BufWriter::new(file))?;
+            // Chunks are built in memory and reach the file whole, at a flush (see `sink`).
+            .disable_seeking(true)
+            .create(CompleteAtFlush::new(file))?;
         let mut r = Self {
             writer,
             channels: BTreeMap::new(),
@@ -205,7 +211,7 @@ impl Recorder {
         r.raw_channel(topics::EVENTS, "foxglove.Log", LOG_SCHEMA)?;
         // Schemas and channels live in the first chunk: close it now so that even an early
         // death leaves a readable file.
-        r.writer.flush()?;
+        r.flush()?;
         Ok(r)
     }
 
@@ -228,7 +234,7 @@ impl Recorder {
             name: MISSION_METADATA.to_string(),
             metadata,
         })?;
-        Ok(())
+        self.flush()
     }
 
     fn channel<T: schemars::JsonSchema>(&mut self, topic: &str) -> Result<()> {
@@ -403,9 +409,16 @@ impl Recorder {
     /// Ends the open chunk if the last flush is older than [`FLUSH_INTERVAL`].
     pub fn flush_if_due(&mut self) -> Result<()> {
         if self.last_flush.elapsed() >= FLUSH_INTERVAL {
-            self.writer.flush()?;
-            self.last_flush = Instant::now();
+            self.flush()?;
         }
+        Ok(())
+    }
+
+    /// Ends the open chunk now and writes it: the file on disk is a complete MCAP holding
+    /// every message written so far.
+    pub fn flush(&mut self) -> Result<()> {
+        self.writer.flush()?;
+        self.last_flush = Instant::now();
         Ok(())
     }
 
@@ -430,9 +443,13 @@ impl Recorder {
     }
 
     /// Writes the summary and closes the file.
-    pub fn finish(mut self) -> Result<()> {
-        self.writer.finish()?;
-        Ok(())
+    pub fn finish(self) -> Result<()> {
+        let Self { mut writer, .. } = self;
+        writer.finish()?;
+        writer
+            .into_inner()
+            .close()
+            .map_err(|e| RecordError::Mcap(e.into()))
     }
 }
 
