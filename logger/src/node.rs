@@ -7,6 +7,8 @@
 //! own: the plant's shutdown (after [`SHUTDOWN_DRAIN`](crate::observe::SHUTDOWN_DRAIN)), the run's root gone, or a duration.
 
 use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
 use std::time::Duration;
 
 use tandem_bus::TopicId;
@@ -14,7 +16,7 @@ use tandem_messages::protocol::LOGGER_PROGRESS_EVERY;
 use tandem_messages::{EventKind, LoggerProgress, Role};
 use tandem_runtime::{Io, IoError, Msg, Next, Process, Spec, Woken};
 
-use crate::observe::{EndReason, EndWatch, Observe, RecordStatus, TickGaps, STATUS_EVERY};
+use crate::observe::{EndReason, EndWatch, Linger, Observe, RecordStatus, TickGaps, STATUS_EVERY};
 use crate::{RecordError, Recorder};
 
 /// How long the logger sleeps when a poll found nothing.
@@ -76,6 +78,9 @@ pub struct Logger {
     path: PathBuf,
     reported: Option<u64>,
     observer: Option<Observer>,
+    /// Set when the supervisor died (see [`Logger::lingering`]).
+    orphaned: Option<Arc<AtomicBool>>,
+    linger: Linger,
 }
 
 impl Logger {
@@ -87,7 +92,27 @@ impl Logger {
             path,
             reported: None,
             observer: None,
+            orphaned: None,
+            linger: Linger::default(),
         }
+    }
+
+    /// When `orphaned` is set (the supervisor died: [`tandem_runtime::rt::linger_flag`])
+    /// it records on until the plant's last state has come, then finishes ([`Linger`]).
+    pub fn lingering(mut self, orphaned: Arc<AtomicBool>) -> Self {
+        self.orphaned = Some(orphaned);
+        self
+    }
+
+    /// Whether the supervisor died and the recording may end now.
+    fn linger_done(&mut self, now_ns: u64) -> bool {
+        let Some(flag) = &self.orphaned else {
+            return false;
+        };
+        if tandem_runtime::rt::stopping(flag) {
+            self.linger.orphaned(now_ns);
+        }
+        self.linger.done(now_ns)
     }
 
     /// Records into `rec`, which writes `path`, as an observer of the run: no progress
@@ -167,6 +192,11 @@ impl Process for Logger {
     }
 
     fn input(&mut self, msg: Msg<'_>, io: &mut dyn Io) -> Result<(), LoggerError> {
+        if let Msg::Event(e) = msg {
+            if e.is(EventKind::Shutdown) && e.role() == Ok(Role::Plant) {
+                self.linger.shutdown(io.now_ns());
+            }
+        }
         if let Some(o) = &mut self.observer {
             match msg {
                 Msg::State(s) => o.gaps.see(s.header.tick),
@@ -200,6 +230,9 @@ impl Process for Logger {
             }
         }
         self.rec().flush_if_due()?;
+        if self.linger_done(io.now_ns()) {
+            return Ok(Next::Finish);
+        }
         if let (Some(o), Some(rec)) = (&mut self.observer, &self.rec) {
             let now = io.now_ns();
             o.look(now, rec, &self.path);
@@ -332,6 +365,38 @@ mod tests {
             received: 1,
             ..Woken::default()
         }
+    }
+
+    #[test]
+    fn with_its_supervisor_dead_it_records_the_plants_last_state_then_finishes() {
+        let (l, path) = logger("orphaned");
+        let orphaned = Arc::new(AtomicBool::new(false));
+        let mut l = l.lingering(Arc::clone(&orphaned));
+        let mut io = MemoryIo::at(0);
+        l.start(&mut io).unwrap();
+        l.input(Msg::State(&state(1)), &mut io).unwrap();
+        assert_ne!(l.wake(busy(), &mut io).unwrap(), Next::Finish);
+        orphaned.store(true, std::sync::atomic::Ordering::Relaxed);
+        assert_ne!(
+            l.wake(busy(), &mut io).unwrap(),
+            Next::Finish,
+            "the plant is on"
+        );
+        io.advance(Duration::from_millis(2));
+        l.input(Msg::State(&state(2)), &mut io).unwrap();
+        let end = ProcessEvent::new(EventKind::Shutdown, "plant", "finished");
+        l.input(Msg::Event(&end), &mut io).unwrap();
+        assert_ne!(l.wake(busy(), &mut io).unwrap(), Next::Finish, "draining");
+        io.advance(crate::observe::SHUTDOWN_DRAIN);
+        assert_eq!(l.wake(busy(), &mut io).unwrap(), Next::Finish);
+        l.stop(&mut io).unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        let topics: Vec<String> = mcap::MessageStream::new(&bytes)
+            .unwrap()
+            .map(|m| m.unwrap().channel.topic.clone())
+            .filter(|t| t != crate::topics::TF)
+            .collect();
+        assert_eq!(topics, ["/plant/state", "/plant/state", "/events"]);
     }
 
     #[test]

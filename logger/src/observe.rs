@@ -11,6 +11,10 @@ use std::time::Duration;
 /// messages still on their way.
 pub const SHUTDOWN_DRAIN: Duration = Duration::from_millis(200);
 
+/// How long a logger whose supervisor died waits for the plant's shutdown event at most
+/// (the plant stops within a tick or two of the same signal; this bounds a dead plant).
+pub const ORPHAN_GRACE: Duration = Duration::from_secs(1);
+
 /// How often an observer looks at its status and at the run's root (not in the hot path).
 pub const STATUS_EVERY: Duration = Duration::from_millis(100);
 
@@ -177,6 +181,44 @@ impl EndWatch {
     }
 }
 
+/// When the run's logger ends after its supervisor died: everyone got the signal at once,
+/// and the plant's last state and shutdown event may still be on their way. It ends
+/// [`SHUTDOWN_DRAIN`] after the plant's shutdown (at once if that came long before), or
+/// [`ORPHAN_GRACE`] after it learned of the death, whichever is first.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Linger {
+    shutdown_ns: Option<u64>,
+    orphaned: Option<EndWatch>,
+}
+
+impl Linger {
+    /// The plant's shutdown event came at `now_ns` (the first one counts).
+    pub fn shutdown(&mut self, now_ns: u64) {
+        self.shutdown_ns.get_or_insert(now_ns);
+        if let Some(w) = &mut self.orphaned {
+            w.shutdown(now_ns);
+        }
+    }
+
+    /// The supervisor's death was learned at `now_ns` (the first time counts).
+    pub fn orphaned(&mut self, now_ns: u64) {
+        if self.orphaned.is_some() {
+            return;
+        }
+        let mut w = EndWatch::new(Some(ORPHAN_GRACE));
+        w.start(now_ns);
+        if let Some(s) = self.shutdown_ns {
+            w.shutdown(s);
+        }
+        self.orphaned = Some(w);
+    }
+
+    /// Whether it is orphaned and may end now.
+    pub fn done(&self, now_ns: u64) -> bool {
+        self.orphaned.is_some_and(|w| w.done(now_ns).is_some())
+    }
+}
+
 /// What an observer reports on its status line.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct RecordStatus {
@@ -248,6 +290,31 @@ mod tests {
             g.see(t);
         }
         assert_eq!((g.dropped, g.gaps), (3, 2)); // 8, 9 and 12
+    }
+
+    #[test]
+    fn an_orphaned_logger_ends_after_the_plants_shutdown_or_the_grace() {
+        const MS: u64 = 1_000_000;
+        let drain = SHUTDOWN_DRAIN.as_nanos() as u64;
+        let grace = ORPHAN_GRACE.as_nanos() as u64;
+        let mut l = Linger::default();
+        l.shutdown(5 * MS);
+        assert!(!l.done(10_000 * MS), "never while the supervisor lives");
+        l.orphaned(10_000 * MS);
+        assert!(l.done(10_000 * MS), "the plant shut down long before");
+
+        let mut l = Linger::default();
+        l.orphaned(0);
+        assert!(!l.done(MS));
+        l.shutdown(2 * MS);
+        assert!(!l.done(2 * MS + drain - 1), "draining its last messages");
+        assert!(l.done(2 * MS + drain));
+
+        let mut l = Linger::default();
+        l.orphaned(0);
+        l.orphaned(grace); // the first time counts
+        assert!(!l.done(grace - 1));
+        assert!(l.done(grace), "a dead plant sends nothing");
     }
 
     #[test]

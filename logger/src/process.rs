@@ -35,12 +35,19 @@ fn segment(out: &std::path::Path) -> PathBuf {
         .expect("some segment is free")
 }
 
-/// Loads the mission, opens the next segment, and records until the run stops.
+/// Loads the mission, opens the next segment, and records until the run stops (or, when
+/// the supervisor died, until the plant's last state: [`Logger::lingering`]).
 pub fn run(args: Args) -> Result<ExitCode> {
+    // First: until it is caught, the supervisor's death signal would end us unrecorded.
+    let orphaned = tandem_runtime::rt::linger_flag()?;
     let mission = Mission::load(&args.run.config, &args.run.overrides)?;
     let path = segment(&args.out);
     let mut rec = Recorder::create(&path, &mission)?;
     rec.config(&args.run.config, &args.run.overrides)?;
-    tandem_runtime::run(Logger::new(rec, path), &args.run, &Topology::of(&mission))?;
+    tandem_runtime::run(
+        Logger::new(rec, path).lingering(orphaned),
+        &args.run,
+        &Topology::of(&mission),
+    )?;
     Ok(ExitCode::SUCCESS)
 }

@@ -1,17 +1,69 @@
-//! Operating-system parts of a loop process: the stop signal, real-time setup, sleeping to
-//! an absolute deadline.
+//! Operating-system parts of a loop process: the stop signals (also the supervisor's death),
+//! real-time setup, sleeping to an absolute deadline.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
 use std::sync::Arc;
 
 pub use tandem_bus::now_ns;
 
+/// The signal a child of `tandem launch` gets from the kernel when the supervisor dies
+/// (`PR_SET_PDEATHSIG`): an ordered stop, as from the supervisor itself.
+pub const PARENT_DIED: libc::c_int = libc::SIGTERM;
+
+/// The same for a process that must outlast the others' stop (the logger, which records
+/// the plant's last state first): SIGHUP, which [`linger_flag`] catches.
+pub const PARENT_DIED_LINGER: libc::c_int = libc::SIGHUP;
+
 /// Set when SIGINT or SIGTERM arrives; every loop polls it between waits.
 pub fn stop_flag() -> std::io::Result<Arc<AtomicBool>> {
+    flag_on(&[signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT])
+}
+
+/// Set when [`PARENT_DIED_LINGER`] arrives (instead of its default: the end of the
+/// process). Register it first thing in `main` of a process that lingers.
+pub fn linger_flag() -> std::io::Result<Arc<AtomicBool>> {
+    flag_on(&[PARENT_DIED_LINGER])
+}
+
+/// A flag set by any of `signals`, each of which first sends our output to /dev/null if
+/// our parent is gone (see [`detach_if_orphaned`]).
+fn flag_on(signals: &[libc::c_int]) -> std::io::Result<Arc<AtomicBool>> {
+    // The parent we started with: the supervisor, whose pipes read our output.
+    PARENT.store(
+        std::os::unix::process::parent_id() as i32,
+        Ordering::Relaxed,
+    );
     let flag = Arc::new(AtomicBool::new(false));
-    signal_hook::flag::register(signal_hook::consts::SIGTERM, Arc::clone(&flag))?;
-    signal_hook::flag::register(signal_hook::consts::SIGINT, Arc::clone(&flag))?;
+    for &s in signals {
+        // Registered first, so that it has run before the flag is seen.
+        // SAFETY: the action only calls getppid, open, dup2 and close, all async-signal-safe,
+        // and touches no lock or allocation.
+        unsafe { signal_hook::low_level::register(s, detach_if_orphaned)? };
+        signal_hook::flag::register(s, Arc::clone(&flag))?;
+    }
     Ok(flag)
+}
+
+/// The parent process recorded by the first flag registration.
+static PARENT: AtomicI32 = AtomicI32::new(0);
+
+/// When the process that read our stdout and stderr (the supervisor, through pipes) is
+/// gone, writing to them fails with EPIPE and `eprintln!` would panic in the middle of the
+/// ordered stop: point both at /dev/null instead. Async-signal-safe.
+fn detach_if_orphaned() {
+    // SAFETY: getppid has no preconditions.
+    if unsafe { libc::getppid() } == PARENT.load(Ordering::Relaxed) {
+        return;
+    }
+    // SAFETY: a constant NUL-terminated path; dup2 and close act on descriptors only.
+    unsafe {
+        let fd = libc::open(c"/dev/null".as_ptr(), libc::O_WRONLY);
+        if fd >= 0 {
+            libc::dup2(fd, libc::STDOUT_FILENO);
+            libc::dup2(fd, libc::STDERR_FILENO);
+            libc::close(fd);
+        }
+    }
 }
 
 /// Whether the flag is set.

@@ -1,5 +1,8 @@
 //! One child process: spawned with piped output that is forwarded line by line with its
 //! name in front, stopped with SIGTERM (then SIGKILL), and reaped.
+//!
+//! Every child is tied to the supervisor's life: the kernel signals it the moment the
+//! supervisor dies, however it dies ([`parent_death_signal`]), and it stops in order.
 
 use std::io::{BufRead, BufReader, Write};
 use std::path::Path;
@@ -24,6 +27,7 @@ pub struct Child {
 /// How to start the process again.
 #[derive(Clone)]
 struct Launch {
+    role: Role,
     exe: std::path::PathBuf,
     argv: Vec<String>,
     bar: indicatif::ProgressBar,
@@ -41,6 +45,7 @@ impl Child {
         run_dir: &Path,
     ) -> Result<Self> {
         let launch = Launch {
+            role: role.clone(),
             exe: exe.to_path_buf(),
             argv: argv.to_vec(),
             bar,
@@ -99,7 +104,9 @@ impl Child {
             launch.bar.clone(),
             &launch.run_dir,
         );
-        let mut child = Command::new(exe)
+        let mut command = Command::new(exe);
+        tie_to_parent(&mut command, parent_death_signal(&launch.role));
+        let mut child = command
             .args(argv)
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
@@ -225,8 +232,53 @@ impl Child {
     }
 }
 
+/// The signal a child of `role` gets when the supervisor dies: the ordered stop every
+/// process makes on SIGTERM, except the logger's, which records until the plant's last
+/// state (its shutdown event) has come, and then finishes the file.
+pub fn parent_death_signal(role: &Role) -> libc::c_int {
+    match role {
+        Role::Logger => tandem_runtime::rt::PARENT_DIED_LINGER,
+        _ => tandem_runtime::rt::PARENT_DIED,
+    }
+}
+
+/// Has the kernel send `signal` to the child when this process dies (`PR_SET_PDEATHSIG`).
+/// The kernel ties it to the thread that forks, so children are spawned by the main
+/// thread only (the supervisor's loop). A supervisor that died between the fork and the
+/// `prctl` is caught by comparing the parent pid: the child then never runs.
+fn tie_to_parent(command: &mut Command, signal: libc::c_int) {
+    use std::os::unix::process::CommandExt;
+    let parent = std::process::id() as libc::pid_t;
+    // SAFETY: the closure runs in the forked child before exec and only calls prctl and
+    // getppid, both async-signal-safe; it allocates nothing (the error is a constant kind).
+    unsafe {
+        command.pre_exec(move || {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, signal as libc::c_ulong) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            if libc::getppid() != parent {
+                return Err(std::io::ErrorKind::BrokenPipe.into());
+            }
+            Ok(())
+        });
+    }
+}
+
 impl Drop for Child {
     fn drop(&mut self) {
         self.stop(Duration::from_millis(500));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_logger_lingers_on_the_supervisors_death_and_the_others_stop() {
+        assert_eq!(parent_death_signal(&Role::Logger), libc::SIGHUP);
+        for r in [Role::Plant, Role::Coordinator, Role::controller("left")] {
+            assert_eq!(parent_death_signal(&r), libc::SIGTERM, "{r}");
+        }
     }
 }

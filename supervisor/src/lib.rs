@@ -565,16 +565,15 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let run_dir = args.run_dir.clone().unwrap_or_else(default_run_dir);
     std::fs::create_dir_all(&run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
     let run_dir = std::fs::canonicalize(&run_dir)?;
-    let stale = remove_stale_runs();
+    // Where every run's iceoryx2 root is made (below).
+    let roots = std::env::temp_dir().join("tandem");
+    let stale = remove_stale_runs(&roots);
     if stale > 0 {
         eprintln!("[supervisor] removed {stale} files of earlier runs whose supervisor is gone");
     }
     // A short root: iceoryx2 puts unix sockets there, and their paths are limited to 108 bytes.
     let prefix = Run::fresh_prefix();
-    let run = Run::new(
-        prefix.clone(),
-        std::env::temp_dir().join("tandem").join(&prefix),
-    );
+    let run = Run::new(prefix.clone(), roots.join(&prefix));
     let result = supervise(&args, &exe, &config, &overrides, &mission, &run, &run_dir);
     // Whatever happened, nothing of the run stays in /dev/shm or the iceoryx2 root.
     if let Err(e) = run.remove_files() {

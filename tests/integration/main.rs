@@ -6,6 +6,7 @@ mod common;
 
 mod cli;
 mod config_errors;
+mod edges;
 mod faults;
 mod missions;
 mod plot;

@@ -1,0 +1,207 @@
+//! Reliability at the edges, with real signals: the supervisor SIGKILLed mid-run stops its
+//! run in order (every child notices at once, the logger finishes the file, nothing of the
+//! run stays alive) and the next launch removes whatever the dead run left; a SIGKILLed
+//! logger's segment reads whole with the standard reader.
+
+use std::path::{Path, PathBuf};
+use std::process::Stdio;
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+use tandem_supervisor::files::RunInfo;
+
+use crate::common::{self, launch, realtime_slot, shm_of};
+
+fn run_dir(name: &str) -> PathBuf {
+    common::run_dir("edges", name)
+}
+
+/// Pids of the processes of the run with iceoryx2 `prefix` (their `--run PREFIX`), zombies
+/// excluded: a dead child waiting for its new parent to reap it runs nothing.
+fn processes_of_run(prefix: &str) -> Vec<u32> {
+    let Ok(proc) = std::fs::read_dir("/proc") else {
+        return Vec::new();
+    };
+    proc.filter_map(|e| e.ok())
+        .filter_map(|e| e.file_name().to_string_lossy().parse::<u32>().ok())
+        .filter(|pid| {
+            let cmdline = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+            let args: Vec<&[u8]> = cmdline.split(|&b| b == 0).collect();
+            let ours = args
+                .windows(2)
+                .any(|w| w[0] == b"--run" && w[1] == prefix.as_bytes());
+            ours && !is_zombie(*pid)
+        })
+        .collect()
+}
+
+fn is_zombie(pid: u32) -> bool {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+    // "pid (comm) S ...": the state follows the last parenthesis.
+    stat.rsplit_once(')')
+        .is_some_and(|(_, rest)| rest.trim_start().starts_with('Z'))
+}
+
+/// (topic, message) of a recording read with the mcap crate's streaming reader; `strict`
+/// fails on any damaged record, else the reading stops there (a file being written).
+fn recorded(path: &Path, strict: bool) -> Vec<(String, Value)> {
+    let bytes = std::fs::read(path).unwrap_or_default();
+    let Ok(stream) = mcap::MessageStream::new(&bytes) else {
+        assert!(!strict, "{} is no MCAP file", path.display());
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    for m in stream {
+        let m = match m {
+            Ok(m) => m,
+            Err(_) if !strict => break,
+            Err(e) => panic!("{}: {e}", path.display()),
+        };
+        out.push((
+            m.channel.topic.clone(),
+            serde_json::from_slice(&m.data).unwrap(),
+        ));
+    }
+    out
+}
+
+fn last_state_tick(messages: &[(String, Value)]) -> Option<u64> {
+    messages
+        .iter()
+        .filter(|(t, _)| t == "/plant/state")
+        .filter_map(|(_, v)| tandem_logger::header_of(v))
+        .map(|h| h.tick)
+        .max()
+}
+
+/// Waits until the run in `dir`, started as `sup`, has recorded a plant state past
+/// `tick`; its run info.
+fn wait_for_tick(sup: &mut std::process::Child, dir: &Path, tick: u64) -> RunInfo {
+    loop {
+        assert!(
+            sup.try_wait().unwrap().is_none(),
+            "the launch ended before tick {tick}"
+        );
+        if let Ok(info) = RunInfo::read(dir) {
+            let messages = recorded(&dir.join("run.mcap"), false);
+            if last_state_tick(&messages).is_some_and(|k| k >= tick) {
+                return info;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+#[test]
+fn a_killed_supervisors_run_stops_in_order_and_the_next_launch_removes_its_files() {
+    let _rt = realtime_slot();
+    let dir = run_dir("orphaned");
+    let mut sup = launch("cooperative", &dir, &["--mode", "realtime"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let first = sup.id();
+    // Mid-run: during the grasp, 2 s in.
+    let info = wait_for_tick(&mut sup, &dir, 2000);
+    let children = processes_of_run(&info.prefix);
+    assert_eq!(
+        children.len(),
+        5,
+        "logger, coordinator, 2 controllers, plant"
+    );
+    let recorded_at_kill = last_state_tick(&recorded(&dir.join("run.mcap"), false)).unwrap();
+
+    sup.kill().unwrap(); // SIGKILL
+    sup.wait().unwrap();
+    let killed = Instant::now();
+    // The bound: no process of the run alive 3 s after the supervisor's death.
+    while !processes_of_run(&info.prefix).is_empty() && killed.elapsed() < Duration::from_secs(3) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let left = processes_of_run(&info.prefix);
+    assert!(left.is_empty(), "still running 3 s later: {left:?}");
+    eprintln!(
+        "every child of the run gone {:?} after the supervisor's SIGKILL; {} files of it in /dev/shm",
+        killed.elapsed(),
+        shm_of(first).len()
+    );
+
+    // The logger recorded on to the plant's shutdown and finished the file.
+    let rec = recorded(&dir.join("run.mcap"), true);
+    let bytes = std::fs::read(dir.join("run.mcap")).unwrap();
+    assert!(mcap::Summary::read(&bytes).unwrap().is_some(), "finished");
+    assert!(last_state_tick(&rec).unwrap() >= recorded_at_kill);
+    let plant_ended = rec.iter().any(|(t, v)| {
+        t == "/events"
+            && v["name"] == "plant"
+            && v["message"]
+                .as_str()
+                .is_some_and(|m| m.contains("finished"))
+    });
+    assert!(
+        plant_ended,
+        "the plant's shutdown event is in the recording"
+    );
+
+    // The next launch cleans up what the dead run left, and leaves nothing itself.
+    let dir2 = run_dir("after-orphaned");
+    let next = launch("cooperative", &dir2, &["--no-record"])
+        .spawn()
+        .unwrap();
+    let second = next.id();
+    let out = next.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(shm_of(first).is_empty(), "left {:?}", shm_of(first));
+    assert!(shm_of(second).is_empty(), "left {:?}", shm_of(second));
+    assert!(
+        !info.root.exists(),
+        "{} is still there",
+        info.root.display()
+    );
+}
+
+#[test]
+fn a_killed_loggers_segment_reads_whole_with_the_standard_reader() {
+    let dir = run_dir("killed-logger");
+    let out = launch(
+        "cooperative",
+        &dir,
+        &[
+            "--inject",
+            "kill:logger@4.0",
+            "--set",
+            "mission.max_time_s=6",
+        ],
+    )
+    .output()
+    .unwrap();
+    // Cut short at 6 s: the mission does not complete; the launch still ends in order.
+    let summary = common::summary(&dir);
+    assert!(
+        !summary.summary.completed,
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // Strict: every record of the killed segment reads, up to its footer.
+    let first = recorded(&dir.join("run.mcap"), true);
+    let second = recorded(&dir.join("run.1.mcap"), true);
+    let ticks: Vec<u64> = first
+        .iter()
+        .filter(|(t, _)| t == "/plant/state")
+        .filter_map(|(_, v)| tandem_logger::header_of(v))
+        .map(|h| h.tick)
+        .collect();
+    // The lockstep plant waits for its logger: the segment holds every tick up to its
+    // last flush.
+    let last = *ticks.last().expect("states before the kill");
+    assert_eq!(ticks, (0..=last).collect::<Vec<_>>());
+    assert!(
+        last_state_tick(&second).unwrap() > last,
+        "the new segment goes on"
+    );
+}
