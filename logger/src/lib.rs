@@ -3,7 +3,7 @@
 //! panel), and `foxglove.Log` for process and fault events. Chunked, zstd-compressed, and
 //! flushed at least every 100 ms so that a killed logger loses at most that: after every
 //! flush the file on disk is a complete MCAP (every chunk closed, a footer), readable by any
-//! standard reader ([`sink`]).
+//! standard reader (the `sink` module).
 //!
 //! The logger process, `tandem record` (an observer, [`Logger::observer`], which may keep
 //! only some topics: [`TopicFilter`]) and `tandem sim --record` write the same channels through

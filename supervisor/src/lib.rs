@@ -5,7 +5,8 @@
 //! after the previous one reported ready, forwards their output, shows a status line, and
 //! when the plant reports the run finished (or on SIGINT/SIGTERM) stops them in order,
 //! writes `summary.json` and removes every file of the run from `/dev/shm` and the
-//! iceoryx2 root.
+//! iceoryx2 root. If the supervisor itself dies, the kernel signals every child and they
+//! stop in order (see `child`); the next launch removes what the dead run left.
 
 mod child;
 pub mod files;
