@@ -16,8 +16,9 @@ use tandem_messages::{
     Command, ControllerStatus, CoopRequest, CoopVelocity, MissionPhase, PlantState, TaskStatus,
     MAX_TASKS,
 };
+use tandem_missions::lookahead::Lookahead;
 use tandem_missions::phase::transition;
-use tandem_missions::tasks::{apply_cooperative_velocity, object_twist, realizable_projector};
+use tandem_missions::tasks::{apply_cooperative_velocity, cooperation_projector, object_twist};
 use tandem_missions::view::{object_pose, set_object_pose};
 use tandem_missions::{ControllerSpec, Kind, Mission, Outcome, Task, Twist, View};
 use tandem_tpik::{ActionTransition, Solver, Stack};
@@ -39,6 +40,8 @@ pub struct Controller<const N: usize> {
     action: u32,
     cooperative: bool,
     ydot: SVector<f64, N>,
+    /// The course scheme's phase timing (see `tandem_missions::lookahead`).
+    lookahead: Option<Lookahead<N>>,
 }
 
 impl<const N: usize> Controller<N>
@@ -71,6 +74,7 @@ where
             action: 0,
             cooperative: false,
             ydot: SVector::zeros(),
+            lookahead: Lookahead::for_mission(mission, &spec.robots),
         }
     }
 
@@ -115,7 +119,17 @@ where
         self.stack.reset();
         self.own_tasks();
         self.ydot = self.stack.finish();
+        if !self.cooperative {
+            self.look_ahead();
+        }
         self.ydot
+    }
+
+    /// Course scheme: each task's `reached` in the state this tick's command leads to.
+    fn look_ahead(&mut self) {
+        if let Some(l) = &mut self.lookahead {
+            l.predict(&self.view, &self.ydot, &self.tasks, &mut self.outcomes);
+        }
     }
 
     /// First pass of a cooperative tick: the non-cooperative `ydot`.
@@ -132,8 +146,11 @@ where
             };
             let xref = self.reference_of(rv.robot).unwrap_or_else(Twist::zeros);
             let jo: SMatrix<f64, 6, 7> = o.jacobian.fixed_view::<6, 7>(0, rv.offset).into_owned();
-            let s = self.mission.coordination.constraint_scale;
-            let h = realizable_projector(&(jo * s), self.mission.solver.threshold);
+            let h = cooperation_projector(
+                &self.mission.coordination,
+                &jo,
+                self.mission.solver.threshold,
+            );
             let mut req = CoopRequest {
                 robot: rv.robot as u32,
                 xdot_nc: xdot.into(),
@@ -173,9 +190,11 @@ where
     pub fn second_pass(&mut self, coop: &CoopVelocity) -> SVector<f64, N> {
         if coop.valid == 0 {
             self.ydot = SVector::zeros();
+            self.look_ahead();
             return self.ydot;
         }
         self.stack.reset();
+        self.view.begin_second_pass();
         for rv in &self.view.robots {
             let xtilde = Twist::from(coop.xtilde[rv.robot]);
             apply_cooperative_velocity(
@@ -188,6 +207,7 @@ where
         }
         self.own_tasks();
         self.ydot = self.stack.finish();
+        self.look_ahead();
         self.ydot
     }
 

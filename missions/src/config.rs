@@ -36,6 +36,30 @@ pub enum Shape {
     Binary,
 }
 
+/// How a reference 3-vector is bounded by its task's `saturation`.
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum SaturationNorm {
+    /// Scaled down to Euclidean norm `saturation` (the direction is kept).
+    #[default]
+    Euclidean,
+    /// Scaled down until its largest entry is `saturation` (the course code's `Saturate`;
+    /// the direction is kept too, the bound is looser off the axes).
+    Max,
+}
+
+/// The cooperation scheme of `[coordination]`.
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Scheme {
+    /// Ours: the realizable projector, the constraint scale, the optional stress feedback
+    /// (docs/MATH.md, section Cooperation).
+    #[default]
+    Tandem,
+    /// The course code's: `H = J_o pinv(J_o)`, no constraint scale, no stress feedback.
+    Course,
+}
+
 /// Task kinds of the library (see `crate::tasks` for what each does).
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
@@ -173,6 +197,7 @@ pub struct RawTask {
     pub goal: Option<Spanned<String>>,
     pub gain: Option<Spanned<f64>>,
     pub saturation: Option<Spanned<f64>>,
+    pub saturation_norm: Option<Spanned<SaturationNorm>>,
     pub buffer: Option<Spanned<f64>>,
     pub min: Option<Spanned<f64>>,
     pub band: Option<Spanned<f64>>,
@@ -230,6 +255,7 @@ pub struct RawFaults {
 #[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawCoordination {
+    pub scheme: Option<Spanned<Scheme>>,
     pub mu0: Option<Spanned<f64>>,
     pub stress_gain: Option<Spanned<f64>>,
     pub constraint_scale: Option<Spanned<f64>>,
@@ -241,8 +267,16 @@ impl TaskKind {
         use TaskKind::*;
         match self {
             JointLimits => &["robot", "buffer", "gain", "saturation"],
-            ToolPose | ToolPosition | ToolOrientation | VehiclePosition | VehicleOrientation
-            | ObjectMotion => &[
+            ToolPose | ToolPosition | ToolOrientation | ObjectMotion => &[
+                "robot",
+                "goal",
+                "gain",
+                "saturation",
+                "saturation_norm",
+                "position_tolerance",
+                "angle_tolerance",
+            ],
+            VehiclePosition | VehicleOrientation => &[
                 "robot",
                 "goal",
                 "gain",
@@ -341,6 +375,7 @@ impl RawTask {
             goal,
             gain,
             saturation,
+            saturation_norm,
             buffer,
             min,
             band,

@@ -8,6 +8,7 @@
 
 mod config;
 mod error;
+pub mod lookahead;
 mod mission;
 mod overrides;
 pub mod phase;
@@ -18,7 +19,7 @@ pub mod view;
 pub use error::ConfigError;
 pub use mission::{
     Action, Condition, Control, ControllerSpec, Coordination, FaultLimits, Mission, ModelName,
-    ObjectSpec, Robot, RobotModel, TaskKind, World,
+    ObjectSpec, Robot, RobotModel, SaturationNorm, Scheme, TaskKind, World,
 };
 pub use overrides::apply_overrides;
 pub use summary::Summary;

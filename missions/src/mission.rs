@@ -12,7 +12,7 @@ use tandem_robots::ROBUST_START_Q;
 use tandem_tpik::{SolverParams, TaskSet, TransitionShape};
 use toml::Spanned;
 
-pub use crate::config::{Control, ModelName, TaskKind};
+pub use crate::config::{Control, ModelName, SaturationNorm, Scheme, TaskKind};
 use crate::config::{
     RawCondition, RawConfig, RawCoordination, RawFaults, RawMission, RawPose, RawRobot, RawSolver,
     RawTask, RawWorld, Shape,
@@ -124,6 +124,8 @@ pub struct Action {
 /// Coordinator parameters.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Coordination {
+    /// The cooperation scheme: ours, or the course code's.
+    pub scheme: Scheme,
     /// Floor of every coordinator weight `mu_i = mu0 + |xref_i - xdot_nc_i|`.
     pub mu0: f64,
     /// The coordinator's grasp-stress feedback gain (1/s; 0 disables it).
@@ -789,9 +791,35 @@ fn compile_condition(
     })
 }
 
-/// `[coordination]`: the coordinator's weights and scales.
+/// `[coordination]`: the scheme, the coordinator's weights and scales.
+///
+/// The course scheme has neither a constraint scale nor a stress feedback: setting one is
+/// an error rather than silently ignored.
 fn compile_coordination(c: &RawCoordination, src: Source) -> Result<Coordination, ConfigError> {
+    let scheme = c.scheme.as_ref().map_or(Scheme::Tandem, |s| *s.get_ref());
+    if scheme == Scheme::Course {
+        let extra = [
+            ("stress_gain", &c.stress_gain, "no grasp-stress feedback"),
+            (
+                "constraint_scale",
+                &c.constraint_scale,
+                "no constraint scale",
+            ),
+        ];
+        for (key, value, what) in extra {
+            if let Some(v) = value.as_ref().filter(|v| *v.get_ref() != default_of(key)) {
+                return Err(src.error(
+                    v.span(),
+                    format!("coordination.{key}"),
+                    format!(
+                        "the course scheme has {what}: remove `{key}` or use scheme \"tandem\""
+                    ),
+                ));
+            }
+        }
+    }
     Ok(Coordination {
+        scheme,
         mu0: non_negative_or(src, &c.mu0, "coordination.mu0", 1e-3)?,
         stress_gain: non_negative_or(src, &c.stress_gain, "coordination.stress_gain", 0.0)?,
         constraint_scale: match &c.constraint_scale {
@@ -799,6 +827,15 @@ fn compile_coordination(c: &RawCoordination, src: Source) -> Result<Coordination
             None => 1.0,
         },
     })
+}
+
+/// The neutral value of a `[coordination]` key the course scheme lacks (what it runs with).
+fn default_of(key: &str) -> f64 {
+    if key == "stress_gain" {
+        0.0
+    } else {
+        1.0
+    }
 }
 
 /// Every controller's task list fits a status message (`MAX_TASKS`).
@@ -1106,6 +1143,7 @@ impl TaskConfig<'_> {
 struct Common {
     gain: f64,
     saturation: f64,
+    norm: SaturationNorm,
     tolerance: Tolerance,
 }
 
@@ -1125,6 +1163,10 @@ impl TaskConfig<'_> {
         Ok(Common {
             gain,
             saturation,
+            norm: t
+                .saturation_norm
+                .as_ref()
+                .map_or_else(Default::default, |n| *n.get_ref()),
             tolerance,
         })
     }
@@ -1135,6 +1177,7 @@ impl TaskConfig<'_> {
         let Common {
             gain,
             saturation,
+            norm,
             tolerance,
         } = c;
         Ok(match self.kind {
@@ -1147,6 +1190,7 @@ impl TaskConfig<'_> {
                 },
                 gain,
                 saturation,
+                norm,
                 tolerance,
             },
             VehiclePosition | VehicleOrientation => Kind::VehiclePose {
@@ -1166,6 +1210,7 @@ impl TaskConfig<'_> {
                     goal: self.goal()?,
                     gain,
                     saturation,
+                    norm,
                     tolerance,
                 }
             }

@@ -10,7 +10,7 @@ use tandem_robots::panda::PandaFrame;
 use tandem_tpik::bell::{decreasing, increasing};
 use tandem_tpik::Solver;
 
-use crate::config::TaskKind;
+use crate::config::{SaturationNorm, TaskKind};
 use crate::mission::RobotModel;
 use crate::view::{RobotView, View};
 
@@ -75,6 +75,8 @@ pub enum Kind {
         gain: f64,
         /// Largest norm of each reference 3-vector (m/s, rad/s).
         saturation: f64,
+        /// The norm `saturation` bounds.
+        norm: SaturationNorm,
         /// When the goal counts as reached.
         tolerance: Tolerance,
     },
@@ -178,6 +180,8 @@ pub enum Kind {
         gain: f64,
         /// Largest norm of each reference 3-vector (m/s, rad/s).
         saturation: f64,
+        /// The norm `saturation` bounds.
+        norm: SaturationNorm,
         /// When the goal counts as reached.
         tolerance: Tolerance,
     },
@@ -242,10 +246,31 @@ fn level<const R: usize, const N: usize>(
     a.max()
 }
 
+/// `v` scaled down to `limit` in `norm`, unchanged when it is within.
+pub fn saturate_in(v: &Vector3<f64>, limit: f64, norm: SaturationNorm) -> Vector3<f64> {
+    match norm {
+        SaturationNorm::Euclidean => saturate(v, limit),
+        SaturationNorm::Max => {
+            let m = v.amax();
+            if m > limit {
+                v / m * limit
+            } else {
+                *v
+            }
+        }
+    }
+}
+
 /// `gain [sat(ang); sat(lin)]`.
-fn pose_reference(ang: &Vector3<f64>, lin: &Vector3<f64>, gain: f64, saturation: f64) -> Twist {
-    let a = saturate(&(ang * gain), saturation);
-    let l = saturate(&(lin * gain), saturation);
+fn pose_reference(
+    ang: &Vector3<f64>,
+    lin: &Vector3<f64>,
+    gain: f64,
+    saturation: f64,
+    norm: SaturationNorm,
+) -> Twist {
+    let a = saturate_in(&(ang * gain), saturation, norm);
+    let l = saturate_in(&(lin * gain), saturation, norm);
     Twist::new(a.x, a.y, a.z, l.x, l.y, l.z)
 }
 
@@ -305,6 +330,7 @@ impl Task {
                 part,
                 gain,
                 saturation,
+                norm,
                 tolerance,
             } => pose_task(
                 stack,
@@ -313,30 +339,34 @@ impl Task {
                 &rv.tool_jacobian,
                 goal,
                 *part,
-                *gain,
-                *saturation,
+                (*gain, *saturation, *norm),
                 tolerance,
             ),
             Kind::ObjectMotion {
                 goal,
                 gain,
                 saturation,
+                norm,
                 tolerance,
             } => match &rv.object {
                 Some(o) => {
+                    // The course scheme's first pass: its cached Jacobian (see CourseJacobian).
+                    let jacobian = match (&o.first_pass_jacobian, view.first_pass) {
+                        (Some(j), true) => j,
+                        _ => &o.jacobian,
+                    };
                     let mut out = pose_task(
                         stack,
                         factor,
                         &o.pose,
-                        &o.jacobian,
+                        jacobian,
                         goal,
                         PosePart::Both,
-                        *gain,
-                        *saturation,
+                        (*gain, *saturation, *norm),
                         tolerance,
                     );
                     let (ang, lin) = cartesian_error(&o.pose, goal);
-                    out.reference = Some(pose_reference(&ang, &lin, *gain, *saturation));
+                    out.reference = Some(pose_reference(&ang, &lin, *gain, *saturation, *norm));
                     out
                 }
                 None => Outcome::default(),
@@ -701,7 +731,13 @@ fn rigid_grasp<const N: usize>(
         (Some(a), Some(b)) => {
             let j = (a.jacobian - b.jacobian) * *scale;
             let (ang, lin) = cartesian_error(&a.pose, &b.pose);
-            let x = pose_reference(&ang, &lin, *stress_gain, f64::INFINITY) * *scale;
+            let x = pose_reference(
+                &ang,
+                &lin,
+                *stress_gain,
+                f64::INFINITY,
+                SaturationNorm::Euclidean,
+            ) * *scale;
             let act = level(stack, factor, Twist::repeat(1.0), &j, &x);
             let reached = lin.norm() < tolerance.position && ang.norm() < tolerance.angle;
             Outcome {
@@ -740,12 +776,11 @@ fn pose_task<const N: usize>(
     jacobian: &SMatrix<f64, 6, N>,
     goal: &Isometry3<f64>,
     part: PosePart,
-    gain: f64,
-    saturation: f64,
+    (gain, saturation, norm): (f64, f64, SaturationNorm),
     tolerance: &Tolerance,
 ) -> Outcome {
     let (ang, lin) = cartesian_error(pose, goal);
-    let x = pose_reference(&ang, &lin, gain, saturation);
+    let x = pose_reference(&ang, &lin, gain, saturation, norm);
     let activation = match part {
         PosePart::Both => level(stack, factor, Twist::repeat(1.0), jacobian, &x),
         PosePart::Orientation => level(
@@ -872,6 +907,22 @@ pub fn object_projector(j_o: &SMatrix<f64, 6, 7>) -> SMatrix<f64, 6, 6> {
         }
     }
     h
+}
+
+/// The `H` an arm reports to the coordinator under `coordination`'s scheme: ours, the
+/// [`realizable_projector`] of the scaled level `s J_o`; the course's, `J_o pinv(J_o)`
+/// ([`object_projector`]).
+pub fn cooperation_projector(
+    coordination: &crate::mission::Coordination,
+    j_o: &SMatrix<f64, 6, 7>,
+    threshold: f64,
+) -> SMatrix<f64, 6, 6> {
+    match coordination.scheme {
+        crate::config::Scheme::Tandem => {
+            realizable_projector(&(j_o * coordination.constraint_scale), threshold)
+        }
+        crate::config::Scheme::Course => object_projector(j_o),
+    }
 }
 
 /// The projector onto the object twists the arm's solver realizes without damping, for a

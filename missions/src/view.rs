@@ -7,6 +7,7 @@ use tandem_robots::frames::skew;
 use tandem_robots::panda::PandaFrame;
 use tandem_robots::uvms::VehiclePose;
 
+use crate::config::Scheme;
 use crate::mission::{Mission, RobotModel};
 
 /// Vehicle quantities (UVMS only).
@@ -31,6 +32,44 @@ pub struct ObjectView<const N: usize> {
     pub pose: Isometry3<f64>,
     /// Object twist from the controls: `[I 0; -[r x] I] J_t`, `r` from tool to object.
     pub jacobian: SMatrix<f64, 6, N>,
+    /// The course scheme only: the object Jacobian the course's first pass uses (see
+    /// [`CourseJacobian`]).
+    pub first_pass_jacobian: Option<SMatrix<f64, 6, N>>,
+}
+
+/// What the course code's first (non-cooperative) pass takes for an arm's object Jacobian.
+///
+/// The course caches `wJo` and refreshes it only after the first pass of a cooperative
+/// tick. Its object task also fills the empty cache at tick 0, from the tool Jacobian (the
+/// tool-to-object transform is still the identity then). So its first pass uses the tool
+/// Jacobian at the start pose in the grasp tick, and the object Jacobian of the previous
+/// tick after that. The second pass, the reported twist and `H` use the current one.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CourseJacobian<const N: usize> {
+    /// The tool Jacobian at the mission's start state.
+    start_tool: SMatrix<f64, 6, N>,
+    /// The object Jacobian of the tick before the last update's (tick, Jacobian).
+    previous: Option<(u64, SMatrix<f64, 6, N>)>,
+    /// The last update's (tick, object Jacobian).
+    current: Option<(u64, SMatrix<f64, 6, N>)>,
+}
+
+impl<const N: usize> CourseJacobian<N> {
+    /// Records tick `tick`'s object Jacobian (updates within one tick replace each other)
+    /// and returns the one the course's first pass uses in it.
+    ///
+    /// A controller restarted mid-transport has no previous tick and takes the start tool
+    /// Jacobian there too: only the course variant, only in that tick.
+    pub fn record(&mut self, tick: u64, jacobian: &SMatrix<f64, 6, N>) -> SMatrix<f64, 6, N> {
+        if self.current.is_some_and(|(t, _)| t != tick) {
+            self.previous = self.current;
+        }
+        self.current = Some((tick, *jacobian));
+        match self.previous {
+            Some((t, j)) if t + 1 == tick => j,
+            _ => self.start_tool,
+        }
+    }
 }
 
 /// One robot in a controller's control vector.
@@ -54,6 +93,8 @@ pub struct RobotView<const N: usize> {
     pub tool_to_object: Option<Isometry3<f64>>,
     /// The grasped object as this robot's tool implies it (once grasped).
     pub object: Option<ObjectView<N>>,
+    /// The course scheme only: its first pass's object Jacobian.
+    pub course: Option<CourseJacobian<N>>,
 }
 
 /// A controller's view of its robots.
@@ -63,6 +104,9 @@ pub struct View<const N: usize> {
     pub robots: Vec<RobotView<N>>,
     /// Height of the table (m): tool altitudes are above it.
     pub table_z: f64,
+    /// Whether the tasks are applied for the first (or only) pass of the tick: set by
+    /// [`Self::update`], cleared by [`Self::begin_second_pass`].
+    pub first_pass: bool,
 }
 
 /// Object pose from an [`ObjectState`].
@@ -151,6 +195,21 @@ impl<const N: usize> View<N> {
             .iter()
             .map(|&r| {
                 let model = mission.robots[r].model;
+                let course = (mission.coordination.scheme == Scheme::Course).then(|| {
+                    let robot = &mission.robots[r];
+                    let mut start = RobotState {
+                        q: robot.q0.into(),
+                        ..RobotState::default()
+                    };
+                    if let Some(v) = robot.vehicle0 {
+                        start.vehicle = v.eta();
+                    }
+                    CourseJacobian {
+                        start_tool: robot_kinematics::<N>(&model, &start, offset).jacobian,
+                        previous: None,
+                        current: None,
+                    }
+                });
                 let view = RobotView {
                     robot: r,
                     offset,
@@ -161,6 +220,7 @@ impl<const N: usize> View<N> {
                     vehicle: None,
                     tool_to_object: None,
                     object: None,
+                    course,
                 };
                 offset += model.dof();
                 view
@@ -173,11 +233,18 @@ impl<const N: usize> View<N> {
         Self {
             robots: views,
             table_z: mission.world.table_z,
+            first_pass: true,
         }
+    }
+
+    /// The tasks are about to be applied for the second pass of a cooperative tick.
+    pub fn begin_second_pass(&mut self) {
+        self.first_pass = false;
     }
 
     /// Recomputes every pose and Jacobian from the plant state. No allocation.
     pub fn update(&mut self, state: &PlantState) {
+        self.first_pass = true;
         for rv in &mut self.robots {
             let s = &state.robots[rv.robot];
             rv.q = SVector::from(s.q);
@@ -207,8 +274,15 @@ impl<const N: usize> View<N> {
                 let shift = -skew(&r) * jac.fixed_rows::<3>(0);
                 let mut lin = jacobian.fixed_rows_mut::<3>(3);
                 lin += shift;
-                ObjectView { pose, jacobian }
+                ObjectView {
+                    pose,
+                    jacobian,
+                    first_pass_jacobian: None,
+                }
             });
+            if let (Some(o), Some(c)) = (rv.object.as_mut(), rv.course.as_mut()) {
+                o.first_pass_jacobian = Some(c.record(state.header.tick, &o.jacobian));
+            }
         }
     }
 
