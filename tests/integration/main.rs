@@ -7,6 +7,7 @@ mod common;
 mod cli;
 mod config_errors;
 mod faults;
+mod golden;
 mod missions;
 mod plot;
 mod record;
