@@ -829,6 +829,28 @@ fn compile_coordination(c: &RawCoordination, src: Source) -> Result<Coordination
     })
 }
 
+/// The course scheme steps the arms' joints to look ahead (`crate::lookahead`): Pandas only.
+fn check_course_robots(
+    c: &RawCoordination,
+    robots: &[Robot],
+    src: Source,
+) -> Result<(), ConfigError> {
+    let Some(scheme) = c.scheme.as_ref().filter(|s| *s.get_ref() == Scheme::Course) else {
+        return Ok(());
+    };
+    match robots.iter().find(|r| !matches!(r.model, RobotModel::Panda(_))) {
+        Some(r) => Err(src.error(
+            scheme.span(),
+            "coordination.scheme",
+            format!(
+                "the course scheme is the course code's two-Panda mission; robot `{}` is not a panda",
+                r.name
+            ),
+        )),
+        None => Ok(()),
+    }
+}
+
 /// The neutral value of a `[coordination]` key the course scheme lacks (what it runs with).
 fn default_of(key: &str) -> f64 {
     if key == "stress_gain" {
@@ -869,6 +891,7 @@ fn compile(raw: RawConfig, src: Source) -> Result<Mission, ConfigError> {
     let tasks = compile_tasks(&raw, src, &robots, &goals, &world)?;
     let actions = compile_actions(&raw, src, &tasks, &world)?;
     let coordination = compile_coordination(&raw.coordination, src)?;
+    check_course_robots(&raw.coordination, &robots, src)?;
     let mission = Mission {
         name: m.name.clone(),
         file: src.name.to_string(),

@@ -97,6 +97,22 @@ fn the_course_scheme_refuses_a_stress_gain_or_a_constraint_scale() {
 }
 
 #[test]
+fn the_course_scheme_is_for_pandas() {
+    let t = text("uvms_nodule").replacen(
+        "[[robots]]",
+        "[coordination]\nscheme = \"course\"\n\n[[robots]]",
+        1,
+    );
+    let err = parse(&t).unwrap_err();
+    let line = line_of(&t, "scheme = \"course\"");
+    assert!(
+        err.starts_with(&format!("m.toml:{line}:10: coordination.scheme: ")),
+        "{err}"
+    );
+    assert!(err.contains("is not a panda"), "{err}");
+}
+
+#[test]
 fn a_bad_saturation_norm_is_a_spanned_error() {
     let t = text("cooperative_course").replacen(
         "saturation_norm = \"max\"",
