@@ -12,7 +12,7 @@ use tandem_robots::ROBUST_START_Q;
 use tandem_tpik::{SolverParams, TaskSet, TransitionShape};
 use toml::Spanned;
 
-pub use crate::config::{Control, ModelName, TaskKind};
+pub use crate::config::{Control, ModelName, SaturationNorm, Scheme, TaskKind};
 use crate::config::{
     RawCondition, RawConfig, RawCoordination, RawFaults, RawMission, RawPose, RawRobot, RawSolver,
     RawTask, RawWorld, Shape,
@@ -124,6 +124,8 @@ pub struct Action {
 /// Coordinator parameters.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Coordination {
+    /// The cooperation scheme: ours, or the course code's.
+    pub scheme: Scheme,
     /// Floor of every coordinator weight `mu_i = mu0 + |xref_i - xdot_nc_i|`.
     pub mu0: f64,
     /// The coordinator's grasp-stress feedback gain (1/s; 0 disables it).
@@ -789,9 +791,35 @@ fn compile_condition(
     })
 }
 
-/// `[coordination]`: the coordinator's weights and scales.
+/// `[coordination]`: the scheme, the coordinator's weights and scales.
+///
+/// The course scheme has neither a constraint scale nor a stress feedback: setting one is
+/// an error rather than silently ignored.
 fn compile_coordination(c: &RawCoordination, src: Source) -> Result<Coordination, ConfigError> {
+    let scheme = c.scheme.as_ref().map_or(Scheme::Tandem, |s| *s.get_ref());
+    if scheme == Scheme::Course {
+        let extra = [
+            ("stress_gain", &c.stress_gain, "no grasp-stress feedback"),
+            (
+                "constraint_scale",
+                &c.constraint_scale,
+                "no constraint scale",
+            ),
+        ];
+        for (key, value, what) in extra {
+            if let Some(v) = value.as_ref().filter(|v| *v.get_ref() != default_of(key)) {
+                return Err(src.error(
+                    v.span(),
+                    format!("coordination.{key}"),
+                    format!(
+                        "the course scheme has {what}: remove `{key}` or use scheme \"tandem\""
+                    ),
+                ));
+            }
+        }
+    }
     Ok(Coordination {
+        scheme,
         mu0: non_negative_or(src, &c.mu0, "coordination.mu0", 1e-3)?,
         stress_gain: non_negative_or(src, &c.stress_gain, "coordination.stress_gain", 0.0)?,
         constraint_scale: match &c.constraint_scale {
@@ -799,6 +827,37 @@ fn compile_coordination(c: &RawCoordination, src: Source) -> Result<Coordination
             None => 1.0,
         },
     })
+}
+
+/// The course scheme steps the arms' joints to look ahead (`crate::lookahead`): Pandas only.
+fn check_course_robots(
+    c: &RawCoordination,
+    robots: &[Robot],
+    src: Source,
+) -> Result<(), ConfigError> {
+    let Some(scheme) = c.scheme.as_ref().filter(|s| *s.get_ref() == Scheme::Course) else {
+        return Ok(());
+    };
+    match robots.iter().find(|r| !matches!(r.model, RobotModel::Panda(_))) {
+        Some(r) => Err(src.error(
+            scheme.span(),
+            "coordination.scheme",
+            format!(
+                "the course scheme is the course code's two-Panda mission; robot `{}` is not a panda",
+                r.name
+            ),
+        )),
+        None => Ok(()),
+    }
+}
+
+/// The neutral value of a `[coordination]` key the course scheme lacks (what it runs with).
+fn default_of(key: &str) -> f64 {
+    if key == "stress_gain" {
+        0.0
+    } else {
+        1.0
+    }
 }
 
 /// Every controller's task list fits a status message (`MAX_TASKS`).
@@ -832,6 +891,7 @@ fn compile(raw: RawConfig, src: Source) -> Result<Mission, ConfigError> {
     let tasks = compile_tasks(&raw, src, &robots, &goals, &world)?;
     let actions = compile_actions(&raw, src, &tasks, &world)?;
     let coordination = compile_coordination(&raw.coordination, src)?;
+    check_course_robots(&raw.coordination, &robots, src)?;
     let mission = Mission {
         name: m.name.clone(),
         file: src.name.to_string(),
@@ -1106,6 +1166,7 @@ impl TaskConfig<'_> {
 struct Common {
     gain: f64,
     saturation: f64,
+    norm: SaturationNorm,
     tolerance: Tolerance,
 }
 
@@ -1125,6 +1186,10 @@ impl TaskConfig<'_> {
         Ok(Common {
             gain,
             saturation,
+            norm: t
+                .saturation_norm
+                .as_ref()
+                .map_or_else(Default::default, |n| *n.get_ref()),
             tolerance,
         })
     }
@@ -1135,6 +1200,7 @@ impl TaskConfig<'_> {
         let Common {
             gain,
             saturation,
+            norm,
             tolerance,
         } = c;
         Ok(match self.kind {
@@ -1147,6 +1213,7 @@ impl TaskConfig<'_> {
                 },
                 gain,
                 saturation,
+                norm,
                 tolerance,
             },
             VehiclePosition | VehicleOrientation => Kind::VehiclePose {
@@ -1166,6 +1233,7 @@ impl TaskConfig<'_> {
                     goal: self.goal()?,
                     gain,
                     saturation,
+                    norm,
                     tolerance,
                 }
             }

@@ -8,6 +8,7 @@ mod cli;
 mod config_errors;
 mod edges;
 mod faults;
+mod golden;
 mod missions;
 mod plot;
 mod record;
