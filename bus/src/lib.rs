@@ -32,6 +32,20 @@ use tandem_messages::{
     PlantState, PlantTiming, ProcessEvent, Role,
 };
 
+mod admit;
+use admit::Gate;
+pub use admit::{parent_of, Admission, Standing};
+
+/// Whose samples a process of `role` takes: a process of the run, only the run's (its
+/// supervisor, known at the join, and the supervisor's children); an observer, anyone's.
+fn admission_of(role: &Role) -> Admission {
+    match role {
+        Role::Supervisor => Admission::run_of(std::process::id()),
+        Role::Observer(_) => Admission::ANYONE,
+        _ => Admission::run_of(std::os::unix::process::parent_id()),
+    }
+}
+
 /// Limits every service is opened with. Opening values are minimum requirements in
 /// iceoryx2, and a service must be created with the largest; one set for all keeps that true.
 pub mod limits {
@@ -458,6 +472,7 @@ pub struct Bus {
     node: Node<ipc::Service>,
     epoch: u64,
     role: Role,
+    admission: Admission,
 }
 
 impl Bus {
@@ -490,6 +505,7 @@ impl Bus {
             node,
             epoch,
             role: role.clone(),
+            admission: admission_of(role),
         })
     }
 
@@ -612,6 +628,7 @@ impl Bus {
         Ok(Inbox {
             subscriber,
             service: topic.name,
+            gate: Gate::new(self.admission),
         })
     }
 
@@ -711,10 +728,12 @@ impl<T: Payload> Outbox<T> {
 pub struct Inbox<T: Payload> {
     subscriber: Subscriber<ipc::Service, T, ()>,
     service: &'static str,
+    gate: Gate,
 }
 
 impl<T: Payload> Inbox<T> {
-    /// Calls `f` on every sample received since the last call, oldest first.
+    /// Calls `f` on every sample received since the last call, oldest first; samples of
+    /// publishers outside the run are dropped ([`Inbox::take_foreign`]).
     pub fn drain(&self, mut f: impl FnMut(&T)) -> Result<usize, BusError> {
         let mut n = 0;
         let service = self.service;
@@ -723,10 +742,23 @@ impl<T: Payload> Inbox<T> {
             .receive()
             .map_err(|source| BusError::Receive { service, source })?
         {
-            f(&sample);
-            n += 1;
+            if self.gate.admits(sample.header().publisher_id().value()) {
+                f(&sample);
+                n += 1;
+            }
         }
         Ok(n)
+    }
+
+    /// The pid of a publisher outside the run whose samples were dropped since the last
+    /// call (each such publisher once).
+    pub fn take_foreign(&self) -> Option<u32> {
+        self.gate.take_foreign()
+    }
+
+    /// The service's name.
+    pub fn service(&self) -> &'static str {
+        self.service
     }
 
     /// The newest sample received since the last call, if any.

@@ -125,6 +125,23 @@ impl AnyInbox {
         }
     }
 
+    /// A publisher outside the run whose samples were dropped (once each), and the service.
+    fn take_foreign(&self) -> Option<(u32, &'static str)> {
+        let (pid, service) = match self {
+            AnyInbox::State(i) => (i.take_foreign(), i.service()),
+            AnyInbox::Command(i) => (i.take_foreign(), i.service()),
+            AnyInbox::Request(i) => (i.take_foreign(), i.service()),
+            AnyInbox::Velocity(i) => (i.take_foreign(), i.service()),
+            AnyInbox::Phase(i) => (i.take_foreign(), i.service()),
+            AnyInbox::Status(i) => (i.take_foreign(), i.service()),
+            AnyInbox::Event(i) => (i.take_foreign(), i.service()),
+            AnyInbox::Restore(i) => (i.take_foreign(), i.service()),
+            AnyInbox::Timing(i) => (i.take_foreign(), i.service()),
+            AnyInbox::Progress(i) => (i.take_foreign(), i.service()),
+        };
+        pid.map(|p| (p, service))
+    }
+
     /// Calls `f` on every sample received since the last call, oldest first.
     fn drain(&self, mut f: impl FnMut(Msg<'_>)) -> Result<usize, BusError> {
         match self {
@@ -273,6 +290,21 @@ impl BusIo {
         Ok(())
     }
 
+    /// A fault event: `service` had samples of process `pid`, which is not of this run;
+    /// they were dropped (once per publisher: no allocation per tick).
+    fn foreign(&mut self, pid: u32, service: &str) -> Result<(), BusError> {
+        let comm = std::fs::read_to_string(format!("/proc/{pid}/comm")).unwrap_or_default();
+        let text = format!(
+            "dropped samples on {service} from pid {pid} ({}): not a process of this run",
+            comm.trim()
+        );
+        eprintln!("{text}");
+        match self.outs.events.as_mut() {
+            Some(events) => events.send(ProcessEvent::fault(&self.role.to_string(), 0, &text)),
+            None => Ok(()),
+        }
+    }
+
     /// Delivers every input that arrived, topic by topic in the spec's order.
     fn deliver<P: Process>(&mut self, process: &mut P) -> Result<usize, RunError<P::Error>> {
         let inboxes = std::mem::take(&mut self.inboxes);
@@ -284,7 +316,9 @@ impl BusIo {
                     failed = process.input(m, self).err();
                 }
             });
-            match got {
+            let foreign = inbox.take_foreign();
+            let reported = foreign.map_or(Ok(()), |(pid, service)| self.foreign(pid, service));
+            match got.and_then(|k| reported.map(|()| k)) {
                 Ok(k) => n += k,
                 Err(e) => {
                     self.inboxes = inboxes;

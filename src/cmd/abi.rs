@@ -35,7 +35,15 @@ pub fn document() -> String {
          max publishers {}, subscribers {}, nodes {}, subscriber buffer {}, history {},\n\
          safe overflow on. Payloads are `#[repr(C)]`, little-endian, f64 = IEEE 754 binary64.\n\
          A process also has a wake-up event service `tandem/wake/<process>`; publishers notify\n\
-         it after each sample (a third-party subscriber may simply poll).\n",
+         it after each sample (a third-party subscriber may simply poll).\n\n\
+         Who may publish: anyone of the same OS user may open these services and subscribe\n\
+         (the files are the user's own: 0600 in /dev/shm, 0400 and 0750 under the root), but the processes of a run take samples\n\
+         only from the run's own processes: its supervisor and the supervisor's children, told\n\
+         by the pid iceoryx2 writes into every publisher id. A third-party publisher's samples\n\
+         are dropped by every consumer, which reports it once as a fault event naming its pid.\n\
+         To drive a robot from your own code, make it a process of the run (docs/RELIABILITY.md,\n\
+         \"Who may publish\"). The OS user is the security boundary: a process of the same user\n\
+         can still write the shared memory itself.\n",
         limits::MAX_PUBLISHERS,
         limits::MAX_SUBSCRIBERS,
         limits::MAX_NODES,

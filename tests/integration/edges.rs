@@ -8,9 +8,11 @@ use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
+use tandem_bus::{Bus, Run, COMMAND};
+use tandem_messages::Role;
 use tandem_supervisor::files::RunInfo;
 
-use crate::common::{self, launch, realtime_slot, shm_of};
+use crate::common::{self, assert_ends_at_rest, launch, realtime_slot, shm_of};
 
 fn run_dir(name: &str) -> PathBuf {
     common::run_dir("edges", name)
@@ -143,6 +145,8 @@ fn a_killed_supervisors_run_stops_in_order_and_the_next_launch_removes_its_files
         plant_ended,
         "the plant's shutdown event is in the recording"
     );
+    // And the robots were brought to rest before it.
+    assert_ends_at_rest(&dir.join("run.mcap"));
 
     // The next launch cleans up what the dead run left, and leaves nothing itself.
     let dir2 = run_dir("after-orphaned");
@@ -203,5 +207,70 @@ fn a_killed_loggers_segment_reads_whole_with_the_standard_reader() {
     assert!(
         last_state_tick(&second).unwrap() > last,
         "the new segment goes on"
+    );
+}
+
+/// A same-user client outside the run publishes robot 0's commands during transport, as
+/// the adversary did: stamped with the real controller's tick, seq and epoch,
+/// 0.8 rad/s on every joint, every millisecond for 2 s. Not a velocity of it reaches the
+/// robot: the mission completes on time with the grasp stress of a quiet run.
+#[test]
+fn a_foreign_publisher_moves_nothing_and_is_reported() {
+    let _rt = realtime_slot();
+    let dir = run_dir("foreign");
+    let mut sup = launch("cooperative", &dir, &["--mode", "realtime"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // Grasped at 3.38 s: intrude from 4 s on.
+    let info = wait_for_tick(&mut sup, &dir, 4000);
+    let bus = Bus::join(
+        &Run::new(info.prefix.as_str(), info.root.as_path()),
+        &Role::observer("intruder"),
+    )
+    .unwrap();
+    let real = bus.inbox(&COMMAND).unwrap();
+    let mut fake = bus.outbox(&COMMAND, &[Role::Plant]).unwrap();
+    let until = Instant::now() + Duration::from_secs(2);
+    let mut sent = 0;
+    while Instant::now() < until {
+        let mut newest = None;
+        real.drain(|c| {
+            if c.robot == 0 {
+                newest = Some(*c);
+            }
+        })
+        .unwrap();
+        if let Some(mut c) = newest {
+            c.qdot = [0.8; 7];
+            fake.send(c).unwrap();
+            sent += 1;
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    drop((fake, real, bus));
+    assert!(sent > 500, "{sent} foreign commands sent");
+    let status = sup.wait().unwrap();
+    assert!(status.success());
+
+    let s = common::summary(&dir);
+    assert!(s.summary.completed);
+    // A quiet run: 12,747 ticks and 0.014 mm; the attack that worked: 1.7 s late, 11.7 mm.
+    assert!(s.summary.ticks < 13_100, "{} ticks", s.summary.ticks);
+    let stress = s.summary.grasp_stress.unwrap().max_position_m;
+    assert!(stress < 1e-4, "grasp stress {stress} m");
+    // The plant said whose samples it dropped, once.
+    let me = std::process::id();
+    let reports: Vec<String> = recorded(&dir.join("run.mcap"), true)
+        .into_iter()
+        .filter(|(t, v)| t == "/events" && v["name"] == "plant")
+        .filter_map(|(_, v)| v["message"].as_str().map(String::from))
+        .filter(|m| m.contains("not a process of this run"))
+        .collect();
+    assert_eq!(reports.len(), 1, "{reports:?}");
+    assert!(
+        reports[0].contains(&format!("tandem/command from pid {me}")),
+        "{reports:?}"
     );
 }

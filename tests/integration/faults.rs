@@ -325,6 +325,7 @@ fn a_crash_loop_is_given_up_on_with_the_robots_held() {
                 && v["message"].as_str().unwrap().contains("robots held")
         });
     assert!(plant_end, "the plant stopped with every robot held");
+    common::assert_ends_at_rest(&dir.join("run.mcap"));
     assert!(shm_of(pid).is_empty());
 }
 
