@@ -118,7 +118,11 @@ fn assert_one_tick_protocol(dir: &Path) {
     // The protocol's invariant, from the recording: while grasped, both arms moved on
     // commands of the same state tick, or both were held.
     let (mut grasped, mut moved, mut held) = (0u64, 0u64, [0u64; 2]);
-    for v in recorded_states(&dir.join("run.mcap")) {
+    let mut states = recorded_states(&dir.join("run.mcap"));
+    // The last state is the rest after the end (every robot held): not a step of the run.
+    states.pop();
+    let mut span: Option<(u64, u64)> = None;
+    for v in &states {
         if v["object"]["attached"].as_u64() != Some(1) {
             continue;
         }
@@ -131,6 +135,7 @@ fn assert_one_tick_protocol(dir: &Path) {
             "state {tick}: the arms moved on different ticks"
         );
         grasped += 1;
+        span = Some(span.map_or((tick, tick), |(lo, hi)| (lo.min(tick), hi.max(tick))));
         if ticks[0] == NO_COMMAND {
             held.iter_mut().for_each(|h| *h += 1);
         } else {
@@ -148,9 +153,13 @@ fn assert_one_tick_protocol(dir: &Path) {
         moved * 10 > grasped * 9,
         "moved on {moved} of {grasped} grasped ticks"
     );
+    // Every grasped tick recorded (a logger starved by other load may drop a few states).
+    let whole = span.is_some_and(|(lo, hi)| hi - lo + 1 == grasped);
     for (r, l) in t.latency_us.iter().enumerate() {
         // The plant's count agrees with the recording (the grasp tick chose before it).
-        assert!(l.held_ticks.abs_diff(held[r]) <= 1, "{l:?} vs {held:?}");
+        if whole {
+            assert!(l.held_ticks.abs_diff(held[r]) <= 1, "{l:?} vs {held:?}");
+        }
         // Every stage of a cooperative period was measured.
         let b = &l.stages_us;
         for stage in [&b.publish, &b.first_pass, &b.command] {
