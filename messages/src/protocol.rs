@@ -114,9 +114,10 @@ mod tests {
         assert_eq!(names.len(), STAGES);
         assert_eq!(names[0], "publish");
         assert_eq!(names[STAGES - 1], "command");
-        let mut unique = names.clone();
-        unique.dedup();
-        assert_eq!(unique, names);
+        let unique: std::collections::BTreeSet<_> = names.iter().collect();
+        assert_eq!(unique.len(), STAGES, "{names:?}");
+        // `Stage as usize` indexes the arrays: the order of ALL is the declaration order.
+        assert!(Stage::ALL.iter().enumerate().all(|(i, s)| *s as usize == i));
     }
 
     #[test]
