@@ -46,6 +46,41 @@ fn admission_of(role: &Role) -> Admission {
     }
 }
 
+/// A subscriber's buffer and the history it asks for when it connects.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Depth {
+    /// Samples it may hold unread.
+    pub buffer: usize,
+    /// Samples of each publisher's past it gets when it connects.
+    pub history: usize,
+}
+
+impl Depth {
+    /// The run's logger records everything, across its own restarts: it gets
+    /// [`limits::RECORD_DEPTH`]. Everyone else the last [`limits::HISTORY`] samples: a
+    /// restarted controller or coordinator acts on the present, never on old ticks.
+    pub fn of(role: &Role) -> Self {
+        match role {
+            Role::Logger => Depth {
+                buffer: limits::RECORD_DEPTH,
+                history: limits::RECORD_DEPTH,
+            },
+            _ => Depth {
+                buffer: limits::BUFFER,
+                history: limits::HISTORY,
+            },
+        }
+    }
+}
+
+/// Samples a publisher preallocates, given iceoryx2's worst case (every subscriber with the
+/// deepest buffer): only [`limits::DEEP_SUBSCRIBERS`] buffers are deep, the others hold at
+/// most [`limits::BUFFER`]. A quarter of the worst case's shared memory.
+pub fn preallocated(worst_case: usize) -> usize {
+    let shallow = limits::MAX_SUBSCRIBERS - limits::DEEP_SUBSCRIBERS;
+    worst_case.saturating_sub(shallow * (limits::RECORD_DEPTH - limits::BUFFER))
+}
+
 /// Limits every service is opened with. Opening values are minimum requirements in
 /// iceoryx2, and a service must be created with the largest; one set for all keeps that true.
 pub mod limits {
@@ -61,6 +96,19 @@ pub mod limits {
     /// A late or restarted subscriber gets the last two samples of each publisher: a
     /// restarted lockstep plant needs the phase of its tick, sent before the next one.
     pub const HISTORY: usize = 2;
+    /// What the run's logger alone gets: this many samples unread, and as history when it
+    /// (re)starts, so that a restarted logger records what its predecessor had not flushed
+    /// and what was sent while none ran. 1,024 ticks: a kill ([`LOGGER_HANG`] for a hang,
+    /// a restart, and the unflushed part) is about half of it at 1 kHz.
+    pub const RECORD_DEPTH: usize = 1024;
+    /// Loggers with a deep buffer on one service at once: the live one and a dead
+    /// predecessor the supervisor has not cleaned up yet. Publishers preallocate for them
+    /// only ([`preallocated`](super::preallocated)), not for every subscriber.
+    pub const DEEP_SUBSCRIBERS: usize = 2;
+    /// The supervisor kills a silent logger after this (or the mission's hang timeout if
+    /// shorter): a stopped logger's loss is covered by [`RECORD_DEPTH`] only while the
+    /// stop, the restart and the unflushed part fit in it.
+    pub const LOGGER_HANG: std::time::Duration = std::time::Duration::from_millis(250);
     /// Notifiers per wake service: every publisher that wakes the process, with room for
     /// restarts.
     pub const MAX_NOTIFIERS: usize = 32;
@@ -533,8 +581,8 @@ impl Bus {
             .max_publishers(limits::MAX_PUBLISHERS)
             .max_subscribers(limits::MAX_SUBSCRIBERS)
             .max_nodes(limits::MAX_NODES)
-            .subscriber_max_buffer_size(limits::BUFFER)
-            .history_size(limits::HISTORY)
+            .subscriber_max_buffer_size(limits::RECORD_DEPTH)
+            .history_size(limits::RECORD_DEPTH)
             .enable_safe_overflow(true)
             .open_or_create()
             .map_err(|source| BusError::OpenTopic {
@@ -591,6 +639,7 @@ impl Bus {
         let publisher = self
             .pubsub(topic)?
             .publisher_builder()
+            .override_sample_preallocation(preallocated)
             .create()
             .map_err(|source| BusError::Publisher {
                 service: topic.name,
@@ -617,9 +666,12 @@ impl Bus {
 
     /// A subscriber on `topic`.
     pub fn inbox<T: Payload>(&self, topic: &Topic<T>) -> Result<Inbox<T>, BusError> {
+        let depth = Depth::of(&self.role);
         let subscriber = self
             .pubsub(topic)?
             .subscriber_builder()
+            .buffer_size(depth.buffer)
+            .history_request(depth.history)
             .create()
             .map_err(|source| BusError::Subscriber {
                 service: topic.name,
@@ -811,6 +863,54 @@ impl Wake {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn only_the_runs_logger_subscribes_deep() {
+        assert_eq!(Depth::of(&Role::Logger).history, limits::RECORD_DEPTH);
+        assert_eq!(Depth::of(&Role::Logger).buffer, limits::RECORD_DEPTH);
+        for role in [
+            Role::Plant,
+            Role::controller("left"),
+            Role::Coordinator,
+            Role::Supervisor,
+            Role::observer("record"),
+        ] {
+            let d = Depth::of(&role);
+            assert_eq!(
+                (d.buffer, d.history),
+                (limits::BUFFER, limits::HISTORY),
+                "{role}"
+            );
+        }
+    }
+
+    #[test]
+    fn publishers_preallocate_for_two_deep_buffers_and_shallow_others() {
+        // iceoryx2's worst case: every subscriber's buffer and borrowed samples, the
+        // history, the publisher's loans.
+        let (borrowed, loans) = (2, 2);
+        let worst = limits::MAX_SUBSCRIBERS * (limits::RECORD_DEPTH + borrowed)
+            + limits::RECORD_DEPTH
+            + loans;
+        let shallow = limits::MAX_SUBSCRIBERS - limits::DEEP_SUBSCRIBERS;
+        assert_eq!(
+            preallocated(worst),
+            shallow * (limits::BUFFER + borrowed)
+                + limits::DEEP_SUBSCRIBERS * (limits::RECORD_DEPTH + borrowed)
+                + limits::RECORD_DEPTH
+                + loans
+        );
+        assert!(preallocated(worst) * 2 < worst);
+    }
+
+    #[test]
+    fn the_record_depth_covers_a_logger_hang_its_restart_and_its_unflushed_part() {
+        // At 1 kHz; the restart (backoff, start, connect) measured at about 0.15 s, the
+        // unflushed part at most 0.1 s, a heartbeat's lateness 0.1 s.
+        let ticks = |s: f64| (s * 1000.0) as usize;
+        let window = ticks(limits::LOGGER_HANG.as_secs_f64() + 0.1 + 0.15 + 0.1);
+        assert!(window * 3 / 2 <= limits::RECORD_DEPTH, "{window}");
+    }
 
     #[test]
     fn run_prefixes_are_read_from_file_and_directory_names() {

@@ -98,3 +98,58 @@ fn a_wait_shorter_than_a_microsecond_returns_at_once() {
     drop((wake, services, bus));
     run.remove_files().unwrap();
 }
+
+/// A logger that (re)starts gets what was sent before it joined, up to
+/// `limits::RECORD_DEPTH` samples; a controller only the last `limits::HISTORY`, so that a
+/// restarted one never acts on old ticks.
+#[test]
+fn a_late_logger_gets_the_recent_past_a_late_controller_only_the_present() {
+    use tandem_bus::limits::{HISTORY, RECORD_DEPTH};
+    let prefix = Run::fresh_prefix();
+    let run = Run::new(
+        prefix.clone(),
+        std::env::temp_dir().join("tandem").join(&prefix),
+    );
+    let plant = Bus::join(&run, &Role::Plant).unwrap();
+    let services = plant.create_all(&[Role::Plant]).unwrap();
+    let mut outbox = plant.outbox(&PLANT_STATE, &[]).unwrap();
+    let sent = RECORD_DEPTH as u64 + 100;
+    let mut state = PlantState::default();
+    for k in 0..sent {
+        state.header.tick = k;
+        outbox.send(state).unwrap();
+    }
+    let logger = Bus::join(&run, &Role::Logger).unwrap();
+    let controller = Bus::join(&run, &Role::controller("left")).unwrap();
+    let logged = logger.inbox(&PLANT_STATE).unwrap();
+    let controlled = controller.inbox(&PLANT_STATE).unwrap();
+    outbox.refresh().unwrap();
+    let ticks = |inbox: &tandem_bus::Inbox<PlantState>| {
+        let mut t = Vec::new();
+        inbox.drain(|s| t.push(s.header.tick)).unwrap();
+        t
+    };
+    let expected: Vec<u64> = (sent - RECORD_DEPTH as u64..sent).collect();
+    assert_eq!(
+        ticks(&logged),
+        expected,
+        "the logger gets the last RECORD_DEPTH, in order"
+    );
+    assert_eq!(ticks(&controlled), [sent - 2, sent - 1][..HISTORY]);
+    // Both keep receiving the present: the publisher's smaller preallocation suffices
+    // while a deep buffer is full.
+    for k in sent..sent + 2 * RECORD_DEPTH as u64 {
+        state.header.tick = k;
+        outbox.send(state).unwrap();
+    }
+    let logged_ticks = ticks(&logged);
+    assert_eq!(logged_ticks.len(), RECORD_DEPTH);
+    assert_eq!(
+        *logged_ticks.last().unwrap(),
+        sent + 2 * RECORD_DEPTH as u64 - 1
+    );
+    drop((
+        logged, controlled, logger, controller, outbox, services, plant,
+    ));
+    let _ = run.remove_files();
+}

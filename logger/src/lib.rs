@@ -12,10 +12,12 @@
 mod node;
 pub mod observe;
 pub mod process;
+pub mod resume;
 mod sink;
 
 pub use node::{Logger, LoggerError};
 pub use observe::{Observe, RecordStatus, TopicFilter};
+pub use resume::Recorded;
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -37,8 +39,13 @@ use tandem_robots::uvms::VehiclePose;
 
 use sink::CompleteAtFlush;
 
-/// At most this much recording is lost when the logger dies.
+/// The open chunk is written at least this often (and every [`FLUSH_STATES`] plant states).
 pub const FLUSH_INTERVAL: Duration = Duration::from_millis(100);
+
+/// The open chunk is written after this many plant states at the latest: a fast lockstep
+/// run's unflushed part stays well inside what a restarted logger gets as history
+/// (`tandem_bus::limits::RECORD_DEPTH`).
+pub const FLUSH_STATES: u64 = 128;
 
 const FRAME_TRANSFORMS_SCHEMA: &str = r#"{
   "title": "foxglove.FrameTransforms",
@@ -134,7 +141,11 @@ pub struct Recorder {
     last_flush: Instant,
     messages: u64,
     last_state_tick: Option<u64>,
+    /// Plant states written since the last flush.
+    unflushed_states: u64,
     filter: TopicFilter,
+    /// What earlier segments hold: not written again.
+    recorded: Recorded,
 }
 
 fn time_of(ns: u64) -> serde_json::Value {
@@ -190,7 +201,9 @@ impl Recorder {
             last_flush: Instant::now(),
             messages: 0,
             last_state_tick: None,
+            unflushed_states: 0,
             filter,
+            recorded: Recorded::default(),
         };
         r.channel::<PlantState>(topics::STATE)?;
         r.channel::<MissionPhase>(topics::PHASE)?;
@@ -268,30 +281,50 @@ impl Recorder {
         (tick as f64 * self.dt * 1e9).round() as u64
     }
 
-    fn write_json(&mut self, topic: &str, tick: u64, value: &impl Serialize) -> Result<()> {
+    /// Writes `value` unless an earlier segment holds it; true when written. The publish
+    /// time is the sender's stamp (the log time where there is none: the simulation).
+    fn write_json(
+        &mut self,
+        topic: &str,
+        tick: u64,
+        stamp: u64,
+        value: &impl Serialize,
+    ) -> Result<bool> {
         let log_time = self.tick_ns(tick);
         let Some(ch) = self.channels.get_mut(topic) else {
-            return Ok(());
+            return Ok(false);
         };
+        if self.recorded.holds(topic, stamp) {
+            return Ok(false);
+        }
         let data = serde_json::to_vec(value)?;
         self.writer.write_to_known_channel(
             &MessageHeader {
                 channel_id: ch.id,
                 sequence: ch.seq,
                 log_time,
-                publish_time: log_time,
+                publish_time: if stamp == 0 { log_time } else { stamp },
             },
             &data,
         )?;
         ch.seq = ch.seq.wrapping_add(1);
         self.messages += 1;
-        Ok(())
+        Ok(true)
+    }
+
+    /// Leaves out what `recorded` (the earlier segments of the run) holds: a restarted
+    /// logger's history then adds only what its predecessor had not written.
+    pub fn resume(&mut self, recorded: Recorded) {
+        self.recorded = recorded;
     }
 
     /// The plant state, and the frame transforms it implies.
     pub fn state(&mut self, s: &PlantState) -> Result<()> {
-        self.write_json(topics::STATE, s.header.tick, s)?;
+        if !self.write_json(topics::STATE, s.header.tick, s.header.stamp_ns, s)? {
+            return Ok(());
+        }
         self.last_state_tick = Some(s.header.tick);
+        self.unflushed_states += 1;
         if !self.channels.contains_key(topics::TF) {
             return Ok(());
         }
@@ -347,8 +380,10 @@ impl Recorder {
         self.write_json(
             topics::TF,
             s.header.tick,
+            s.header.stamp_ns,
             &json!({ "transforms": transforms }),
-        )
+        )?;
+        Ok(())
     }
 
     pub fn command(&mut self, c: &Command) -> Result<()> {
@@ -356,7 +391,8 @@ impl Recorder {
             return Ok(());
         };
         let topic = topics::command(&name.clone());
-        self.write_json(&topic, c.header.tick, c)
+        self.write_json(&topic, c.header.tick, c.header.stamp_ns, c)?;
+        Ok(())
     }
 
     pub fn request(&mut self, r: &CoopRequest) -> Result<()> {
@@ -364,15 +400,18 @@ impl Recorder {
             return Ok(());
         };
         let topic = topics::request(&name.clone());
-        self.write_json(&topic, r.header.tick, r)
+        self.write_json(&topic, r.header.tick, r.header.stamp_ns, r)?;
+        Ok(())
     }
 
     pub fn coop(&mut self, c: &CoopVelocity) -> Result<()> {
-        self.write_json(topics::COOP_VELOCITY, c.header.tick, c)
+        self.write_json(topics::COOP_VELOCITY, c.header.tick, c.header.stamp_ns, c)?;
+        Ok(())
     }
 
     pub fn phase(&mut self, p: &MissionPhase) -> Result<()> {
-        self.write_json(topics::PHASE, p.header.tick, p)
+        self.write_json(topics::PHASE, p.header.tick, p.header.stamp_ns, p)?;
+        Ok(())
     }
 
     pub fn status(&mut self, s: &ControllerStatus) -> Result<()> {
@@ -380,11 +419,13 @@ impl Recorder {
             return Ok(());
         };
         let topic = topics::status(&name.clone());
-        self.write_json(&topic, s.header.tick, s)
+        self.write_json(&topic, s.header.tick, s.header.stamp_ns, s)?;
+        Ok(())
     }
 
     pub fn timing(&mut self, t: &PlantTiming) -> Result<()> {
-        self.write_json(topics::TIMING, t.header.tick, t)
+        self.write_json(topics::TIMING, t.header.tick, t.header.stamp_ns, t)?;
+        Ok(())
     }
 
     /// A process or fault event, as a `foxglove.Log`.
@@ -403,12 +444,14 @@ impl Recorder {
             "file": "",
             "line": 0,
         });
-        self.write_json(topics::EVENTS, e.header.tick, &log)
+        self.write_json(topics::EVENTS, e.header.tick, e.header.stamp_ns, &log)?;
+        Ok(())
     }
 
-    /// Ends the open chunk if the last flush is older than [`FLUSH_INTERVAL`].
+    /// Ends the open chunk if the last flush is older than [`FLUSH_INTERVAL`] or
+    /// [`FLUSH_STATES`] plant states were written since.
     pub fn flush_if_due(&mut self) -> Result<()> {
-        if self.last_flush.elapsed() >= FLUSH_INTERVAL {
+        if self.unflushed_states >= FLUSH_STATES || self.last_flush.elapsed() >= FLUSH_INTERVAL {
             self.flush()?;
         }
         Ok(())
@@ -419,6 +462,7 @@ impl Recorder {
     pub fn flush(&mut self) -> Result<()> {
         self.writer.flush()?;
         self.last_flush = Instant::now();
+        self.unflushed_states = 0;
         Ok(())
     }
 

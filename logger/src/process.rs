@@ -7,7 +7,8 @@ use anyhow::Result;
 use tandem_missions::Mission;
 use tandem_runtime::{RunArgs, Topology};
 
-use crate::{Logger, Recorder};
+use crate::resume::earlier_segments;
+use crate::{Logger, Recorded, Recorder};
 
 /// `tandem logger`.
 #[derive(clap::Args)]
@@ -44,6 +45,8 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let path = segment(&args.out);
     let mut rec = Recorder::create(&path, &mission)?;
     rec.config(&args.run.config, &args.run.overrides)?;
+    // A restarted logger: what its predecessors wrote is not written again.
+    rec.resume(Recorded::read(&earlier_segments(&args.out, &path))?);
     tandem_runtime::run(
         Logger::new(rec, path).lingering(orphaned),
         &args.run,

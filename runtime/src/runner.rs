@@ -315,6 +315,9 @@ impl BusIo {
                 if failed.is_none() {
                     failed = process.input(m, self).err();
                 }
+                // A long backlog (a restarted logger's history) is no hang. A failed beat
+                // fails again, and is returned, at the loop's own heartbeat.
+                let _ = self.heartbeat();
             });
             let foreign = inbox.take_foreign();
             let reported = foreign.map_or(Ok(()), |(pid, service)| self.foreign(pid, service));

@@ -32,8 +32,10 @@ pub fn document() -> String {
          Every process joins the run's iceoryx2 node under the run's prefix (`tdm<pid>x<n>_`,\n\
          printed by `tandem launch` in the run's logs and passed to children as `--run`) and\n\
          root (`--run-root`). Services are publish-subscribe with one set of limits:\n\
-         max publishers {}, subscribers {}, nodes {}, subscriber buffer {}, history {},\n\
-         safe overflow on. Payloads are `#[repr(C)]`, little-endian, f64 = IEEE 754 binary64.\n\
+         max publishers {}, subscribers {}, nodes {}, subscriber max buffer {}, history {},\n\
+         safe overflow on. The run's subscribers ask for a buffer of {} and a history of {}\n\
+         when they connect; only its logger for all {} (so that a restarted one records what\n\
+         its predecessor missed). Payloads are `#[repr(C)]`, little-endian, f64 = IEEE 754 binary64.\n\
          A process also has a wake-up event service `tandem/wake/<process>`; publishers notify\n\
          it after each sample (a third-party subscriber may simply poll).\n\n\
          Who may publish: anyone of the same OS user may open these services and subscribe\n\
@@ -47,8 +49,11 @@ pub fn document() -> String {
         limits::MAX_PUBLISHERS,
         limits::MAX_SUBSCRIBERS,
         limits::MAX_NODES,
+        limits::RECORD_DEPTH,
+        limits::RECORD_DEPTH,
         limits::BUFFER,
-        limits::HISTORY
+        limits::HISTORY,
+        limits::RECORD_DEPTH,
     );
     let _ = writeln!(
         s,

@@ -116,6 +116,17 @@ pub struct Policy {
     checkpoint: bool,
 }
 
+/// How long `role` may be silent before it is killed as hung (ns): the mission's hang
+/// timeout, for the logger at most [`LOGGER_HANG`](tandem_bus::limits::LOGGER_HANG), so
+/// that its successor's history still holds everything it did not record.
+fn hang_limit(limits: &FaultLimits, role: &Role) -> u64 {
+    let hang = Duration::from_secs_f64(limits.hang_timeout_s);
+    ns(match role {
+        Role::Logger => hang.min(tandem_bus::limits::LOGGER_HANG),
+        _ => hang,
+    })
+}
+
 fn ns(d: Duration) -> u64 {
     u64::try_from(d.as_nanos()).unwrap_or(u64::MAX)
 }
@@ -184,17 +195,22 @@ impl Policy {
     /// The nearest time (ns) at which [`Observed::Time`] may lead to an action: a due
     /// restart, a hang timeout or a ready timeout.
     pub fn next_deadline(&self) -> Option<u64> {
-        let hang = ns(Duration::from_secs_f64(self.limits.hang_timeout_s));
         let judging = self.phase == Phase::Running;
         self.slots
             .iter()
             .filter_map(|s| match s.state {
                 ChildState::BackingOff { until } => Some(until),
                 ChildState::Starting { since } => Some(since.saturating_add(ns(READY_TIMEOUT))),
-                ChildState::Running { heard: Some(at) } if judging => Some(at.saturating_add(hang)),
+                ChildState::Running { heard: Some(at) } if judging => {
+                    Some(at.saturating_add(self.hang_of(&s.role)))
+                }
                 _ => None,
             })
             .min()
+    }
+
+    fn hang_of(&self, role: &Role) -> u64 {
+        hang_limit(&self.limits, role)
     }
 
     /// The first action of the run: start the first child.
@@ -261,7 +277,7 @@ impl Policy {
 
     /// Ready timeout, hang timeout and due restarts.
     fn deadlines(&mut self, now: u64, out: &mut Vec<Action>) {
-        let hang = ns(Duration::from_secs_f64(self.limits.hang_timeout_s));
+        let hang_of = |role: &Role| hang_limit(&self.limits, role);
         if matches!(self.phase, Phase::Stopping | Phase::Aborted) {
             return;
         }
@@ -275,7 +291,7 @@ impl Policy {
                     late = Some(slot.role.clone());
                 }
                 ChildState::Running { heard: Some(at) }
-                    if judging && now.saturating_sub(*at) > hang =>
+                    if judging && now.saturating_sub(*at) > hang_of(&slot.role) =>
                 {
                     out.push(Action::Kill {
                         child: slot.role.clone(),
@@ -559,6 +575,29 @@ mod tests {
         assert!(p.step(8_000 * MS, Observed::Time).is_empty());
         let a = p.step(8_000 * MS, Observed::Exited(left()));
         assert_eq!(a[0], Action::PublishExited(left()));
+    }
+
+    #[test]
+    fn a_silent_logger_is_killed_sooner_so_that_its_successor_records_what_it_missed() {
+        let mut p = running();
+        let hang = tandem_bus::limits::LOGGER_HANG.as_nanos() as u64;
+        p.step(5_000 * MS, Observed::Heard(Role::Logger));
+        p.step(5_000 * MS, Observed::Heard(left()));
+        assert_eq!(p.next_deadline(), Some(5_000 * MS + hang));
+        assert_eq!(
+            p.step(5_000 * MS + hang + MS, Observed::Time),
+            [Action::Kill {
+                child: Role::Logger,
+                silent: Duration::from_nanos(hang + MS)
+            }]
+        );
+        // A mission's shorter hang timeout holds for the logger too.
+        let short = FaultLimits {
+            hang_timeout_s: 0.1,
+            ..limits()
+        };
+        assert_eq!(hang_limit(&short, &Role::Logger), 100 * MS);
+        assert_eq!(hang_limit(&limits(), &left()), 1_000 * MS);
     }
 
     #[test]

@@ -210,6 +210,88 @@ fn a_killed_loggers_segment_reads_whole_with_the_standard_reader() {
     );
 }
 
+/// Every segment of the recording in `dir` (`run.mcap`, `run.1.mcap`, ...), in order.
+fn segments(dir: &Path) -> Vec<PathBuf> {
+    std::iter::once(dir.join("run.mcap"))
+        .chain((1..).map(|n| dir.join(format!("run.{n}.mcap"))))
+        .take_while(|p| p.exists())
+        .collect()
+}
+
+/// A logger killed, stopped briefly and stopped past its hang limit loses nothing: the
+/// segments together hold every plant state once, and no message twice.
+fn a_logger_fault_loses_no_recorded_tick(mode: &str) {
+    let dir = run_dir(&format!("logger-faults-{mode}"));
+    let out = launch(
+        "cooperative",
+        &dir,
+        &[
+            "--mode",
+            mode,
+            "--inject",
+            "kill:logger@3.0",
+            "--inject",
+            "stop:logger@6.0+0.15",
+            "--inject",
+            "stop:logger@9.0+0.6",
+        ],
+    )
+    .output()
+    .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let summary = common::summary(&dir);
+    assert!(summary.summary.completed, "{stderr}");
+    let files = segments(&dir);
+    assert!(
+        files.len() >= 3,
+        "a kill and a hang: three segments at least; {files:?}"
+    );
+    let mut ticks = Vec::new();
+    let mut seen = std::collections::HashSet::new();
+    for file in &files {
+        let bytes = std::fs::read(file).unwrap();
+        for m in mcap::MessageStream::new(&bytes).unwrap() {
+            let m = m.unwrap();
+            let key = (m.channel.topic.clone(), m.publish_time);
+            assert!(
+                seen.insert(key),
+                "{} recorded twice: {file:?}",
+                m.channel.topic
+            );
+            if m.channel.topic == "/plant/state" {
+                let v: Value = serde_json::from_slice(&m.data).unwrap();
+                ticks.push(tandem_logger::header_of(&v).unwrap().tick);
+            }
+        }
+    }
+    ticks.sort_unstable();
+    // Ticks 0..=K and the final rest state K+1.
+    let expected: Vec<u64> = (0..=summary.summary.ticks).collect();
+    let missing: Vec<u64> = expected
+        .iter()
+        .filter(|k| ticks.binary_search(k).is_err())
+        .copied()
+        .collect();
+    assert!(
+        missing.is_empty(),
+        "{} ticks lost: {missing:?}",
+        missing.len()
+    );
+    assert_eq!(ticks, expected);
+    assert_ends_at_rest(files.last().unwrap());
+}
+
+#[test]
+fn a_logger_fault_in_lockstep_loses_no_recorded_tick() {
+    a_logger_fault_loses_no_recorded_tick("lockstep");
+}
+
+#[test]
+fn a_logger_fault_in_real_time_loses_no_recorded_tick() {
+    let _rt = realtime_slot();
+    a_logger_fault_loses_no_recorded_tick("realtime");
+}
+
 /// A same-user client outside the run publishes robot 0's commands during transport, as
 /// the adversary did: stamped with the real controller's tick, seq and epoch,
 /// 0.8 rad/s on every joint, every millisecond for 2 s. Not a velocity of it reaches the
