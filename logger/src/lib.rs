@@ -146,6 +146,8 @@ pub struct Recorder {
     filter: TopicFilter,
     /// What earlier segments hold: not written again.
     recorded: Recorded,
+    /// Tells when the file holds every flush (the write is on the sink's thread).
+    written: std::sync::Arc<sink::Written>,
 }
 
 fn time_of(ns: u64) -> serde_json::Value {
@@ -177,12 +179,14 @@ impl Recorder {
             path: path.to_path_buf(),
             source,
         })?;
+        let sink = CompleteAtFlush::new(file);
+        let written = sink.written();
         let writer = WriteOptions::new()
             .compression(Some(Compression::Zstd))
             .compression_threads(0) // small chunks: one thread is faster
             // Chunks are built in memory and reach the file whole, at a flush (see `sink`).
             .disable_seeking(true)
-            .create(CompleteAtFlush::new(file))?;
+            .create(sink)?;
         let mut r = Self {
             writer,
             channels: BTreeMap::new(),
@@ -204,6 +208,7 @@ impl Recorder {
             unflushed_states: 0,
             filter,
             recorded: Recorded::default(),
+            written,
         };
         r.channel::<PlantState>(topics::STATE)?;
         r.channel::<MissionPhase>(topics::PHASE)?;
@@ -464,6 +469,11 @@ impl Recorder {
         self.last_flush = Instant::now();
         self.unflushed_states = 0;
         Ok(())
+    }
+
+    /// Blocks until the file on disk holds every flush so far.
+    pub fn sync(&self) {
+        self.written.wait();
     }
 
     /// Tick of the last plant state written.

@@ -182,6 +182,7 @@ mod tests {
             // Flushed every 100 ms, the last time after state 1499.
             if k % 100 == 99 && k < 1_500 {
                 rec.flush().unwrap();
+                rec.sync();
             }
         }
         // Killed: states 1500.. never reached the file.

@@ -11,11 +11,15 @@
 //! Here the mcap writer builds each chunk in memory (`disable_seeking`), this sink keeps
 //! what was written since the last flush, and a flush writes it together with a provisional
 //! end — a DataEnd, a Footer without summary and the magic — in one `pwrite` at the end of
-//! the data. The next flush writes over that end. Between flushes the file is not touched.
+//! the data, on a writer thread. The next flush writes over that end. Between flushes the
+//! file is not touched.
 
 use std::fs::File;
 use std::io::{Seek, SeekFrom, Write};
 use std::os::unix::fs::FileExt;
+use std::sync::mpsc::SyncSender;
+use std::sync::{Arc, Condvar, Mutex};
+use std::thread::JoinHandle;
 
 use mcap::records::op;
 
@@ -42,37 +46,111 @@ const fn provisional_end() -> [u8; END_LEN] {
     end
 }
 
+/// What the writer thread reports: whether a write is under way, and its error.
+#[derive(Default)]
+struct Progress {
+    in_flight: bool,
+    error: Option<std::io::Error>,
+}
+
+/// Shared between the sink and its writer thread.
+#[derive(Default)]
+pub(crate) struct Written {
+    progress: Mutex<Progress>,
+    done: Condvar,
+}
+
+impl Written {
+    /// Blocks until no write is under way: the file then holds every flush so far.
+    pub(crate) fn wait(&self) {
+        let mut p = self.progress.lock().unwrap_or_else(|e| e.into_inner());
+        while p.in_flight {
+            p = self.done.wait(p).unwrap_or_else(|e| e.into_inner());
+        }
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, Progress> {
+        self.progress.lock().unwrap_or_else(|e| e.into_inner())
+    }
+}
+
+/// A write for the thread: bytes and the file offset they go to.
+type Job = (u64, Vec<u8>);
+
 /// An append-only MCAP destination whose file is a complete MCAP after each `flush`.
+///
+/// The `pwrite` happens on a writer thread: a disk that stalls (writeback throttling under
+/// other I/O can block a write for hundreds of ms) stalls neither the logger's draining nor
+/// its heartbeat. A flush while the previous write is still under way leaves its bytes
+/// pending for the next one.
 pub(crate) struct CompleteAtFlush {
-    file: File,
-    /// Written since the last flush (reused: its capacity stays).
+    file: Arc<File>,
+    /// Written since the last flush handed to the thread.
     pending: Vec<u8>,
-    /// File offset where `pending` goes: the end of the data flushed so far.
+    /// File offset where `pending` goes: the end of the data handed over so far.
     flushed: u64,
     closed: bool,
+    jobs: Option<SyncSender<Job>>,
+    thread: Option<JoinHandle<()>>,
+    written: Arc<Written>,
 }
 
 impl CompleteAtFlush {
     pub(crate) fn new(file: File) -> Self {
+        let file = Arc::new(file);
+        let written = Arc::new(Written::default());
+        let (jobs, queue) = std::sync::mpsc::sync_channel::<Job>(1);
+        let thread = {
+            let (file, written) = (Arc::clone(&file), Arc::clone(&written));
+            std::thread::Builder::new()
+                .name("mcap-writer".into())
+                .spawn(move || {
+                    for (offset, bytes) in queue {
+                        let result = file.write_all_at(&bytes, offset);
+                        let mut p = written.lock();
+                        p.in_flight = false;
+                        if let Err(e) = result {
+                            p.error.get_or_insert(e);
+                        }
+                        written.done.notify_all();
+                    }
+                })
+                .ok()
+        };
         Self {
             file,
             pending: Vec::new(),
             flushed: 0,
             closed: false,
+            jobs: thread.is_some().then_some(jobs),
+            thread,
+            written,
         }
+    }
+
+    /// What tells when the file holds every flush.
+    pub(crate) fn written(&self) -> Arc<Written> {
+        Arc::clone(&self.written)
     }
 
     fn end(&self) -> u64 {
         self.flushed + self.pending.len() as u64
     }
 
-    /// Writes what is pending, without a provisional end, and cuts the file there: the
-    /// finished file (its real summary and footer are the last bytes written).
+    /// Waits for the writer, writes what is pending without a provisional end, and cuts
+    /// the file there: the finished file (its real summary and footer are the last bytes).
     pub(crate) fn close(&mut self) -> std::io::Result<()> {
         if self.closed {
             return Ok(());
         }
         self.closed = true;
+        drop(self.jobs.take());
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+        if let Some(e) = self.written.lock().error.take() {
+            return Err(e);
+        }
         self.file.write_all_at(&self.pending, self.flushed)?;
         self.flushed = self.end();
         self.pending.clear();
@@ -89,19 +167,34 @@ impl Write for CompleteAtFlush {
         Ok(buf.len())
     }
 
-    /// Writes the pending bytes and the provisional end in one call, at the end of the
-    /// data. Nothing pending: the file is already complete.
+    /// Hands the pending bytes and the provisional end to the writer thread, to go at the
+    /// end of the data. Nothing pending, or a write still under way: nothing now.
     fn flush(&mut self) -> std::io::Result<()> {
         if self.closed || self.pending.is_empty() {
             return Ok(());
         }
+        {
+            let mut p = self.written.lock();
+            if let Some(e) = p.error.take() {
+                return Err(e);
+            }
+            if p.in_flight {
+                return Ok(());
+            }
+            p.in_flight = true;
+        }
         let n = self.pending.len();
-        self.pending.extend_from_slice(&provisional_end());
-        let written = self.file.write_all_at(&self.pending, self.flushed);
-        self.pending.truncate(n);
-        written?;
+        let mut bytes = std::mem::take(&mut self.pending);
+        bytes.extend_from_slice(&provisional_end());
+        let sent = match &self.jobs {
+            Some(jobs) => jobs.send((self.flushed, bytes)).is_ok(),
+            None => false,
+        };
+        if !sent {
+            self.written.lock().in_flight = false;
+            return Err(std::io::Error::other("the MCAP writer thread is gone"));
+        }
         self.flushed += n as u64;
-        self.pending.clear();
         Ok(())
     }
 }
@@ -147,9 +240,11 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("flushes.mcap");
         let file = File::create(&path).unwrap();
+        let sink = CompleteAtFlush::new(file);
+        let written = sink.written();
         let mut w = mcap::WriteOptions::new()
             .disable_seeking(true)
-            .create(CompleteAtFlush::new(file))
+            .create(sink)
             .unwrap();
         let schema = w.add_schema("s", "jsonschema", b"{}").unwrap();
         let channel = w
@@ -176,11 +271,13 @@ mod tests {
         );
         message(&mut w, 0);
         w.flush().unwrap();
+        written.wait();
         assert_eq!(count(), 1);
         message(&mut w, 1);
         message(&mut w, 2);
         assert_eq!(count(), 1, "the open chunk is in memory only");
         w.flush().unwrap();
+        written.wait();
         assert_eq!(count(), 3);
         let bytes = std::fs::read(&path).unwrap();
         let ops = read_records(&bytes);
@@ -195,6 +292,33 @@ mod tests {
         let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
         assert_eq!(summary.stats.unwrap().message_count, 3);
         assert_eq!(summary.chunk_indexes.len(), 2);
+    }
+
+    #[test]
+    fn a_flush_while_a_write_is_under_way_goes_with_the_next() {
+        let dir = std::env::temp_dir().join(format!("tandem-sink-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("busy.bin");
+        let mut s = CompleteAtFlush::new(File::create(&path).unwrap());
+        let written = s.written();
+        s.write_all(b"ab").unwrap();
+        // A stalled disk: the writer has not finished the last write.
+        written.lock().in_flight = true;
+        s.flush().unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), b"", "nothing handed over");
+        written.lock().in_flight = false;
+        s.write_all(b"c").unwrap();
+        s.flush().unwrap();
+        written.wait();
+        let mut want = b"abc".to_vec();
+        want.extend_from_slice(&provisional_end());
+        assert_eq!(
+            std::fs::read(&path).unwrap(),
+            want,
+            "both flushes' bytes, once"
+        );
+        s.close().unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), b"abc");
     }
 
     #[test]

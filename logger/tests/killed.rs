@@ -37,6 +37,7 @@ fn record_until_killed(path: &Path) -> ! {
         rec.state(&state(k)).unwrap();
     }
     rec.flush().unwrap();
+    rec.sync();
     for k in FLUSHED..FLUSHED + UNFLUSHED {
         rec.state(&state(k)).unwrap();
     }
