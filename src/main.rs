@@ -48,6 +48,9 @@ enum Command {
     /// Attach a recorder (MCAP) to a running stack, as an observer, until the run ends,
     /// Ctrl-C or --duration.
     Record(cmd::record::Args),
+    /// Re-run processes of a recorded run on the inputs they consumed and compare their
+    /// outputs with the recorded ones, field by field (`--set`: a what-if).
+    Replay(cmd::replay::Args),
 }
 
 fn main() -> ExitCode {
@@ -66,6 +69,7 @@ fn main() -> ExitCode {
         Command::Soak(args) => cmd::soak::run(args),
         Command::Top(args) => cmd::top::run(args),
         Command::Record(args) => cmd::record::run(args),
+        Command::Replay(args) => cmd::replay::run(args),
     };
     match result {
         Ok(code) => code,

@@ -69,6 +69,8 @@ pub struct ControllerNode {
     request_ns: u64,
     outage: Outage,
     done_tick: Option<u64>,
+    /// The tick stamped on the phase this tick runs in (into the status: replay).
+    phase_tick: u64,
     last_refresh_ns: u64,
     idle: Duration,
 }
@@ -113,6 +115,7 @@ impl ControllerNode {
             request_ns: 0,
             outage: Outage::new(mission.faults.coop_wait_ticks),
             done_tick: None,
+            phase_tick: 0,
             last_refresh_ns: 0,
             // Real time: idle for the stale limit, then look whether the plant went silent.
             idle: if realtime { stale } else { LOCKSTEP_IDLE },
@@ -164,6 +167,7 @@ impl ControllerNode {
         if self.done_tick == Some(k) || ph.completed != 0 {
             return Ok(idle);
         }
+        self.phase_tick = ph.header.tick;
         ph.header.tick = k;
         self.controller.observe(&s, &ph);
         self.controller.solve();
@@ -225,8 +229,10 @@ impl ControllerNode {
         // Lockstep: the status first, so that a command the plant may step on implies the
         // status the phase owner needs for the next phase, even if we die in between. Real
         // time: the command first (it is the latency), the phase owner takes the newest.
+        let mut status = self.controller.status();
+        status.phase_tick = self.phase_tick;
         if !self.realtime {
-            io.send(Msg::Status(&self.controller.status()))?;
+            io.send(Msg::Status(&status))?;
         }
         self.controller.commands(&mut self.commands);
         let answer = coop.map(|(a, _)| a);
@@ -235,7 +241,7 @@ impl ControllerNode {
             io.send(Msg::Command(c))?;
         }
         if self.realtime {
-            io.send(Msg::Status(&self.controller.status()))?;
+            io.send(Msg::Status(&status))?;
         }
         if let Some(seq) = &mut self.sequencer {
             let outcomes = &mut self.outcomes;

@@ -294,7 +294,7 @@ pub struct TaskStatus {
 #[derive(
     Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, JsonSchema,
 )]
-#[type_name("tandem.ControllerStatus.v1")]
+#[type_name("tandem.ControllerStatus.v2")]
 #[serde(default)]
 pub struct ControllerStatus {
     /// Tick, sender sequence and epoch, send time (see [`Header`]).
@@ -310,6 +310,10 @@ pub struct ControllerStatus {
     pub _pad: u32,
     /// Each task of the controller, in its priority order.
     pub tasks: [TaskStatus; MAX_TASKS],
+    /// The tick stamped on the phase message this tick ran in (the phase owner's; before
+    /// the owner's first, the one the plant followed in the state): with the header's
+    /// tick (the state's) it names every input of the tick, so a replay never guesses.
+    pub phase_tick: u64,
 }
 
 impl Default for MissionPhase {

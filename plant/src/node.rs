@@ -101,6 +101,8 @@ pub struct PlantNode {
     commands: [Option<Command>; MAX_ROBOTS],
     lock: Lockstep,
     rt: Realtime,
+    /// No line on stderr at a resume (replay restores a node at every step).
+    quiet: bool,
 }
 
 impl PlantNode {
@@ -140,7 +142,14 @@ impl PlantNode {
             },
             mission,
             options,
+            quiet: false,
         }
+    }
+
+    /// Says nothing on stderr when it resumes (`tandem replay` resumes one at every step).
+    pub fn quiet(mut self) -> Self {
+        self.quiet = true;
+        self
     }
 
     /// The world.
@@ -347,10 +356,12 @@ impl Process for PlantNode {
             let state = io
                 .newest_state(TopicId::Restore, CHECKPOINT_PATIENCE)?
                 .ok_or(PlantError::NoCheckpoint)?;
-            eprintln!(
-                "resuming at tick {} (t = {:.3} s) from the checkpoint",
-                state.header.tick, state.time_s
-            );
+            if !self.quiet {
+                eprintln!(
+                    "resuming at tick {} (t = {:.3} s) from the checkpoint",
+                    state.header.tick, state.time_s
+                );
+            }
             self.plant = Plant::resume(&self.mission, &state);
             // A resumed plant takes the logger to be where its predecessor left it.
             self.lock.logged = Some(state.header.tick);

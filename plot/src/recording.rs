@@ -109,13 +109,100 @@ pub fn files_of(path: &Path) -> Result<Vec<PathBuf>> {
         .collect())
 }
 
+/// What reading a recording's files found besides their messages.
+#[derive(Clone, Debug, Default)]
+pub struct Segments {
+    /// The files read, in order.
+    pub files: Vec<PathBuf>,
+    /// The mission config the recorder stored (the first found).
+    pub mission: Option<MissionSource>,
+    /// Files that ended early (a killed logger's segment): read up to the damage.
+    pub truncated: Vec<PathBuf>,
+}
+
+/// Calls `on(file index, topic, log time (s), JSON data)` for every message of every file
+/// of `path` (see [`files_of`]), in file order: the one MCAP reader of the project
+/// (`tandem replay` reads every message with it, epochs and all).
+pub fn for_each_message(
+    path: &Path,
+    mut on: impl FnMut(usize, &str, f64, &[u8]) -> serde_json::Result<()>,
+) -> Result<Segments> {
+    let mut seg = Segments::default();
+    for (i, file) in files_of(path)?.iter().enumerate() {
+        read_file(file, &mut seg, &mut |topic, t, data| on(i, topic, t, data))?;
+    }
+    Ok(seg)
+}
+
+/// Takes one message: topic, log time (s), JSON data.
+type OnMessage<'a> = dyn FnMut(&str, f64, &[u8]) -> serde_json::Result<()> + 'a;
+
+fn read_file(file: &Path, seg: &mut Segments, on: &mut OnMessage<'_>) -> Result<()> {
+    let bytes = std::fs::read(file).map_err(|source| PlotError::File {
+        what: "reading",
+        path: file.to_path_buf(),
+        source,
+    })?;
+    if !bytes.starts_with(mcap::MAGIC) {
+        return Err(not_a_recording(file, "not an MCAP file (bad magic)"));
+    }
+    let records = mcap::read::ChunkFlattener::new_with_options(
+        &bytes,
+        mcap::read::Options::IgnoreEndMagic.into(),
+    )
+    .map_err(|source| PlotError::Mcap {
+        path: file.to_path_buf(),
+        source,
+    })?;
+    let mut channels: BTreeMap<u16, String> = BTreeMap::new();
+    for record in records {
+        let record = match record {
+            Ok(r) => r,
+            // A killed logger leaves a file without its end: keep what came before.
+            Err(_) => {
+                seg.truncated.push(file.to_path_buf());
+                break;
+            }
+        };
+        match record {
+            mcap::records::Record::Channel(c) => {
+                channels.insert(c.id, c.topic);
+            }
+            mcap::records::Record::Metadata(m) if m.name == MISSION_METADATA => {
+                if let (Some(f), Some(t)) = (m.metadata.get("file"), m.metadata.get("text")) {
+                    seg.mission.get_or_insert(MissionSource {
+                        file: f.clone(),
+                        text: t.clone(),
+                    });
+                }
+            }
+            mcap::records::Record::Message { header, data } => {
+                let Some(topic) = channels.get(&header.channel_id) else {
+                    continue;
+                };
+                let t = header.log_time as f64 * 1e-9;
+                on(topic, t, &data).map_err(|source| PlotError::Message {
+                    path: file.to_path_buf(),
+                    topic: topic.clone(),
+                    t,
+                    source,
+                })?;
+            }
+            _ => {}
+        }
+    }
+    seg.files.push(file.to_path_buf());
+    Ok(())
+}
+
 impl Recording {
     /// Reads a run directory or one MCAP file.
     pub fn read(path: &Path) -> Result<Self> {
         let mut rec = Recording::default();
-        for file in files_of(path)? {
-            rec.read_file(&file)?;
-        }
+        let seg = for_each_message(path, |_, topic, t, data| rec.message(topic, t, data))?;
+        rec.files = seg.files;
+        rec.mission = seg.mission;
+        rec.truncated = seg.truncated;
         rec.finish();
         if rec.states.is_empty() {
             return Err(not_a_recording(
@@ -127,65 +214,6 @@ impl Recording {
             ));
         }
         Ok(rec)
-    }
-
-    fn read_file(&mut self, file: &Path) -> Result<()> {
-        let bytes = std::fs::read(file).map_err(|source| PlotError::File {
-            what: "reading",
-            path: file.to_path_buf(),
-            source,
-        })?;
-        if !bytes.starts_with(mcap::MAGIC) {
-            return Err(not_a_recording(file, "not an MCAP file (bad magic)"));
-        }
-        let records = mcap::read::ChunkFlattener::new_with_options(
-            &bytes,
-            mcap::read::Options::IgnoreEndMagic.into(),
-        )
-        .map_err(|source| PlotError::Mcap {
-            path: file.to_path_buf(),
-            source,
-        })?;
-        let mut channels: BTreeMap<u16, String> = BTreeMap::new();
-        for record in records {
-            let record = match record {
-                Ok(r) => r,
-                // A killed logger leaves a file without its end: keep what came before.
-                Err(_) => {
-                    self.truncated.push(file.to_path_buf());
-                    break;
-                }
-            };
-            match record {
-                mcap::records::Record::Channel(c) => {
-                    channels.insert(c.id, c.topic);
-                }
-                mcap::records::Record::Metadata(m) if m.name == MISSION_METADATA => {
-                    if let (Some(f), Some(t)) = (m.metadata.get("file"), m.metadata.get("text")) {
-                        self.mission.get_or_insert(MissionSource {
-                            file: f.clone(),
-                            text: t.clone(),
-                        });
-                    }
-                }
-                mcap::records::Record::Message { header, data } => {
-                    let Some(topic) = channels.get(&header.channel_id) else {
-                        continue;
-                    };
-                    let t = header.log_time as f64 * 1e-9;
-                    self.message(topic, t, &data)
-                        .map_err(|source| PlotError::Message {
-                            path: file.to_path_buf(),
-                            topic: topic.clone(),
-                            t,
-                            source,
-                        })?;
-                }
-                _ => {}
-            }
-        }
-        self.files.push(file.to_path_buf());
-        Ok(())
     }
 
     fn message(&mut self, topic: &str, t: f64, data: &[u8]) -> serde_json::Result<()> {

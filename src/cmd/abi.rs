@@ -114,7 +114,7 @@ pub fn document() -> String {
     layout!(s, CoopVelocity, "CoopVelocity", [header: "Header", xtilde: "[[f64; 6]; 4] per robot", weights: "[f64; 4]", xhat: "[f64; 6]", valid: "u8", paired_ns: "u64 (real time)"]);
     layout!(s, MissionPhase, "MissionPhase", [header: "Header", action: "u32", previous: "u32", switch_tick: "u64", completed: "u8", grasped: "u8", action_start_ticks: "[u64; 16] (u64::MAX: not reached)"]);
     layout!(s, TaskStatus, "TaskStatus", [task: "u32", reached: "u8", activation: "f64", error: "f64", angle_error: "f64", last_active_error: "f64", last_active_angle_error: "f64", was_active: "u8"]);
-    layout!(s, ControllerStatus, "ControllerStatus", [header: "Header", controller: "u32", action: "u32", task_count: "u32", tasks: "[TaskStatus; 32]"]);
+    layout!(s, ControllerStatus, "ControllerStatus", [header: "Header", controller: "u32", action: "u32", task_count: "u32", tasks: "[TaskStatus; 32]", phase_tick: "u64 (the tick stamped on the phase it ran in)"]);
     layout!(s, ProcessEvent, "ProcessEvent", [header: "Header", kind: "u32 (1 ready, 2 started, 3 exited, 4 restarted, 5 gave up, 6 fault, 7 shutdown, 8 info, 9 heartbeat)", pid: "u32", code: "i32", process: "[u8; 32] UTF-8, zero-padded", text: "[u8; 160] UTF-8, zero-padded"]);
     layout!(s, PlantTiming, "PlantTiming", [header: "Header", ticks: "u64", lateness_us: "[f64; 3] p50 p99 max", deadline_misses: "u64", longest_miss_run: "u64", latency_us: "[[f64; 3]; 4]", late_commands: "[u64; 4]", stages_us: "[[[f64; 3]; 6]; 4]", held_ticks: "[u64; 4]"]);
     layout!(s, LoggerProgress, "LoggerProgress", [header: "Header"]);

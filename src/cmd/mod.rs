@@ -6,6 +6,7 @@ pub mod abi;
 pub mod kin;
 pub mod plot;
 pub mod record;
+pub mod replay;
 pub mod sim;
 pub mod soak;
 pub mod solve;

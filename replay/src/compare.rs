@@ -1,0 +1,183 @@
+//! Field-by-field comparison of a recorded output with its replay.
+//!
+//! Clock readings are measurements of the run, not computations: the send stamp of every
+//! header, a command's `request_ns`, a velocity's `paired_ns`, the plant's lateness,
+//! latency and stage times. Replay carries them from the recording and compares the rest.
+
+use serde::Serialize;
+use serde_json::Value;
+use tandem_runtime::Owned;
+
+/// The first field in which two outputs differ.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Difference {
+    /// The tick of the recorded output.
+    pub tick: u64,
+    /// The recording topic: `/command/left`.
+    pub topic: String,
+    /// The field path: `qdot[3]`, `header.seq`, or `message` when one side has none.
+    pub field: String,
+    /// The recorded value.
+    pub recorded: Value,
+    /// The replayed value.
+    pub replayed: Value,
+}
+
+/// Copies the clock readings of `recorded` into `replayed` (see the module doc).
+pub fn carry_measured(recorded: &Owned, replayed: &mut Owned) {
+    match (recorded, replayed) {
+        (Owned::State(r), Owned::State(p)) => {
+            p.header.stamp_ns = r.header.stamp_ns;
+            p.lateness_us = r.lateness_us;
+            p.command_latency_us = r.command_latency_us;
+            p.stage_us = r.stage_us;
+        }
+        (Owned::Command(r), Owned::Command(p)) => {
+            p.header.stamp_ns = r.header.stamp_ns;
+            p.request_ns = r.request_ns;
+        }
+        (Owned::Request(r), Owned::Request(p)) => p.header.stamp_ns = r.header.stamp_ns,
+        (Owned::Velocity(r), Owned::Velocity(p)) => {
+            p.header.stamp_ns = r.header.stamp_ns;
+            p.paired_ns = r.paired_ns;
+        }
+        (Owned::Phase(r), Owned::Phase(p)) => p.header.stamp_ns = r.header.stamp_ns,
+        (Owned::Status(r), Owned::Status(p)) => p.header.stamp_ns = r.header.stamp_ns,
+        _ => {}
+    }
+}
+
+fn json(m: &Owned) -> Value {
+    let v = match m {
+        Owned::State(x) | Owned::Restore(x) => serde_json::to_value(x),
+        Owned::Command(x) => serde_json::to_value(x),
+        Owned::Request(x) => serde_json::to_value(x),
+        Owned::Velocity(x) => serde_json::to_value(x),
+        Owned::Phase(x) => serde_json::to_value(x),
+        Owned::Status(x) => serde_json::to_value(x),
+        Owned::Timing(x) => serde_json::to_value(x),
+        Owned::Event(x) => serde_json::to_value(x),
+        Owned::Progress(x) => serde_json::to_value(x),
+    };
+    v.unwrap_or(Value::Null)
+}
+
+/// The tick in the header of `m`.
+pub fn tick_of(m: &Owned) -> u64 {
+    match m {
+        Owned::State(x) | Owned::Restore(x) => x.header.tick,
+        Owned::Command(x) => x.header.tick,
+        Owned::Request(x) => x.header.tick,
+        Owned::Velocity(x) => x.header.tick,
+        Owned::Phase(x) => x.header.tick,
+        Owned::Status(x) => x.header.tick,
+        Owned::Timing(x) => x.header.tick,
+        Owned::Event(x) => x.header.tick,
+        Owned::Progress(x) => x.header.tick,
+    }
+}
+
+/// The first differing field of `recorded` and `replayed` (measured fields carried), or
+/// None when they are equal. Equal payloads take no JSON at all (the common case).
+pub fn first_difference(topic: &str, recorded: &Owned, replayed: &Owned) -> Option<Difference> {
+    let mut replayed = *replayed;
+    carry_measured(recorded, &mut replayed);
+    if bitwise_equal(recorded, &replayed) {
+        return None;
+    }
+    let (r, p) = (json(recorded), json(&replayed));
+    let (field, rv, pv) = first_leaf(&r, &p, String::new()).unwrap_or_else(|| {
+        // Equal as JSON yet not bit for bit: a NaN, or -0.0 against 0.0.
+        (
+            "(bits)".into(),
+            Value::String(format!("{recorded:?}")),
+            Value::String(format!("{replayed:?}")),
+        )
+    });
+    Some(Difference {
+        tick: tick_of(recorded),
+        topic: topic.to_string(),
+        field,
+        recorded: rv,
+        replayed: pv,
+    })
+}
+
+/// Equal as values, NaN equal to the same NaN: the payloads' `PartialEq` on floats, with
+/// the debug text (which prints every float exactly) deciding when that says no.
+fn bitwise_equal(a: &Owned, b: &Owned) -> bool {
+    a == b || format!("{a:?}") == format!("{b:?}")
+}
+
+fn first_leaf(a: &Value, b: &Value, path: String) -> Option<(String, Value, Value)> {
+    match (a, b) {
+        (Value::Object(x), Value::Object(y)) => x.iter().find_map(|(k, va)| {
+            let p = if path.is_empty() {
+                k.clone()
+            } else {
+                format!("{path}.{k}")
+            };
+            match y.get(k) {
+                Some(vb) => first_leaf(va, vb, p),
+                None => Some((p, va.clone(), Value::Null)),
+            }
+        }),
+        (Value::Array(x), Value::Array(y)) if x.len() == y.len() => x
+            .iter()
+            .zip(y)
+            .enumerate()
+            .find_map(|(i, (va, vb))| first_leaf(va, vb, format!("{path}[{i}]"))),
+        _ if a == b => None,
+        _ => Some((path, a.clone(), b.clone())),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tandem_messages::{Command, PlantState};
+
+    #[test]
+    fn equal_outputs_have_no_difference_and_clock_readings_are_not_compared() {
+        let mut a = Command::default();
+        a.header.tick = 7;
+        let mut b = a;
+        b.header.stamp_ns = 99;
+        b.request_ns = 5;
+        assert_eq!(
+            first_difference("/command/left", &Owned::Command(a), &Owned::Command(b)),
+            None
+        );
+    }
+
+    #[test]
+    fn the_first_differing_field_is_named_with_both_values() {
+        let mut a = Command::default();
+        a.header.tick = 7;
+        let mut b = a;
+        b.qdot[3] = 0.5;
+        b.qdot[5] = 0.25;
+        let d = first_difference("/command/left", &Owned::Command(a), &Owned::Command(b)).unwrap();
+        assert_eq!((d.tick, d.field.as_str()), (7, "qdot[3]"));
+        assert_eq!(
+            (d.recorded, d.replayed),
+            (Value::from(0.0), Value::from(0.5))
+        );
+        let mut s = PlantState::default();
+        let mut t = s;
+        t.robots[1].q[0] = 1.0;
+        s.lateness_us = 3.0;
+        let d = first_difference("/plant/state", &Owned::State(s), &Owned::State(t)).unwrap();
+        assert_eq!(d.field, "robots[1].q[0]");
+    }
+
+    #[test]
+    fn a_nan_equals_itself() {
+        let mut a = Command::default();
+        a.qdot[0] = f64::NAN;
+        assert_eq!(
+            first_difference("c", &Owned::Command(a), &Owned::Command(a)),
+            None
+        );
+    }
+}

@@ -1,0 +1,333 @@
+//! A controller's lives replayed: each tick it computed (a status names it: the state's
+//! tick and the phase's), fed the state and phase it ran on, the coordinator's answer its
+//! command names (or the wait's end its hold says), and each zero command it sent when
+//! the plant went silent.
+
+use std::collections::BTreeSet;
+
+use tandem_bus::TopicId;
+use tandem_controller::ControllerNode;
+use tandem_messages::{Command, ControllerStatus, Role};
+use tandem_missions::Mission;
+use tandem_runtime::{MemoryIo, Mode, Msg, Owned, Process, Topology, Woken};
+
+use crate::index::{lives, Index};
+use crate::life::Life;
+
+/// One step of a controller's life.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Event {
+    /// It computed tick `k` in the phase stamped `phase_tick`.
+    Compute { k: u64, phase_tick: u64 },
+    /// The plant was silent: it sent zero commands of its last tick.
+    Zero,
+}
+
+/// The events of one life: its statuses in order, each followed by the zero-command
+/// batches sent before the next (a batch repeating a tick already commanded). Pure.
+fn events(statuses: &[ControllerStatus], commands: &[Command], robots: usize) -> Vec<Event> {
+    let mut seen = BTreeSet::new();
+    let mut zeros_after: Vec<u64> = Vec::new();
+    for batch in commands.chunk_by(|a, b| a.header.tick == b.header.tick) {
+        let k = batch[0].header.tick;
+        let first = seen.insert(k);
+        let extra = batch.len() / robots.max(1) - usize::from(first);
+        zeros_after.extend(std::iter::repeat_n(k, extra));
+    }
+    let mut out = Vec::new();
+    for s in statuses {
+        let k = s.header.tick;
+        out.push(Event::Compute {
+            k,
+            phase_tick: s.phase_tick,
+        });
+        let n = zeros_after.iter().filter(|&&z| z == k).count();
+        out.extend(std::iter::repeat_n(Event::Zero, n));
+    }
+    out
+}
+
+/// Drives one node; `t` is its clock (ns), the runtime's in a real run.
+struct Driver<'a> {
+    ix: &'a Index<'a>,
+    node: ControllerNode,
+    io: MemoryIo,
+    t: u64,
+    coop_wait_ns: u64,
+    stale_ns: u64,
+    last_fresh: u64,
+}
+
+impl Driver<'_> {
+    fn wake(&mut self, by_event: bool) -> Result<(), String> {
+        self.io.now_ns = self.t;
+        let woken = Woken {
+            by_event,
+            at_ns: self.t,
+            received: usize::from(by_event),
+        };
+        self.node
+            .wake(woken, &mut self.io)
+            .map_err(|e| e.to_string())?;
+        self.t += 1_000;
+        Ok(())
+    }
+
+    fn input(&mut self, msg: Msg<'_>) -> Result<(), String> {
+        self.node
+            .input(msg, &mut self.io)
+            .map_err(|e| e.to_string())
+    }
+
+    /// Tick `k`: its state and phase, the wake; then, if it asked the coordinator, the
+    /// answer its command names (a hold: the wait ends without one).
+    fn compute(&mut self, k: u64, phase_tick: u64, commands: &[Command]) -> Result<(), String> {
+        let ix = self.ix;
+        let Some(state) = ix.state(k) else {
+            return Err(format!(
+                "the plant state of tick {k} is not in the recording"
+            ));
+        };
+        self.input(Msg::State(state))?;
+        let p = if ix.mode == Mode::Lockstep {
+            k
+        } else {
+            phase_tick
+        };
+        if let Some(phase) = ix.phase(p) {
+            self.input(Msg::Phase(phase))?;
+        }
+        let before = self.io.sent.len();
+        self.last_fresh = self.t;
+        self.wake(true)?;
+        let asked = self.io.sent[before..]
+            .iter()
+            .any(|m| matches!(m, Owned::Request(r) if r.header.tick == k));
+        let answered = self.io.sent[before..]
+            .iter()
+            .any(|m| matches!(m, Owned::Command(c) if c.header.tick == k));
+        if !asked || answered {
+            return Ok(());
+        }
+        let Some(c) = commands.iter().find(|c| c.header.tick == k) else {
+            return Ok(()); // the life ended waiting
+        };
+        let answer = ix.velocities.get(&k).and_then(|v| {
+            v.iter()
+                .find(|a| a.header.stamp_ns == c.answer_ns)
+                .or_else(|| v.last())
+        });
+        match answer {
+            Some(a) if c.hold == 0 => {
+                self.input(Msg::Velocity(a))?;
+                self.wake(true)
+            }
+            _ => {
+                self.t += self.coop_wait_ns + 1;
+                self.wake(false)
+            }
+        }
+    }
+
+    /// The plant went silent: the stale limit passes without a state.
+    fn zero(&mut self) -> Result<(), String> {
+        self.t = self.t.max(self.last_fresh + self.stale_ns + 1);
+        self.wake(false)
+    }
+}
+
+/// Every life of controller `role`.
+pub fn replay(ix: &Index<'_>, mission: &Mission, role: &Role) -> Result<Vec<Life>, String> {
+    let spec = mission
+        .controllers()
+        .into_iter()
+        .find(|c| Role::controller(c.name.clone()) == *role)
+        .ok_or_else(|| format!("no controller {role} in the mission"))?;
+    let index = spec.index as u32;
+    let robots: Vec<u32> = spec.robots.iter().map(|&r| r as u32).collect();
+    let owns_phase = Topology::of(mission).phase_owner() == *role;
+    let rec = ix.recorded();
+    let statuses = lives(
+        rec.statuses
+            .iter()
+            .map(|s| s.msg)
+            .filter(|s| s.controller == index),
+    );
+    let commands = lives(
+        rec.commands
+            .iter()
+            .map(|c| c.msg)
+            .filter(|c| robots.contains(&c.robot)),
+    );
+    let requests = lives(
+        rec.requests
+            .iter()
+            .map(|r| r.msg)
+            .filter(|r| robots.contains(&r.robot)),
+    );
+    let phases = if owns_phase {
+        lives(rec.phases.iter().map(|p| p.msg))
+    } else {
+        Default::default()
+    };
+    let epochs: BTreeSet<u64> = statuses
+        .keys()
+        .chain(commands.keys())
+        .chain(requests.keys())
+        .chain(phases.keys())
+        .copied()
+        .collect();
+    let mut out = Vec::new();
+    for e in epochs {
+        let life = Outputs {
+            statuses: statuses.get(&e).cloned().unwrap_or_default(),
+            commands: commands.get(&e).cloned().unwrap_or_default(),
+            requests: requests.get(&e).cloned().unwrap_or_default(),
+            phases: phases.get(&e).cloned().unwrap_or_default(),
+        };
+        out.push(replay_life(
+            ix,
+            mission,
+            &spec.name,
+            e,
+            &life,
+            robots.len(),
+        )?);
+    }
+    Ok(out)
+}
+
+/// One life's recorded outputs.
+struct Outputs {
+    statuses: Vec<ControllerStatus>,
+    commands: Vec<Command>,
+    requests: Vec<tandem_messages::CoopRequest>,
+    phases: Vec<tandem_messages::MissionPhase>,
+}
+
+fn replay_life(
+    ix: &Index<'_>,
+    mission: &Mission,
+    name: &str,
+    epoch: u64,
+    rec: &Outputs,
+    robots: usize,
+) -> Result<Life, String> {
+    let cut = ix.cut;
+    let statuses: Vec<ControllerStatus> = rec
+        .statuses
+        .iter()
+        .filter(|s| s.header.tick < cut)
+        .copied()
+        .collect();
+    let computed: BTreeSet<u64> = statuses.iter().map(|s| s.header.tick).collect();
+    let mut io = MemoryIo::at(1_000_000);
+    io.epoch = epoch;
+    // A restarted phase owner resumes from the state its first phase names.
+    if let Some(start) = rec.phases.first().filter(|p| p.header.seq == 0) {
+        if let Some(s) = ix
+            .state(start.header.tick)
+            .filter(|_| start.header.tick > 0)
+        {
+            io.states.push((TopicId::State, *s));
+        }
+    }
+    let node = ControllerNode::new(mission, name, ix.mode).map_err(|e| e.to_string())?;
+    let period = 1e9 / mission.rate_hz;
+    let mut d = Driver {
+        ix,
+        node,
+        io,
+        t: 1_000_000,
+        coop_wait_ns: (period * mission.faults.coop_wait_ticks as f64) as u64,
+        stale_ns: (period * mission.faults.stale_ticks as f64) as u64,
+        last_fresh: 1_000_000,
+    };
+    d.node.start(&mut d.io).map_err(|e| e.to_string())?;
+    d.t += 1_000;
+    for ev in events(&statuses, &rec.commands, robots) {
+        match ev {
+            Event::Compute { k, phase_tick } => d.compute(k, phase_tick, &rec.commands)?,
+            Event::Zero => d.zero()?,
+        }
+    }
+    // Compared: the outputs of the ticks it computed (a tick without its status, the
+    // life's last when it died between its commands and its status, names no phase).
+    let recorded = rec
+        .commands
+        .iter()
+        .map(|c| Owned::Command(*c))
+        .chain(rec.requests.iter().map(|r| Owned::Request(*r)))
+        .chain(statuses.iter().map(|s| Owned::Status(*s)))
+        .filter(|m| computed.contains(&crate::compare::tick_of(m)))
+        .chain(
+            rec.phases
+                .iter()
+                .filter(|p| p.header.tick < cut)
+                .map(|p| Owned::Phase(*p)),
+        );
+    let topic = |m: Owned| ix.topic_of(&m).map(|t| (t, m));
+    Ok(Life {
+        recorded: recorded.filter_map(topic).collect(),
+        replayed: d
+            .io
+            .sent
+            .iter()
+            .copied()
+            .filter(|m| crate::compare::tick_of(m) < cut)
+            .filter_map(topic)
+            .collect(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn status(k: u64, p: u64) -> ControllerStatus {
+        let mut s = ControllerStatus {
+            phase_tick: p,
+            ..ControllerStatus::default()
+        };
+        s.header.tick = k;
+        s
+    }
+
+    fn command(k: u64) -> Command {
+        let mut c = Command::default();
+        c.header.tick = k;
+        c
+    }
+
+    #[test]
+    fn a_repeated_tick_is_a_zero_batch_after_that_tick() {
+        let statuses = [status(4, 4), status(5, 5)];
+        let commands = [command(4), command(5), command(5)];
+        assert_eq!(
+            events(&statuses, &commands, 1),
+            [
+                Event::Compute {
+                    k: 4,
+                    phase_tick: 4
+                },
+                Event::Compute {
+                    k: 5,
+                    phase_tick: 5
+                },
+                Event::Zero
+            ]
+        );
+        // Two robots: one batch is both of them.
+        let two = [command(4), command(4), command(4), command(4)];
+        assert_eq!(
+            events(&statuses[..1], &two, 2),
+            [
+                Event::Compute {
+                    k: 4,
+                    phase_tick: 4
+                },
+                Event::Zero
+            ]
+        );
+    }
+}

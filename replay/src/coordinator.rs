@@ -1,0 +1,150 @@
+//! The coordinator's lives replayed: each answer fed the arms' requests of its tick, each
+//! phase the controllers' statuses of the tick before it.
+
+use std::collections::BTreeSet;
+
+use tandem_bus::TopicId;
+use tandem_coordinator::CoordinatorNode;
+use tandem_messages::{CoopVelocity, MissionPhase};
+use tandem_missions::Mission;
+use tandem_runtime::{MemoryIo, Msg, Owned, Process, Woken};
+
+use crate::compare::tick_of;
+use crate::index::{lives, Index};
+use crate::life::Life;
+
+/// What the coordinator did at one wake, by the tick of the inputs it used.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+enum Event {
+    /// Answered the requests of tick `k`.
+    Answer(u64),
+    /// Sequenced tick `k` (its statuses): the phase of `k + 1`.
+    Sequence(u64),
+}
+
+/// A life's wakes in tick order (an answer before the phase its tick's statuses give).
+fn events(velocities: &[CoopVelocity], phases: &[MissionPhase]) -> Vec<Event> {
+    let mut v: Vec<(u64, Event)> = velocities
+        .iter()
+        .map(|a| (a.header.tick, Event::Answer(a.header.tick)))
+        .chain(
+            phases
+                .iter()
+                .filter(|p| p.header.seq > 0)
+                .map(|p| p.header.tick.saturating_sub(1))
+                .map(|k| (k, Event::Sequence(k))),
+        )
+        .collect();
+    v.sort();
+    v.into_iter().map(|(_, e)| e).collect()
+}
+
+/// Every life of the coordinator.
+pub fn replay(ix: &Index<'_>, mission: &Mission) -> Result<Vec<Life>, String> {
+    let rec = ix.recorded();
+    let velocities = lives(rec.velocities.iter().map(|v| v.msg));
+    let phases = lives(rec.phases.iter().map(|p| p.msg));
+    let epochs: BTreeSet<u64> = velocities.keys().chain(phases.keys()).copied().collect();
+    let empty_v = Vec::new();
+    let empty_p = Vec::new();
+    epochs
+        .into_iter()
+        .map(|e| {
+            let v = velocities.get(&e).unwrap_or(&empty_v);
+            let p = phases.get(&e).unwrap_or(&empty_p);
+            replay_life(ix, mission, e, v, p)
+        })
+        .collect()
+}
+
+fn replay_life(
+    ix: &Index<'_>,
+    mission: &Mission,
+    epoch: u64,
+    velocities: &[CoopVelocity],
+    phases: &[MissionPhase],
+) -> Result<Life, String> {
+    let cut = ix.cut;
+    let velocities: Vec<CoopVelocity> = velocities
+        .iter()
+        .filter(|v| v.header.tick < cut)
+        .copied()
+        .collect();
+    let phases: Vec<MissionPhase> = phases
+        .iter()
+        .filter(|p| p.header.tick < cut)
+        .copied()
+        .collect();
+    let mut io = MemoryIo::at(1_000_000);
+    io.epoch = epoch;
+    // A restarted coordinator resumes from the state its first phase names.
+    if let Some(start) = phases.first().filter(|p| p.header.seq == 0) {
+        if let Some(s) = ix
+            .state(start.header.tick)
+            .filter(|_| start.header.tick > 0)
+        {
+            io.states.push((TopicId::State, *s));
+        }
+    }
+    let mut node = CoordinatorNode::new(mission, ix.mode);
+    let err = |e: tandem_coordinator::CoordinatorError| e.to_string();
+    node.start(&mut io).map_err(err)?;
+    let arms = mission.robots.len() as u32;
+    let controllers = mission.controllers().len() as u32;
+    for ev in events(&velocities, &phases) {
+        match ev {
+            Event::Answer(k) => {
+                for r in (0..arms).filter_map(|r| ix.request(r, k)) {
+                    node.input(Msg::Request(r), &mut io).map_err(err)?;
+                }
+            }
+            Event::Sequence(k) => {
+                for s in (0..controllers).filter_map(|c| ix.status(c, k)) {
+                    node.input(Msg::Status(s), &mut io).map_err(err)?;
+                }
+            }
+        }
+        io.now_ns += 1_000;
+        node.wake(Woken::event_at(io.now_ns), &mut io)
+            .map_err(err)?;
+    }
+    let topic = |m: Owned| ix.topic_of(&m).map(|t| (t, m));
+    Ok(Life {
+        recorded: velocities
+            .iter()
+            .map(|v| Owned::Velocity(*v))
+            .chain(phases.iter().map(|p| Owned::Phase(*p)))
+            .filter_map(topic)
+            .collect(),
+        replayed: io
+            .sent
+            .iter()
+            .copied()
+            .filter(|m| tick_of(m) < cut)
+            .filter_map(topic)
+            .collect(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn answers_and_phases_are_replayed_in_the_order_of_their_inputs_ticks() {
+        let mut v = CoopVelocity::default();
+        v.header.tick = 5;
+        let mut start = MissionPhase::default();
+        start.header.tick = 3;
+        let mut p = start;
+        p.header.seq = 1;
+        p.header.tick = 5;
+        let mut q = p;
+        q.header.seq = 2;
+        q.header.tick = 6;
+        assert_eq!(
+            events(&[v], &[start, p, q]),
+            [Event::Sequence(4), Event::Answer(5), Event::Sequence(5)]
+        );
+    }
+}

@@ -1,0 +1,133 @@
+//! The recording indexed for the drivers: each input by what names it (tick, robot,
+//! controller), each sender's outputs by life (epoch), in send order (seq).
+
+use std::collections::{BTreeMap, HashMap};
+
+use tandem_logger::topics;
+use tandem_messages::{
+    Command, ControllerStatus, CoopRequest, CoopVelocity, MissionPhase, Payload, PlantState,
+};
+use tandem_missions::Mission;
+use tandem_runtime::{Mode, Owned};
+
+use crate::recorded::{At, Recorded};
+
+/// The recording, indexed; outputs with a tick at or after `cut` are left out.
+pub struct Index<'a> {
+    /// The run's timing mode.
+    pub mode: Mode,
+    /// The first tick not compared.
+    pub cut: u64,
+    mission: &'a Mission,
+    states: HashMap<u64, PlantState>,
+    phases: HashMap<u64, MissionPhase>,
+    requests: HashMap<(u32, u64), CoopRequest>,
+    statuses: HashMap<(u32, u64), ControllerStatus>,
+    /// Every recorded command, by robot and tick.
+    pub commands: HashMap<(u32, u64), Vec<Command>>,
+    /// Every recorded velocity, by tick.
+    pub velocities: HashMap<u64, Vec<CoopVelocity>>,
+    rec: &'a Recorded,
+}
+
+/// The newest (highest epoch; the later recorded on a tie) message for each key.
+fn newest<T: Payload, K: std::hash::Hash + Eq>(
+    v: &[At<T>],
+    key: impl Fn(&T) -> K,
+) -> HashMap<K, T> {
+    let mut out: HashMap<K, T> = HashMap::new();
+    for m in v {
+        let k = key(&m.msg);
+        if out
+            .get(&k)
+            .is_none_or(|old| old.header().epoch <= m.msg.header().epoch)
+        {
+            out.insert(k, m.msg);
+        }
+    }
+    out
+}
+
+/// Messages grouped by epoch (oldest life first), each life in seq order.
+pub fn lives<T: Payload>(v: impl Iterator<Item = T>) -> BTreeMap<u64, Vec<T>> {
+    let mut out: BTreeMap<u64, Vec<T>> = BTreeMap::new();
+    for m in v {
+        out.entry(m.header().epoch).or_default().push(m);
+    }
+    for l in out.values_mut() {
+        l.sort_by_key(|m| m.header().seq);
+    }
+    out
+}
+
+impl<'a> Index<'a> {
+    /// `rec` indexed for `mission`, compared before tick `cut`.
+    pub fn new(rec: &'a Recorded, mission: &'a Mission, cut: u64) -> Self {
+        let mut commands: HashMap<(u32, u64), Vec<Command>> = HashMap::new();
+        for c in &rec.commands {
+            commands
+                .entry((c.msg.robot, c.msg.header.tick))
+                .or_default()
+                .push(c.msg);
+        }
+        let mut velocities: HashMap<u64, Vec<CoopVelocity>> = HashMap::new();
+        for v in &rec.velocities {
+            velocities.entry(v.msg.header.tick).or_default().push(v.msg);
+        }
+        Self {
+            mode: rec.mode(),
+            cut,
+            mission,
+            states: newest(&rec.states, |s| s.header.tick),
+            phases: newest(&rec.phases, |p| p.header.tick),
+            requests: newest(&rec.requests, |r| (r.robot, r.header.tick)),
+            statuses: newest(&rec.statuses, |s| (s.controller, s.header.tick)),
+            commands,
+            velocities,
+            rec,
+        }
+    }
+
+    /// The plant state of tick `k` (of the newest plant life that has it).
+    pub fn state(&self, k: u64) -> Option<&PlantState> {
+        self.states.get(&k)
+    }
+
+    /// The phase owner's phase stamped `k`.
+    pub fn phase(&self, k: u64) -> Option<&MissionPhase> {
+        self.phases.get(&k)
+    }
+
+    /// Robot `robot`'s request of tick `k`.
+    pub fn request(&self, robot: u32, k: u64) -> Option<&CoopRequest> {
+        self.requests.get(&(robot, k))
+    }
+
+    /// Controller `controller`'s status of tick `k`.
+    pub fn status(&self, controller: u32, k: u64) -> Option<&ControllerStatus> {
+        self.statuses.get(&(controller, k))
+    }
+
+    /// The recording itself.
+    pub fn recorded(&self) -> &Recorded {
+        self.rec
+    }
+
+    /// The recording topic of an output (None: not a compared payload).
+    pub fn topic_of(&self, m: &Owned) -> Option<String> {
+        let robot = |r: u32| self.mission.robots.get(r as usize).map(|r| r.name.clone());
+        match m {
+            Owned::State(_) => Some(topics::STATE.into()),
+            Owned::Phase(_) => Some(topics::PHASE.into()),
+            Owned::Velocity(_) => Some(topics::COOP_VELOCITY.into()),
+            Owned::Command(c) => robot(c.robot).map(|n| topics::command(&n)),
+            Owned::Request(r) => robot(r.robot).map(|n| topics::request(&n)),
+            Owned::Status(s) => self
+                .mission
+                .controllers()
+                .get(s.controller as usize)
+                .map(|c| topics::status(&c.name)),
+            _ => None,
+        }
+    }
+}

@@ -1,0 +1,183 @@
+//! Replay of a recorded run: each process's real node type (the one `tandem launch`
+//! runs) is driven through `MemoryIo` with exactly the inputs its recorded outputs name,
+//! and what it sends is compared with what it sent, field by field.
+//!
+//! Pure: a [`Recorded`] run and a mission in, [`ProcessReplay`]s out. The contract (which
+//! stamp names which input, how lives and segments are read) is docs/ARCHITECTURE.md,
+//! "Replay".
+#![warn(missing_docs)]
+
+pub mod compare;
+mod controller;
+mod coordinator;
+mod index;
+mod life;
+mod plant;
+pub mod recorded;
+
+use std::path::PathBuf;
+
+use serde::Serialize;
+use tandem_messages::Role;
+use tandem_missions::Mission;
+use tandem_runtime::{Owned, Topology};
+
+pub use compare::Difference;
+pub use recorded::{Cut, Damaged, Recorded};
+
+use index::Index;
+
+/// A replay that could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum ReplayError {
+    /// Reading the recording failed.
+    #[error(transparent)]
+    Read(#[from] tandem_plot::PlotError),
+    /// The files hold no plant state.
+    #[error("{}: no plant states: not a tandem recording", .0.display())]
+    Empty(PathBuf),
+    /// `--process` names no process of the run.
+    #[error("no process `{name}` in this run (processes: {known})")]
+    UnknownProcess {
+        /// The name given.
+        name: String,
+        /// The run's processes.
+        known: String,
+    },
+    /// A node refused its inputs (a port error in memory: a bug).
+    #[error("{process}: {message}")]
+    Node {
+        /// The process.
+        process: String,
+        /// The node's error.
+        message: String,
+    },
+}
+
+/// What replaying one process found.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ProcessReport {
+    /// `plant`, `controller.left`, `coordinator`.
+    pub process: String,
+    /// Ticks whose outputs were compared (every life's, added up).
+    pub ticks: u64,
+    /// Whether every compared output was equal.
+    pub identical: bool,
+    /// The first difference in time, if any.
+    pub first_difference: Option<Difference>,
+    /// The process's lives (epochs) replayed: one plus its restarts.
+    pub lives: usize,
+    /// The last tick compared (None: nothing was).
+    pub last_tick: Option<u64>,
+    /// Where the recording is cut (replay stops before it), if it is.
+    pub cut: Option<Cut>,
+}
+
+/// One process replayed: the report, and what it sent (for `--record`), each with its
+/// recording topic.
+#[derive(Clone, Debug)]
+pub struct ProcessReplay {
+    /// The comparison.
+    pub report: ProcessReport,
+    /// The replayed outputs, oldest first, measured fields carried from the recording.
+    pub outputs: Vec<(String, Owned)>,
+}
+
+/// The processes of `mission` a replay can run, in start order: the plant, each
+/// controller, the coordinator.
+pub fn processes(mission: &Mission) -> Vec<Role> {
+    let topo = Topology::of(mission);
+    let mut v = vec![Role::Plant];
+    v.extend(topo.controller_roles());
+    if topo.has_coordinator() {
+        v.push(Role::Coordinator);
+    }
+    v
+}
+
+/// `names` as roles of `mission`'s run (all of them when empty).
+pub fn select(mission: &Mission, names: &[String]) -> Result<Vec<Role>, ReplayError> {
+    let all = processes(mission);
+    if names.is_empty() {
+        return Ok(all);
+    }
+    names
+        .iter()
+        .map(|n| {
+            all.iter()
+                .find(|r| r.to_string() == *n)
+                .cloned()
+                .ok_or_else(|| ReplayError::UnknownProcess {
+                    name: n.clone(),
+                    known: all
+                        .iter()
+                        .map(ToString::to_string)
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                })
+        })
+        .collect()
+}
+
+/// Replays `which` processes of `rec` with `mission` (the recorded one, or with overrides
+/// for a what-if): each life of each, on the inputs it consumed, up to the recording's cut.
+pub fn replay(
+    rec: &Recorded,
+    mission: &Mission,
+    which: &[Role],
+) -> Result<Vec<ProcessReplay>, ReplayError> {
+    let cut = rec.cut(mission);
+    let ix = Index::new(rec, mission, cut.as_ref().map_or(u64::MAX, |c| c.tick));
+    which
+        .iter()
+        .map(|role| {
+            let lives = match role {
+                Role::Plant => plant::replay(&ix, mission),
+                Role::Coordinator => coordinator::replay(&ix, mission),
+                Role::Controller(_) => controller::replay(&ix, mission, role),
+                _ => Ok(Vec::new()),
+            }
+            .map_err(|message| ReplayError::Node {
+                process: role.to_string(),
+                message,
+            })?;
+            Ok(life::report(role, lives, cut.clone()))
+        })
+        .collect()
+}
+
+/// The process that sent `m` in `mission`'s run (None: not a payload replay compares).
+pub fn sender(mission: &Mission, m: &Owned) -> Option<Role> {
+    let topo = Topology::of(mission);
+    let controller_of = |robot: u32| {
+        topo.controllers()
+            .find(|c| topo.robots_of(c).contains(&(robot as usize)))
+            .cloned()
+    };
+    match m {
+        Owned::State(_) => Some(Role::Plant),
+        Owned::Velocity(_) => Some(Role::Coordinator),
+        Owned::Phase(_) => Some(topo.phase_owner()),
+        Owned::Command(c) => controller_of(c.robot),
+        Owned::Request(r) => controller_of(r.robot),
+        Owned::Status(s) => mission
+            .controllers()
+            .get(s.controller as usize)
+            .map(|c| Role::controller(c.name.clone())),
+        _ => None,
+    }
+}
+
+impl Recorded {
+    /// Every recorded payload, in recording order by topic kind.
+    pub fn outputs(&self) -> impl Iterator<Item = Owned> + '_ {
+        self.states
+            .iter()
+            .map(|m| Owned::State(m.msg))
+            .chain(self.commands.iter().map(|m| Owned::Command(m.msg)))
+            .chain(self.requests.iter().map(|m| Owned::Request(m.msg)))
+            .chain(self.velocities.iter().map(|m| Owned::Velocity(m.msg)))
+            .chain(self.phases.iter().map(|m| Owned::Phase(m.msg)))
+            .chain(self.statuses.iter().map(|m| Owned::Status(m.msg)))
+    }
+}

@@ -1,0 +1,163 @@
+//! The plant's lives replayed. Its state is a complete checkpoint of the world, so each
+//! step is the plant node restored from its own previous (replayed) state, as a
+//! restarted plant is, then fed the phase and the commands its next state names
+//! (`phase.header.tick`, `command_tick` per robot, `held` telling a hold from a command).
+
+use tandem_bus::TopicId;
+use tandem_messages::{Command, MissionPhase, PlantState, NO_COMMAND};
+use tandem_missions::Mission;
+use tandem_plant::{PlantNode, PlantOptions};
+use tandem_runtime::{MemoryIo, Mode, Msg, Owned, Process, Woken};
+
+use crate::index::{lives, Index};
+use crate::life::Life;
+
+/// The command robot `r` moved on in the step that produced `next` (None: held without
+/// one), from the recorded ones of its tick: the one whose hold flag the state reports, of
+/// the newest controller life.
+fn applied<'a>(ix: &'a Index<'_>, next: &PlantState, r: usize) -> Option<&'a Command> {
+    let t = next.command_tick[r];
+    if t == NO_COMMAND {
+        return None;
+    }
+    let all = ix.commands.get(&(r as u32, t))?;
+    let held = u32::from(next.robots[r].held);
+    let newest = |v: Vec<&'a Command>| v.into_iter().max_by_key(|c| c.header.epoch);
+    newest(all.iter().filter(|c| c.hold == held).collect()).or_else(|| newest(all.iter().collect()))
+}
+
+/// The phase the plant followed in that step: the owner's message its state names (its
+/// own copy if the owner's is not in the recording).
+fn followed(ix: &Index<'_>, next: &PlantState) -> MissionPhase {
+    ix.phase(next.phase.header.tick)
+        .copied()
+        .unwrap_or(next.phase)
+}
+
+/// One plant node of one step (or a life's start): a mission whose time limit is that
+/// step, so that its buffers are a step's.
+struct Stepper {
+    mission: Mission,
+    options: PlantOptions,
+    period_ns: u64,
+}
+
+impl Stepper {
+    fn new(mission: &Mission) -> Self {
+        let mut m = mission.clone();
+        m.max_time_s = m.dt;
+        Self {
+            period_ns: (1e9 / mission.rate_hz).round() as u64,
+            mission: m,
+            options: PlantOptions {
+                mode: Mode::Realtime,
+                resume: true,
+                paced_by_logger: false,
+            },
+        }
+    }
+
+    /// The state a plant node started from `from` publishes (None: the mission's initial
+    /// state).
+    fn start(
+        &self,
+        from: Option<&PlantState>,
+        epoch: u64,
+    ) -> Result<(PlantNode, MemoryIo), String> {
+        let mut io = MemoryIo::at(1_000_000);
+        io.epoch = epoch;
+        let options = PlantOptions {
+            resume: from.is_some(),
+            ..self.options
+        };
+        if let Some(s) = from {
+            io.states.push((TopicId::Restore, *s));
+        }
+        let mut node = PlantNode::new(self.mission.clone(), options).quiet();
+        node.start(&mut io).map_err(|e| e.to_string())?;
+        Ok((node, io))
+    }
+
+    /// The state after one step from `from`, on `phase` and `commands`.
+    fn step(
+        &self,
+        from: &PlantState,
+        phase: &MissionPhase,
+        commands: &[Option<&Command>],
+        epoch: u64,
+    ) -> Result<PlantState, String> {
+        let (mut node, mut io) = self.start(Some(from), epoch)?;
+        io.sent.clear();
+        let err = |e: tandem_plant::PlantError| e.to_string();
+        node.input(Msg::Phase(phase), &mut io).map_err(err)?;
+        for c in commands.iter().flatten() {
+            node.input(Msg::Command(c), &mut io).map_err(err)?;
+        }
+        io.now_ns += self.period_ns;
+        node.wake(Woken::event_at(io.now_ns), &mut io)
+            .map_err(err)?;
+        io.sent
+            .iter()
+            .find_map(|m| match m {
+                Owned::State(s) => Some(*s),
+                _ => None,
+            })
+            .ok_or_else(|| format!("no state after tick {}", from.header.tick))
+    }
+}
+
+/// Every life of the plant.
+pub fn replay(ix: &Index<'_>, mission: &Mission) -> Result<Vec<Life>, String> {
+    let rec = ix.recorded();
+    let all = lives(rec.states.iter().map(|s| s.msg));
+    let stepper = Stepper::new(mission);
+    let robots = mission.robots.len();
+    let mut out = Vec::new();
+    let mut previous: Vec<PlantState> = Vec::new();
+    for (&epoch, states) in &all {
+        let states: Vec<PlantState> = states
+            .iter()
+            .filter(|s| s.header.tick < ix.cut)
+            .copied()
+            .collect();
+        let Some(first) = states.first() else {
+            continue;
+        };
+        // The first life starts from the mission; a restart from the checkpoint, the
+        // dead plant's state of that tick (its own first state if that is not recorded).
+        let from = if out.is_empty() && first.header.tick == 0 {
+            None
+        } else {
+            let dead = previous
+                .iter()
+                .rev()
+                .find(|s| s.header.tick == first.header.tick);
+            Some(*dead.unwrap_or(first))
+        };
+        let (_, io) = stepper.start(from.as_ref(), epoch)?;
+        let mut replayed: Vec<PlantState> = io
+            .sent
+            .iter()
+            .filter_map(|m| match m {
+                Owned::State(s) => Some(*s),
+                _ => None,
+            })
+            .take(1)
+            .collect();
+        for next in &states[1..] {
+            let commands: Vec<Option<&Command>> =
+                (0..robots).map(|r| applied(ix, next, r)).collect();
+            let from = replayed.last().copied().unwrap_or(*first);
+            let mut s = stepper.step(&from, &followed(ix, next), &commands, epoch)?;
+            s.header.seq = replayed.len() as u64;
+            replayed.push(s);
+        }
+        let topic = |s: &PlantState| (tandem_logger::topics::STATE.to_string(), Owned::State(*s));
+        out.push(Life {
+            recorded: states.iter().map(topic).collect(),
+            replayed: replayed.iter().map(topic).collect(),
+        });
+        previous = states;
+    }
+    Ok(out)
+}

@@ -1,0 +1,341 @@
+//! A recording as replay reads it: every payload message with its header (epoch and seq),
+//! deduplicated across logger segments, in recording order; and where it is cut.
+
+use std::collections::{BTreeMap, HashSet};
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+use tandem_logger::topics;
+use tandem_messages::{
+    Command, ControllerStatus, CoopRequest, CoopVelocity, Header, MissionPhase, Payload, PlantState,
+};
+use tandem_missions::Mission;
+use tandem_plot::recording::{for_each_message, MissionSource};
+use tandem_runtime::{Mode, Topology};
+
+use crate::ReplayError;
+
+/// One recorded message and the segment (file index) it was read from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct At<T> {
+    /// The file of the run it came from (index into [`Recorded::files`]).
+    pub file: usize,
+    /// The message.
+    pub msg: T,
+}
+
+/// Where the recording stops being complete: messages of some sender are missing from
+/// `tick` on (a logger's lost tail, a gap between segments). Replay compares the ticks
+/// before it only.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct Cut {
+    /// The first tick not every message of which is in the recording.
+    pub tick: u64,
+    /// Why, in words.
+    pub reason: String,
+}
+
+/// A segment that ended early (a killed logger's file), and its last plant state's tick.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct Damaged {
+    /// The file.
+    pub file: PathBuf,
+    /// The tick of the last plant state read from it (None: it has none).
+    pub last_state_tick: Option<u64>,
+}
+
+/// Every payload of a run, by topic, in recording order (duplicates dropped).
+#[derive(Clone, Debug, Default)]
+pub struct Recorded {
+    /// The files read, in order.
+    pub files: Vec<PathBuf>,
+    /// The mission config the recorder stored.
+    pub mission: Option<MissionSource>,
+    /// Segments that ended early.
+    pub damaged: Vec<Damaged>,
+    /// `/plant/state`.
+    pub states: Vec<At<PlantState>>,
+    /// `/command/<robot>`, every robot.
+    pub commands: Vec<At<Command>>,
+    /// `/coop/request/<robot>`, every robot.
+    pub requests: Vec<At<CoopRequest>>,
+    /// `/coop/velocity`.
+    pub velocities: Vec<At<CoopVelocity>>,
+    /// `/mission/phase`.
+    pub phases: Vec<At<MissionPhase>>,
+    /// `/controller/<name>/status`, every controller.
+    pub statuses: Vec<At<ControllerStatus>>,
+    /// Topics seen, and each message seen as (topic index, epoch, seq).
+    topics: Vec<String>,
+    seen: HashSet<(usize, u64, u64)>,
+}
+
+impl Recorded {
+    /// Reads a run directory (every segment) or one MCAP file.
+    pub fn read(path: &Path) -> Result<Self, ReplayError> {
+        let mut rec = Recorded::default();
+        let seg = for_each_message(path, |file, topic, _, data| rec.message(file, topic, data))?;
+        rec.files = seg.files;
+        rec.mission = seg.mission;
+        rec.damaged = seg
+            .truncated
+            .iter()
+            .map(|f| {
+                let i = rec.files.iter().position(|g| g == f);
+                Damaged {
+                    file: f.clone(),
+                    last_state_tick: rec
+                        .states
+                        .iter()
+                        .filter(|s| Some(s.file) == i)
+                        .map(|s| s.msg.header.tick)
+                        .max(),
+                }
+            })
+            .collect();
+        if rec.states.is_empty() {
+            return Err(ReplayError::Empty(path.to_path_buf()));
+        }
+        Ok(rec)
+    }
+
+    /// Takes in one message of the recording (`file` the segment's index); a message seen
+    /// already (a restarted logger's history) is dropped.
+    pub fn message(&mut self, file: usize, topic: &str, data: &[u8]) -> serde_json::Result<()> {
+        fn push<T: Payload + for<'de> serde::Deserialize<'de>>(
+            seen: &mut HashSet<(usize, u64, u64)>,
+            v: &mut Vec<At<T>>,
+            file: usize,
+            topic: usize,
+            data: &[u8],
+        ) -> serde_json::Result<()> {
+            let msg: T = serde_json::from_slice(data)?;
+            let h = msg.header();
+            if seen.insert((topic, h.epoch, h.seq)) {
+                v.push(At { file, msg });
+            }
+            Ok(())
+        }
+        let name = topic;
+        let topic = match self.topics.iter().position(|t| t == name) {
+            Some(i) => i,
+            None => {
+                self.topics.push(name.to_string());
+                self.topics.len() - 1
+            }
+        };
+        let seen = &mut self.seen;
+        match name {
+            topics::STATE => push(seen, &mut self.states, file, topic, data),
+            topics::PHASE => push(seen, &mut self.phases, file, topic, data),
+            topics::COOP_VELOCITY => push(seen, &mut self.velocities, file, topic, data),
+            t if t.starts_with("/command/") => push(seen, &mut self.commands, file, topic, data),
+            t if t.starts_with("/coop/request/") => {
+                push(seen, &mut self.requests, file, topic, data)
+            }
+            t if t.starts_with("/controller/") && t.ends_with("/status") => {
+                push(seen, &mut self.statuses, file, topic, data)
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// The timing mode of the run: the real-time plant stamps each state with its step's
+    /// lateness behind the deadline (never exactly zero on a real clock), lockstep with 0.
+    pub fn mode(&self) -> Mode {
+        if self.states.iter().any(|s| s.msg.lateness_us != 0.0) {
+            Mode::Realtime
+        } else {
+            Mode::Lockstep
+        }
+    }
+
+    /// Where messages are missing, if anywhere (the earliest such tick).
+    pub fn cut(&self, mission: &Mission) -> Option<Cut> {
+        let topo = Topology::of(mission);
+        // Senders by index: the plant, the coordinator, the phase owner, each controller.
+        let controllers: Vec<String> = topo
+            .controller_roles()
+            .iter()
+            .map(ToString::to_string)
+            .collect();
+        let mut names = vec![
+            "plant".to_string(),
+            "coordinator".to_string(),
+            topo.phase_owner().to_string(),
+        ];
+        names.extend(controllers.iter().cloned());
+        let robot_sender: Vec<usize> = (0..mission.robots.len())
+            .map(|r| {
+                topo.controllers()
+                    .position(|c| topo.robots_of(c).contains(&r))
+                    .map_or(usize::MAX, |i| 3 + i)
+            })
+            .collect();
+        let of_robot = |r: u32| robot_sender.get(r as usize).copied().unwrap_or(usize::MAX);
+        let mut streams: BTreeMap<(&str, usize), Vec<(usize, Header)>> = BTreeMap::new();
+        let mut add = |service: &'static str, sender: usize, file: usize, h: &Header| {
+            streams
+                .entry((service, sender))
+                .or_default()
+                .push((file, *h));
+        };
+        for s in &self.states {
+            add("state", 0, s.file, &s.msg.header);
+        }
+        for c in &self.commands {
+            add("command", of_robot(c.msg.robot), c.file, &c.msg.header);
+        }
+        for r in &self.requests {
+            add("request", of_robot(r.msg.robot), r.file, &r.msg.header);
+        }
+        for v in &self.velocities {
+            add("velocity", 1, v.file, &v.msg.header);
+        }
+        for p in &self.phases {
+            add("phase", 2, p.file, &p.msg.header);
+        }
+        for s in &self.statuses {
+            add(
+                "status",
+                3 + s.msg.controller as usize,
+                s.file,
+                &s.msg.header,
+            );
+        }
+        let last_damaged = self
+            .damaged
+            .iter()
+            .any(|d| self.files.last() == Some(&d.file))
+            .then(|| self.files.len() - 1);
+        streams
+            .iter()
+            .filter_map(|((service, sender), v)| {
+                let name = names.get(*sender).map_or("?", String::as_str);
+                stream_cut(service, name, v, last_damaged)
+            })
+            .min_by_key(|c| c.tick)
+    }
+}
+
+/// The cut of one sender's messages of one service: a seq missing within an epoch (or at
+/// its start), or, when the last segment is damaged, the end of the newest epoch in it.
+fn stream_cut(
+    service: &str,
+    sender: &str,
+    msgs: &[(usize, Header)],
+    last_damaged: Option<usize>,
+) -> Option<Cut> {
+    let mut epochs: BTreeMap<u64, Vec<(usize, Header)>> = BTreeMap::new();
+    for m in msgs {
+        epochs.entry(m.1.epoch).or_default().push(*m);
+    }
+    let mut previous_end: Option<u64> = None;
+    let mut cuts = Vec::new();
+    for v in epochs.values_mut() {
+        v.sort_by_key(|m| m.1.seq);
+        if v[0].1.seq != 0 {
+            let tick = previous_end.unwrap_or(0).min(v[0].1.tick);
+            cuts.push(Cut {
+                tick,
+                reason: format!(
+                    "the first {} {service} messages of {sender} (epoch {}) are not in the recording",
+                    v[0].1.seq, v[0].1.epoch
+                ),
+            });
+        }
+        for w in v.windows(2) {
+            if w[1].1.seq != w[0].1.seq + 1 {
+                cuts.push(Cut {
+                    tick: w[0].1.tick,
+                    reason: format!(
+                        "{} {service} messages of {sender} after tick {} are not in the recording",
+                        w[1].1.seq - w[0].1.seq - 1,
+                        w[0].1.tick
+                    ),
+                });
+                break;
+            }
+        }
+        previous_end = v.iter().map(|m| m.1.tick).max();
+    }
+    if let (Some(f), Some(newest)) = (last_damaged, epochs.values().last()) {
+        if let Some(end) = newest.iter().filter(|m| m.0 == f).map(|m| m.1.tick).max() {
+            cuts.push(Cut {
+                tick: end,
+                reason: format!(
+                    "the last segment ends early: {service} of {sender} up to tick {end}"
+                ),
+            });
+        }
+    }
+    cuts.into_iter().min_by_key(|c| c.tick)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn header(tick: u64, seq: u64, epoch: u64) -> Header {
+        Header {
+            tick,
+            seq,
+            epoch,
+            stamp_ns: 0,
+        }
+    }
+
+    #[test]
+    fn a_complete_stream_has_no_cut_and_a_missing_seq_cuts_at_the_tick_before_it() {
+        let whole: Vec<_> = (0..5).map(|i| (0, header(i, i, 1))).collect();
+        assert_eq!(stream_cut("state", "plant", &whole, None), None);
+        let mut gap = whole.clone();
+        gap.remove(3);
+        let cut = stream_cut("state", "plant", &gap, None).unwrap();
+        assert_eq!(cut.tick, 2);
+        assert!(
+            cut.reason
+                .contains("1 state messages of plant after tick 2"),
+            "{}",
+            cut.reason
+        );
+    }
+
+    #[test]
+    fn a_restart_starts_a_new_epoch_from_seq_0_and_a_late_start_is_a_cut() {
+        let mut v: Vec<_> = (0..4).map(|i| (0, header(i, i, 1))).collect();
+        v.extend((0..3).map(|i| (1, header(10 + i, i, 2))));
+        assert_eq!(stream_cut("command", "controller.left", &v, None), None);
+        v.retain(|m| !(m.1.epoch == 2 && m.1.seq == 0));
+        let cut = stream_cut("command", "controller.left", &v, None).unwrap();
+        assert_eq!(cut.tick, 3, "from the previous life's end");
+    }
+
+    #[test]
+    fn a_damaged_last_segment_cuts_at_the_end_of_what_it_holds() {
+        let v: Vec<_> = (0..6)
+            .map(|i| (usize::from(i >= 3), header(i, i, 1)))
+            .collect();
+        assert_eq!(stream_cut("state", "plant", &v, Some(1)).unwrap().tick, 5);
+        assert_eq!(stream_cut("state", "plant", &v, Some(2)), None, "not in it");
+    }
+
+    #[test]
+    fn duplicates_of_a_restarted_loggers_history_are_dropped() {
+        let mut rec = Recorded::default();
+        let mut s = PlantState {
+            header: header(4, 4, 1),
+            ..PlantState::default()
+        };
+        let data = serde_json::to_vec(&s).unwrap();
+        rec.message(0, topics::STATE, &data).unwrap();
+        rec.message(1, topics::STATE, &data).unwrap();
+        assert_eq!(rec.states.len(), 1);
+        assert_eq!(rec.mode(), Mode::Lockstep);
+        s.lateness_us = 12.0;
+        s.header.seq = 5;
+        rec.message(1, topics::STATE, &serde_json::to_vec(&s).unwrap())
+            .unwrap();
+        assert_eq!(rec.mode(), Mode::Realtime);
+    }
+}

@@ -1,0 +1,154 @@
+//! `tandem replay`: re-runs the processes of a recorded run on the inputs they consumed
+//! and compares what they send with what they sent (the `tandem-replay` library).
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{Context, Result};
+use tandem_messages::Role;
+use tandem_missions::Mission;
+use tandem_plot::recording::MissionSource;
+use tandem_replay::{ProcessReplay, Recorded};
+use tandem_runtime::Owned;
+
+use super::InputError;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// A run directory of `tandem launch` (run.mcap and its segments) or an MCAP file.
+    #[arg(value_name = "RUN_DIR|FILE.mcap")]
+    pub input: PathBuf,
+    /// Replay only this process (repeatable): `plant`, `controller.left`, `coordinator`
+    /// [default: every one].
+    #[arg(long = "process", value_name = "NAME")]
+    pub processes: Vec<String>,
+    /// Override a config value (repeatable), as for `tandem sim`: a what-if on the same
+    /// inputs.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub overrides: Vec<String>,
+    /// Print the report as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Write the replayed outputs (with the recorded messages of the processes not
+    /// replayed) as MCAP, for `tandem plot`.
+    #[arg(long, value_name = "OUT.mcap")]
+    pub record: Option<PathBuf>,
+}
+
+pub fn run(args: Args) -> Result<ExitCode> {
+    let input = |e: &dyn std::fmt::Display| InputError(format!("{e}"));
+    let rec = Recorded::read(&args.input).map_err(|e| input(&format!("{e:#}")))?;
+    let Some(source) = rec.mission.clone() else {
+        return Err(InputError(format!(
+            "{}: the recording does not carry its mission config (recorded by an older tandem)",
+            args.input.display()
+        ))
+        .into());
+    };
+    let mission = source
+        .mission(&args.overrides)
+        .map_err(|e| input(&format!("{e:#}")))?;
+    let which = tandem_replay::select(&mission, &args.processes).map_err(|e| input(&e))?;
+    let replays = tandem_replay::replay(&rec, &mission, &which)?;
+    if let Some(out) = &args.record {
+        write(
+            out,
+            &mission,
+            &source,
+            &args.overrides,
+            &rec,
+            &replays,
+            &which,
+        )?;
+    }
+    let identical = replays.iter().all(|r| r.report.identical);
+    if args.json {
+        let reports: Vec<_> = replays.iter().map(|r| &r.report).collect();
+        let doc = serde_json::json!({
+            "processes": reports,
+            "damaged_segments": rec.damaged,
+        });
+        super::print_stdout(&serde_json::to_string_pretty(&doc)?)?;
+    } else {
+        super::print_stdout(&text(&rec, &replays))?;
+    }
+    Ok(ExitCode::from(if identical { 0 } else { 1 }))
+}
+
+/// The report in words: a line per process, then the recording's cut and damage.
+fn text(rec: &Recorded, replays: &[ProcessReplay]) -> String {
+    let mut lines = Vec::new();
+    for r in replays.iter().map(|r| &r.report) {
+        let lives = if r.lives == 1 { "life" } else { "lives" };
+        let verdict = match &r.first_difference {
+            None => "identical".to_string(),
+            Some(d) => format!(
+                "DIFFERS at tick {}: {} {}: recorded {}, replayed {}",
+                d.tick, d.topic, d.field, d.recorded, d.replayed
+            ),
+        };
+        lines.push(format!(
+            "{:<18} {:>7} ticks, {} {lives}: {verdict}",
+            r.process, r.ticks, r.lives
+        ));
+    }
+    if let Some(cut) = replays.iter().find_map(|r| r.report.cut.as_ref()) {
+        lines.push(format!(
+            "replayed up to tick {} only: {}",
+            cut.tick, cut.reason
+        ));
+    }
+    for d in &rec.damaged {
+        let end = d.last_state_tick.map_or_else(
+            || "no state".to_string(),
+            |t| format!("last state tick {t}"),
+        );
+        lines.push(format!(
+            "segment {} is cut (a killed logger's): read up to the damage, {end}",
+            d.file.display()
+        ));
+    }
+    lines.join("\n")
+}
+
+/// `--record`: the replayed processes' outputs and everyone else's recorded messages.
+fn write(
+    out: &Path,
+    mission: &Mission,
+    source: &MissionSource,
+    overrides: &[String],
+    rec: &Recorded,
+    replays: &[ProcessReplay],
+    which: &[Role],
+) -> Result<()> {
+    let mut msgs: Vec<Owned> = rec
+        .outputs()
+        .filter(|m| tandem_replay::sender(mission, m).is_none_or(|s| !which.contains(&s)))
+        .chain(
+            replays
+                .iter()
+                .flat_map(|r| r.outputs.iter().map(|(_, m)| *m)),
+        )
+        .collect();
+    msgs.sort_by_key(tandem_replay::compare::tick_of);
+    // The recorder stores the mission from a file: the recorded config's text.
+    let config = std::env::temp_dir().join(format!("tandem-replay-{}.toml", std::process::id()));
+    std::fs::write(&config, &source.text).with_context(|| config.display().to_string())?;
+    let mut w = tandem_logger::Recorder::create(out, mission)?;
+    let stored = w.config(&config, overrides);
+    let _ = std::fs::remove_file(&config);
+    stored?;
+    for m in &msgs {
+        match m {
+            Owned::State(s) => w.state(s)?,
+            Owned::Command(c) => w.command(c)?,
+            Owned::Request(r) => w.request(r)?,
+            Owned::Velocity(v) => w.coop(v)?,
+            Owned::Phase(p) => w.phase(p)?,
+            Owned::Status(s) => w.status(s)?,
+            _ => {}
+        }
+    }
+    w.finish()?;
+    Ok(())
+}
