@@ -3,7 +3,7 @@
 //! command names (or the wait's end its hold says), and each zero command it sent when
 //! the plant went silent.
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeSet, HashMap};
 
 use tandem_bus::TopicId;
 use tandem_controller::ControllerNode;
@@ -27,12 +27,12 @@ enum Event {
 /// batches sent before the next (a batch repeating a tick already commanded). Pure.
 fn events(statuses: &[ControllerStatus], commands: &[Command], robots: usize) -> Vec<Event> {
     let mut seen = BTreeSet::new();
-    let mut zeros_after: Vec<u64> = Vec::new();
+    let mut zeros_after: HashMap<u64, usize> = HashMap::new();
     for batch in commands.chunk_by(|a, b| a.header.tick == b.header.tick) {
         let k = batch[0].header.tick;
         let first = seen.insert(k);
         let extra = batch.len() / robots.max(1) - usize::from(first);
-        zeros_after.extend(std::iter::repeat_n(k, extra));
+        *zeros_after.entry(k).or_default() += extra;
     }
     let mut out = Vec::new();
     for s in statuses {
@@ -41,7 +41,7 @@ fn events(statuses: &[ControllerStatus], commands: &[Command], robots: usize) ->
             k,
             phase_tick: s.phase_tick,
         });
-        let n = zeros_after.iter().filter(|&&z| z == k).count();
+        let n = zeros_after.get(&k).copied().unwrap_or(0);
         out.extend(std::iter::repeat_n(Event::Zero, n));
     }
     out
@@ -56,9 +56,21 @@ struct Driver<'a> {
     coop_wait_ns: u64,
     stale_ns: u64,
     last_fresh: u64,
+    /// What it sent so far, with its topics (taken out of the ports after each event).
+    replayed: Vec<(String, Owned)>,
 }
 
 impl Driver<'_> {
+    /// Moves what the node sent into `replayed` (before the cut, payloads only).
+    fn drain(&mut self) {
+        let (ix, cut) = (self.ix, self.ix.cut);
+        let sent = self.io.sent.drain(..);
+        self.replayed.extend(
+            sent.filter(|m| crate::compare::tick_of(m) < cut)
+                .filter_map(|m| ix.topic_of(&m).map(|t| (t, m))),
+        );
+    }
+
     fn wake(&mut self, by_event: bool) -> Result<(), String> {
         self.io.now_ns = self.t;
         let woken = Woken {
@@ -81,7 +93,7 @@ impl Driver<'_> {
 
     /// Tick `k`: its state and phase, the wake; then, if it asked the coordinator, the
     /// answer its command names (a hold: the wait ends without one).
-    fn compute(&mut self, k: u64, phase_tick: u64, commands: &[Command]) -> Result<(), String> {
+    fn compute(&mut self, k: u64, phase_tick: u64, first: Option<&Command>) -> Result<(), String> {
         let ix = self.ix;
         let Some(state) = ix.state(k) else {
             return Err(format!(
@@ -97,19 +109,23 @@ impl Driver<'_> {
         if let Some(phase) = ix.phase(p) {
             self.input(Msg::Phase(phase))?;
         }
-        let before = self.io.sent.len();
+        self.drain();
         self.last_fresh = self.t;
         self.wake(true)?;
-        let asked = self.io.sent[before..]
+        let asked = self
+            .io
+            .sent
             .iter()
             .any(|m| matches!(m, Owned::Request(r) if r.header.tick == k));
-        let answered = self.io.sent[before..]
+        let answered = self
+            .io
+            .sent
             .iter()
             .any(|m| matches!(m, Owned::Command(c) if c.header.tick == k));
         if !asked || answered {
             return Ok(());
         }
-        let Some(c) = commands.iter().find(|c| c.header.tick == k) else {
+        let Some(c) = first else {
             return Ok(()); // the life ended waiting
         };
         let answer = ix.velocities.get(&k).and_then(|v| {
@@ -242,15 +258,24 @@ fn replay_life(
         coop_wait_ns: (period * mission.faults.coop_wait_ticks as f64) as u64,
         stale_ns: (period * mission.faults.stale_ticks as f64) as u64,
         last_fresh: 1_000_000,
+        replayed: Vec::new(),
     };
     d.node.start(&mut d.io).map_err(|e| e.to_string())?;
     d.t += 1_000;
+    // The first command of each tick: the tick's own (a later one is a zero command).
+    let mut first: HashMap<u64, &Command> = HashMap::new();
+    for c in &rec.commands {
+        first.entry(c.header.tick).or_insert(c);
+    }
     for ev in events(&statuses, &rec.commands, robots) {
         match ev {
-            Event::Compute { k, phase_tick } => d.compute(k, phase_tick, &rec.commands)?,
+            Event::Compute { k, phase_tick } => {
+                d.compute(k, phase_tick, first.get(&k).copied())?;
+            }
             Event::Zero => d.zero()?,
         }
     }
+    d.drain();
     // Compared: the outputs of the ticks it computed (a tick without its status, the
     // life's last when it died between its commands and its status, names no phase).
     let recorded = rec
@@ -269,14 +294,7 @@ fn replay_life(
     let topic = |m: Owned| ix.topic_of(&m).map(|t| (t, m));
     Ok(Life {
         recorded: recorded.filter_map(topic).collect(),
-        replayed: d
-            .io
-            .sent
-            .iter()
-            .copied()
-            .filter(|m| crate::compare::tick_of(m) < cut)
-            .filter_map(topic)
-            .collect(),
+        replayed: d.replayed,
     })
 }
 

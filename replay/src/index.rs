@@ -19,14 +19,14 @@ pub struct Index<'a> {
     /// The first tick not compared.
     pub cut: u64,
     mission: &'a Mission,
-    states: HashMap<u64, PlantState>,
-    phases: HashMap<u64, MissionPhase>,
-    requests: HashMap<(u32, u64), CoopRequest>,
-    statuses: HashMap<(u32, u64), ControllerStatus>,
+    states: HashMap<u64, &'a PlantState>,
+    phases: HashMap<u64, &'a MissionPhase>,
+    requests: HashMap<(u32, u64), &'a CoopRequest>,
+    statuses: HashMap<(u32, u64), &'a ControllerStatus>,
     /// Every recorded command, by robot and tick.
-    pub commands: HashMap<(u32, u64), Vec<Command>>,
+    pub commands: HashMap<(u32, u64), Vec<&'a Command>>,
     /// Every recorded velocity, by tick.
-    pub velocities: HashMap<u64, Vec<CoopVelocity>>,
+    pub velocities: HashMap<u64, Vec<&'a CoopVelocity>>,
     rec: &'a Recorded,
 }
 
@@ -34,15 +34,15 @@ pub struct Index<'a> {
 fn newest<T: Payload, K: std::hash::Hash + Eq>(
     v: &[At<T>],
     key: impl Fn(&T) -> K,
-) -> HashMap<K, T> {
-    let mut out: HashMap<K, T> = HashMap::new();
+) -> HashMap<K, &T> {
+    let mut out: HashMap<K, &T> = HashMap::new();
     for m in v {
         let k = key(&m.msg);
         if out
             .get(&k)
             .is_none_or(|old| old.header().epoch <= m.msg.header().epoch)
         {
-            out.insert(k, m.msg);
+            out.insert(k, &m.msg);
         }
     }
     out
@@ -63,16 +63,19 @@ pub fn lives<T: Payload>(v: impl Iterator<Item = T>) -> BTreeMap<u64, Vec<T>> {
 impl<'a> Index<'a> {
     /// `rec` indexed for `mission`, compared before tick `cut`.
     pub fn new(rec: &'a Recorded, mission: &'a Mission, cut: u64) -> Self {
-        let mut commands: HashMap<(u32, u64), Vec<Command>> = HashMap::new();
+        let mut commands: HashMap<(u32, u64), Vec<&Command>> = HashMap::new();
         for c in &rec.commands {
             commands
                 .entry((c.msg.robot, c.msg.header.tick))
                 .or_default()
-                .push(c.msg);
+                .push(&c.msg);
         }
-        let mut velocities: HashMap<u64, Vec<CoopVelocity>> = HashMap::new();
+        let mut velocities: HashMap<u64, Vec<&CoopVelocity>> = HashMap::new();
         for v in &rec.velocities {
-            velocities.entry(v.msg.header.tick).or_default().push(v.msg);
+            velocities
+                .entry(v.msg.header.tick)
+                .or_default()
+                .push(&v.msg);
         }
         Self {
             mode: rec.mode(),
@@ -89,27 +92,27 @@ impl<'a> Index<'a> {
     }
 
     /// The plant state of tick `k` (of the newest plant life that has it).
-    pub fn state(&self, k: u64) -> Option<&PlantState> {
-        self.states.get(&k)
+    pub fn state(&self, k: u64) -> Option<&'a PlantState> {
+        self.states.get(&k).copied()
     }
 
     /// The phase owner's phase stamped `k`.
-    pub fn phase(&self, k: u64) -> Option<&MissionPhase> {
-        self.phases.get(&k)
+    pub fn phase(&self, k: u64) -> Option<&'a MissionPhase> {
+        self.phases.get(&k).copied()
     }
 
     /// Robot `robot`'s request of tick `k`.
-    pub fn request(&self, robot: u32, k: u64) -> Option<&CoopRequest> {
-        self.requests.get(&(robot, k))
+    pub fn request(&self, robot: u32, k: u64) -> Option<&'a CoopRequest> {
+        self.requests.get(&(robot, k)).copied()
     }
 
     /// Controller `controller`'s status of tick `k`.
-    pub fn status(&self, controller: u32, k: u64) -> Option<&ControllerStatus> {
-        self.statuses.get(&(controller, k))
+    pub fn status(&self, controller: u32, k: u64) -> Option<&'a ControllerStatus> {
+        self.statuses.get(&(controller, k)).copied()
     }
 
     /// The recording itself.
-    pub fn recorded(&self) -> &Recorded {
+    pub fn recorded(&self) -> &'a Recorded {
         self.rec
     }
 

@@ -33,6 +33,15 @@ pub enum ReplayError {
     /// Reading the recording failed.
     #[error(transparent)]
     Read(#[from] tandem_plot::PlotError),
+    /// A message is not the payload its topic carries.
+    #[error("{}: a message does not read back", .path.display())]
+    Json {
+        /// The run read.
+        path: PathBuf,
+        /// The parse error.
+        #[source]
+        source: serde_json::Error,
+    },
     /// The files hold no plant state.
     #[error("{}: no plant states: not a tandem recording", .0.display())]
     Empty(PathBuf),
@@ -128,22 +137,27 @@ pub fn replay(
 ) -> Result<Vec<ProcessReplay>, ReplayError> {
     let cut = rec.cut(mission);
     let ix = Index::new(rec, mission, cut.as_ref().map_or(u64::MAX, |c| c.tick));
-    which
-        .iter()
-        .map(|role| {
-            let lives = match role {
-                Role::Plant => plant::replay(&ix, mission),
-                Role::Coordinator => coordinator::replay(&ix, mission),
-                Role::Controller(_) => controller::replay(&ix, mission, role),
-                _ => Ok(Vec::new()),
-            }
-            .map_err(|message| ReplayError::Node {
-                process: role.to_string(),
-                message,
-            })?;
-            Ok(life::report(role, lives, cut.clone()))
-        })
-        .collect()
+    let one = |role: &Role| -> Result<ProcessReplay, ReplayError> {
+        let lives = match role {
+            Role::Plant => plant::replay(&ix, mission),
+            Role::Coordinator => coordinator::replay(&ix, mission),
+            Role::Controller(_) => controller::replay(&ix, mission, role),
+            _ => Ok(Vec::new()),
+        }
+        .map_err(|message| ReplayError::Node {
+            process: role.to_string(),
+            message,
+        })?;
+        Ok(life::report(role, lives, cut.clone()))
+    };
+    // The processes are independent given the recording: one thread each.
+    std::thread::scope(|s| {
+        let handles: Vec<_> = which.iter().map(|r| s.spawn(|| one(r))).collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+            .collect()
+    })
 }
 
 /// The process that sent `m` in `mission`'s run (None: not a payload replay compares).

@@ -1,7 +1,7 @@
 //! One life (epoch) of a process: its recorded and replayed outputs, compared topic by
 //! topic in send order.
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::{BTreeMap, BTreeSet, HashMap};
 
 use serde_json::Value;
 use tandem_messages::Role;
@@ -49,7 +49,7 @@ fn missing(topic: &str, tick: u64, recorded: Value, replayed: Value) -> Differen
 /// Compares a life's outputs. A life's last tick may be partly recorded (it died while
 /// sending it): replayed outputs past the recorded ones at or after that tick are no
 /// difference; any other output on one side only is.
-fn compare(life: &Life) -> Compared {
+fn compare(life: Life) -> Compared {
     let rec = by_topic(&life.recorded);
     let rep = by_topic(&life.replayed);
     let last = life.recorded.iter().map(|(_, m)| tick_of(m)).max();
@@ -83,26 +83,32 @@ fn compare(life: &Life) -> Compared {
             keep(d);
         }
     }
-    let mut outputs = life.replayed.clone();
+    // Each replayed output carries the measurements of its recorded twin (same topic,
+    // seq and tick).
+    let twins: HashMap<(&str, Option<u64>, u64), &Owned> = life
+        .recorded
+        .iter()
+        .map(|(t, m)| ((t.as_str(), seq_of(m), tick_of(m)), m))
+        .collect();
+    let ticks = life.recorded.iter().map(|(_, m)| tick_of(m)).collect();
+    drop(rec);
+    drop(rep);
+    let mut outputs = life.replayed;
     for (topic, m) in &mut outputs {
-        let twin = life
-            .recorded
-            .iter()
-            .find(|(t, r)| t == topic && same_message(r, m));
-        if let Some((_, r)) = twin {
+        if let Some(r) = twins.get(&(topic.as_str(), seq_of(m), tick_of(m))) {
             carry_measured(r, m);
         }
     }
     Compared {
-        ticks: life.recorded.iter().map(|(_, m)| tick_of(m)).collect(),
+        ticks,
         first,
         outputs,
     }
 }
 
-/// The same message of a life: same topic (checked by the caller) and header seq.
-fn same_message(a: &Owned, b: &Owned) -> bool {
-    let seq = |m: &Owned| match m {
+/// The header seq of a payload.
+fn seq_of(m: &Owned) -> Option<u64> {
+    match m {
         Owned::State(x) => Some(x.header.seq),
         Owned::Command(x) => Some(x.header.seq),
         Owned::Request(x) => Some(x.header.seq),
@@ -110,8 +116,7 @@ fn same_message(a: &Owned, b: &Owned) -> bool {
         Owned::Phase(x) => Some(x.header.seq),
         Owned::Status(x) => Some(x.header.seq),
         _ => None,
-    };
-    seq(a).is_some() && seq(a) == seq(b) && tick_of(a) == tick_of(b)
+    }
 }
 
 /// The report of `role` over its lives (oldest first).
@@ -121,7 +126,7 @@ pub fn report(role: &Role, lives: Vec<Life>, cut: Option<Cut>) -> ProcessReplay 
     let mut first = None;
     let mut outputs = Vec::new();
     let n = lives.len();
-    for life in &lives {
+    for life in lives {
         let c = compare(life);
         ticks += c.ticks.len() as u64;
         last_tick = last_tick.max(c.ticks.last().copied());

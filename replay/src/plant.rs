@@ -23,7 +23,7 @@ fn applied<'a>(ix: &'a Index<'_>, next: &PlantState, r: usize) -> Option<&'a Com
     let all = ix.commands.get(&(r as u32, t))?;
     let held = u32::from(next.robots[r].held);
     let newest = |v: Vec<&'a Command>| v.into_iter().max_by_key(|c| c.header.epoch);
-    newest(all.iter().filter(|c| c.hold == held).collect()).or_else(|| newest(all.iter().collect()))
+    newest(all.iter().copied().filter(|c| c.hold == held).collect()).or_else(|| newest(all.clone()))
 }
 
 /// The phase the plant followed in that step: the owner's message its state names (its

@@ -71,20 +71,64 @@ pub struct Recorded {
 }
 
 impl Recorded {
-    /// Reads a run directory (every segment) or one MCAP file.
+    /// Reads a run directory (every segment) or one MCAP file. The JSON is parsed on
+    /// every core (it is most of a replay's time), then taken in in recording order.
     pub fn read(path: &Path) -> Result<Self, ReplayError> {
         let mut rec = Recorded::default();
-        let seg = for_each_message(path, |file, topic, _, data| rec.message(file, topic, data))?;
+        let mut raw: Vec<(usize, usize, Vec<u8>)> = Vec::new();
+        let seg = for_each_message(path, |file, topic, _, data| {
+            if kind_of(topic).is_some() {
+                let t = rec.topic_index(topic);
+                raw.push((file, t, data.to_vec()));
+            }
+            Ok(())
+        })?;
+        let threads = std::thread::available_parallelism().map_or(1, |n| n.get().min(4));
+        let chunk = raw.len().div_ceil(threads).max(1);
+        let topics = &rec.topics;
+        let parsed: Vec<serde_json::Result<Vec<Parsed>>> = std::thread::scope(|s| {
+            let handles: Vec<_> = raw
+                .chunks(chunk)
+                .map(|part| {
+                    s.spawn(move || {
+                        part.iter()
+                            .map(|(_, t, data)| parse(&topics[*t], data))
+                            .collect::<serde_json::Result<Vec<_>>>()
+                    })
+                })
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+                .collect()
+        });
+        let mut parts = raw.iter();
+        for part in parsed {
+            let part = part.map_err(|source| ReplayError::Json {
+                path: path.to_path_buf(),
+                source,
+            })?;
+            for (m, (file, t, _)) in part.into_iter().zip(parts.by_ref()) {
+                rec.insert(*file, *t, m);
+            }
+        }
         rec.files = seg.files;
         rec.mission = seg.mission;
-        rec.damaged = seg
-            .truncated
+        rec.damaged = rec.damaged_segments(&seg.truncated);
+        if rec.states.is_empty() {
+            return Err(ReplayError::Empty(path.to_path_buf()));
+        }
+        Ok(rec)
+    }
+
+    fn damaged_segments(&self, truncated: &[PathBuf]) -> Vec<Damaged> {
+        truncated
             .iter()
             .map(|f| {
-                let i = rec.files.iter().position(|g| g == f);
+                let i = self.files.iter().position(|g| g == f);
                 Damaged {
                     file: f.clone(),
-                    last_state_tick: rec
+                    last_state_tick: self
                         .states
                         .iter()
                         .filter(|s| Some(s.file) == i)
@@ -92,51 +136,51 @@ impl Recorded {
                         .max(),
                 }
             })
-            .collect();
-        if rec.states.is_empty() {
-            return Err(ReplayError::Empty(path.to_path_buf()));
-        }
-        Ok(rec)
+            .collect()
     }
 
-    /// Takes in one message of the recording (`file` the segment's index); a message seen
-    /// already (a restarted logger's history) is dropped.
-    pub fn message(&mut self, file: usize, topic: &str, data: &[u8]) -> serde_json::Result<()> {
-        fn push<T: Payload + for<'de> serde::Deserialize<'de>>(
-            seen: &mut HashSet<(usize, u64, u64)>,
-            v: &mut Vec<At<T>>,
-            file: usize,
-            topic: usize,
-            data: &[u8],
-        ) -> serde_json::Result<()> {
-            let msg: T = serde_json::from_slice(data)?;
-            let h = msg.header();
-            if seen.insert((topic, h.epoch, h.seq)) {
-                v.push(At { file, msg });
-            }
-            Ok(())
-        }
-        let name = topic;
-        let topic = match self.topics.iter().position(|t| t == name) {
+    fn topic_index(&mut self, name: &str) -> usize {
+        match self.topics.iter().position(|t| t == name) {
             Some(i) => i,
             None => {
                 self.topics.push(name.to_string());
                 self.topics.len() - 1
             }
-        };
+        }
+    }
+
+    /// Takes in one message of the recording (`file` the segment's index); a message seen
+    /// already (a restarted logger's history) is dropped.
+    pub fn message(&mut self, file: usize, topic: &str, data: &[u8]) -> serde_json::Result<()> {
+        if kind_of(topic).is_some() {
+            let t = self.topic_index(topic);
+            let m = parse(topic, data)?;
+            self.insert(file, t, m);
+        }
+        Ok(())
+    }
+
+    fn insert(&mut self, file: usize, topic: usize, m: Parsed) {
+        fn push<T: Payload>(
+            seen: &mut HashSet<(usize, u64, u64)>,
+            v: &mut Vec<At<T>>,
+            file: usize,
+            topic: usize,
+            msg: T,
+        ) {
+            let h = msg.header();
+            if seen.insert((topic, h.epoch, h.seq)) {
+                v.push(At { file, msg });
+            }
+        }
         let seen = &mut self.seen;
-        match name {
-            topics::STATE => push(seen, &mut self.states, file, topic, data),
-            topics::PHASE => push(seen, &mut self.phases, file, topic, data),
-            topics::COOP_VELOCITY => push(seen, &mut self.velocities, file, topic, data),
-            t if t.starts_with("/command/") => push(seen, &mut self.commands, file, topic, data),
-            t if t.starts_with("/coop/request/") => {
-                push(seen, &mut self.requests, file, topic, data)
-            }
-            t if t.starts_with("/controller/") && t.ends_with("/status") => {
-                push(seen, &mut self.statuses, file, topic, data)
-            }
-            _ => Ok(()),
+        match m {
+            Parsed::State(x) => push(seen, &mut self.states, file, topic, *x),
+            Parsed::Phase(x) => push(seen, &mut self.phases, file, topic, x),
+            Parsed::Velocity(x) => push(seen, &mut self.velocities, file, topic, x),
+            Parsed::Command(x) => push(seen, &mut self.commands, file, topic, x),
+            Parsed::Request(x) => push(seen, &mut self.requests, file, topic, x),
+            Parsed::Status(x) => push(seen, &mut self.statuses, file, topic, *x),
         }
     }
 
@@ -216,6 +260,51 @@ impl Recorded {
             })
             .min_by_key(|c| c.tick)
     }
+}
+
+/// The payload kinds replay reads, by recording topic.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Kind {
+    State,
+    Phase,
+    Velocity,
+    Command,
+    Request,
+    Status,
+}
+
+fn kind_of(topic: &str) -> Option<Kind> {
+    Some(match topic {
+        topics::STATE => Kind::State,
+        topics::PHASE => Kind::Phase,
+        topics::COOP_VELOCITY => Kind::Velocity,
+        t if t.starts_with("/command/") => Kind::Command,
+        t if t.starts_with("/coop/request/") => Kind::Request,
+        t if t.starts_with("/controller/") && t.ends_with("/status") => Kind::Status,
+        _ => return None,
+    })
+}
+
+/// One parsed payload.
+enum Parsed {
+    State(Box<PlantState>),
+    Phase(MissionPhase),
+    Velocity(CoopVelocity),
+    Command(Command),
+    Request(CoopRequest),
+    Status(Box<ControllerStatus>),
+}
+
+fn parse(topic: &str, data: &[u8]) -> serde_json::Result<Parsed> {
+    use serde_json::from_slice as json;
+    Ok(match kind_of(topic) {
+        Some(Kind::State) | None => Parsed::State(json(data)?),
+        Some(Kind::Phase) => Parsed::Phase(json(data)?),
+        Some(Kind::Velocity) => Parsed::Velocity(json(data)?),
+        Some(Kind::Command) => Parsed::Command(json(data)?),
+        Some(Kind::Request) => Parsed::Request(json(data)?),
+        Some(Kind::Status) => Parsed::Status(json(data)?),
+    })
 }
 
 /// The cut of one sender's messages of one service: a seq missing within an epoch (or at
