@@ -33,6 +33,9 @@ pub struct Cut {
     pub tick: u64,
     /// Why, in words.
     pub reason: String,
+    /// The segment that ends there, when the messages after it are missing from the next
+    /// one (a killed logger's file: its unflushed tail died with it).
+    pub segment: Option<PathBuf>,
 }
 
 /// A segment that ended early (a killed logger's file), and its last plant state's tick.
@@ -258,7 +261,11 @@ impl Recorded {
                 let name = names.get(*sender).map_or("?", String::as_str);
                 stream_cut(service, name, v, last_damaged)
             })
-            .min_by_key(|c| c.tick)
+            .min_by_key(|(c, _)| c.tick)
+            .map(|(mut c, file)| {
+                c.segment = file.and_then(|f| self.files.get(f).cloned());
+                c
+            })
     }
 }
 
@@ -314,7 +321,7 @@ fn stream_cut(
     sender: &str,
     msgs: &[(usize, Header)],
     last_damaged: Option<usize>,
-) -> Option<Cut> {
+) -> Option<(Cut, Option<usize>)> {
     let mut epochs: BTreeMap<u64, Vec<(usize, Header)>> = BTreeMap::new();
     for m in msgs {
         epochs.entry(m.1.epoch).or_default().push(*m);
@@ -325,24 +332,33 @@ fn stream_cut(
         v.sort_by_key(|m| m.1.seq);
         if v[0].1.seq != 0 {
             let tick = previous_end.unwrap_or(0).min(v[0].1.tick);
-            cuts.push(Cut {
-                tick,
-                reason: format!(
-                    "the first {} {service} messages of {sender} (epoch {}) are not in the recording",
-                    v[0].1.seq, v[0].1.epoch
-                ),
-            });
+            let reason = format!(
+                "the first {} {service} messages of {sender} (epoch {}) are not in the recording",
+                v[0].1.seq, v[0].1.epoch
+            );
+            cuts.push((
+                Cut {
+                    tick,
+                    reason,
+                    segment: None,
+                },
+                None,
+            ));
         }
         for w in v.windows(2) {
             if w[1].1.seq != w[0].1.seq + 1 {
-                cuts.push(Cut {
+                let reason = format!(
+                    "{} {service} messages of {sender} after tick {} are not in the recording",
+                    w[1].1.seq - w[0].1.seq - 1,
+                    w[0].1.tick
+                );
+                let segment = (w[0].0 != w[1].0).then_some(w[0].0);
+                let cut = Cut {
                     tick: w[0].1.tick,
-                    reason: format!(
-                        "{} {service} messages of {sender} after tick {} are not in the recording",
-                        w[1].1.seq - w[0].1.seq - 1,
-                        w[0].1.tick
-                    ),
-                });
+                    reason,
+                    segment: None,
+                };
+                cuts.push((cut, segment));
                 break;
             }
         }
@@ -350,15 +366,17 @@ fn stream_cut(
     }
     if let (Some(f), Some(newest)) = (last_damaged, epochs.values().last()) {
         if let Some(end) = newest.iter().filter(|m| m.0 == f).map(|m| m.1.tick).max() {
-            cuts.push(Cut {
+            let reason =
+                format!("the last segment ends early: {service} of {sender} up to tick {end}");
+            let cut = Cut {
                 tick: end,
-                reason: format!(
-                    "the last segment ends early: {service} of {sender} up to tick {end}"
-                ),
-            });
+                reason,
+                segment: None,
+            };
+            cuts.push((cut, Some(f)));
         }
     }
-    cuts.into_iter().min_by_key(|c| c.tick)
+    cuts.into_iter().min_by_key(|(c, _)| c.tick)
 }
 
 #[cfg(test)]
@@ -380,8 +398,8 @@ mod tests {
         assert_eq!(stream_cut("state", "plant", &whole, None), None);
         let mut gap = whole.clone();
         gap.remove(3);
-        let cut = stream_cut("state", "plant", &gap, None).unwrap();
-        assert_eq!(cut.tick, 2);
+        let (cut, segment) = stream_cut("state", "plant", &gap, None).unwrap();
+        assert_eq!((cut.tick, segment), (2, None));
         assert!(
             cut.reason
                 .contains("1 state messages of plant after tick 2"),
@@ -396,7 +414,7 @@ mod tests {
         v.extend((0..3).map(|i| (1, header(10 + i, i, 2))));
         assert_eq!(stream_cut("command", "controller.left", &v, None), None);
         v.retain(|m| !(m.1.epoch == 2 && m.1.seq == 0));
-        let cut = stream_cut("command", "controller.left", &v, None).unwrap();
+        let (cut, _) = stream_cut("command", "controller.left", &v, None).unwrap();
         assert_eq!(cut.tick, 3, "from the previous life's end");
     }
 
@@ -405,7 +423,11 @@ mod tests {
         let v: Vec<_> = (0..6)
             .map(|i| (usize::from(i >= 3), header(i, i, 1)))
             .collect();
-        assert_eq!(stream_cut("state", "plant", &v, Some(1)).unwrap().tick, 5);
+        assert_eq!(stream_cut("state", "plant", &v, Some(1)).unwrap().0.tick, 5);
+        // A gap across two segments names the one that ends there.
+        let mut gap = v.clone();
+        gap.remove(3);
+        assert_eq!(stream_cut("state", "plant", &gap, None).unwrap().1, Some(0));
         assert_eq!(stream_cut("state", "plant", &v, Some(2)), None, "not in it");
     }
 

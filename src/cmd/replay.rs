@@ -93,8 +93,14 @@ fn text(rec: &Recorded, replays: &[ProcessReplay]) -> String {
         ));
     }
     if let Some(cut) = replays.iter().find_map(|r| r.report.cut.as_ref()) {
+        let segment = cut.segment.as_ref().map_or(String::new(), |s| {
+            format!(
+                " (the end of segment {}: the next one does not have them)",
+                s.display()
+            )
+        });
         lines.push(format!(
-            "replayed up to tick {} only: {}",
+            "replayed up to tick {} only: {}{segment}",
             cut.tick, cut.reason
         ));
     }

@@ -12,4 +12,5 @@ mod golden;
 mod missions;
 mod plot;
 mod record;
+mod replay;
 mod stack;

@@ -1,0 +1,238 @@
+//! `tandem replay` on real runs: every process of a real-time run replays bit for bit, a
+//! changed gain shows at the first tick its task acts, a restarted controller's two lives
+//! both replay, and a killed logger's recording replays up to its cut.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use serde_json::Value;
+use tandem_plot::Recording;
+
+use crate::common::{self, launch, realtime_slot};
+
+fn run_dir(name: &str) -> PathBuf {
+    common::run_dir("replay", name)
+}
+
+/// Runs `tandem launch cooperative` with `extra` to the end.
+fn launched(dir: &Path, extra: &[&str]) {
+    let out = launch("cooperative", dir, extra).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// `tandem replay DIR --json extra...`: its exit code and report.
+fn replay(dir: &Path, extra: &[&str]) -> (i32, Value) {
+    let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .arg("replay")
+        .arg(dir)
+        .arg("--json")
+        .args(extra)
+        .output()
+        .unwrap();
+    let report = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+        panic!("{e}: {}", String::from_utf8_lossy(&out.stderr));
+    });
+    (out.status.code().unwrap(), report)
+}
+
+/// The report of `process`.
+fn of<'a>(report: &'a Value, process: &str) -> &'a Value {
+    report["processes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["process"] == process)
+        .unwrap_or_else(|| panic!("no {process} in {report}"))
+}
+
+const PROCESSES: [&str; 4] = [
+    "plant",
+    "controller.left",
+    "controller.right",
+    "coordinator",
+];
+
+#[test]
+fn a_real_time_run_replays_identical_for_every_process() {
+    let dir = run_dir("realtime");
+    {
+        let _rt = realtime_slot();
+        launched(&dir, &["--mode", "realtime"]);
+    }
+    let rec = Recording::read(&dir).unwrap();
+    let last = rec.states.last().unwrap().msg.header.tick;
+    let (code, report) = replay(&dir, &[]);
+    assert_eq!(code, 0, "{report:#}");
+    for p in PROCESSES {
+        let r = of(&report, p);
+        assert_eq!(r["identical"], true, "{r:#}");
+        assert_eq!(r["lives"], 1);
+        assert!(r["cut"].is_null(), "{r:#}");
+        // The plant's every state; each controller's every tick it ran (it may skip one
+        // whose state came while it was busy), the coordinator's every answer or phase.
+        let ticks = r["ticks"].as_u64().unwrap();
+        assert!(
+            ticks + 50 >= last && ticks <= last + 1,
+            "{p}: {ticks} of {last}"
+        );
+    }
+    assert_eq!(of(&report, "plant")["ticks"].as_u64(), Some(last + 1));
+}
+
+#[test]
+fn a_changed_gain_is_reported_at_the_first_tick_its_task_acts() {
+    let dir = run_dir("gain");
+    launched(&dir, &[]);
+    // The first tick at which goal1_left (in the grasping action only) has any activation
+    // in the recorded statuses of the left controller.
+    let rec = Recording::read(&dir).unwrap();
+    let mission = rec.mission(&dir, None, &[]).unwrap();
+    let task = mission
+        .tasks
+        .iter()
+        .position(|t| t.name == "goal1_left")
+        .unwrap() as u32;
+    let acts = rec.statuses["left"]
+        .iter()
+        .map(|s| &s.msg)
+        .find(|s| {
+            s.tasks[..s.task_count as usize]
+                .iter()
+                .any(|t| t.task == task && t.activation > 0.0)
+        })
+        .unwrap()
+        .header
+        .tick;
+    let grasping = mission
+        .actions
+        .iter()
+        .position(|a| a.name == "grasping")
+        .unwrap();
+    let phase = &rec.phases.last().unwrap().msg;
+    assert_eq!(
+        acts, phase.action_start_ticks[grasping],
+        "binary: from the action's first tick"
+    );
+
+    let (code, report) = replay(&dir, &["--process", "controller.left"]);
+    assert_eq!(
+        (code, &of(&report, "controller.left")["identical"]),
+        (0, &Value::Bool(true))
+    );
+    let out = dir.join("whatif.mcap");
+    let (code, report) = replay(
+        &dir,
+        &[
+            "--process",
+            "controller.left",
+            "--set",
+            "tasks.goal1_left.gain=0.5",
+            "--record",
+            out.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(code, 1, "{report:#}");
+    assert_eq!(report["processes"].as_array().unwrap().len(), 1);
+    let d = &of(&report, "controller.left")["first_difference"];
+    assert_eq!(d["tick"].as_u64(), Some(acts), "{d:#}");
+    let topic = d["topic"].as_str().unwrap();
+    assert!(
+        topic == "/coop/request/left" || topic == "/command/left",
+        "{d:#}"
+    );
+    assert_ne!(d["recorded"], d["replayed"]);
+
+    // The what-if's recording is a run `tandem plot` reads: the left arm's replayed
+    // commands differ from the recorded ones from that tick on, not before.
+    let whatif = Recording::read(&out).unwrap();
+    assert_eq!(whatif.states.len(), rec.states.len());
+    let figures = dir.join("whatif-plots");
+    let plot = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .arg("plot")
+        .arg(&out)
+        .arg("--out")
+        .arg(&figures)
+        .output()
+        .unwrap();
+    assert!(
+        plot.status.success(),
+        "{}",
+        String::from_utf8_lossy(&plot.stderr)
+    );
+    let reqs = |r: &Recording| -> Vec<(u64, [f64; 6])> {
+        r.requests["left"]
+            .iter()
+            .map(|s| (s.msg.header.tick, s.msg.xref))
+            .collect()
+    };
+    let (a, b) = (reqs(&rec), reqs(&whatif));
+    assert_eq!(a.len(), b.len());
+    let first = a.iter().zip(&b).find(|(x, y)| x != y).unwrap().0 .0;
+    assert_eq!(first, acts);
+}
+
+#[test]
+fn a_restarted_controllers_two_lives_both_replay() {
+    let dir = run_dir("restart");
+    {
+        let _rt = realtime_slot();
+        launched(
+            &dir,
+            &["--mode", "realtime", "--inject", "kill:controller.left@4.0"],
+        );
+    }
+    let (code, report) = replay(&dir, &[]);
+    assert_eq!(code, 0, "{report:#}");
+    let left = of(&report, "controller.left");
+    assert_eq!(left["lives"], 2, "{left:#}");
+    for p in PROCESSES {
+        assert_eq!(of(&report, p)["identical"], true, "{report:#}");
+    }
+    // Both lives were compared: the second one's ticks too (the run went on to the end).
+    let rec = Recording::read(&dir).unwrap();
+    let last = rec.states.last().unwrap().msg.header.tick;
+    assert!(left["last_tick"].as_u64().unwrap() + 50 >= last, "{left:#}");
+}
+
+#[test]
+fn a_recording_cut_by_a_killed_logger_replays_up_to_the_cut() {
+    let dir = run_dir("logger");
+    {
+        let _rt = realtime_slot();
+        launched(&dir, &["--mode", "realtime", "--inject", "kill:logger@4.0"]);
+    }
+    assert!(
+        dir.join("run.1.mcap").is_file(),
+        "the restarted logger's segment"
+    );
+    let (code, report) = replay(&dir, &[]);
+    assert_eq!(code, 0, "identical up to the cut: {report:#}");
+    // The killed logger's segment ends with the messages it had flushed; its unflushed
+    // tail is in no segment: the replay stops there and names the segment.
+    let first_segment = Recording::read(&dir.join("run.mcap")).unwrap();
+    let segment_end = first_segment.states.last().unwrap().msg.header.tick;
+    let kill = 4.0 * 1000.0; // the real-time rate, 1 kHz
+    for p in PROCESSES {
+        let r = of(&report, p);
+        assert_eq!(r["identical"], true, "{r:#}");
+        let cut = &r["cut"];
+        assert!(
+            cut["segment"].as_str().unwrap().ends_with("run.mcap"),
+            "{cut:#}"
+        );
+        let at = cut["tick"].as_u64().unwrap();
+        assert!(
+            at <= segment_end && (at as f64) < kill,
+            "{cut:#} vs {segment_end}"
+        );
+        // Every tick before the cut is compared, none after.
+        let last = r["last_tick"].as_u64().unwrap();
+        assert!(last < at && last + 5 >= at, "{p}: {last} before {at}");
+    }
+    let plant = of(&report, "plant")["ticks"].as_u64().unwrap();
+    assert_eq!(plant, of(&report, "plant")["cut"]["tick"].as_u64().unwrap());
+}
