@@ -489,6 +489,29 @@ mod tests {
     }
 
     #[test]
+    fn the_status_names_the_phase_message_the_tick_ran_in() {
+        let m = mission("cooperative");
+        let mut io = MemoryIo::at(0);
+        let mut node = started(&m, "left", Mode::Realtime, &mut io);
+        // Real time: the newest phase, here stamped 18, runs the state of tick 25.
+        node.input(Msg::Phase(&phase(&m, 0, 18)), &mut io).unwrap();
+        let p = phase(&m, 0, 25);
+        node.input(Msg::State(&state(&m, 25, 1, &p)), &mut io)
+            .unwrap();
+        node.wake(woken(MS), &mut io).unwrap();
+        let statuses: Vec<_> = io
+            .take()
+            .into_iter()
+            .filter_map(|m| match m {
+                Owned::Status(s) => Some(s),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(statuses.len(), 1);
+        assert_eq!((statuses[0].header.tick, statuses[0].phase_tick), (25, 18));
+    }
+
+    #[test]
     fn idle_it_refreshes_its_commands_and_as_owner_the_phase() {
         let m = mission("bimanual");
         let mut io = MemoryIo::at(0);
