@@ -74,47 +74,26 @@ pub struct Recorded {
 }
 
 impl Recorded {
-    /// Reads a run directory (every segment) or one MCAP file. The JSON is parsed on
-    /// every core (it is most of a replay's time), then taken in in recording order.
+    /// Reads a run directory (every segment) or one MCAP file, each message parsed where
+    /// it lies in the decompressed chunk (no copy: allocation is most of a read's time).
     pub fn read(path: &Path) -> Result<Self, ReplayError> {
         let mut rec = Recorded::default();
-        let mut raw: Vec<(usize, usize, Vec<u8>)> = Vec::new();
-        let seg = for_each_message(path, |file, topic, _, data| {
-            if kind_of(topic).is_some() {
-                let t = rec.topic_index(topic);
-                raw.push((file, t, data.to_vec()));
-            }
-            Ok(())
-        })?;
-        let threads = std::thread::available_parallelism().map_or(1, |n| n.get().min(4));
-        let chunk = raw.len().div_ceil(threads).max(1);
-        let topics = &rec.topics;
-        let parsed: Vec<serde_json::Result<Vec<Parsed>>> = std::thread::scope(|s| {
-            let handles: Vec<_> = raw
-                .chunks(chunk)
-                .map(|part| {
-                    s.spawn(move || {
-                        part.iter()
-                            .map(|(_, t, data)| parse(&topics[*t], data))
-                            .collect::<serde_json::Result<Vec<_>>>()
-                    })
-                })
-                .collect();
-            handles
-                .into_iter()
-                .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
-                .collect()
-        });
-        let mut parts = raw.iter();
-        for part in parsed {
-            let part = part.map_err(|source| ReplayError::Json {
-                path: path.to_path_buf(),
-                source,
-            })?;
-            for (m, (file, t, _)) in part.into_iter().zip(parts.by_ref()) {
-                rec.insert(*file, *t, m);
-            }
-        }
+        // Room for every message at once: growing vectors of 2 KiB payloads copies them
+        // over and over. An upper bound (a message takes at least ~100 compressed bytes);
+        // pages never written cost nothing.
+        let bytes: u64 = tandem_plot::recording::files_of(path)?
+            .iter()
+            .filter_map(|f| std::fs::metadata(f).ok())
+            .map(|m| m.len())
+            .sum();
+        let room = (bytes / 100) as usize;
+        rec.states.reserve(room);
+        rec.statuses.reserve(room);
+        rec.commands.reserve(room);
+        rec.requests.reserve(room);
+        rec.velocities.reserve(room);
+        rec.phases.reserve(room);
+        let seg = for_each_message(path, |file, topic, _, data| rec.message(file, topic, data))?;
         rec.files = seg.files;
         rec.mission = seg.mission;
         rec.damaged = rec.damaged_segments(&seg.truncated);

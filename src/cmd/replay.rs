@@ -35,9 +35,19 @@ pub struct Args {
     pub record: Option<PathBuf>,
 }
 
+/// An input error with its causes, `: ` between them.
+fn input(e: &dyn std::error::Error) -> InputError {
+    let mut text = e.to_string();
+    let mut source = e.source();
+    while let Some(s) = source {
+        text = format!("{text}: {s}");
+        source = s.source();
+    }
+    InputError(text)
+}
+
 pub fn run(args: Args) -> Result<ExitCode> {
-    let input = |e: &dyn std::fmt::Display| InputError(format!("{e}"));
-    let rec = Recorded::read(&args.input).map_err(|e| input(&format!("{e:#}")))?;
+    let rec = Recorded::read(&args.input).map_err(|e| input(&e))?;
     let Some(source) = rec.mission.clone() else {
         return Err(InputError(format!(
             "{}: the recording does not carry its mission config (recorded by an older tandem)",
@@ -45,9 +55,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         ))
         .into());
     };
-    let mission = source
-        .mission(&args.overrides)
-        .map_err(|e| input(&format!("{e:#}")))?;
+    let mission = source.mission(&args.overrides).map_err(|e| input(&e))?;
     let which = tandem_replay::select(&mission, &args.processes).map_err(|e| input(&e))?;
     let replays = tandem_replay::replay(&rec, &mission, &which)?;
     if let Some(out) = &args.record {
