@@ -6,7 +6,7 @@
 
 use serde::Serialize;
 use serde_json::Value;
-use tandem_runtime::Owned;
+use tandem_runtime::{Msg, Owned};
 
 /// The first field in which two outputs differ.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -75,6 +75,22 @@ pub fn tick_of(m: &Owned) -> u64 {
         Owned::Event(x) => x.header.tick,
         Owned::Progress(x) => x.header.tick,
     }
+}
+
+/// The tick and seq in the header of a borrowed payload.
+pub fn header_of(m: &Msg<'_>) -> (u64, u64) {
+    let h = match m {
+        Msg::State(x) | Msg::Restore(x) => &x.header,
+        Msg::Command(x) => &x.header,
+        Msg::Request(x) => &x.header,
+        Msg::Velocity(x) => &x.header,
+        Msg::Phase(x) => &x.header,
+        Msg::Status(x) => &x.header,
+        Msg::Timing(x) => &x.header,
+        Msg::Event(x) => &x.header,
+        Msg::Progress(x) => &x.header,
+    };
+    (h.tick, h.seq)
 }
 
 /// The first differing field of `recorded` and `replayed` (measured fields carried), or

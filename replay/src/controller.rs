@@ -11,6 +11,7 @@ use tandem_messages::{Command, ControllerStatus, Role};
 use tandem_missions::Mission;
 use tandem_runtime::{MemoryIo, Mode, Msg, Owned, Process, Topology, Woken};
 
+use crate::compare::header_of;
 use crate::index::{lives, Index};
 use crate::life::Life;
 
@@ -25,7 +26,7 @@ enum Event {
 
 /// The events of one life: its statuses in order, each followed by the zero-command
 /// batches sent before the next (a batch repeating a tick already commanded). Pure.
-fn events(statuses: &[ControllerStatus], commands: &[Command], robots: usize) -> Vec<Event> {
+fn events(statuses: &[&ControllerStatus], commands: &[&Command], robots: usize) -> Vec<Event> {
     let mut seen = BTreeSet::new();
     let mut zeros_after: HashMap<u64, usize> = HashMap::new();
     for batch in commands.chunk_by(|a, b| a.header.tick == b.header.tick) {
@@ -67,7 +68,7 @@ impl Driver<'_> {
         let sent = self.io.sent.drain(..);
         self.replayed.extend(
             sent.filter(|m| crate::compare::tick_of(m) < cut)
-                .filter_map(|m| ix.topic_of(&m).map(|t| (t, m))),
+                .filter_map(|m| ix.topic_of(&m.as_msg()).map(|t| (t, m))),
         );
     }
 
@@ -153,7 +154,7 @@ impl Driver<'_> {
 }
 
 /// Every life of controller `role`.
-pub fn replay(ix: &Index<'_>, mission: &Mission, role: &Role) -> Result<Vec<Life>, String> {
+pub fn replay<'a>(ix: &Index<'a>, mission: &Mission, role: &Role) -> Result<Vec<Life<'a>>, String> {
     let spec = mission
         .controllers()
         .into_iter()
@@ -166,23 +167,23 @@ pub fn replay(ix: &Index<'_>, mission: &Mission, role: &Role) -> Result<Vec<Life
     let statuses = lives(
         rec.statuses
             .iter()
-            .map(|s| s.msg)
+            .map(|s| &s.msg)
             .filter(|s| s.controller == index),
     );
     let commands = lives(
         rec.commands
             .iter()
-            .map(|c| c.msg)
+            .map(|c| &c.msg)
             .filter(|c| robots.contains(&c.robot)),
     );
     let requests = lives(
         rec.requests
             .iter()
-            .map(|r| r.msg)
+            .map(|r| &r.msg)
             .filter(|r| robots.contains(&r.robot)),
     );
     let phases = if owns_phase {
-        lives(rec.phases.iter().map(|p| p.msg))
+        lives(rec.phases.iter().map(|p| &p.msg))
     } else {
         Default::default()
     };
@@ -214,23 +215,23 @@ pub fn replay(ix: &Index<'_>, mission: &Mission, role: &Role) -> Result<Vec<Life
 }
 
 /// One life's recorded outputs.
-struct Outputs {
-    statuses: Vec<ControllerStatus>,
-    commands: Vec<Command>,
-    requests: Vec<tandem_messages::CoopRequest>,
-    phases: Vec<tandem_messages::MissionPhase>,
+struct Outputs<'a> {
+    statuses: Vec<&'a ControllerStatus>,
+    commands: Vec<&'a Command>,
+    requests: Vec<&'a tandem_messages::CoopRequest>,
+    phases: Vec<&'a tandem_messages::MissionPhase>,
 }
 
-fn replay_life(
-    ix: &Index<'_>,
+fn replay_life<'a>(
+    ix: &Index<'a>,
     mission: &Mission,
     name: &str,
     epoch: u64,
-    rec: &Outputs,
+    rec: &Outputs<'a>,
     robots: usize,
-) -> Result<Life, String> {
+) -> Result<Life<'a>, String> {
     let cut = ix.cut;
-    let statuses: Vec<ControllerStatus> = rec
+    let statuses: Vec<&ControllerStatus> = rec
         .statuses
         .iter()
         .filter(|s| s.header.tick < cut)
@@ -265,7 +266,7 @@ fn replay_life(
     // The first command of each tick: the tick's own (a later one is a zero command).
     let mut first: HashMap<u64, &Command> = HashMap::new();
     for c in &rec.commands {
-        first.entry(c.header.tick).or_insert(c);
+        first.entry(c.header.tick).or_insert(*c);
     }
     for ev in events(&statuses, &rec.commands, robots) {
         match ev {
@@ -281,17 +282,17 @@ fn replay_life(
     let recorded = rec
         .commands
         .iter()
-        .map(|c| Owned::Command(*c))
-        .chain(rec.requests.iter().map(|r| Owned::Request(*r)))
-        .chain(statuses.iter().map(|s| Owned::Status(*s)))
-        .filter(|m| computed.contains(&crate::compare::tick_of(m)))
+        .map(|c| Msg::Command(c))
+        .chain(rec.requests.iter().map(|r| Msg::Request(r)))
+        .chain(statuses.iter().map(|s| Msg::Status(s)))
+        .filter(|m| computed.contains(&header_of(m).0))
         .chain(
             rec.phases
                 .iter()
                 .filter(|p| p.header.tick < cut)
-                .map(|p| Owned::Phase(*p)),
+                .map(|p| Msg::Phase(p)),
         );
-    let topic = |m: Owned| ix.topic_of(&m).map(|t| (t, m));
+    let topic = |m: Msg<'a>| ix.topic_of(&m).map(|t| (t, m));
     Ok(Life {
         recorded: recorded.filter_map(topic).collect(),
         replayed: d.replayed,
@@ -321,8 +322,10 @@ mod tests {
     fn a_repeated_tick_is_a_zero_batch_after_that_tick() {
         let statuses = [status(4, 4), status(5, 5)];
         let commands = [command(4), command(5), command(5)];
+        let s: Vec<&ControllerStatus> = statuses.iter().collect();
+        let c: Vec<&Command> = commands.iter().collect();
         assert_eq!(
-            events(&statuses, &commands, 1),
+            events(&s, &c, 1),
             [
                 Event::Compute {
                     k: 4,
@@ -337,8 +340,9 @@ mod tests {
         );
         // Two robots: one batch is both of them.
         let two = [command(4), command(4), command(4), command(4)];
+        let two: Vec<&Command> = two.iter().collect();
         assert_eq!(
-            events(&statuses[..1], &two, 2),
+            events(&s[..1], &two, 2),
             [
                 Event::Compute {
                     k: 4,

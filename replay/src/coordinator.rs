@@ -7,7 +7,7 @@ use tandem_bus::TopicId;
 use tandem_coordinator::CoordinatorNode;
 use tandem_messages::{CoopVelocity, MissionPhase};
 use tandem_missions::Mission;
-use tandem_runtime::{MemoryIo, Msg, Owned, Process, Woken};
+use tandem_runtime::{MemoryIo, Msg, Process, Woken};
 
 use crate::compare::tick_of;
 use crate::index::{lives, Index};
@@ -23,7 +23,7 @@ enum Event {
 }
 
 /// A life's wakes in tick order (an answer before the phase its tick's statuses give).
-fn events(velocities: &[CoopVelocity], phases: &[MissionPhase]) -> Vec<Event> {
+fn events(velocities: &[&CoopVelocity], phases: &[&MissionPhase]) -> Vec<Event> {
     let mut v: Vec<(u64, Event)> = velocities
         .iter()
         .map(|a| (a.header.tick, Event::Answer(a.header.tick)))
@@ -40,10 +40,10 @@ fn events(velocities: &[CoopVelocity], phases: &[MissionPhase]) -> Vec<Event> {
 }
 
 /// Every life of the coordinator.
-pub fn replay(ix: &Index<'_>, mission: &Mission) -> Result<Vec<Life>, String> {
+pub fn replay<'a>(ix: &Index<'a>, mission: &Mission) -> Result<Vec<Life<'a>>, String> {
     let rec = ix.recorded();
-    let velocities = lives(rec.velocities.iter().map(|v| v.msg));
-    let phases = lives(rec.phases.iter().map(|p| p.msg));
+    let velocities = lives(rec.velocities.iter().map(|v| &v.msg));
+    let phases = lives(rec.phases.iter().map(|p| &p.msg));
     let epochs: BTreeSet<u64> = velocities.keys().chain(phases.keys()).copied().collect();
     let empty_v = Vec::new();
     let empty_p = Vec::new();
@@ -57,20 +57,20 @@ pub fn replay(ix: &Index<'_>, mission: &Mission) -> Result<Vec<Life>, String> {
         .collect()
 }
 
-fn replay_life(
-    ix: &Index<'_>,
+fn replay_life<'a>(
+    ix: &Index<'a>,
     mission: &Mission,
     epoch: u64,
-    velocities: &[CoopVelocity],
-    phases: &[MissionPhase],
-) -> Result<Life, String> {
+    velocities: &[&'a CoopVelocity],
+    phases: &[&'a MissionPhase],
+) -> Result<Life<'a>, String> {
     let cut = ix.cut;
-    let velocities: Vec<CoopVelocity> = velocities
+    let velocities: Vec<&CoopVelocity> = velocities
         .iter()
         .filter(|v| v.header.tick < cut)
         .copied()
         .collect();
-    let phases: Vec<MissionPhase> = phases
+    let phases: Vec<&MissionPhase> = phases
         .iter()
         .filter(|p| p.header.tick < cut)
         .copied()
@@ -108,20 +108,18 @@ fn replay_life(
         node.wake(Woken::event_at(io.now_ns), &mut io)
             .map_err(err)?;
     }
-    let topic = |m: Owned| ix.topic_of(&m).map(|t| (t, m));
     Ok(Life {
         recorded: velocities
             .iter()
-            .map(|v| Owned::Velocity(*v))
-            .chain(phases.iter().map(|p| Owned::Phase(*p)))
-            .filter_map(topic)
+            .map(|v| Msg::Velocity(v))
+            .chain(phases.iter().map(|p| Msg::Phase(p)))
+            .filter_map(|m| ix.topic_of(&m).map(|t| (t, m)))
             .collect(),
         replayed: io
             .sent
-            .iter()
-            .copied()
+            .into_iter()
             .filter(|m| tick_of(m) < cut)
-            .filter_map(topic)
+            .filter_map(|m| ix.topic_of(&m.as_msg()).map(|t| (t, m)))
             .collect(),
     })
 }
@@ -143,7 +141,7 @@ mod tests {
         q.header.seq = 2;
         q.header.tick = 6;
         assert_eq!(
-            events(&[v], &[start, p, q]),
+            events(&[&v], &[&start, &p, &q]),
             [Event::Sequence(4), Event::Answer(5), Event::Sequence(5)]
         );
     }

@@ -8,7 +8,7 @@ use tandem_messages::{
     Command, ControllerStatus, CoopRequest, CoopVelocity, MissionPhase, Payload, PlantState,
 };
 use tandem_missions::Mission;
-use tandem_runtime::{Mode, Owned};
+use tandem_runtime::{Mode, Msg};
 
 use crate::recorded::{At, Recorded};
 
@@ -49,8 +49,8 @@ fn newest<T: Payload, K: std::hash::Hash + Eq>(
 }
 
 /// Messages grouped by epoch (oldest life first), each life in seq order.
-pub fn lives<T: Payload>(v: impl Iterator<Item = T>) -> BTreeMap<u64, Vec<T>> {
-    let mut out: BTreeMap<u64, Vec<T>> = BTreeMap::new();
+pub fn lives<'a, T: Payload>(v: impl Iterator<Item = &'a T>) -> BTreeMap<u64, Vec<&'a T>> {
+    let mut out: BTreeMap<u64, Vec<&'a T>> = BTreeMap::new();
     for m in v {
         out.entry(m.header().epoch).or_default().push(m);
     }
@@ -117,15 +117,15 @@ impl<'a> Index<'a> {
     }
 
     /// The recording topic of an output (None: not a compared payload).
-    pub fn topic_of(&self, m: &Owned) -> Option<String> {
+    pub fn topic_of(&self, m: &Msg<'_>) -> Option<String> {
         let robot = |r: u32| self.mission.robots.get(r as usize).map(|r| r.name.clone());
         match m {
-            Owned::State(_) => Some(topics::STATE.into()),
-            Owned::Phase(_) => Some(topics::PHASE.into()),
-            Owned::Velocity(_) => Some(topics::COOP_VELOCITY.into()),
-            Owned::Command(c) => robot(c.robot).map(|n| topics::command(&n)),
-            Owned::Request(r) => robot(r.robot).map(|n| topics::request(&n)),
-            Owned::Status(s) => self
+            Msg::State(_) => Some(topics::STATE.into()),
+            Msg::Phase(_) => Some(topics::PHASE.into()),
+            Msg::Velocity(_) => Some(topics::COOP_VELOCITY.into()),
+            Msg::Command(c) => robot(c.robot).map(|n| topics::command(&n)),
+            Msg::Request(r) => robot(r.robot).map(|n| topics::request(&n)),
+            Msg::Status(s) => self
                 .mission
                 .controllers()
                 .get(s.controller as usize)

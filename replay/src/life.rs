@@ -5,17 +5,17 @@ use std::collections::{BTreeMap, BTreeSet, HashMap};
 
 use serde_json::Value;
 use tandem_messages::Role;
-use tandem_runtime::Owned;
+use tandem_runtime::{Msg, Owned};
 
-use crate::compare::{carry_measured, first_difference, tick_of, Difference};
+use crate::compare::{carry_measured, first_difference, header_of, tick_of, Difference};
 use crate::recorded::Cut;
 use crate::{ProcessReplay, ProcessReport};
 
 /// What one life sent, as recorded and as replayed (each with its recording topic).
 #[derive(Clone, Debug, Default)]
-pub struct Life {
-    /// The recorded outputs compared (send order).
-    pub recorded: Vec<(String, Owned)>,
+pub struct Life<'a> {
+    /// The recorded outputs compared (send order), borrowed from the recording.
+    pub recorded: Vec<(String, Msg<'a>)>,
     /// The replayed outputs (send order).
     pub replayed: Vec<(String, Owned)>,
 }
@@ -28,8 +28,8 @@ struct Compared {
     outputs: Vec<(String, Owned)>,
 }
 
-fn by_topic(v: &[(String, Owned)]) -> BTreeMap<&str, Vec<&Owned>> {
-    let mut out: BTreeMap<&str, Vec<&Owned>> = BTreeMap::new();
+fn by_topic<T>(v: &[(String, T)]) -> BTreeMap<&str, Vec<&T>> {
+    let mut out: BTreeMap<&str, Vec<&T>> = BTreeMap::new();
     for (t, m) in v {
         out.entry(t.as_str()).or_default().push(m);
     }
@@ -49,10 +49,10 @@ fn missing(topic: &str, tick: u64, recorded: Value, replayed: Value) -> Differen
 /// Compares a life's outputs. A life's last tick may be partly recorded (it died while
 /// sending it): replayed outputs past the recorded ones at or after that tick are no
 /// difference; any other output on one side only is.
-fn compare(life: Life) -> Compared {
+fn compare(life: Life<'_>) -> Compared {
     let rec = by_topic(&life.recorded);
     let rep = by_topic(&life.replayed);
-    let last = life.recorded.iter().map(|(_, m)| tick_of(m)).max();
+    let last = life.recorded.iter().map(|(_, m)| header_of(m).0).max();
     let mut first: Option<Difference> = None;
     let mut keep = |d: Difference| {
         if first.as_ref().is_none_or(|f| d.tick < f.tick) {
@@ -68,11 +68,11 @@ fn compare(life: Life) -> Compared {
         let diff = r
             .iter()
             .zip(p)
-            .find_map(|(a, b)| first_difference(topic, a, b))
+            .find_map(|(a, b)| first_difference(topic, &Owned::of(**a), b))
             .or_else(|| {
                 if r.len() > p.len() {
                     let m = r[p.len()];
-                    Some(missing(topic, tick_of(m), "sent".into(), Value::Null))
+                    Some(missing(topic, header_of(m).0, "sent".into(), Value::Null))
                 } else {
                     p.get(r.len())
                         .filter(|m| last.is_none_or(|l| tick_of(m) < l))
@@ -85,18 +85,18 @@ fn compare(life: Life) -> Compared {
     }
     // Each replayed output carries the measurements of its recorded twin (same topic,
     // seq and tick).
-    let twins: HashMap<(&str, Option<u64>, u64), &Owned> = life
+    let twins: HashMap<(&str, Option<u64>, u64), &Msg<'_>> = life
         .recorded
         .iter()
-        .map(|(t, m)| ((t.as_str(), seq_of(m), tick_of(m)), m))
+        .map(|(t, m)| ((t.as_str(), Some(header_of(m).1), header_of(m).0), m))
         .collect();
-    let ticks = life.recorded.iter().map(|(_, m)| tick_of(m)).collect();
+    let ticks = life.recorded.iter().map(|(_, m)| header_of(m).0).collect();
     drop(rec);
     drop(rep);
     let mut outputs = life.replayed;
     for (topic, m) in &mut outputs {
         if let Some(r) = twins.get(&(topic.as_str(), seq_of(m), tick_of(m))) {
-            carry_measured(r, m);
+            carry_measured(&Owned::of(**r), m);
         }
     }
     Compared {
@@ -120,7 +120,7 @@ fn seq_of(m: &Owned) -> Option<u64> {
 }
 
 /// The report of `role` over its lives (oldest first).
-pub fn report(role: &Role, lives: Vec<Life>, cut: Option<Cut>) -> ProcessReplay {
+pub fn report(role: &Role, lives: Vec<Life<'_>>, cut: Option<Cut>) -> ProcessReplay {
     let mut ticks = 0u64;
     let mut last_tick = None;
     let mut first = None;
@@ -164,10 +164,15 @@ mod tests {
         ("/command/left".into(), Owned::Command(c))
     }
 
+    fn borrowed(v: &[(String, Owned)]) -> Vec<(String, Msg<'_>)> {
+        v.iter().map(|(t, m)| (t.clone(), m.as_msg())).collect()
+    }
+
     #[test]
     fn equal_lives_are_identical_and_count_their_ticks() {
+        let rec = [command(1, 0, 0.5), command(2, 1, 0.5)];
         let life = Life {
-            recorded: vec![command(1, 0, 0.5), command(2, 1, 0.5)],
+            recorded: borrowed(&rec),
             replayed: vec![command(1, 0, 0.5), command(2, 1, 0.5)],
         };
         let r = report(&Role::controller("left"), vec![life], None).report;
@@ -177,8 +182,9 @@ mod tests {
 
     #[test]
     fn the_earliest_difference_is_reported_and_a_missing_output_is_one() {
+        let rec = [command(1, 0, 0.5), command(2, 1, 0.5), command(3, 2, 0.5)];
         let life = Life {
-            recorded: vec![command(1, 0, 0.5), command(2, 1, 0.5), command(3, 2, 0.5)],
+            recorded: borrowed(&rec),
             replayed: vec![command(1, 0, 0.5), command(2, 1, 0.7)],
         };
         let d = report(&Role::controller("left"), vec![life], None)
@@ -186,8 +192,9 @@ mod tests {
             .first_difference
             .unwrap();
         assert_eq!((d.tick, d.field.as_str()), (2, "qdot[0]"));
+        let rec = [command(1, 0, 0.5), command(2, 1, 0.5)];
         let life = Life {
-            recorded: vec![command(1, 0, 0.5), command(2, 1, 0.5)],
+            recorded: borrowed(&rec),
             replayed: vec![command(1, 0, 0.5)],
         };
         let d = report(&Role::controller("left"), vec![life], None)
@@ -199,13 +206,15 @@ mod tests {
 
     #[test]
     fn replayed_outputs_of_a_partly_recorded_last_tick_are_no_difference() {
+        let rec = [command(1, 0, 0.5), command(2, 1, 0.5)];
         let life = Life {
-            recorded: vec![command(1, 0, 0.5), command(2, 1, 0.5)],
+            recorded: borrowed(&rec),
             replayed: vec![command(1, 0, 0.5), command(2, 1, 0.5), command(2, 2, 0.0)],
         };
         assert!(report(&Role::Plant, vec![life], None).report.identical);
+        let rec = [command(1, 0, 0.5), command(3, 1, 0.5)];
         let life = Life {
-            recorded: vec![command(1, 0, 0.5), command(3, 1, 0.5)],
+            recorded: borrowed(&rec),
             replayed: vec![command(1, 0, 0.5), command(3, 1, 0.5), command(2, 2, 0.0)],
         };
         assert!(!report(&Role::Plant, vec![life], None).report.identical);

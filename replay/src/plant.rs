@@ -107,15 +107,15 @@ impl Stepper {
 }
 
 /// Every life of the plant.
-pub fn replay(ix: &Index<'_>, mission: &Mission) -> Result<Vec<Life>, String> {
+pub fn replay<'a>(ix: &Index<'a>, mission: &Mission) -> Result<Vec<Life<'a>>, String> {
     let rec = ix.recorded();
-    let all = lives(rec.states.iter().map(|s| s.msg));
+    let all = lives(rec.states.iter().map(|s| &s.msg));
     let stepper = Stepper::new(mission);
     let robots = mission.robots.len();
     let mut out = Vec::new();
-    let mut previous: Vec<PlantState> = Vec::new();
+    let mut previous: Vec<&PlantState> = Vec::new();
     for (&epoch, states) in &all {
-        let states: Vec<PlantState> = states
+        let states: Vec<&PlantState> = states
             .iter()
             .filter(|s| s.header.tick < ix.cut)
             .copied()
@@ -132,7 +132,7 @@ pub fn replay(ix: &Index<'_>, mission: &Mission) -> Result<Vec<Life>, String> {
                 .iter()
                 .rev()
                 .find(|s| s.header.tick == first.header.tick);
-            Some(*dead.unwrap_or(first))
+            Some(**dead.unwrap_or(first))
         };
         let (_, io) = stepper.start(from.as_ref(), epoch)?;
         let mut replayed: Vec<PlantState> = io
@@ -147,15 +147,18 @@ pub fn replay(ix: &Index<'_>, mission: &Mission) -> Result<Vec<Life>, String> {
         for next in &states[1..] {
             let commands: Vec<Option<&Command>> =
                 (0..robots).map(|r| applied(ix, next, r)).collect();
-            let from = replayed.last().copied().unwrap_or(*first);
+            let from = replayed.last().copied().unwrap_or(**first);
             let mut s = stepper.step(&from, &followed(ix, next), &commands, epoch)?;
             s.header.seq = replayed.len() as u64;
             replayed.push(s);
         }
-        let topic = |s: &PlantState| (tandem_logger::topics::STATE.to_string(), Owned::State(*s));
+        let topic = || tandem_logger::topics::STATE.to_string();
         out.push(Life {
-            recorded: states.iter().map(topic).collect(),
-            replayed: replayed.iter().map(topic).collect(),
+            recorded: states.iter().map(|s| (topic(), Msg::State(s))).collect(),
+            replayed: replayed
+                .into_iter()
+                .map(|s| (topic(), Owned::State(s)))
+                .collect(),
         });
         previous = states;
     }

@@ -93,7 +93,36 @@ impl Recorded {
         rec.requests.reserve(room);
         rec.velocities.reserve(room);
         rec.phases.reserve(room);
-        let seg = for_each_message(path, |file, topic, _, data| rec.message(file, topic, data))?;
+        // The statuses (the largest JSON) are parsed on another core meanwhile.
+        let (tx, rx) = std::sync::mpsc::channel::<(usize, usize, Vec<u8>)>();
+        let worker = std::thread::spawn(move || {
+            rx.into_iter()
+                .map(|(file, topic, data)| {
+                    serde_json::from_slice::<ControllerStatus>(&data).map(|s| (file, topic, s))
+                })
+                .collect::<serde_json::Result<Vec<_>>>()
+        });
+        let seg = for_each_message(path, |file, topic, _, data| {
+            if kind_of(topic) == Some(Kind::Status) {
+                let t = rec.topic_index(topic);
+                let _ = tx.send((file, t, data.to_vec()));
+                Ok(())
+            } else {
+                rec.message(file, topic, data)
+            }
+        });
+        drop(tx);
+        let statuses = worker
+            .join()
+            .unwrap_or_else(|p| std::panic::resume_unwind(p));
+        let seg = seg?;
+        let statuses = statuses.map_err(|source| ReplayError::Json {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        for (file, topic, s) in statuses {
+            rec.insert(file, topic, Parsed::Status(Box::new(s)));
+        }
         rec.files = seg.files;
         rec.mission = seg.mission;
         rec.damaged = rec.damaged_segments(&seg.truncated);
