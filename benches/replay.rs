@@ -38,11 +38,14 @@ fn median(v: &mut [f64]) -> f64 {
     v[v.len() / 2]
 }
 
-/// The run's duration (s): its summary's wall time.
-fn run_seconds(dir: &Path) -> f64 {
+/// The run's mission (simulated) time and wall time (s), from its summary.
+fn run_seconds(dir: &Path) -> (f64, f64) {
     let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json");
     let v: serde_json::Value = serde_json::from_str(&text).expect("summary");
-    v["timing"]["wall_s"].as_f64().expect("timing.wall_s")
+    (
+        v["sim_time_s"].as_f64().expect("sim_time_s"),
+        v["timing"]["wall_s"].as_f64().expect("timing.wall_s"),
+    )
 }
 
 /// Replays `dir` (`extra` arguments) `runs` times: median wall and CPU seconds.
@@ -73,8 +76,10 @@ fn main() {
     let base = std::env::temp_dir().join(format!("tandem-bench-replay-{}", std::process::id()));
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     println!("cores: {cores}; five replays each, medians");
-    println!("| run | process | run duration | replay wall | x real time | replay CPU |");
-    println!("|---|---|---|---|---|---|");
+    println!(
+        "| run | process | mission time | run wall | replay wall | x mission time | replay CPU |"
+    );
+    println!("|---|---|---|---|---|---|---|");
     for mode in ["realtime", "lockstep"] {
         let dir = base.join(mode);
         let _ = std::fs::remove_dir_all(&dir);
@@ -91,7 +96,7 @@ fn main() {
             "{}",
             String::from_utf8_lossy(&out.stderr)
         );
-        let seconds = run_seconds(&dir);
+        let (mission_s, wall_s) = run_seconds(&dir);
         for process in ["all", "plant", "controller.left", "coordinator"] {
             let extra: Vec<&str> = match process {
                 "all" => vec![],
@@ -99,8 +104,8 @@ fn main() {
             };
             let (wall, cpu) = replay(&dir, &extra, 5);
             println!(
-                "| `cooperative` {mode} | {process} | {seconds:.2} s | {wall:.2} s | {:.1}x | {cpu:.2} s |",
-                seconds / wall
+                "| `cooperative` {mode} | {process} | {mission_s:.2} s | {wall_s:.2} s | {wall:.2} s | {:.1}x | {cpu:.2} s |",
+                mission_s / wall
             );
         }
     }
