@@ -21,6 +21,7 @@ pub struct Index<'a> {
     mission: &'a Mission,
     states: HashMap<u64, &'a PlantState>,
     phases: HashMap<u64, &'a MissionPhase>,
+    phase_messages: HashMap<(u64, u64), &'a MissionPhase>,
     requests: HashMap<(u32, u64), &'a CoopRequest>,
     statuses: HashMap<(u32, u64), &'a ControllerStatus>,
     /// Every recorded command, by robot and tick.
@@ -83,6 +84,11 @@ impl<'a> Index<'a> {
             mission,
             states: newest(&rec.states, |s| s.header.tick),
             phases: newest(&rec.phases, |p| p.header.tick),
+            phase_messages: rec
+                .phases
+                .iter()
+                .map(|p| ((p.msg.header.epoch, p.msg.header.seq), &p.msg))
+                .collect(),
             requests: newest(&rec.requests, |r| (r.robot, r.header.tick)),
             statuses: newest(&rec.statuses, |s| (s.controller, s.header.tick)),
             commands,
@@ -99,6 +105,15 @@ impl<'a> Index<'a> {
     /// The phase owner's phase stamped `k`.
     pub fn phase(&self, k: u64) -> Option<&'a MissionPhase> {
         self.phases.get(&k).copied()
+    }
+
+    /// The phase message sent with `header`'s epoch and seq (the very one a plant state
+    /// carries as the phase it followed).
+    pub fn phase_message(&self, header: &tandem_messages::Header) -> Option<&'a MissionPhase> {
+        self.phase_messages
+            .get(&(header.epoch, header.seq))
+            .copied()
+            .filter(|p| p.header.tick == header.tick)
     }
 
     /// Robot `robot`'s request of tick `k`.

@@ -26,10 +26,11 @@ fn applied<'a>(ix: &'a Index<'_>, next: &PlantState, r: usize) -> Option<&'a Com
     newest(all.iter().copied().filter(|c| c.hold == held).collect()).or_else(|| newest(all.clone()))
 }
 
-/// The phase the plant followed in that step: the owner's message its state names (its
-/// own copy if the owner's is not in the recording).
+/// The phase the plant followed in that step: the owner's message its state names by
+/// its header (tick, epoch, seq), or the state's own copy of it if that message is not in
+/// the recording.
 fn followed(ix: &Index<'_>, next: &PlantState) -> MissionPhase {
-    ix.phase(next.phase.header.tick)
+    ix.phase_message(&next.phase.header)
         .copied()
         .unwrap_or(next.phase)
 }

@@ -1,6 +1,7 @@
 //! `tandem replay` on real runs: every process of a real-time run replays bit for bit, a
 //! changed gain shows at the first tick its task acts, a restarted controller's two lives
-//! both replay, and a killed logger's recording replays up to its cut.
+//! both replay (and every process's in lockstep), and a killed logger's recording replays
+//! up to its cut.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -196,6 +197,37 @@ fn a_restarted_controllers_two_lives_both_replay() {
     let rec = Recording::read(&dir).unwrap();
     let last = rec.states.last().unwrap().msg.header.tick;
     assert!(left["last_tick"].as_u64().unwrap() + 50 >= last, "{left:#}");
+}
+
+#[test]
+fn lockstep_lives_of_every_process_replay_through_their_restarts() {
+    let dir = run_dir("lockstep-restarts");
+    launched(
+        &dir,
+        &[
+            "--inject",
+            "kill:controller.right@3.0",
+            "--inject",
+            "kill:plant@6.0",
+            "--inject",
+            "kill:coordinator@9.0",
+        ],
+    );
+    let (code, report) = replay(&dir, &[]);
+    assert_eq!(code, 0, "{report:#}");
+    for (p, lives) in [
+        ("plant", 2),
+        ("controller.left", 1),
+        ("controller.right", 2),
+        ("coordinator", 2),
+    ] {
+        let r = of(&report, p);
+        assert_eq!(
+            (&r["identical"], r["lives"].as_u64()),
+            (&Value::Bool(true), Some(lives)),
+            "{r:#}"
+        );
+    }
 }
 
 #[test]
