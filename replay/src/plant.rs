@@ -165,3 +165,90 @@ pub fn replay<'a>(ix: &Index<'a>, mission: &Mission) -> Result<Vec<Life<'a>>, St
     }
     Ok(out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::recorded::Recorded;
+    use tandem_logger::topics;
+
+    fn mission() -> Mission {
+        let config = concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/cooperative.toml");
+        Mission::load(config, &[]).unwrap()
+    }
+
+    fn command(tick: u64, epoch: u64, hold: u32, v: f64) -> Command {
+        let mut c = Command {
+            hold,
+            qdot: [v; 7],
+            ..Command::default()
+        };
+        c.header.tick = tick;
+        c.header.epoch = epoch;
+        c
+    }
+
+    #[test]
+    fn the_applied_command_is_the_one_of_the_stamped_tick_and_hold_flag() {
+        let m = mission();
+        let mut rec = Recorded::default();
+        // Tick 5: the command, then (the plant went silent) the zero one, both epoch 1;
+        // a restarted controller's command of tick 5 in epoch 2.
+        for (i, c) in [
+            command(5, 1, 0, 0.5),
+            command(5, 1, 1, 0.0),
+            command(5, 2, 0, 0.7),
+        ]
+        .iter()
+        .enumerate()
+        {
+            let mut c = *c;
+            c.header.seq = i as u64;
+            let data = serde_json::to_vec(&c).unwrap();
+            rec.message(0, &topics::command("left"), &data).unwrap();
+        }
+        let ix = Index::new(&rec, &m, u64::MAX);
+        let mut next = PlantState::default();
+        next.command_tick[0] = 5;
+        assert_eq!(
+            applied(&ix, &next, 0).unwrap().qdot[0],
+            0.7,
+            "the newest life's"
+        );
+        next.robots[0].held = 1;
+        assert_eq!(
+            applied(&ix, &next, 0).unwrap().hold,
+            1,
+            "the state says held"
+        );
+        next.command_tick[0] = NO_COMMAND;
+        assert!(applied(&ix, &next, 0).is_none());
+        next.command_tick[0] = 6;
+        assert!(applied(&ix, &next, 0).is_none(), "not recorded");
+    }
+
+    #[test]
+    fn a_step_from_a_state_on_its_commands_is_the_plants_own_step() {
+        let m = mission();
+        let stepper = Stepper::new(&m);
+        let (_, io) = stepper.start(None, 1).unwrap();
+        let Some(Owned::State(s0)) = io.sent.first().copied() else {
+            panic!("the initial state")
+        };
+        let phase = MissionPhase::default();
+        let c = command(0, 1, 0, 0.1);
+        let mut right = c;
+        right.robot = 1;
+        let s1 = stepper
+            .step(&s0, &phase, &[Some(&c), Some(&right)], 1)
+            .unwrap();
+        let mut plant = tandem_plant::Plant::new(&m);
+        plant.follow(&phase);
+        plant.step(&[Some(c), Some(right)]);
+        let want = plant.state();
+        assert_eq!(s1.header.tick, 1);
+        assert_eq!(s1.robots, want.robots);
+        assert_eq!(s1.command_tick, want.command_tick);
+        assert_eq!(s1.object, want.object);
+    }
+}
