@@ -48,25 +48,37 @@ fn run_seconds(dir: &Path) -> (f64, f64) {
     )
 }
 
-/// Replays `dir` (`extra` arguments) `runs` times: median wall and CPU seconds.
-fn replay(dir: &Path, extra: &[&str], runs: usize) -> (f64, f64) {
-    let (mut wall, mut cpu) = (Vec::new(), Vec::new());
+/// Medians of `runs` replays of `dir` (`extra` arguments): the command's wall and CPU
+/// seconds, and the wall seconds of its two parts (reading the recording, replaying).
+struct Measured {
+    wall: f64,
+    cpu: f64,
+    read: f64,
+    replay: f64,
+}
+
+fn replay(dir: &Path, extra: &[&str], runs: usize) -> Measured {
+    let (mut wall, mut cpu, mut read, mut rep) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for _ in 0..runs {
         let c0 = children_cpu_s();
         let t0 = Instant::now();
-        let mut args = vec!["replay", dir.to_str().unwrap()];
+        let mut args = vec!["replay", dir.to_str().unwrap(), "--json"];
         args.extend(extra);
         let out = tandem(&args);
         wall.push(t0.elapsed().as_secs_f64());
         cpu.push(children_cpu_s() - c0);
-        assert_eq!(
-            out.status.code(),
-            Some(0),
-            "{}",
-            String::from_utf8_lossy(&out.stdout)
-        );
+        let report = String::from_utf8_lossy(&out.stdout);
+        assert_eq!(out.status.code(), Some(0), "{report}");
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("the report");
+        read.push(v["timing"]["read_s"].as_f64().expect("read_s"));
+        rep.push(v["timing"]["replay_s"].as_f64().expect("replay_s"));
     }
-    (median(&mut wall), median(&mut cpu))
+    Measured {
+        wall: median(&mut wall),
+        cpu: median(&mut cpu),
+        read: median(&mut read),
+        replay: median(&mut rep),
+    }
 }
 
 fn main() {
@@ -77,9 +89,9 @@ fn main() {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     println!("cores: {cores}; five replays each, medians");
     println!(
-        "| run | process | mission time | run wall | replay wall | x mission time | replay CPU |"
+        "| run | process | mission time | run wall | replay wall | x mission time | replay CPU | of it: read / replay |"
     );
-    println!("|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|");
     for mode in ["realtime", "lockstep"] {
         let dir = base.join(mode);
         let _ = std::fs::remove_dir_all(&dir);
@@ -102,10 +114,14 @@ fn main() {
                 "all" => vec![],
                 p => vec!["--process", p],
             };
-            let (wall, cpu) = replay(&dir, &extra, 5);
+            let m = replay(&dir, &extra, 5);
             println!(
-                "| `cooperative` {mode} | {process} | {mission_s:.2} s | {wall_s:.2} s | {wall:.2} s | {:.1}x | {cpu:.2} s |",
-                mission_s / wall
+                "| `cooperative` {mode} | {process} | {mission_s:.2} s | {wall_s:.2} s | {:.2} s | {:.1}x | {:.2} s | {:.2} / {:.2} s |",
+                m.wall,
+                mission_s / m.wall,
+                m.cpu,
+                m.read,
+                m.replay
             );
         }
     }

@@ -47,7 +47,9 @@ fn input(e: &dyn std::error::Error) -> InputError {
 }
 
 pub fn run(args: Args) -> Result<ExitCode> {
+    let started = std::time::Instant::now();
     let rec = Recorded::read(&args.input).map_err(|e| input(&e))?;
+    let read_s = started.elapsed().as_secs_f64();
     let Some(source) = rec.mission.clone() else {
         return Err(InputError(format!(
             "{}: the recording does not carry its mission config (recorded by an older tandem)",
@@ -58,6 +60,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let mission = source.mission(&args.overrides).map_err(|e| input(&e))?;
     let which = tandem_replay::select(&mission, &args.processes).map_err(|e| input(&e))?;
     let replays = tandem_replay::replay(&rec, &mission, &which)?;
+    let replay_s = started.elapsed().as_secs_f64() - read_s;
     if let Some(out) = &args.record {
         write(
             out,
@@ -75,6 +78,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         let doc = serde_json::json!({
             "processes": reports,
             "damaged_segments": rec.damaged,
+            "timing": { "read_s": read_s, "replay_s": replay_s },
         });
         super::print_stdout(&serde_json::to_string_pretty(&doc)?)?;
     } else {
