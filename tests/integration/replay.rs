@@ -193,10 +193,19 @@ fn a_restarted_controllers_two_lives_both_replay() {
     for p in PROCESSES {
         assert_eq!(of(&report, p)["identical"], true, "{report:#}");
     }
-    // Both lives were compared: the second one's ticks too (the run went on to the end).
+    // Both lives were compared: the second one's ticks too, to the end of the run (or, if
+    // the logger lost messages under load, to where the recording is cut).
     let rec = Recording::read(&dir).unwrap();
-    let last = rec.states.last().unwrap().msg.header.tick;
-    assert!(left["last_tick"].as_u64().unwrap() + 50 >= last, "{left:#}");
+    let end = match left["cut"]["tick"].as_u64() {
+        Some(cut) => cut,
+        None => rec.states.last().unwrap().msg.header.tick,
+    };
+    let kill = 4_000; // 4 s at 1 kHz
+    assert!(end > kill + 1_000, "{report:#}");
+    assert!(
+        left["last_tick"].as_u64().unwrap() + 50 >= end,
+        "{report:#}"
+    );
 }
 
 #[test]
