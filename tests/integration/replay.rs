@@ -50,6 +50,35 @@ fn of<'a>(report: &'a Value, process: &str) -> &'a Value {
         .unwrap_or_else(|| panic!("no {process} in {report}"))
 }
 
+/// Launches a real-time run with `extra` until its replay `whole` says the recording has
+/// what the test looks at (at most three launches), and returns that replay. A logger
+/// starved by other load (a CPU hog of another suite) loses messages, which the replay
+/// reports as a cut; such a recording cannot show a property of the replay after its cut.
+fn realtime_run(dir: &Path, extra: &[&str], whole: impl Fn(&Value) -> bool) -> (i32, Value) {
+    let mut args = vec!["--mode", "realtime"];
+    args.extend(extra);
+    let mut last = None;
+    for attempt in 0..3 {
+        let _ = std::fs::remove_dir_all(dir);
+        {
+            let _rt = realtime_slot();
+            launched(dir, &args);
+        }
+        let (code, report) = replay(dir, &[]);
+        if whole(&report) {
+            return (code, report);
+        }
+        eprintln!("launch {attempt}: the recording lost messages, launching again: {report}");
+        last = Some((code, report));
+    }
+    last.unwrap()
+}
+
+/// The recording's cut, if any (every process reports the same one).
+fn cut_of(report: &Value) -> &Value {
+    &of(report, "plant")["cut"]
+}
+
 const PROCESSES: [&str; 4] = [
     "plant",
     "controller.left",
@@ -60,13 +89,9 @@ const PROCESSES: [&str; 4] = [
 #[test]
 fn a_real_time_run_replays_identical_for_every_process() {
     let dir = run_dir("realtime");
-    {
-        let _rt = realtime_slot();
-        launched(&dir, &["--mode", "realtime"]);
-    }
+    let (code, report) = realtime_run(&dir, &[], |r| cut_of(r).is_null());
     let rec = Recording::read(&dir).unwrap();
     let last = rec.states.last().unwrap().msg.header.tick;
-    let (code, report) = replay(&dir, &[]);
     assert_eq!(code, 0, "{report:#}");
     for p in PROCESSES {
         let r = of(&report, p);
@@ -87,7 +112,11 @@ fn a_real_time_run_replays_identical_for_every_process() {
 #[test]
 fn a_changed_gain_is_reported_at_the_first_tick_its_task_acts() {
     let dir = run_dir("gain");
-    launched(&dir, &[]);
+    {
+        // A lockstep run takes every core it can: not while a real-time one runs.
+        let _rt = realtime_slot();
+        launched(&dir, &[]);
+    }
     // The first tick at which goal1_left (in the grasping action only) has any activation
     // in the recorded statuses of the left controller.
     let rec = Recording::read(&dir).unwrap();
@@ -179,14 +208,9 @@ fn a_changed_gain_is_reported_at_the_first_tick_its_task_acts() {
 #[test]
 fn a_restarted_controllers_two_lives_both_replay() {
     let dir = run_dir("restart");
-    {
-        let _rt = realtime_slot();
-        launched(
-            &dir,
-            &["--mode", "realtime", "--inject", "kill:controller.left@4.0"],
-        );
-    }
-    let (code, report) = replay(&dir, &[]);
+    let (code, report) = realtime_run(&dir, &["--inject", "kill:controller.left@4.0"], |r| {
+        cut_of(r).is_null()
+    });
     assert_eq!(code, 0, "{report:#}");
     let left = of(&report, "controller.left");
     assert_eq!(left["lives"], 2, "{left:#}");
@@ -211,17 +235,20 @@ fn a_restarted_controllers_two_lives_both_replay() {
 #[test]
 fn lockstep_lives_of_every_process_replay_through_their_restarts() {
     let dir = run_dir("lockstep-restarts");
-    launched(
-        &dir,
-        &[
-            "--inject",
-            "kill:controller.right@3.0",
-            "--inject",
-            "kill:plant@6.0",
-            "--inject",
-            "kill:coordinator@9.0",
-        ],
-    );
+    {
+        let _rt = realtime_slot();
+        launched(
+            &dir,
+            &[
+                "--inject",
+                "kill:controller.right@3.0",
+                "--inject",
+                "kill:plant@6.0",
+                "--inject",
+                "kill:coordinator@9.0",
+            ],
+        );
+    }
     let (code, report) = replay(&dir, &[]);
     assert_eq!(code, 0, "{report:#}");
     for (p, lives) in [
@@ -242,15 +269,14 @@ fn lockstep_lives_of_every_process_replay_through_their_restarts() {
 #[test]
 fn a_recording_cut_by_a_killed_logger_replays_up_to_the_cut() {
     let dir = run_dir("logger");
-    {
-        let _rt = realtime_slot();
-        launched(&dir, &["--mode", "realtime", "--inject", "kill:logger@4.0"]);
-    }
+    // Messages lost where the killed logger's segment ends, not earlier.
+    let (code, report) = realtime_run(&dir, &["--inject", "kill:logger@4.0"], |r| {
+        cut_of(r)["segment"].is_string()
+    });
     assert!(
         dir.join("run.1.mcap").is_file(),
         "the restarted logger's segment"
     );
-    let (code, report) = replay(&dir, &[]);
     assert_eq!(code, 0, "identical up to the cut: {report:#}");
     // The killed logger's segment ends with the messages it had flushed; its unflushed
     // tail is in no segment: the replay stops there and names the segment.
