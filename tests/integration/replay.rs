@@ -269,20 +269,32 @@ fn lockstep_lives_of_every_process_replay_through_their_restarts() {
 #[test]
 fn a_recording_cut_by_a_killed_logger_replays_up_to_the_cut() {
     let dir = run_dir("logger");
-    // Messages lost where the killed logger's segment ends, not earlier.
-    let (code, report) = realtime_run(&dir, &["--inject", "kill:logger@4.0"], |r| {
-        cut_of(r)["segment"].is_string()
+    // A killed logger's successor writes what it had not flushed: the segments are whole.
+    let (code, report) = realtime_run(&dir, &["--inject", "kill:logger@6.0"], |r| {
+        cut_of(r).is_null()
     });
     assert!(
         dir.join("run.1.mcap").is_file(),
         "the restarted logger's segment"
     );
+    assert_eq!(code, 0, "{report:#}");
+    assert!(cut_of(&report).is_null(), "nothing lost: {report:#}");
+    // A damaged segment: the killed logger's file torn inside a chunk (at about 4.5 s, in
+    // transport), as by a write that never finished. What it still holds replays, and the
+    // replay stops at the tear.
+    let torn = dir.join("run.mcap");
+    let len = std::fs::metadata(&torn).unwrap().len();
+    std::fs::OpenOptions::new()
+        .write(true)
+        .open(&torn)
+        .unwrap()
+        .set_len(len * 3 / 4)
+        .unwrap();
+    let (code, report) = replay(&dir, &[]);
     assert_eq!(code, 0, "identical up to the cut: {report:#}");
-    // The killed logger's segment ends with the messages it had flushed; its unflushed
-    // tail is in no segment: the replay stops there and names the segment.
     let first_segment = Recording::read(&dir.join("run.mcap")).unwrap();
     let segment_end = first_segment.states.last().unwrap().msg.header.tick;
-    let kill = 4.0 * 1000.0; // the real-time rate, 1 kHz
+    let kill = 6.0 * 1000.0; // the real-time rate, 1 kHz
     for p in PROCESSES {
         let r = of(&report, p);
         assert_eq!(r["identical"], true, "{r:#}");
