@@ -20,6 +20,8 @@ pub enum Role {
     Logger,
     /// Launches, watches and restarts the others.
     Supervisor,
+    /// Forwards the services that cross a host boundary (one per host of a deployment).
+    Bridge,
     /// Anything else that joins a run to watch it (`tandem top`, a test).
     Observer(String),
 }
@@ -44,6 +46,7 @@ impl fmt::Display for Role {
             Role::Coordinator => f.write_str("coordinator"),
             Role::Logger => f.write_str("logger"),
             Role::Supervisor => f.write_str("supervisor"),
+            Role::Bridge => f.write_str("bridge"),
             Role::Observer(n) => write!(f, "observer.{n}"),
         }
     }
@@ -52,7 +55,7 @@ impl fmt::Display for Role {
 /// A name that is no role.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 #[error(
-    "`{0}` is not a process role (plant, controller.NAME, coordinator, logger, supervisor, observer.NAME)"
+    "`{0}` is not a process role (plant, controller.NAME, coordinator, logger, supervisor, bridge, observer.NAME)"
 )]
 pub struct ParseRoleError(pub String);
 
@@ -73,6 +76,7 @@ impl FromStr for Role {
             "coordinator" => Ok(Role::Coordinator),
             "logger" => Ok(Role::Logger),
             "supervisor" => Ok(Role::Supervisor),
+            "bridge" => Ok(Role::Bridge),
             _ => match s.split_once('.') {
                 Some(("controller", rest)) => named(rest, Role::Controller),
                 Some(("observer", rest)) => named(rest, Role::Observer),
@@ -108,6 +112,7 @@ mod tests {
             Role::Coordinator,
             Role::Logger,
             Role::Supervisor,
+            Role::Bridge,
             Role::observer("top.42"),
         ] {
             assert_eq!(r.to_string().parse::<Role>(), Ok(r));

@@ -7,6 +7,7 @@
 #![warn(missing_docs)]
 
 mod config;
+pub mod deploy;
 mod error;
 pub mod lookahead;
 mod mission;
@@ -16,6 +17,7 @@ pub mod summary;
 pub mod tasks;
 pub mod view;
 
+pub use deploy::{Deploy, Host};
 pub use error::ConfigError;
 pub use mission::{
     Action, Condition, Control, ControllerSpec, Coordination, FaultLimits, Mission, ModelName,
