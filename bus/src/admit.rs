@@ -26,22 +26,40 @@ pub enum Standing {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Admission {
     supervisor: Option<u32>,
+    /// A process of the run whose samples are left out all the same (a bridge's own).
+    except: Option<u32>,
 }
 
 impl Admission {
     /// Every publisher is admitted (observers outside the run: `tandem top`, `record`).
-    pub const ANYONE: Admission = Admission { supervisor: None };
+    pub const ANYONE: Admission = Admission {
+        supervisor: None,
+        except: None,
+    };
 
     /// Only the supervisor `pid` and its children.
     pub fn run_of(supervisor: u32) -> Self {
         Self {
             supervisor: Some(supervisor),
+            except: None,
+        }
+    }
+
+    /// The same, but the samples of process `pid` are left out (a bridge reading what it
+    /// does not republish itself).
+    pub fn excluding(self, pid: u32) -> Self {
+        Self {
+            except: Some(pid),
+            ..self
         }
     }
 
     /// The standing of a publisher created by process `pid`, whose parent `parent_of`
     /// tells (`None`: the process is gone).
     pub fn standing(self, pid: u32, parent_of: impl Fn(u32) -> Option<u32>) -> Standing {
+        if self.except == Some(pid) {
+            return Standing::Gone;
+        }
         let Some(s) = self.supervisor else {
             return Standing::Run;
         };
@@ -139,6 +157,13 @@ mod tests {
         assert_eq!(a.standing(200, parent), Standing::Foreign);
         assert_eq!(a.standing(300, parent), Standing::Gone);
         assert_eq!(Admission::ANYONE.standing(200, parent), Standing::Run);
+        let bridge = a.excluding(102);
+        assert_eq!(
+            bridge.standing(102, parent),
+            Standing::Gone,
+            "its own samples"
+        );
+        assert_eq!(bridge.standing(101, parent), Standing::Run);
     }
 
     #[test]

@@ -33,6 +33,7 @@ use tandem_messages::{
 };
 
 mod admit;
+mod forward;
 use admit::Gate;
 pub use admit::{parent_of, Admission, Standing};
 

@@ -11,6 +11,9 @@ pub struct Topology {
     controllers: Vec<(Role, Vec<usize>)>,
     /// Per-robot control: a coordinator runs, and owns the mission phase.
     coordinator: bool,
+    /// Deployed across hosts: the processes of this host (its supervisor starts only
+    /// these, and its bridge).
+    host: Option<Vec<Role>>,
 }
 
 impl Topology {
@@ -23,7 +26,68 @@ impl Topology {
                 .map(|c| (Role::controller(c.name), c.robots))
                 .collect(),
             coordinator: mission.control == Control::PerRobot,
+            host: None,
         }
+    }
+
+    /// The same run seen from one host of a deployment that runs `local`: its supervisor
+    /// starts those and a bridge (the rest of the registry is the whole run's).
+    pub fn on_host(mut self, local: Vec<Role>) -> Self {
+        self.host = Some(local);
+        self
+    }
+
+    /// The processes of this host (every process when the run is on one host).
+    pub fn is_local(&self, role: &Role) -> bool {
+        match (&self.host, role) {
+            (None, _) | (Some(_), Role::Supervisor | Role::Bridge) => true,
+            (Some(local), r) => local.contains(r),
+        }
+    }
+
+    /// Who publishes `topic` (the supervisor publishes events and the restore; every
+    /// process its events).
+    pub fn publishers(&self, topic: TopicId) -> Vec<Role> {
+        match topic {
+            TopicId::State | TopicId::Timing => vec![Role::Plant],
+            TopicId::Command | TopicId::Request | TopicId::Status => self.controller_roles(),
+            TopicId::Velocity => vec![Role::Coordinator],
+            TopicId::Phase => vec![self.phase_owner()],
+            TopicId::Restore => vec![Role::Supervisor],
+            TopicId::Progress => vec![Role::Logger],
+            TopicId::Events => {
+                let mut v = self.start_order_all(true);
+                v.push(Role::Supervisor);
+                v
+            }
+        }
+    }
+
+    /// Which processes read `topic` (the supervisor aside: it reads what it follows on
+    /// every host). The logger reads every topic.
+    pub fn consumers(&self, topic: TopicId) -> Vec<Role> {
+        let mut v = match topic {
+            TopicId::State => {
+                let mut v = self.controller_roles();
+                if self.coordinator {
+                    v.push(Role::Coordinator); // at its start only
+                }
+                v
+            }
+            TopicId::Command | TopicId::Restore | TopicId::Progress => vec![Role::Plant],
+            TopicId::Velocity => self.controller_roles(),
+            TopicId::Phase => {
+                let mut v = self.controller_roles();
+                v.push(Role::Plant);
+                v
+            }
+            TopicId::Request | TopicId::Status if self.coordinator => vec![Role::Coordinator],
+            TopicId::Request | TopicId::Status | TopicId::Events | TopicId::Timing => Vec::new(),
+        };
+        if !matches!(topic, TopicId::Restore | TopicId::Progress) {
+            v.push(Role::Logger);
+        }
+        v
     }
 
     /// The controllers' roles, in mission order (a status's `controller` index).
@@ -51,8 +115,18 @@ impl Topology {
     }
 
     /// The robots a process commands (every robot for the plant; none for the others).
+    /// A bridge carries the commands of the controllers on the other side of the link from
+    /// the plant: those robots.
     pub fn robots_of(&self, role: &Role) -> Vec<usize> {
         match role {
+            Role::Bridge => {
+                let plant_here = self.is_local(&Role::Plant);
+                self.controllers
+                    .iter()
+                    .filter(|(r, _)| self.is_local(r) != plant_here)
+                    .flat_map(|(_, r)| r.clone())
+                    .collect()
+            }
             Role::Plant => self
                 .controllers
                 .iter()
@@ -69,7 +143,22 @@ impl Topology {
 
     /// The supervised processes in start order: the logger records from the first
     /// message, the plant starts the clock.
+    ///
+    /// On one host of a deployment: the processes of that host, its bridge after the
+    /// logger (so that it stops after every other process but the logger).
     pub fn start_order(&self, record: bool) -> Vec<Role> {
+        let all = self.start_order_all(record);
+        let Some(local) = &self.host else {
+            return all;
+        };
+        let mut v: Vec<Role> = all.into_iter().filter(|r| local.contains(r)).collect();
+        let at = usize::from(v.first() == Some(&Role::Logger));
+        v.insert(at, Role::Bridge);
+        v
+    }
+
+    /// Every process of the run in start order, whichever host runs it.
+    fn start_order_all(&self, record: bool) -> Vec<Role> {
         let mut v = Vec::new();
         if record {
             v.push(Role::Logger);
@@ -147,6 +236,7 @@ mod tests {
         Topology {
             controllers,
             coordinator,
+            host: None,
         }
     }
 
@@ -195,5 +285,67 @@ mod tests {
         assert_eq!(t.wakes(TopicId::Events), [Role::Supervisor]);
         assert_eq!(t.robots_of(&Role::controller("right")), [1]);
         assert_eq!(t.robots_of(&Role::Plant), [0, 1]);
+    }
+
+    #[test]
+    fn a_host_of_a_deployment_starts_its_own_processes_and_its_bridge() {
+        let base = topology(true).on_host(vec![
+            Role::Plant,
+            Role::Coordinator,
+            Role::Logger,
+            Role::controller("left"),
+        ]);
+        let names = |v: Vec<Role>| v.iter().map(Role::to_string).collect::<Vec<_>>();
+        assert_eq!(
+            names(base.start_order(true)),
+            [
+                "logger",
+                "bridge",
+                "coordinator",
+                "controller.left",
+                "plant"
+            ]
+        );
+        assert_eq!(
+            names(base.stop_order(true)),
+            [
+                "plant",
+                "controller.left",
+                "coordinator",
+                "bridge",
+                "logger"
+            ]
+        );
+        let right = topology(true).on_host(vec![Role::controller("right")]);
+        assert_eq!(
+            names(right.start_order(true)),
+            ["bridge", "controller.right"]
+        );
+        assert_eq!(
+            names(right.stop_order(false)),
+            ["controller.right", "bridge"]
+        );
+        assert!(right.is_local(&Role::Supervisor) && !right.is_local(&Role::Plant));
+        // The registry of the whole run is unchanged.
+        assert_eq!(right.wakes(TopicId::State).len(), 2);
+        // Either bridge carries the right arm's commands to the plant.
+        assert_eq!(right.robots_of(&Role::Bridge), [1]);
+        assert_eq!(base.robots_of(&Role::Bridge), [1]);
+        assert!(topology(true).robots_of(&Role::Bridge).is_empty());
+    }
+
+    #[test]
+    fn publishers_and_consumers_follow_the_process_table() {
+        let t = topology(true);
+        assert_eq!(t.publishers(TopicId::Command).len(), 2);
+        assert_eq!(t.publishers(TopicId::Phase), [Role::Coordinator]);
+        assert!(t.consumers(TopicId::Command).contains(&Role::Plant));
+        assert!(t
+            .consumers(TopicId::Velocity)
+            .contains(&Role::controller("right")));
+        assert!(t.consumers(TopicId::Status).contains(&Role::Coordinator));
+        assert_eq!(t.consumers(TopicId::Progress), [Role::Plant]);
+        assert!(topology(false).consumers(TopicId::Request) == [Role::Logger]);
+        assert!(t.publishers(TopicId::Events).contains(&Role::Supervisor));
     }
 }
