@@ -36,6 +36,8 @@ enum Command {
     Coordinator(tandem_coordinator::process::Args),
     /// The logger process (normally started by `launch`).
     Logger(tandem_logger::process::Args),
+    /// The bridge of one host of a deployment (normally started by `launch --deploy`).
+    Bridge(tandem_bridge::process::Args),
     /// Print the services and payload layouts (docs/ABI.md).
     Abi(cmd::abi::Args),
     /// Figures (PNG, SVG) of a recorded run, or a parameter study of a mission.
@@ -61,6 +63,7 @@ fn main() -> ExitCode {
         Command::Controller(args) => tandem_controller::process::run(args),
         Command::Coordinator(args) => tandem_coordinator::process::run(args),
         Command::Logger(args) => tandem_logger::process::run(args),
+        Command::Bridge(args) => tandem_bridge::process::run(args),
         Command::Abi(args) => cmd::abi::run(args),
         Command::Plot(args) => cmd::plot::run(args),
         Command::Soak(args) => cmd::soak::run(args),

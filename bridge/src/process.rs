@@ -1,0 +1,509 @@
+//! `tandem bridge`: the bridge process of one host (started by `tandem launch --deploy`).
+//! Wiring only: the decisions are [`Plan`], [`Dedup`], [`Recent`] and [`wire`].
+//!
+//! Threads, each blocked until there is work (no polling):
+//! - one per [`crate::Lane`]: waits on a wake service, drains its topics' inboxes, puts
+//!   every sample on the wire and keeps it in [`Recent`];
+//! - the inbound one: waits on the Zenoh subscriber, drops duplicates, republishes each
+//!   sample with its header and wakes the local consumers;
+//! - the resender: waits on the peers' liveliness, sends the recent samples to a peer that
+//!   (re)appears;
+//! - the main thread: ready, heartbeats, the stop flag.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::AtomicBool;
+use std::sync::mpsc;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use anyhow::{anyhow, Context, Result};
+use tandem_bus::{
+    Bus, Inbox, Outbox, Run, TopicId, COMMAND, COOP_REQUEST, COOP_VELOCITY, EVENTS,
+    LOGGER_PROGRESS, PHASE, PLANT_STATE, RESTORE, STATUS, TIMING,
+};
+use tandem_messages::protocol::HEARTBEAT_INTERVAL;
+use tandem_messages::{EventKind, Payload, ProcessEvent, Role};
+use tandem_missions::{Deploy, Host, Mission};
+use tandem_runtime::rt::{stop_flag, stopping};
+use tandem_runtime::{RunArgs, Topology};
+use zenoh::pubsub::Publisher;
+use zenoh::qos::CongestionControl;
+use zenoh::sample::{Locality, SampleKind};
+use zenoh::{Session, Wait};
+
+use crate::{wire, Dedup, Lane, Plan, Recent};
+
+/// `tandem bridge`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The run's arguments, as every process of it gets them.
+    #[command(flatten)]
+    pub run: RunArgs,
+    /// The deployment file (which host runs what, the Zenoh endpoints).
+    #[arg(long, value_name = "FILE")]
+    pub deploy: PathBuf,
+    /// This host's name in the deployment.
+    #[arg(long, value_name = "NAME")]
+    pub host: String,
+}
+
+/// How long a blocked thread waits before it looks at the stop flag.
+const STOP_CHECK: Duration = Duration::from_millis(100);
+
+/// Calls `$body` with `$t` the payload type of topic `$topic` and `$svc` its service.
+macro_rules! typed {
+    ($topic:expr, |$svc:ident: $t:ident| $body:expr) => {
+        match $topic {
+            TopicId::State => {
+                type $t = tandem_messages::PlantState;
+                let $svc = &PLANT_STATE;
+                $body
+            }
+            TopicId::Command => {
+                type $t = tandem_messages::Command;
+                let $svc = &COMMAND;
+                $body
+            }
+            TopicId::Request => {
+                type $t = tandem_messages::CoopRequest;
+                let $svc = &COOP_REQUEST;
+                $body
+            }
+            TopicId::Velocity => {
+                type $t = tandem_messages::CoopVelocity;
+                let $svc = &COOP_VELOCITY;
+                $body
+            }
+            TopicId::Phase => {
+                type $t = tandem_messages::MissionPhase;
+                let $svc = &PHASE;
+                $body
+            }
+            TopicId::Status => {
+                type $t = tandem_messages::ControllerStatus;
+                let $svc = &STATUS;
+                $body
+            }
+            TopicId::Events => {
+                type $t = tandem_messages::ProcessEvent;
+                let $svc = &EVENTS;
+                $body
+            }
+            TopicId::Restore => {
+                type $t = tandem_messages::PlantState;
+                let $svc = &RESTORE;
+                $body
+            }
+            TopicId::Timing => {
+                type $t = tandem_messages::PlantTiming;
+                let $svc = &TIMING;
+                $body
+            }
+            TopicId::Progress => {
+                type $t = tandem_messages::LoggerProgress;
+                let $svc = &LOGGER_PROGRESS;
+                $body
+            }
+        }
+    };
+}
+
+/// The outgoing side shared by the lanes and the resender: a publisher per topic and
+/// the recent samples, under one lock so that a resend and a send never interleave.
+struct Outgoing {
+    wire: Mutex<(Vec<(TopicId, Publisher<'static>)>, Recent)>,
+}
+
+impl Outgoing {
+    fn send(&self, topic: TopicId, bytes: &[u8]) -> Result<()> {
+        let mut g = self
+            .wire
+            .lock()
+            .map_err(|_| anyhow!("a bridge thread died"))?;
+        let (publishers, recent) = &mut *g;
+        if let Some((_, p)) = publishers.iter().find(|(t, _)| *t == topic) {
+            p.put(bytes).wait().map_err(|e| anyhow!("zenoh put: {e}"))?;
+        }
+        recent.keep(topic, bytes);
+        Ok(())
+    }
+
+    fn resend(&self) -> Result<usize> {
+        let g = self
+            .wire
+            .lock()
+            .map_err(|_| anyhow!("a bridge thread died"))?;
+        let (publishers, recent) = &*g;
+        let mut n = 0;
+        let mut failed = None;
+        recent.each(|topic, bytes| {
+            if let Some((_, p)) = publishers.iter().find(|(t, _)| *t == topic) {
+                match p.put(bytes).wait() {
+                    Ok(()) => n += 1,
+                    Err(e) => failed = Some(e),
+                }
+            }
+        });
+        match failed {
+            Some(e) => Err(anyhow!("zenoh put: {e}")),
+            None => Ok(n),
+        }
+    }
+}
+
+/// The Zenoh session of `host`: a peer on its endpoints, no multicast scouting (the
+/// deployment names every endpoint).
+fn open_session(host: &Host) -> Result<Session> {
+    let mut config = zenoh::Config::default();
+    let list = |v: &[String]| serde_json_list(v);
+    let set = |c: &mut zenoh::Config, k: &str, v: &str| {
+        c.insert_json5(k, v)
+            .map_err(|e| anyhow!("zenoh config {k} = {v}: {e}"))
+    };
+    set(&mut config, "mode", "\"peer\"")?;
+    set(&mut config, "listen/endpoints", &list(&host.listen))?;
+    set(&mut config, "connect/endpoints", &list(&host.connect))?;
+    set(&mut config, "scouting/multicast/enabled", "false")?;
+    // Keep trying to reach the peers for as long as the run lasts.
+    set(&mut config, "connect/timeout_ms", "-1")?;
+    set(&mut config, "connect/exit_on_failure", "false")?;
+    zenoh::open(config)
+        .wait()
+        .map_err(|e| anyhow!("opening the zenoh session of host {}: {e}", host.name))
+}
+
+fn serde_json_list(v: &[String]) -> String {
+    let quoted: Vec<String> = v.iter().map(|s| format!("\"{s}\"")).collect();
+    format!("[{}]", quoted.join(","))
+}
+
+/// Draining an inbox into the wire.
+trait Drain {
+    fn drain_into(&self, topic: TopicId, out: &Outgoing) -> Result<()>;
+}
+
+impl<T: Payload> Drain for Inbox<T> {
+    fn drain_into(&self, topic: TopicId, out: &Outgoing) -> Result<()> {
+        let mut result = Ok(());
+        self.drain(|v| {
+            if result.is_ok() && crosses(topic, v) {
+                result = out.send(topic, wire::encode(v));
+            }
+        })?;
+        result
+    }
+}
+
+/// Whether a sample of `topic` crosses (heartbeats stay).
+fn crosses<T: Payload>(topic: TopicId, v: &T) -> bool {
+    if topic != TopicId::Events {
+        return true;
+    }
+    let bytes = wire::encode(v);
+    wire::decode::<ProcessEvent>(bytes).is_none_or(|e| wire::crosses(&e))
+}
+
+/// A lane: woken with `lane.listen`, drains its topics onto the wire.
+fn lane(
+    run: Run,
+    lane: Lane,
+    out: Arc<Outgoing>,
+    stop: Arc<AtomicBool>,
+    ready: mpsc::Sender<Result<()>>,
+) -> Result<()> {
+    let setup = || -> Result<_> {
+        let bus = Bus::join(&run, &Role::Bridge)?;
+        let wake = bus.wake_of(&lane.listen)?;
+        let inboxes = lane
+            .topics
+            .iter()
+            .map(|&t| {
+                typed!(t, |svc: T| {
+                    let i: Box<dyn Drain> = Box::new(bus.inbox_of_others::<T>(svc)?);
+                    Ok::<_, tandem_bus::BusError>((t, i))
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok((bus, wake, inboxes))
+    };
+    let (_bus, wake, inboxes) = match setup() {
+        Ok(v) => {
+            let _ = ready.send(Ok(()));
+            v
+        }
+        Err(e) => {
+            let _ = ready.send(Err(anyhow!("lane {}: {e:#}", lane.listen)));
+            return Err(e);
+        }
+    };
+    while !stopping(&stop) {
+        for (t, i) in &inboxes {
+            i.drain_into(*t, &out)?;
+        }
+        wake.wait(STOP_CHECK)?;
+    }
+    Ok(())
+}
+
+/// One incoming topic's publisher, any type.
+trait Republish {
+    fn republish(&mut self, bytes: &[u8], dedup: &mut Dedup, topic: TopicId) -> Result<()>;
+}
+
+impl<T: Payload> Republish for Outbox<T> {
+    fn republish(&mut self, bytes: &[u8], dedup: &mut Dedup, topic: TopicId) -> Result<()> {
+        let Some(v) = wire::decode::<T>(bytes) else {
+            eprintln!(
+                "dropped a sample of {} of {} bytes",
+                topic.name(),
+                bytes.len()
+            );
+            return Ok(());
+        };
+        let h = v.header();
+        if dedup.fresh(topic, h.epoch, h.seq) {
+            self.forward(&v)?;
+        }
+        Ok(())
+    }
+}
+
+/// The inbound side: every sample of the peers, republished here.
+fn inbound(
+    run: Run,
+    plan: Plan,
+    deploy: String,
+    session: Session,
+    stop: Arc<AtomicBool>,
+    ready: mpsc::Sender<Result<()>>,
+) -> Result<()> {
+    let setup = || -> Result<_> {
+        let bus = Bus::join(&run, &Role::Bridge)?;
+        let mut outs: Vec<(TopicId, Box<dyn Republish>)> = Vec::new();
+        for (t, wakes) in &plan.incoming {
+            let o: Box<dyn Republish> = typed!(*t, |svc: T| Box::new(bus.outbox::<T>(svc, wakes)?));
+            outs.push((*t, o));
+        }
+        let subs = plan
+            .peers
+            .iter()
+            .map(|p| {
+                session
+                    .declare_subscriber(wire::from_host(&deploy, p))
+                    .allowed_origin(Locality::Remote)
+                    .wait()
+                    .map(|s| (p.clone(), s))
+                    .map_err(|e| anyhow!("zenoh subscriber: {e}"))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Ok((bus, outs, subs))
+    };
+    let (_bus, mut outs, subs) = match setup() {
+        Ok(v) => {
+            let _ = ready.send(Ok(()));
+            v
+        }
+        Err(e) => {
+            let _ = ready.send(Err(anyhow!("inbound: {e:#}")));
+            return Err(e);
+        }
+    };
+    let mut dedup = Dedup::default();
+    // One subscriber per peer; with one peer (the usual case) this blocks on it alone.
+    let wait = STOP_CHECK / u32::try_from(subs.len().max(1)).unwrap_or(1);
+    while !stopping(&stop) {
+        for (peer, sub) in &subs {
+            let Some(sample) = sub
+                .recv_timeout(wait)
+                .map_err(|e| anyhow!("zenoh receive: {e}"))?
+            else {
+                continue;
+            };
+            let key = sample.key_expr().as_str();
+            let Some(topic) = wire::topic_of(&deploy, peer, key) else {
+                continue;
+            };
+            let bytes = sample.payload().to_bytes();
+            if let Some((_, o)) = outs.iter_mut().find(|(t, _)| *t == topic) {
+                o.republish(&bytes, &mut dedup, topic)?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Sends the recent samples again to every peer bridge that (re)appears.
+fn resender(
+    session: Session,
+    deploy: String,
+    peers: Vec<String>,
+    out: Arc<Outgoing>,
+    stop: Arc<AtomicBool>,
+) -> Result<()> {
+    let sub = session
+        .liveliness()
+        .declare_subscriber(format!("tandem/{deploy}/alive/*"))
+        .history(true)
+        .wait()
+        .map_err(|e| anyhow!("zenoh liveliness subscriber: {e}"))?;
+    while !stopping(&stop) {
+        let Some(s) = sub
+            .recv_timeout(STOP_CHECK)
+            .map_err(|e| anyhow!("zenoh liveliness: {e}"))?
+        else {
+            continue;
+        };
+        let key = s.key_expr().as_str();
+        let Some(host) = wire::alive_host(&deploy, key) else {
+            continue;
+        };
+        if !peers.iter().any(|p| p == host) {
+            continue;
+        }
+        if s.kind() == SampleKind::Put {
+            let n = out.resend()?;
+            eprintln!("peer {host} is up: sent it the {n} most recent samples again");
+        } else {
+            eprintln!("peer {host} is gone");
+        }
+    }
+    Ok(())
+}
+
+/// Loads the run, the deployment and this host's plan, then bridges until stopped.
+pub fn run(args: Args) -> Result<ExitCode> {
+    let stop = stop_flag()?;
+    let mission = Mission::load(&args.run.config, &args.run.overrides)?;
+    let deploy = Deploy::load(&args.deploy)?;
+    let topology = Topology::of(&mission);
+    let plan = Plan::of(&topology, &deploy, &args.host)?;
+    let host = deploy
+        .host(&args.host)
+        .context("checked by the plan")?
+        .clone();
+    let session = open_session(&host)?;
+    let mut publishers = Vec::new();
+    for l in &plan.lanes {
+        for &t in &l.topics {
+            let p = session
+                .declare_publisher(wire::key(&deploy.name, &host.name, t))
+                .congestion_control(CongestionControl::Block)
+                .express(true)
+                .allowed_destination(Locality::Remote)
+                .wait()
+                .map_err(|e| anyhow!("zenoh publisher: {e}"))?;
+            publishers.push((t, p));
+        }
+    }
+    let out = Arc::new(Outgoing {
+        wire: Mutex::new((publishers, Recent::default())),
+    });
+    let run = args.run.run();
+    let (ready_tx, ready_rx) = mpsc::channel();
+    let (done_tx, done_rx) = mpsc::channel::<(String, Result<()>)>();
+    let spawn = |name: String, f: Box<dyn FnOnce() -> Result<()> + Send>| {
+        let done = done_tx.clone();
+        std::thread::Builder::new()
+            .name(name.clone())
+            .spawn(move || {
+                let r = f();
+                let _ = done.send((name, r));
+            })
+            .map(|_| ())
+    };
+    {
+        let (run, plan, d, s, st, r) = (
+            run.clone(),
+            plan.clone(),
+            deploy.name.clone(),
+            session.clone(),
+            Arc::clone(&stop),
+            ready_tx.clone(),
+        );
+        spawn(
+            "inbound".into(),
+            Box::new(move || inbound(run, plan, d, s, st, r)),
+        )?;
+    }
+    for l in plan.lanes.clone() {
+        let (run, o, st, r) = (
+            run.clone(),
+            Arc::clone(&out),
+            Arc::clone(&stop),
+            ready_tx.clone(),
+        );
+        spawn(
+            format!("lane {}", l.listen),
+            Box::new(move || lane(run, l, o, st, r)),
+        )?;
+    }
+    // The inbound thread and the lanes tell when their ports are open.
+    for _ in 0..=plan.lanes.len() {
+        ready_rx
+            .recv()
+            .map_err(|_| anyhow!("a bridge thread ended while starting"))??;
+    }
+    // Our subscribers exist: now the peers may send us their recent samples.
+    let _token = session
+        .liveliness()
+        .declare_token(wire::alive(&deploy.name, &host.name))
+        .wait()
+        .map_err(|e| anyhow!("zenoh liveliness token: {e}"))?;
+    {
+        let (s, d, p, o, st) = (
+            session.clone(),
+            deploy.name.clone(),
+            plan.peers.clone(),
+            Arc::clone(&out),
+            Arc::clone(&stop),
+        );
+        spawn(
+            "resender".into(),
+            Box::new(move || resender(s, d, p, o, st)),
+        )?;
+    }
+    drop(done_tx);
+    supervise_threads(&run, &plan, &stop, &done_rx)
+}
+
+/// The main thread: ready, heartbeats until the stop flag or a thread's end (an error).
+fn supervise_threads(
+    run: &Run,
+    plan: &Plan,
+    stop: &AtomicBool,
+    done: &mpsc::Receiver<(String, Result<()>)>,
+) -> Result<ExitCode> {
+    let bus = Bus::join(run, &Role::Bridge)?;
+    let mut events = bus.outbox(&EVENTS, &[Role::Supervisor])?;
+    let me = Role::Bridge.to_string();
+    let lanes: Vec<String> = plan
+        .lanes
+        .iter()
+        .flat_map(|l| l.topics.iter().map(|t| t.name()))
+        .map(String::from)
+        .collect();
+    let text = format!("host {}: out {}", plan.host, lanes.join(" "));
+    events.send(ProcessEvent::new(EventKind::Ready, &me, &text))?;
+    eprintln!(
+        "host {} to {}: out {}; in {}",
+        plan.host,
+        plan.peers.join(", "),
+        lanes.join(", "),
+        plan.incoming
+            .iter()
+            .map(|(t, _)| t.name())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    let beat = ProcessEvent::new(EventKind::Heartbeat, &me, "");
+    while !stopping(stop) {
+        match done.recv_timeout(HEARTBEAT_INTERVAL) {
+            Ok((name, Err(e))) => return Err(e.context(format!("bridge thread {name}"))),
+            Ok((_, Ok(()))) | Err(mpsc::RecvTimeoutError::Timeout) => {}
+            Err(mpsc::RecvTimeoutError::Disconnected) => break,
+        }
+        events.send(beat)?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
