@@ -24,12 +24,12 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context, Result};
 use tandem_bus::{now_ns, remove_stale_runs, Bus, Outbox, Run, Services, Wake, EVENTS, RESTORE};
 use tandem_messages::{ControllerStatus, EventKind, PlantState, ProcessEvent, Role};
-use tandem_missions::{Mission, Summary};
+use tandem_missions::{Deploy, Mission, Summary};
 use tandem_runtime::rt::{stop_flag, stopping};
 use tandem_runtime::{Mode, RunArgs, Topology};
 
 use child::Child;
-use files::{LaunchSummary, ProcessReport, RealtimeTiming, RunInfo, Timing};
+use files::{HostSummary, LaunchSummary, ProcessReport, RealtimeTiming, RunInfo, Timing};
 use inject::{Fault, Injections, Seen, Signal};
 use policy::{Action, Observed, Policy, StartFailure};
 use watch::{Inboxes, Latest};
@@ -59,6 +59,54 @@ pub struct Args {
     /// policy and the watchdogs are the config's `[faults]` values.
     #[arg(long, value_name = "kill:PROCESS@T")]
     pub inject: Vec<String>,
+    /// Run across hosts (docs/DEPLOY.md): the deployment file says which host runs which
+    /// processes and each host's Zenoh endpoints. Run `launch` on every host, with --host.
+    #[arg(long, value_name = "FILE", requires = "host")]
+    pub deploy: Option<PathBuf>,
+    /// This host's name in the deployment: its supervisor starts its processes and its
+    /// bridge (the `bridge` process of --inject).
+    #[arg(long, value_name = "NAME", requires = "deploy")]
+    pub host: Option<String>,
+}
+
+/// This host of a deployment across hosts.
+struct OnHost {
+    /// The deployment file (absolute: the bridge gets it).
+    path: PathBuf,
+    deploy: Deploy,
+    /// This host's name.
+    name: String,
+}
+
+impl OnHost {
+    /// The deployment of `args`, checked against the run's processes (the logger counts
+    /// as one even with --no-record: the file is the run's, not the launch's).
+    fn of(args: &Args, mission: &Mission) -> Result<Option<Self>> {
+        let (Some(path), Some(name)) = (&args.deploy, &args.host) else {
+            return Ok(None);
+        };
+        let path = std::fs::canonicalize(path).with_context(|| format!("{}", path.display()))?;
+        let deploy = Deploy::load(&path)?;
+        deploy.check(&Topology::of(mission).start_order(true))?;
+        if deploy.host(name).is_none() {
+            let names: Vec<&str> = deploy.hosts.iter().map(|h| h.name.as_str()).collect();
+            bail!(
+                "{}: no host `{name}` (its hosts: {})",
+                path.display(),
+                names.join(", ")
+            );
+        }
+        Ok(Some(Self {
+            path,
+            deploy,
+            name: name.clone(),
+        }))
+    }
+
+    /// Whether this host runs the plant (it writes the run's summary).
+    fn runs_plant(&self) -> bool {
+        self.deploy.plant_host().name == self.name
+    }
 }
 
 fn default_run_dir() -> PathBuf {
@@ -89,6 +137,8 @@ fn default_run_dir() -> PathBuf {
 struct Supervisor<'a> {
     args: &'a Args,
     mission: &'a Mission,
+    /// Deployed across hosts: this host.
+    on_host: Option<&'a OnHost>,
     exe: &'a Path,
     run_dir: &'a Path,
     /// Arguments every child gets.
@@ -116,17 +166,29 @@ struct Supervisor<'a> {
     failure: Option<String>,
 }
 
+/// The mission of a launch and, deployed across hosts, this host.
+#[derive(Clone, Copy)]
+struct What<'a> {
+    mission: &'a Mission,
+    on_host: Option<&'a OnHost>,
+}
+
 fn supervise(
     args: &Args,
     exe: &Path,
     config: &Path,
     overrides: &[String],
-    mission: &Mission,
+    what: What<'_>,
     run: &Run,
     run_dir: &Path,
 ) -> Result<ExitCode> {
+    let What { mission, on_host } = what;
     let stop = stop_flag()?;
-    let topology = Topology::of(mission);
+    let mut topology = Topology::of(mission);
+    if let Some(h) = on_host {
+        let local = h.deploy.host(&h.name).map(|x| x.processes.clone());
+        topology = topology.on_host(local.unwrap_or_default());
+    }
     let run_info = RunInfo {
         prefix: run.prefix.clone(),
         root: run.root.clone(),
@@ -153,6 +215,7 @@ fn supervise(
     let mut s = Supervisor {
         args,
         mission,
+        on_host,
         exe,
         run_dir,
         // The arguments every child gets.
@@ -197,6 +260,16 @@ impl Supervisor<'_> {
                 self.run_dir.join("run.mcap").display().to_string(),
             ],
             Role::Controller(name) => vec!["controller".into(), "--robot".into(), name.clone()],
+            Role::Bridge => match self.on_host {
+                Some(h) => vec![
+                    "bridge".into(),
+                    "--deploy".into(),
+                    h.path.display().to_string(),
+                    "--host".into(),
+                    h.name.clone(),
+                ],
+                None => vec!["bridge".into()],
+            },
             Role::Plant if self.args.mode == Mode::Lockstep && !self.args.no_record => {
                 vec!["plant".into(), "--paced-by-logger".into()]
             }
@@ -448,6 +521,9 @@ impl Supervisor<'_> {
         self.bar.finish_and_clear();
         drop(services);
         let wall = self.wall.unwrap_or_else(|| self.started.elapsed());
+        if let Some(h) = self.on_host.filter(|h| !h.runs_plant()) {
+            return self.finish_host(h, wall, run_info);
+        }
         let (Some(state), Some(phase)) = (self.latest.state, self.latest.phase) else {
             bail!(
                 "the run ended before the plant published its state{}",
@@ -502,6 +578,45 @@ impl Supervisor<'_> {
             bail!(f);
         }
         Ok(if s.completed || stopped {
+            ExitCode::SUCCESS
+        } else {
+            ExitCode::from(1)
+        })
+    }
+
+    /// The end on a host without the plant: its own processes and faults (`host.json`);
+    /// the plant's host writes the run's summary.
+    fn finish_host(self, h: &OnHost, wall: Duration, run: RunInfo) -> Result<ExitCode> {
+        let completed = self.latest.finished;
+        let out = HostSummary {
+            host: h.name.clone(),
+            mode: self.args.mode,
+            plant_finished: completed,
+            wall_s: wall.as_secs_f64(),
+            processes: self.process_reports(),
+            faults: self.injections.reports(completed),
+            run,
+        };
+        let path = self.run_dir.join(HostSummary::FILE);
+        files::write(&path, &out)?;
+        let stopped = stopping(&self.stop);
+        eprintln!(
+            "[supervisor] host {}: {}; its summary in {} (the run's is on host {})",
+            h.name,
+            if completed {
+                "the plant finished the run"
+            } else if stopped {
+                "stopped"
+            } else {
+                "the run did NOT finish"
+            },
+            path.display(),
+            h.deploy.plant_host().name
+        );
+        if let Some(f) = self.failure {
+            bail!(f);
+        }
+        Ok(if completed || stopped {
             ExitCode::SUCCESS
         } else {
             ExitCode::from(1)
@@ -575,7 +690,19 @@ pub fn run(args: Args) -> Result<ExitCode> {
     // A short root: iceoryx2 puts unix sockets there, and their paths are limited to 108 bytes.
     let prefix = Run::fresh_prefix();
     let run = Run::new(prefix.clone(), roots.join(&prefix));
-    let result = supervise(&args, &exe, &config, &overrides, &mission, &run, &run_dir);
+    let on_host = OnHost::of(&args, &mission)?;
+    let result = supervise(
+        &args,
+        &exe,
+        &config,
+        &overrides,
+        What {
+            mission: &mission,
+            on_host: on_host.as_ref(),
+        },
+        &run,
+        &run_dir,
+    );
     // Whatever happened, nothing of the run stays in /dev/shm or the iceoryx2 root.
     if let Err(e) = run.remove_files() {
         eprintln!("[supervisor] cleaning up the run's files: {e}");
