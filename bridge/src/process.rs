@@ -25,8 +25,8 @@ use tandem_bus::{
 use tandem_messages::protocol::HEARTBEAT_INTERVAL;
 use tandem_messages::{EventKind, Payload, ProcessEvent, Role};
 use tandem_missions::{Deploy, Host, Mission};
-use tandem_runtime::rt::{stop_flag, stopping};
-use tandem_runtime::{RunArgs, Topology};
+use tandem_runtime::rt::{self, stop_flag, stopping};
+use tandem_runtime::{Mode, RunArgs, Topology};
 use zenoh::pubsub::Publisher;
 use zenoh::qos::CongestionControl;
 use zenoh::sample::{Locality, SampleKind};
@@ -47,6 +47,10 @@ pub struct Args {
     #[arg(long, value_name = "NAME")]
     pub host: String,
 }
+
+/// Real time: the bridge's SCHED_FIFO priority, between the controllers' (70) and the
+/// plant's (80): it carries their messages, and a bridge preempted by them delays both.
+pub const PRIORITY: i32 = 75;
 
 /// How long a blocked thread waits before it looks at the stop flag.
 const STOP_CHECK: Duration = Duration::from_millis(100);
@@ -168,6 +172,12 @@ fn open_session(host: &Host) -> Result<Session> {
     // Keep trying to reach the peers for as long as the run lasts.
     set(&mut config, "connect/timeout_ms", "-1")?;
     set(&mut config, "connect/exit_on_failure", "false")?;
+    // A restarted peer is found again within 100 ms (Zenoh's default backs off to 4 s).
+    set(
+        &mut config,
+        "connect/retry",
+        "{period_init_ms: 10, period_max_ms: 100, period_increase_factor: 2}",
+    )?;
     zenoh::open(config)
         .wait()
         .map_err(|e| anyhow!("opening the zenoh session of host {}: {e}", host.name))
@@ -382,6 +392,12 @@ pub fn run(args: Args) -> Result<ExitCode> {
         .host(&args.host)
         .context("checked by the plan")?
         .clone();
+    if args.run.mode == Mode::Realtime {
+        // Before any thread starts (Zenoh's too): threads inherit the policy.
+        for w in rt::realtime_setup(PRIORITY) {
+            eprintln!("warning: {w}");
+        }
+    }
     let session = open_session(&host)?;
     let mut publishers = Vec::new();
     for l in &plan.lanes {

@@ -13,3 +13,4 @@ mod missions;
 mod plot;
 mod record;
 mod stack;
+mod xhost;
