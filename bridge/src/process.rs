@@ -12,7 +12,7 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -32,7 +32,8 @@ use zenoh::qos::CongestionControl;
 use zenoh::sample::{Locality, SampleKind};
 use zenoh::{Session, Wait};
 
-use crate::{wire, Dedup, Lane, Plan, Recent};
+use crate::{wire, Dedup, Hops, Lane, Plan, Recent};
+use tandem_supervisor::files::BridgeReport;
 
 /// `tandem bridge`.
 #[derive(clap::Args)]
@@ -46,6 +47,9 @@ pub struct Args {
     /// This host's name in the deployment.
     #[arg(long, value_name = "NAME")]
     pub host: String,
+    /// Where to write what it measured when it stops (`bridge.json`).
+    #[arg(long, value_name = "FILE")]
+    pub stats: Option<PathBuf>,
 }
 
 /// Real time: the bridge's SCHED_FIFO priority, between the controllers' (70) and the
@@ -117,6 +121,8 @@ macro_rules! typed {
 /// the recent samples, under one lock so that a resend and a send never interleave.
 struct Outgoing {
     wire: Mutex<(Vec<(TopicId, Publisher<'static>)>, Recent)>,
+    /// Samples sent again to peers that (re)appeared.
+    resent: AtomicU64,
 }
 
 impl Outgoing {
@@ -149,6 +155,7 @@ impl Outgoing {
                 }
             }
         });
+        self.resent.fetch_add(n as u64, Ordering::Relaxed);
         match failed {
             Some(e) => Err(anyhow!("zenoh put: {e}")),
             None => Ok(n),
@@ -256,35 +263,128 @@ fn lane(
     Ok(())
 }
 
-/// One incoming topic's publisher, any type.
-trait Republish {
-    fn republish(&mut self, bytes: &[u8], dedup: &mut Dedup, topic: TopicId) -> Result<()>;
+/// The robot a sample is about, for the per-robot latency of commands and requests.
+trait RobotOf {
+    fn robot_of(&self) -> Option<u32> {
+        None
+    }
 }
 
-impl<T: Payload> Republish for Outbox<T> {
-    fn republish(&mut self, bytes: &[u8], dedup: &mut Dedup, topic: TopicId) -> Result<()> {
+impl RobotOf for tandem_messages::Command {
+    fn robot_of(&self) -> Option<u32> {
+        Some(self.robot)
+    }
+}
+
+impl RobotOf for tandem_messages::CoopRequest {
+    fn robot_of(&self) -> Option<u32> {
+        Some(self.robot)
+    }
+}
+
+impl RobotOf for tandem_messages::PlantState {}
+impl RobotOf for tandem_messages::CoopVelocity {}
+impl RobotOf for tandem_messages::MissionPhase {}
+impl RobotOf for tandem_messages::ControllerStatus {}
+impl RobotOf for ProcessEvent {}
+impl RobotOf for tandem_messages::PlantTiming {}
+impl RobotOf for tandem_messages::LoggerProgress {}
+
+/// A sample republished: its sender's stamp and its robot, if any (None: a duplicate).
+type Forwarded = Option<(u64, Option<u32>)>;
+
+/// One incoming topic's publisher, any type.
+trait Republish {
+    fn republish(&mut self, bytes: &[u8], dedup: &mut Dedup, topic: TopicId) -> Result<Forwarded>;
+}
+
+impl<T: Payload + RobotOf> Republish for Outbox<T> {
+    fn republish(&mut self, bytes: &[u8], dedup: &mut Dedup, topic: TopicId) -> Result<Forwarded> {
         let Some(v) = wire::decode::<T>(bytes) else {
             eprintln!(
                 "dropped a sample of {} of {} bytes",
                 topic.name(),
                 bytes.len()
             );
-            return Ok(());
+            return Ok(None);
         };
         let h = v.header();
-        if dedup.fresh(topic, h.epoch, h.seq) {
-            self.forward(&v)?;
+        if !dedup.fresh(topic, h.epoch, h.seq) {
+            return Ok(None);
         }
+        self.forward(&v)?;
+        Ok(Some((h.stamp_ns, v.robot_of())))
+    }
+}
+
+/// What the inbound side measures, and where it writes it when the bridge stops.
+struct Measured {
+    streams: Vec<Hops>,
+    duplicates: u64,
+    file: Option<PathBuf>,
+    host: String,
+}
+
+impl Measured {
+    fn record(&mut self, topic: TopicId, forwarded: Forwarded) {
+        let Some((sent, robot)) = forwarded else {
+            self.duplicates += 1;
+            return;
+        };
+        let now = tandem_bus::now_ns();
+        if let Some(h) = self
+            .streams
+            .iter_mut()
+            .find(|h| h.topic == topic && (h.robot.is_none() || h.robot == robot))
+        {
+            h.record(sent, now);
+        }
+    }
+
+    fn write(&self, out: &Outgoing) -> Result<()> {
+        let Some(path) = &self.file else {
+            return Ok(());
+        };
+        let report = BridgeReport {
+            host: self.host.clone(),
+            streams: self.streams.iter().map(Hops::report).collect(),
+            duplicates_dropped: self.duplicates,
+            resent: out.resent.load(Ordering::Relaxed),
+        };
+        tandem_supervisor::files::write(path, &report)?;
         Ok(())
     }
+}
+
+/// The streams measured of `plan.incoming`: per remote robot for commands and requests.
+fn streams(plan: &Plan, topology: &Topology, deploy: &Deploy, mission: &Mission) -> Vec<Hops> {
+    let remote: Vec<usize> = topology
+        .controllers()
+        .filter(|c| deploy.host_of(c).is_some_and(|h| h.name != plan.host))
+        .flat_map(|c| topology.robots_of(c))
+        .collect();
+    let mut v = Vec::new();
+    for (t, _) in &plan.incoming {
+        let name = t.name().strip_prefix("tandem/").unwrap_or(t.name());
+        if matches!(t, TopicId::Command | TopicId::Request) {
+            let short = name.rsplit('/').next().unwrap_or(name);
+            for &r in &remote {
+                let robot = &mission.robots[r].name;
+                v.push(Hops::new(format!("{short}.{robot}"), *t, Some(r as u32)));
+            }
+        } else if *t != TopicId::Events {
+            v.push(Hops::new(name, *t, None));
+        }
+    }
+    v
 }
 
 /// The inbound side: every sample of the peers, republished here.
 fn inbound(
     run: Run,
     plan: Plan,
-    deploy: String,
-    session: Session,
+    (deploy, session): (String, Session),
+    (mut measured, out): (Measured, Arc<Outgoing>),
     stop: Arc<AtomicBool>,
     ready: mpsc::Sender<Result<()>>,
 ) -> Result<()> {
@@ -336,11 +436,12 @@ fn inbound(
             };
             let bytes = sample.payload().to_bytes();
             if let Some((_, o)) = outs.iter_mut().find(|(t, _)| *t == topic) {
-                o.republish(&bytes, &mut dedup, topic)?;
+                let forwarded = o.republish(&bytes, &mut dedup, topic)?;
+                measured.record(topic, forwarded);
             }
         }
     }
-    Ok(())
+    measured.write(&out)
 }
 
 /// Sends the recent samples again to every peer bridge that (re)appears.
@@ -381,6 +482,29 @@ fn resender(
     Ok(())
 }
 
+/// A Zenoh publisher for every outgoing topic: reliable (TCP, blocking when congested
+/// rather than dropping), express (sent at once, not batched), to other sessions only.
+fn declare_publishers(
+    session: &Session,
+    plan: &Plan,
+    deploy: &str,
+) -> Result<Vec<(TopicId, Publisher<'static>)>> {
+    let mut publishers = Vec::new();
+    for l in &plan.lanes {
+        for &t in &l.topics {
+            let p = session
+                .declare_publisher(wire::key(deploy, &plan.host, t))
+                .congestion_control(CongestionControl::Block)
+                .express(true)
+                .allowed_destination(Locality::Remote)
+                .wait()
+                .map_err(|e| anyhow!("zenoh publisher: {e}"))?;
+            publishers.push((t, p));
+        }
+    }
+    Ok(publishers)
+}
+
 /// Loads the run, the deployment and this host's plan, then bridges until stopped.
 pub fn run(args: Args) -> Result<ExitCode> {
     let stop = stop_flag()?;
@@ -399,22 +523,17 @@ pub fn run(args: Args) -> Result<ExitCode> {
         }
     }
     let session = open_session(&host)?;
-    let mut publishers = Vec::new();
-    for l in &plan.lanes {
-        for &t in &l.topics {
-            let p = session
-                .declare_publisher(wire::key(&deploy.name, &host.name, t))
-                .congestion_control(CongestionControl::Block)
-                .express(true)
-                .allowed_destination(Locality::Remote)
-                .wait()
-                .map_err(|e| anyhow!("zenoh publisher: {e}"))?;
-            publishers.push((t, p));
-        }
-    }
+    let publishers = declare_publishers(&session, &plan, &deploy.name)?;
     let out = Arc::new(Outgoing {
         wire: Mutex::new((publishers, Recent::default())),
+        resent: AtomicU64::new(0),
     });
+    let measured = Measured {
+        streams: streams(&plan, &topology, &deploy, &mission),
+        duplicates: 0,
+        file: args.stats.clone(),
+        host: host.name.clone(),
+    };
     let run = args.run.run();
     let (ready_tx, ready_rx) = mpsc::channel();
     let (done_tx, done_rx) = mpsc::channel::<(String, Result<()>)>();
@@ -429,17 +548,17 @@ pub fn run(args: Args) -> Result<ExitCode> {
             .map(|_| ())
     };
     {
-        let (run, plan, d, s, st, r) = (
+        let (run, plan, st, r) = (
             run.clone(),
             plan.clone(),
-            deploy.name.clone(),
-            session.clone(),
             Arc::clone(&stop),
             ready_tx.clone(),
         );
+        let zenoh = (deploy.name.clone(), session.clone());
+        let m = (measured, Arc::clone(&out));
         spawn(
             "inbound".into(),
-            Box::new(move || inbound(run, plan, d, s, st, r)),
+            Box::new(move || inbound(run, plan, zenoh, m, st, r)),
         )?;
     }
     for l in plan.lanes.clone() {
@@ -480,7 +599,22 @@ pub fn run(args: Args) -> Result<ExitCode> {
         )?;
     }
     drop(done_tx);
-    supervise_threads(&run, &plan, &stop, &done_rx)
+    let code = supervise_threads(&run, &plan, &stop, &done_rx)?;
+    join_threads(&done_rx);
+    Ok(code)
+}
+
+/// After the stop: the threads see the flag within [`STOP_CHECK`] and end (the inbound
+/// one writes the report); their errors are told, not returned (the run is over).
+fn join_threads(done: &mpsc::Receiver<(String, Result<()>)>) {
+    let deadline = std::time::Instant::now() + 5 * STOP_CHECK;
+    while let Some(left) = deadline.checked_duration_since(std::time::Instant::now()) {
+        match done.recv_timeout(left) {
+            Ok((name, Err(e))) => eprintln!("bridge thread {name}: {e:#}"),
+            Ok((_, Ok(()))) => {}
+            Err(_) => break,
+        }
+    }
 }
 
 /// The main thread: ready, heartbeats until the stop flag or a thread's end (an error).

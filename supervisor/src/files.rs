@@ -232,6 +232,10 @@ pub struct LaunchSummary {
     pub run: RunInfo,
     /// The injected faults, in `--inject` order.
     pub faults: Vec<FaultReport>,
+    /// Deployed across hosts: what this host's bridge measured (the right arm's commands
+    /// across it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bridge: Option<BridgeReport>,
 }
 
 impl LaunchSummary {
@@ -254,6 +258,41 @@ impl LaunchSummary {
     }
 }
 
+/// `bridge.json`: what a host's bridge measured, written when it stops (docs/DEPLOY.md).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BridgeReport {
+    /// The bridge's host.
+    pub host: String,
+    /// One-way latency of each incoming stream, from its sender's send to the republish
+    /// here (the right arm's commands: `command.right`).
+    pub streams: Vec<HopReport>,
+    /// Samples that came again (a peer's resend, a restarted bridge) and were dropped.
+    pub duplicates_dropped: u64,
+    /// Samples this bridge sent again to a peer that (re)appeared.
+    pub resent: u64,
+}
+
+impl BridgeReport {
+    /// Its file name in a run directory.
+    pub const FILE: &'static str = "bridge.json";
+}
+
+/// One incoming stream of a bridge.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HopReport {
+    /// The stream: a topic (`plant/state`), per robot for commands and requests
+    /// (`command.right`).
+    pub stream: String,
+    /// Samples republished.
+    pub samples: u64,
+    /// Median one-way latency (us).
+    pub p50_us: f64,
+    /// 99th percentile (us).
+    pub p99_us: f64,
+    /// Largest (us).
+    pub max_us: f64,
+}
+
 /// `host.json` of a host of a deployment that does not run the plant: its own processes
 /// and faults (the plant's host writes the run's `summary.json`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -272,6 +311,8 @@ pub struct HostSummary {
     pub faults: Vec<FaultReport>,
     /// The run on this host (as in `run.json`).
     pub run: RunInfo,
+    /// What this host's bridge measured.
+    pub bridge: Option<BridgeReport>,
 }
 
 impl HostSummary {
@@ -400,7 +441,32 @@ mod tests {
                 max_grasp_stress_m: 0.0,
                 mission_completed: true,
             }],
+            bridge: None,
         }
+    }
+
+    #[test]
+    fn a_summary_across_hosts_carries_its_bridges_report_and_round_trips() {
+        let mut s = sample(true);
+        s.bridge = Some(BridgeReport {
+            host: "base".into(),
+            streams: vec![HopReport {
+                stream: "command.right".into(),
+                samples: 10,
+                p50_us: 40.0,
+                p99_us: 90.0,
+                max_us: 120.5,
+            }],
+            duplicates_dropped: 2,
+            resent: 6,
+        });
+        let v = serde_json::to_value(&s).unwrap();
+        assert_eq!(v["bridge"]["streams"][0]["stream"], "command.right");
+        let back: LaunchSummary = serde_json::from_value(v).unwrap();
+        assert_eq!(back, s);
+        // Without a deployment the key is absent, and files without it still read.
+        let plain = serde_json::to_value(sample(true)).unwrap();
+        assert!(plain.get("bridge").is_none());
     }
 
     #[test]

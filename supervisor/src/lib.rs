@@ -29,7 +29,9 @@ use tandem_runtime::rt::{stop_flag, stopping};
 use tandem_runtime::{Mode, RunArgs, Topology};
 
 use child::Child;
-use files::{HostSummary, LaunchSummary, ProcessReport, RealtimeTiming, RunInfo, Timing};
+use files::{
+    BridgeReport, HostSummary, LaunchSummary, ProcessReport, RealtimeTiming, RunInfo, Timing,
+};
 use inject::{Fault, Injections, Seen, Signal};
 use policy::{Action, Observed, Policy, StartFailure};
 use watch::{Inboxes, Latest};
@@ -267,6 +269,8 @@ impl Supervisor<'_> {
                     h.path.display().to_string(),
                     "--host".into(),
                     h.name.clone(),
+                    "--stats".into(),
+                    self.run_dir.join(BridgeReport::FILE).display().to_string(),
                 ],
                 None => vec!["bridge".into()],
             },
@@ -388,6 +392,14 @@ impl Supervisor<'_> {
             let exited = c.exited().is_some();
             let peak = self.peak_rss.entry(role.clone()).or_default();
             *peak = (*peak).max(rss);
+            if exited && role == Role::Plant {
+                // Its end may have come between the drain and now: a finished plant is
+                // not restarted (the loop stops the run next).
+                self.inboxes.drain(&mut self.latest, now)?;
+                if self.latest.finished {
+                    break;
+                }
+            }
             if exited {
                 let tick = self.tick();
                 self.injections.exited(&role, tick);
@@ -554,6 +566,7 @@ impl Supervisor<'_> {
             },
             run: run_info,
             faults: self.injections.reports(summary.completed),
+            bridge: self.bridge_report(),
             summary,
         };
         let path = self.run_dir.join(LaunchSummary::FILE);
@@ -596,6 +609,7 @@ impl Supervisor<'_> {
             processes: self.process_reports(),
             faults: self.injections.reports(completed),
             run,
+            bridge: self.bridge_report(),
         };
         let path = self.run_dir.join(HostSummary::FILE);
         files::write(&path, &out)?;
@@ -621,6 +635,19 @@ impl Supervisor<'_> {
         } else {
             ExitCode::from(1)
         })
+    }
+
+    /// What this host's bridge wrote when it stopped (deployed across hosts).
+    fn bridge_report(&self) -> Option<BridgeReport> {
+        self.on_host?;
+        let path = self.run_dir.join(BridgeReport::FILE);
+        match files::read(&path, "bridge.json") {
+            Ok(r) => Some(r),
+            Err(e) => {
+                eprintln!("[supervisor] no report of the bridge: {e}");
+                None
+            }
+        }
     }
 
     fn process_reports(&self) -> Vec<ProcessReport> {
