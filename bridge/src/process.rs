@@ -166,7 +166,11 @@ impl Outgoing {
 /// The Zenoh session of `host`: a peer on its endpoints, no multicast scouting (the
 /// deployment names every endpoint).
 fn open_session(host: &Host) -> Result<Session> {
-    let mut config = zenoh::Config::default();
+    let mut config = match &host.zenoh_config {
+        Some(path) => zenoh::Config::from_file(path)
+            .map_err(|e| anyhow!("zenoh config {}: {e}", path.display()))?,
+        None => zenoh::Config::default(),
+    };
     let list = |v: &[String]| serde_json_list(v);
     let set = |c: &mut zenoh::Config, k: &str, v: &str| {
         c.insert_json5(k, v)

@@ -33,6 +33,8 @@ struct RawHost {
     listen: Vec<Spanned<String>>,
     #[serde(default)]
     connect: Vec<Spanned<String>>,
+    #[serde(default)]
+    zenoh_config: Option<Spanned<String>>,
 }
 
 /// One host of a deployment.
@@ -46,6 +48,10 @@ pub struct Host {
     pub listen: Vec<String>,
     /// Zenoh endpoints its bridge connects to.
     pub connect: Vec<String>,
+    /// A Zenoh configuration file the bridge starts from (TLS, access control; relative
+    /// paths are from the deployment file's directory); the deployment's endpoints and
+    /// the bridge's own settings are applied on top (docs/DEPLOY.md).
+    pub zenoh_config: Option<std::path::PathBuf>,
 }
 
 /// A deployment: the hosts of a run.
@@ -98,6 +104,7 @@ impl Deploy {
 
     /// Checks deployment `text` (named `file` in errors).
     pub fn parse(text: &str, file: &str) -> Result<Deploy, ConfigError> {
+        let dir = Path::new(file).parent().unwrap_or(Path::new(""));
         let src = Source { name: file, text };
         let raw: RawDeploy = toml::from_str(text).map_err(|e| src.toml_error(&e))?;
         let name = raw.deploy.name;
@@ -112,7 +119,8 @@ impl Deploy {
         let mut spans = Vec::new();
         let mut placed: Vec<(Role, String)> = Vec::new();
         for h in &raw.hosts {
-            let (host, s) = compile_host(h.get_ref(), src, &hosts, &mut placed)?;
+            let (mut host, s) = compile_host(h.get_ref(), src, &hosts, &mut placed)?;
+            host.zenoh_config = host.zenoh_config.map(|p| dir.join(p));
             hosts.push(host);
             spans.push(s);
         }
@@ -260,6 +268,7 @@ fn compile_host(
             processes,
             listen: strings(&h.listen),
             connect: strings(&h.connect),
+            zenoh_config: h.zenoh_config.as_ref().map(|p| p.get_ref().into()),
         },
         spans,
     ))
@@ -295,6 +304,16 @@ connect = ["tcp/127.0.0.1:7447"]
         assert_eq!(d.plant_host().name, "base");
         assert_eq!(d.host_of(&Role::controller("right")).unwrap().name, "right");
         assert_eq!(d.host("right").unwrap().connect, ["tcp/127.0.0.1:7447"]);
+        assert_eq!(d.host("base").unwrap().zenoh_config, None);
+        let tls = GOOD.replace(
+            "name = \"right\"\n",
+            "name = \"right\"\nzenoh_config = \"right.json5\"\n",
+        );
+        let d = Deploy::parse(&tls, "configs/deploy/d.toml").unwrap();
+        assert_eq!(
+            d.host("right").unwrap().zenoh_config.as_deref(),
+            Some(Path::new("configs/deploy/right.json5"))
+        );
         let all = [
             Role::Logger,
             Role::Coordinator,

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 
 use tandem_messages::Role;
-use tandem_supervisor::files::{HostSummary, LaunchSummary};
+use tandem_supervisor::files::{BridgeReport, HostSummary, LaunchSummary};
 
 use crate::common::{assert_same_as_sim, config, realtime_slot};
 
@@ -119,6 +119,8 @@ fn summary(dir: &Path) -> LaunchSummary {
 #[test]
 fn lockstep_across_hosts_equals_tandem_sim() {
     needs_unshare!();
+    // Two hosts' stacks and bridges load both cores: not beside a real-time run.
+    let _rt = realtime_slot();
     let (dir, _) = two_hosts("lockstep", 0, &[], &[]);
     let s = summary(&dir);
     assert_same_as_sim("cooperative", &s);
@@ -156,6 +158,24 @@ fn realtime_across_hosts_completes_with_the_grasp_stress_under_a_tenth_of_a_mm()
         ["left", "right"],
         "each arm's latency, the right one across"
     );
+    // The hops across the bridge, each way: the right arm's commands to the plant's host,
+    // the states to the right arm's.
+    let streams = |r: &BridgeReport| -> Vec<(String, u64)> {
+        r.streams
+            .iter()
+            .map(|h| (h.stream.clone(), h.samples))
+            .collect()
+    };
+    let base = streams(s.bridge.as_ref().expect("the base bridge's report"));
+    let right = HostSummary::read(&dir.join("right")).unwrap();
+    let right = streams(right.bridge.as_ref().expect("the right bridge's report"));
+    for (want, got) in [("command.right", &base), ("plant/state", &right)] {
+        let n = got.iter().find(|(s, _)| s == want).map(|(_, n)| *n);
+        assert!(
+            n.is_some_and(|n| n > s.summary.ticks / 2),
+            "{want}: {got:?}"
+        );
+    }
 }
 
 #[test]
