@@ -179,6 +179,28 @@ impl Child {
         self.last_line.lock().map(|l| l.clone()).unwrap_or_default()
     }
 
+    /// Whether it has exited, without reaping it: a zombie's pid still tells its parent,
+    /// so the run's admission still takes its last samples as the run's.
+    pub fn exited_unreaped(&self) -> bool {
+        if self.exit.is_some() {
+            return true;
+        }
+        // SAFETY: siginfo_t is plain data, all zeros a valid value.
+        let mut info: libc::siginfo_t = unsafe { std::mem::zeroed() };
+        // SAFETY: waitid writes `info`, which outlives the call; WNOWAIT leaves the child
+        // to be reaped by `exited`.
+        let r = unsafe {
+            libc::waitid(
+                libc::P_PID,
+                self.pid() as libc::id_t,
+                &mut info,
+                libc::WEXITED | libc::WNOHANG | libc::WNOWAIT,
+            )
+        };
+        // SAFETY: waitid sets si_pid when the child exited, and leaves 0 otherwise.
+        r == 0 && unsafe { info.si_pid() } != 0
+    }
+
     /// The exit status once it has exited (reaps it: no zombie is left behind).
     pub fn exited(&mut self) -> Option<String> {
         if self.exit.is_none() {

@@ -388,18 +388,20 @@ impl Supervisor<'_> {
         }
         for role in self.policy.alive() {
             let Some(c) = self.child(&role) else { continue };
-            let rss = c.peak_rss_kib();
-            let exited = c.exited().is_some();
-            let peak = self.peak_rss.entry(role.clone()).or_default();
-            *peak = (*peak).max(rss);
-            if exited && role == Role::Plant {
-                // Its end may have come between the drain and now: a finished plant is
-                // not restarted (the loop stops the run next).
+            if role == Role::Plant && c.exited_unreaped() {
+                // Its end may have come between the drain and now: read it while the
+                // plant is a zombie (the run's admission still knows it as the run's); a
+                // finished plant is not restarted (the loop stops the run next).
                 self.inboxes.drain(&mut self.latest, now)?;
                 if self.latest.finished {
                     break;
                 }
             }
+            let Some(c) = self.child(&role) else { continue };
+            let rss = c.peak_rss_kib();
+            let exited = c.exited().is_some();
+            let peak = self.peak_rss.entry(role.clone()).or_default();
+            *peak = (*peak).max(rss);
             if exited {
                 let tick = self.tick();
                 self.injections.exited(&role, tick);
