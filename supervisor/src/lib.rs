@@ -355,7 +355,9 @@ impl Supervisor<'_> {
     fn observe(&mut self, now: u64, ready: &[Role]) -> Result<()> {
         if self.policy.started() {
             let seen = Seen {
-                now_ns: now,
+                // The time of the injection itself: the loop's `now` is from before the
+                // drain, which a loaded machine may make long.
+                now_ns: now_ns(),
                 state: self.latest.state.as_ref(),
                 new_states: &self.latest.new_states,
                 new_faults: &self.latest.new_faults,
