@@ -232,6 +232,10 @@ pub struct LaunchSummary {
     pub run: RunInfo,
     /// The injected faults, in `--inject` order.
     pub faults: Vec<FaultReport>,
+    /// Deployed across hosts: what this host's bridge measured (the right arm's commands
+    /// across it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bridge: Option<BridgeReport>,
 }
 
 impl LaunchSummary {
@@ -251,6 +255,73 @@ impl LaunchSummary {
     /// The first injected fault on `target`.
     pub fn fault_on(&self, target: &Role) -> Option<&FaultReport> {
         self.faults.iter().find(|f| f.target == *target)
+    }
+}
+
+/// `bridge.json`: what a host's bridge measured, written when it stops (docs/DEPLOY.md).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BridgeReport {
+    /// The bridge's host.
+    pub host: String,
+    /// One-way latency of each incoming stream, from its sender's send to the republish
+    /// here (the right arm's commands: `command.right`).
+    pub streams: Vec<HopReport>,
+    /// Samples that came again (a peer's resend, a restarted bridge) and were dropped.
+    pub duplicates_dropped: u64,
+    /// Samples this bridge sent again to a peer that (re)appeared.
+    pub resent: u64,
+}
+
+impl BridgeReport {
+    /// Its file name in a run directory.
+    pub const FILE: &'static str = "bridge.json";
+}
+
+/// One incoming stream of a bridge.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HopReport {
+    /// The stream: a topic (`plant/state`), per robot for commands and requests
+    /// (`command.right`).
+    pub stream: String,
+    /// Samples republished.
+    pub samples: u64,
+    /// Median one-way latency (us).
+    pub p50_us: f64,
+    /// 99th percentile (us).
+    pub p99_us: f64,
+    /// Largest (us).
+    pub max_us: f64,
+}
+
+/// `host.json` of a host of a deployment that does not run the plant: its own processes
+/// and faults (the plant's host writes the run's `summary.json`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HostSummary {
+    /// This host's name in the deployment.
+    pub host: String,
+    /// The timing mode.
+    pub mode: Mode,
+    /// Whether the plant's end of the run reached this host.
+    pub plant_finished: bool,
+    /// Wall time from the first start to the stop (s).
+    pub wall_s: f64,
+    /// Every child of this host, in start order (its bridge among them).
+    pub processes: Vec<ProcessReport>,
+    /// The faults injected on this host, in `--inject` order.
+    pub faults: Vec<FaultReport>,
+    /// The run on this host (as in `run.json`).
+    pub run: RunInfo,
+    /// What this host's bridge measured.
+    pub bridge: Option<BridgeReport>,
+}
+
+impl HostSummary {
+    /// Its file name in a run directory.
+    pub const FILE: &'static str = "host.json";
+
+    /// Reads `host.json` of the run directory `dir`.
+    pub fn read(dir: &Path) -> Result<Self, FileError> {
+        read(&dir.join(Self::FILE), "host.json")
     }
 }
 
@@ -370,7 +441,32 @@ mod tests {
                 max_grasp_stress_m: 0.0,
                 mission_completed: true,
             }],
+            bridge: None,
         }
+    }
+
+    #[test]
+    fn a_summary_across_hosts_carries_its_bridges_report_and_round_trips() {
+        let mut s = sample(true);
+        s.bridge = Some(BridgeReport {
+            host: "base".into(),
+            streams: vec![HopReport {
+                stream: "command.right".into(),
+                samples: 10,
+                p50_us: 40.0,
+                p99_us: 90.0,
+                max_us: 120.5,
+            }],
+            duplicates_dropped: 2,
+            resent: 6,
+        });
+        let v = serde_json::to_value(&s).unwrap();
+        assert_eq!(v["bridge"]["streams"][0]["stream"], "command.right");
+        let back: LaunchSummary = serde_json::from_value(v).unwrap();
+        assert_eq!(back, s);
+        // Without a deployment the key is absent, and files without it still read.
+        let plain = serde_json::to_value(sample(true)).unwrap();
+        assert!(plain.get("bridge").is_none());
     }
 
     #[test]

@@ -14,3 +14,4 @@ mod plot;
 mod record;
 mod replay;
 mod stack;
+mod xhost;
