@@ -687,16 +687,7 @@ impl Bus {
 
     /// This process's wake-up listener.
     pub fn wake(&self) -> Result<Wake, BusError> {
-        let service = wake_service(&self.role);
-        let listener = self
-            .event(&service)?
-            .listener_builder()
-            .create()
-            .map_err(|source| BusError::Listener {
-                service: service.clone(),
-                source,
-            })?;
-        Ok(Wake { listener, service })
+        self.wake_of(&self.role)
     }
 
     /// Removes the resources of dead processes of the run (before restarting one).

@@ -90,15 +90,7 @@ fn valid_endpoint(s: &str) -> bool {
 impl Deploy {
     /// Reads and checks a deployment file.
     pub fn load(path: impl AsRef<Path>) -> Result<Deploy, ConfigError> {
-        let path = path.as_ref();
-        let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
-            file: name.clone(),
-            line: 0,
-            column: 0,
-            key: String::new(),
-            message: format!("cannot read: {e}"),
-        })?;
+        let (name, text) = crate::mission::read_config(path.as_ref())?;
         Self::parse(&text, &name)
     }
 

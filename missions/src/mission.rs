@@ -221,18 +221,24 @@ pub struct Mission {
     pub faults: FaultLimits,
 }
 
+/// A config file's name (as errors give it) and its text; an unreadable file is a config
+/// error naming it.
+pub(crate) fn read_config(path: &Path) -> Result<(String, String), ConfigError> {
+    let name = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
+        file: name.clone(),
+        line: 0,
+        column: 0,
+        key: String::new(),
+        message: format!("cannot read: {e}"),
+    })?;
+    Ok((name, text))
+}
+
 impl Mission {
     /// Reads and compiles a mission file, with `key=value` overrides (`--set`).
     pub fn load(path: impl AsRef<Path>, overrides: &[String]) -> Result<Mission, ConfigError> {
-        let path = path.as_ref();
-        let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
-            file: name.clone(),
-            line: 0,
-            column: 0,
-            key: String::new(),
-            message: format!("cannot read: {e}"),
-        })?;
+        let (name, text) = read_config(path.as_ref())?;
         Self::parse(&text, &name, overrides)
     }
 
