@@ -740,20 +740,7 @@ impl<T: Payload> Outbox<T> {
         h.epoch = self.epoch;
         h.stamp_ns = now_ns();
         self.seq += 1;
-        let service = self.service;
-        let sample = self
-            .publisher
-            .loan_uninit()
-            .map_err(|source| BusError::Loan { service, source })?;
-        sample
-            .write_payload(value)
-            .send()
-            .map_err(|source| BusError::Send { service, source })?;
-        for n in &self.notifiers {
-            n.notify()
-                .map_err(|source| BusError::Notify { service, source })?;
-        }
-        Ok(())
+        self.forward(&value)
     }
 
     /// Delivers the history (the last samples) to subscribers that connected since the last
