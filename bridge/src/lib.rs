@@ -3,7 +3,8 @@
 //! republishes. Its decisions are the small types here: which services cross and which
 //! wake-up each outgoing one rides on ([`Plan`]), the keys and bytes on the wire
 //! ([`wire`]), dropping duplicates ([`Dedup`]) and what to send again when a peer
-//! (re)appears ([`Recent`]), and the latency of each hop ([`Hops`]). The `process` module is wiring.
+//! (re)appears ([`Recent`]), the latency of each hop ([`Hops`]), and the Zenoh settings
+//! ([`session`]). The `process` module is wiring.
 #![warn(missing_docs)]
 
 mod dedup;
@@ -11,6 +12,7 @@ mod hops;
 mod plan;
 pub mod process;
 mod recent;
+pub mod session;
 pub mod wire;
 
 pub use dedup::Dedup;

@@ -8,7 +8,9 @@
 //!   sample with its header and wakes the local consumers;
 //! - the resender: waits on the peers' liveliness, sends the recent samples to a peer that
 //!   (re)appears;
-//! - the main thread: ready, heartbeats, the stop flag.
+//! - the main thread: ready, heartbeats, the stop flag;
+//! - Zenoh's one thread ([`crate::session::ZENOH_RUNTIME`]): reads the sockets. A lane
+//!   writes its samples to the socket itself (Zenoh's low-latency transport).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -163,40 +165,11 @@ impl Outgoing {
     }
 }
 
-/// The Zenoh session of `host`: a peer on its endpoints, no multicast scouting (the
-/// deployment names every endpoint).
+/// The Zenoh session of `host` ([`crate::session::config_of`]).
 fn open_session(host: &Host) -> Result<Session> {
-    let mut config = match &host.zenoh_config {
-        Some(path) => zenoh::Config::from_file(path)
-            .map_err(|e| anyhow!("zenoh config {}: {e}", path.display()))?,
-        None => zenoh::Config::default(),
-    };
-    let list = |v: &[String]| serde_json_list(v);
-    let set = |c: &mut zenoh::Config, k: &str, v: &str| {
-        c.insert_json5(k, v)
-            .map_err(|e| anyhow!("zenoh config {k} = {v}: {e}"))
-    };
-    set(&mut config, "mode", "\"peer\"")?;
-    set(&mut config, "listen/endpoints", &list(&host.listen))?;
-    set(&mut config, "connect/endpoints", &list(&host.connect))?;
-    set(&mut config, "scouting/multicast/enabled", "false")?;
-    // Keep trying to reach the peers for as long as the run lasts.
-    set(&mut config, "connect/timeout_ms", "-1")?;
-    set(&mut config, "connect/exit_on_failure", "false")?;
-    // A restarted peer is found again within 100 ms (Zenoh's default backs off to 4 s).
-    set(
-        &mut config,
-        "connect/retry",
-        "{period_init_ms: 10, period_max_ms: 100, period_increase_factor: 2}",
-    )?;
-    zenoh::open(config)
+    zenoh::open(crate::session::config_of(host)?)
         .wait()
         .map_err(|e| anyhow!("opening the zenoh session of host {}: {e}", host.name))
-}
-
-fn serde_json_list(v: &[String]) -> String {
-    let quoted: Vec<String> = v.iter().map(|s| format!("\"{s}\"")).collect();
-    format!("[{}]", quoted.join(","))
 }
 
 /// Draining an inbox into the wire.
@@ -511,6 +484,8 @@ fn declare_publishers(
 
 /// Loads the run, the deployment and this host's plan, then bridges until stopped.
 pub fn run(args: Args) -> Result<ExitCode> {
+    // Still the only thread: Zenoh's runtimes start with the session.
+    crate::session::use_one_zenoh_thread();
     let stop = stop_flag()?;
     let mission = Mission::load(&args.run.config, &args.run.overrides)?;
     let deploy = Deploy::load(&args.deploy)?;

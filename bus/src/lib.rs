@@ -682,6 +682,7 @@ impl Bus {
             subscriber,
             service: topic.name,
             gate: Gate::new(self.admission),
+            limit: depth.buffer,
         })
     }
 
@@ -760,19 +761,32 @@ pub struct Inbox<T: Payload> {
     subscriber: Subscriber<ipc::Service, T, ()>,
     service: &'static str,
     gate: Gate,
+    /// At most this many samples per [`Inbox::drain`]: its buffer.
+    limit: usize,
 }
 
 impl<T: Payload> Inbox<T> {
-    /// Calls `f` on every sample received since the last call, oldest first; samples of
-    /// publishers outside the run are dropped ([`Inbox::take_foreign`]).
-    pub fn drain(&self, mut f: impl FnMut(&T)) -> Result<usize, BusError> {
+    /// Calls `f` on the samples received since the last call, oldest first, at most one
+    /// buffer's worth: a reader slower than its publisher (a starved logger) then still
+    /// goes on to its other inboxes, instead of draining this one for ever while theirs
+    /// overflow. Samples of publishers outside the run are dropped
+    /// ([`Inbox::take_foreign`]). What arrived during the drain was notified, so the
+    /// next wait does not sleep on it.
+    pub fn drain(&self, f: impl FnMut(&T)) -> Result<usize, BusError> {
+        self.drain_up_to(self.limit, f)
+    }
+
+    fn drain_up_to(&self, limit: usize, mut f: impl FnMut(&T)) -> Result<usize, BusError> {
         let mut n = 0;
         let service = self.service;
-        while let Some(sample) = self
-            .subscriber
-            .receive()
-            .map_err(|source| BusError::Receive { service, source })?
-        {
+        for _ in 0..limit {
+            let Some(sample) = self
+                .subscriber
+                .receive()
+                .map_err(|source| BusError::Receive { service, source })?
+            else {
+                break;
+            };
             if self.gate.admits(sample.header().publisher_id().value()) {
                 f(&sample);
                 n += 1;
@@ -795,7 +809,7 @@ impl<T: Payload> Inbox<T> {
     /// The newest sample received since the last call, if any.
     pub fn latest(&self) -> Result<Option<T>, BusError> {
         let mut last = None;
-        self.drain(|v| last = Some(*v))?;
+        self.drain_up_to(usize::MAX, |v| last = Some(*v))?;
         Ok(last)
     }
 }

@@ -153,3 +153,52 @@ fn a_late_logger_gets_the_recent_past_a_late_controller_only_the_present() {
     ));
     let _ = run.remove_files();
 }
+
+/// A reader slower than its publisher (samples keep arriving while it drains) gets one
+/// buffer per drain and the rest at the next: it goes on to its other inboxes meanwhile,
+/// rather than draining one for ever while the others overflow.
+#[test]
+fn a_drain_takes_at_most_one_buffer_while_samples_keep_arriving() {
+    use tandem_bus::limits::BUFFER;
+    let prefix = Run::fresh_prefix();
+    let run = Run::new(
+        prefix.clone(),
+        std::env::temp_dir().join("tandem").join(&prefix),
+    );
+    let plant = Bus::join(&run, &Role::Plant).unwrap();
+    let services = plant.create_all(&[Role::Plant]).unwrap();
+    let mut outbox = plant.outbox(&PLANT_STATE, &[]).unwrap();
+    let controller = Bus::join(&run, &Role::controller("left")).unwrap();
+    let inbox = controller.inbox(&PLANT_STATE).unwrap();
+    outbox.refresh().unwrap();
+    let mut state = PlantState::default();
+    let mut next = 0;
+    for _ in 0..BUFFER {
+        state.header.tick = next;
+        outbox.send(state).unwrap();
+        next += 1;
+    }
+    // One new sample for each one read, for three buffers' worth.
+    let mut got = Vec::new();
+    let n = inbox
+        .drain(|s| {
+            got.push(s.header.tick);
+            if next < 4 * BUFFER as u64 {
+                state.header.tick = next;
+                outbox.send(state).unwrap();
+                next += 1;
+            }
+        })
+        .unwrap();
+    assert_eq!(n, BUFFER);
+    assert_eq!(got, (0..BUFFER as u64).collect::<Vec<_>>());
+    let mut rest = Vec::new();
+    inbox.drain(|s| rest.push(s.header.tick)).unwrap();
+    assert_eq!(
+        rest.first(),
+        Some(&(BUFFER as u64)),
+        "nothing lost, in order"
+    );
+    drop((inbox, controller, outbox, services, plant));
+    let _ = run.remove_files();
+}

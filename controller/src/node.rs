@@ -13,7 +13,7 @@ use tandem_bus::TopicId;
 use tandem_messages::{Command, CoopRequest, CoopVelocity, PlantState, ProcessEvent, Role};
 use tandem_missions::phase::{phase_of_state, Sequencer};
 use tandem_missions::{Mission, Outcome};
-use tandem_runtime::{Io, IoError, Mode, Msg, Next, Process, Spec, Topology, Woken};
+use tandem_runtime::{Io, IoError, Mode, Msg, Next, Priority, Process, Spec, Topology, Woken};
 
 use crate::decide::{CoopPoll, CoopWait, EpochFilter, Outage, PhaseTrack, StaleWatch};
 use crate::AnyController;
@@ -300,7 +300,7 @@ impl Process for ControllerNode {
             role: self.role.clone(),
             inputs: vec![State, Phase, Velocity],
             outputs,
-            priority: Some(70),
+            priority: Priority::Fifo(70),
         }
     }
 
@@ -443,7 +443,7 @@ mod tests {
         assert_eq!(spec.role, Role::controller("left"));
         assert_eq!(spec.inputs, [State, Phase, Velocity]);
         assert_eq!(spec.outputs, [Command, Request, Status]);
-        assert_eq!(spec.priority, Some(70));
+        assert_eq!(spec.priority, Priority::Fifo(70));
         let central = ControllerNode::new(&mission("bimanual"), "central", Mode::Lockstep).unwrap();
         assert!(central.owns_phase());
         assert_eq!(central.spec().outputs, [Command, Request, Status, Phase]);

@@ -6,7 +6,7 @@ use std::time::Duration;
 use tandem_bus::TopicId;
 use tandem_messages::Role;
 use tandem_missions::Mission;
-use tandem_runtime::{Io, IoError, Mode, Msg, Next, Process, Spec, Woken};
+use tandem_runtime::{Io, IoError, Mode, Msg, Next, Priority, Process, Spec, Woken};
 
 use crate::collect::{PhaseKeeper, RequestPairing};
 use crate::Coordinator;
@@ -86,7 +86,7 @@ impl Process for CoordinatorNode {
             // The state at start only (a restart resumes the plant's phase), then closed.
             inputs: vec![Request, Status, State],
             outputs: vec![Velocity, Phase],
-            priority: Some(70),
+            priority: Priority::Fifo(70),
         }
     }
 
@@ -199,7 +199,7 @@ mod tests {
         assert_eq!(spec.role, Role::Coordinator);
         assert_eq!(spec.inputs, [Request, Status, State]);
         assert_eq!(spec.outputs, [Velocity, Phase]);
-        assert_eq!(spec.priority, Some(70));
+        assert_eq!(spec.priority, Priority::Fifo(70));
     }
 
     #[test]

@@ -14,13 +14,17 @@ use std::time::Duration;
 use tandem_bus::TopicId;
 use tandem_messages::protocol::LOGGER_PROGRESS_EVERY;
 use tandem_messages::{EventKind, LoggerProgress, Role};
-use tandem_runtime::{Io, IoError, Msg, Next, Process, Spec, Woken};
+use tandem_runtime::{Io, IoError, Msg, Next, Priority, Process, Spec, Woken};
 
 use crate::observe::{EndReason, EndWatch, Linger, Observe, RecordStatus, TickGaps, STATUS_EVERY};
 use crate::{RecordError, Recorder};
 
 /// How long the logger sleeps when a poll found nothing.
 const IDLE_POLL: Duration = Duration::from_millis(1);
+
+/// The logger's nice value in real-time mode: it outweighs a nice-0 process about 9 to 1
+/// (CFS weights), and stays below the SCHED_FIFO loops it records.
+pub const LOGGER_NICE: i32 = -10;
 
 /// A logger failure.
 #[derive(Debug, thiserror::Error)]
@@ -166,9 +170,17 @@ impl Process for Logger {
 
     fn spec(&self) -> Spec {
         use TopicId::*;
-        let (role, outputs) = match &self.observer {
-            None => (Role::Logger, vec![Progress]),
-            Some(o) => (Role::observer(o.opts.name.clone()), vec![]),
+        // The run's recorder is not a loop of the tick, but it must keep up with one:
+        // beside SCHED_FIFO processes that leave little CPU, at nice 0 it lost whole
+        // seconds of messages to a parallel build (docs/BENCHMARKS.md, "Across hosts").
+        // An observer is a user's tool and asks for nothing.
+        let (role, outputs, priority) = match &self.observer {
+            None => (Role::Logger, vec![Progress], Priority::Nice(LOGGER_NICE)),
+            Some(o) => (
+                Role::observer(o.opts.name.clone()),
+                vec![],
+                Priority::Normal,
+            ),
         };
         Spec {
             role,
@@ -176,7 +188,7 @@ impl Process for Logger {
                 State, Command, Request, Velocity, Phase, Status, Events, Timing,
             ],
             outputs,
-            priority: None,
+            priority,
         }
     }
 

@@ -15,7 +15,7 @@ use tandem_messages::{
     Command, EventKind, MissionPhase, PlantTiming, ProcessEvent, Role, MAX_ROBOTS,
 };
 use tandem_missions::Mission;
-use tandem_runtime::{Io, IoError, Mode, Msg, Next, Process, Spec, Woken};
+use tandem_runtime::{Io, IoError, Mode, Msg, Next, Priority, Process, Spec, Woken};
 
 use crate::choice::{RecentCommands, Together};
 use crate::epoch::EpochGate;
@@ -347,7 +347,7 @@ impl Process for PlantNode {
             role: Role::Plant,
             inputs,
             outputs: vec![TopicId::State, TopicId::Events, TopicId::Timing],
-            priority: Some(80),
+            priority: Priority::Fifo(80),
         }
     }
 

@@ -18,6 +18,6 @@ mod topology;
 
 pub use args::{Mode, RunArgs};
 pub use memory::{MemoryIo, Owned};
-pub use node::{Io, IoError, Msg, Next, Process, Spec, Woken};
+pub use node::{Io, IoError, Msg, Next, Priority, Process, Spec, Woken};
 pub use runner::{run, RunError};
 pub use topology::Topology;

@@ -120,8 +120,20 @@ pub struct Spec {
     pub inputs: Vec<TopicId>,
     /// Topics it publishes (the events topic is always open: heartbeat and ready).
     pub outputs: Vec<TopicId>,
-    /// SCHED_FIFO priority in real-time mode (None: not a loop process).
-    pub priority: Option<i32>,
+    /// How it is scheduled in real-time mode.
+    pub priority: Priority,
+}
+
+/// How a process is scheduled in real-time mode (lockstep: always normal).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Priority {
+    /// The loop of a tick: SCHED_FIFO at this priority, memory locked.
+    Fifo(i32),
+    /// Normal scheduling at this nice value: below every SCHED_FIFO loop, above a
+    /// machine's other work (a negative value needs CAP_SYS_NICE).
+    Nice(i32),
+    /// As it was started.
+    Normal,
 }
 
 /// A process of the run: started, fed its inputs, woken, stopped.

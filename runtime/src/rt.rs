@@ -95,6 +95,18 @@ pub fn realtime_setup(priority: i32) -> Vec<String> {
     warnings
 }
 
+/// Sets this process's nice value. Returns a warning if that was not permitted.
+pub fn nice(value: i32) -> Option<String> {
+    // SAFETY: setpriority takes plain integers and acts on this process (who 0).
+    if unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, value) } != 0 {
+        return Some(format!(
+            "nice {value} not permitted ({}): running at the default",
+            std::io::Error::last_os_error()
+        ));
+    }
+    None
+}
+
 /// Sleeps until the monotonic clock reaches `deadline_ns` (an hrtimer: a socket wait's
 /// timeout is rounded to scheduler ticks, far too coarse at 1 kHz).
 pub fn sleep_until(deadline_ns: u64) {

@@ -43,7 +43,12 @@ pub fn run<P: Process>(
     let stop = rt::stop_flag().map_err(RunError::Signal)?;
     let mut io = BusIo::open(&bus, &spec, topology, Arc::clone(&stop)).map_err(RunError::Bus)?;
     if args.mode == Mode::Realtime {
-        for w in spec.priority.map(rt::realtime_setup).unwrap_or_default() {
+        let warnings = match spec.priority {
+            crate::Priority::Fifo(p) => rt::realtime_setup(p),
+            crate::Priority::Nice(n) => rt::nice(n).into_iter().collect(),
+            crate::Priority::Normal => Vec::new(),
+        };
+        for w in warnings {
             eprintln!("warning: {w}");
         }
     }
