@@ -15,3 +15,4 @@ mod record;
 mod replay;
 mod stack;
 mod xhost;
+mod xhost_tls;

@@ -12,7 +12,7 @@ use tandem_supervisor::files::{BridgeReport, HostSummary, LaunchSummary};
 use crate::common::{assert_same_as_sim, config, realtime_slot};
 
 /// Whether this user may make a mount namespace with its own /dev/shm.
-fn unshare_permitted() -> bool {
+pub(crate) fn unshare_permitted() -> bool {
     Command::new("unshare")
         .args(["--mount", "--propagation", "private", "sh", "-c"])
         .arg("mount -t tmpfs tmpfs /dev/shm")
@@ -25,7 +25,7 @@ fn unshare_permitted() -> bool {
 /// Skips the test (with the reason on stderr) where namespaces are not permitted.
 macro_rules! needs_unshare {
     () => {
-        if !unshare_permitted() {
+        if !$crate::xhost::unshare_permitted() {
             eprintln!(
                 "skipped: `unshare --mount` with a tmpfs on /dev/shm is not permitted here \
                  (run as root, as CI does, to test two hosts on one machine)"
@@ -34,6 +34,7 @@ macro_rules! needs_unshare {
         }
     };
 }
+pub(crate) use needs_unshare;
 
 fn run_dir(name: &str) -> PathBuf {
     crate::common::run_dir("xhost", name)
@@ -62,7 +63,7 @@ fn deployment(dir: &Path, slot: u16) -> PathBuf {
 
 /// `tandem launch` of `host` in its own mount namespace: private /dev/shm and iceoryx2
 /// root (where every run's root is made: `$TMPDIR/tandem`).
-fn host(name: &str, deploy: &Path, dir: &Path, extra: &[&str]) -> Child {
+pub(crate) fn host(name: &str, deploy: &Path, dir: &Path, extra: &[&str]) -> Child {
     let roots = std::env::temp_dir().join("tandem");
     std::fs::create_dir_all(&roots).unwrap();
     Command::new("unshare")
@@ -112,7 +113,7 @@ fn two_hosts(name: &str, slot: u16, both: &[&str], base_extra: &[&str]) -> (Path
     (dir, base)
 }
 
-fn summary(dir: &Path) -> LaunchSummary {
+pub(crate) fn summary(dir: &Path) -> LaunchSummary {
     LaunchSummary::read(&dir.join("base")).unwrap()
 }
 
