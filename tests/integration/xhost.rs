@@ -5,11 +5,13 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
+use std::time::Duration;
 
 use tandem_messages::Role;
 use tandem_supervisor::files::{BridgeReport, HostSummary, LaunchSummary};
 
 use crate::common::{assert_same_as_sim, config, realtime_slot};
+use crate::link::{Cut, Link, Report};
 
 /// Whether this user may make a mount namespace with its own /dev/shm.
 fn unshare_permitted() -> bool {
@@ -39,6 +41,11 @@ fn run_dir(name: &str) -> PathBuf {
     crate::common::run_dir("xhost", name)
 }
 
+/// The port `base` listens on in test `slot`'s deployment (`right`'s is the next).
+fn base_port(slot: u16) -> u16 {
+    20_000 + (std::process::id() % 2_000) as u16 * 16 + slot * 2
+}
+
 /// The shipped deployment with this test's own ports and name: tests run at once.
 fn deployment(dir: &Path, slot: u16) -> PathBuf {
     let shipped = format!(
@@ -46,7 +53,7 @@ fn deployment(dir: &Path, slot: u16) -> PathBuf {
         env!("CARGO_MANIFEST_DIR")
     );
     let text = std::fs::read_to_string(shipped).unwrap();
-    let base = 20_000 + (std::process::id() % 2_000) as u16 * 10 + slot * 2;
+    let base = base_port(slot);
     let text = text
         .replace("7447", &base.to_string())
         .replace("7448", &(base + 1).to_string())
@@ -88,9 +95,51 @@ fn host(name: &str, deploy: &Path, dir: &Path, extra: &[&str]) -> Child {
 fn two_hosts(name: &str, slot: u16, both: &[&str], base_extra: &[&str]) -> (PathBuf, Output) {
     let dir = run_dir(name);
     let deploy = deployment(&dir, slot);
-    let right = host("right", &deploy, &dir, both);
+    ends_of_two_hosts(&dir, &deploy, both, base_extra)
+}
+
+/// Both hosts of a run, `right` connecting to `base` through a [`Link`] that `cut`
+/// schedules its cut on (before either host starts), each host's Zenoh configured by
+/// `zenoh` (json5) if given; what the link did.
+fn two_hosts_through_a_link(
+    name: &str,
+    slot: u16,
+    (mode, zenoh): (&[&str], Option<&str>),
+    cut: impl FnOnce(&Link),
+) -> (PathBuf, Report) {
+    let dir = run_dir(name);
+    let deploy = deployment(&dir, slot);
+    let port = base_port(slot);
+    let link = Link::to(([127, 0, 0, 1], port).into());
+    let mut text = std::fs::read_to_string(&deploy).unwrap();
+    let direct = format!("connect = [\"tcp/127.0.0.1:{port}\"]");
+    assert!(text.contains(&direct), "{text}");
+    let through = format!("connect = [\"tcp/127.0.0.1:{}\"]", link.port());
+    text = text.replace(&direct, &through);
+    if let Some(zenoh) = zenoh {
+        std::fs::write(dir.join("zenoh.json5"), zenoh).unwrap();
+        text = text.replace(
+            "\n[[hosts]]\n",
+            "\n[[hosts]]\nzenoh_config = \"zenoh.json5\"\n",
+        );
+    }
+    std::fs::write(&deploy, text).unwrap();
+    cut(&link);
+    ends_of_two_hosts(&dir, &deploy, mode, &[]);
+    (dir, link.report())
+}
+
+/// Runs `right`, then `base`, to their ends; checks that both succeeded and that the
+/// plant's end reached `right`.
+fn ends_of_two_hosts(
+    dir: &Path,
+    deploy: &Path,
+    both: &[&str],
+    base_extra: &[&str],
+) -> (PathBuf, Output) {
+    let right = host("right", deploy, dir, both);
     let extra: Vec<&str> = both.iter().chain(base_extra).copied().collect();
-    let base = host("base", &deploy, &dir, &extra)
+    let base = host("base", deploy, dir, &extra)
         .wait_with_output()
         .unwrap();
     let right = right.wait_with_output().unwrap();
@@ -109,7 +158,7 @@ fn two_hosts(name: &str, slot: u16, both: &[&str], base_extra: &[&str]) -> (Path
     );
     let names: Vec<String> = host.processes.iter().map(|p| p.name.to_string()).collect();
     assert_eq!(names, ["bridge", "controller.right"]);
-    (dir, base)
+    (dir.to_path_buf(), base)
 }
 
 fn summary(dir: &Path) -> LaunchSummary {
@@ -209,3 +258,116 @@ fn a_killed_bridge_holds_the_arms_restarts_and_the_mission_completes() {
         "grasp stress {stress} m after a bridge kill"
     );
 }
+
+/// Bytes the link carries from `base` to `right` per tick, about (the state, the phase and,
+/// in cooperative ticks, the cooperative velocity, with Zenoh's framing; 5.66 MB in the
+/// 2,552 ticks of a lockstep run).
+const DOWN_PER_TICK: f64 = 2_200.0;
+
+/// The bytes down by mission time `s` at `ticks_per_s` ticks a mission second (lockstep:
+/// 1 / dt, real time: rate_hz): a point of the mission whatever the load. At 6 s the
+/// object is carried (grasping from 3.4 s to the end at 12.8 s).
+fn down_at(s: f64, ticks_per_s: f64) -> u64 {
+    (s * ticks_per_s * DOWN_PER_TICK) as u64
+}
+
+/// Samples a bridge sends again per topic when its peer reappears (`tandem_bridge::KEPT`).
+const KEPT: u64 = 4;
+
+/// The topics each bridge sends that every tick carries (from `base`: the state, the phase,
+/// the cooperative velocity; from `right`: the command, the status, the request).
+const DATA_TOPICS: u64 = 3;
+
+/// Both bridges' reports: `base`'s (in the summary) and `right`'s (in its host.json).
+fn bridges(dir: &Path) -> [BridgeReport; 2] {
+    let base = summary(dir).bridge.expect("the base bridge's report");
+    let right = HostSummary::read(&dir.join("right")).unwrap();
+    [base, right.bridge.expect("the right bridge's report")]
+}
+
+/// Each bridge sent its peer the recent samples again on reconnection (a full ring of
+/// each data topic: in an uncut run both count 0), and dropped some of its peer's that had
+/// arrived before the cut.
+fn assert_reconnected(dir: &Path, link: &Report) {
+    assert!(link.cut_at.is_some(), "the link was never cut: {link:?}");
+    assert!(link.connections >= 2, "no reconnection: {link:?}");
+    for b in bridges(dir) {
+        assert!(b.resent >= KEPT * DATA_TOPICS, "{b:?}");
+        assert!(b.duplicates_dropped > 0, "{b:?}");
+    }
+}
+
+/// Real time: the mission completed, grasp stress at most 1 mm (the goal for a bridge
+/// kill), and both arms held through the cut (`cut_ticks`, at least half of them;
+/// an uncut run holds them a few ticks at most).
+fn assert_held_through_the_cut(dir: &Path, link: &Report) {
+    assert!(link.cut_at.is_some(), "the link was never cut: {link:?}");
+    let s = summary(dir);
+    assert!(s.summary.completed);
+    let stress = s.summary.grasp_stress.expect("an object").max_position_m;
+    assert!(stress <= 1e-3, "grasp stress {stress} m after a cut link");
+    let rate = tandem_missions::Mission::load(config("cooperative"), &[])
+        .unwrap()
+        .rate_hz;
+    let cut_ticks = (link.cut_for.unwrap().as_secs_f64() * rate) as u64;
+    let rt = s.timing.realtime.as_ref().expect("real-time timing");
+    let held: Vec<(&str, u64)> = rt
+        .latency_us
+        .iter()
+        .map(|r| (r.robot.as_str(), r.held_ticks))
+        .collect();
+    eprintln!("cut {cut_ticks} ticks, held {held:?}, grasp stress {stress} m, link {link:?}");
+    assert_eq!(held.len(), 2, "{held:?}");
+    for (robot, ticks) in held {
+        assert!(
+            ticks >= cut_ticks / 2,
+            "{robot} held {ticks} ticks through a cut of {cut_ticks}"
+        );
+    }
+}
+
+#[test]
+fn lockstep_across_a_reset_link_equals_tandem_sim() {
+    needs_unshare!();
+    let _rt = realtime_slot();
+    // Mid-carry, for long enough that both sessions close and `right` connects again
+    // (closed meanwhile): the resend on reconnection must make up for what was lost.
+    let (dir, link) = two_hosts_through_a_link("reset", 3, (&[], None), |l| {
+        l.cut_after(down_at(6.0, 200.0), Cut::Reset, Duration::from_millis(500));
+    });
+    assert_same_as_sim("cooperative", &summary(&dir));
+    assert_reconnected(&dir, &link);
+}
+
+#[test]
+fn realtime_across_a_blackholed_link_holds_every_arm_and_completes() {
+    needs_unshare!();
+    let _rt = realtime_slot();
+    // A second, within Zenoh's lease (10 s): the session lives through it, TCP delivers
+    // what waited, nothing is lost or sent again.
+    let (dir, link) = two_hosts_through_a_link("blackhole", 4, (REALTIME, None), |l| {
+        l.cut_after(down_at(6.0, 1000.0), Cut::Blackhole, Duration::from_secs(1));
+    });
+    assert_held_through_the_cut(&dir, &link);
+    assert_eq!(link.connections, 1, "{link:?}");
+    for b in bridges(&dir) {
+        assert_eq!((b.resent, b.duplicates_dropped), (0, 0), "{b:?}");
+    }
+}
+
+/// Zenoh's lease shortened to 1 s (its default is 10 s): a longer cut closes the sessions.
+const SHORT_LEASE: &str = "{ transport: { link: { tx: { lease: 1000, keep_alive: 4 } } } }";
+
+#[test]
+fn realtime_across_a_link_blackholed_beyond_the_lease_reconnects_and_completes() {
+    needs_unshare!();
+    let _rt = realtime_slot();
+    let (dir, link) = two_hosts_through_a_link("lease", 5, (REALTIME, Some(SHORT_LEASE)), |l| {
+        l.cut_after(down_at(6.0, 1000.0), Cut::Blackhole, Duration::from_secs(3));
+    });
+    assert_held_through_the_cut(&dir, &link);
+    assert_reconnected(&dir, &link);
+}
+
+/// Real time without recording (as the other real-time tests across hosts).
+const REALTIME: &[&str] = &["--mode", "realtime", "--no-record"];
