@@ -371,3 +371,18 @@ fn realtime_across_a_link_blackholed_beyond_the_lease_reconnects_and_completes()
 
 /// Real time without recording (as the other real-time tests across hosts).
 const REALTIME: &[&str] = &["--mode", "realtime", "--no-record"];
+
+#[test]
+#[ignore = "hangs until the bridge's inbound thread refreshes its republishing ports when idle \
+            (the fix is bridge/src/process.rs's; docs/DEPLOY.md, Faults)"]
+fn lockstep_across_a_link_cut_from_the_start_equals_tandem_sim() {
+    needs_unshare!();
+    let _rt = realtime_slot();
+    // `right` reaches `base` only once base's plant has published its first state and the
+    // phase: right's controller starts after they crossed (as when base starts first).
+    let (dir, link) = two_hosts_through_a_link("start", 6, (&[], None), |l| {
+        l.cut_after(0, Cut::Reset, Duration::from_millis(1500));
+    });
+    assert_same_as_sim("cooperative", &summary(&dir));
+    assert!(link.closed > 0, "the link was never cut: {link:?}");
+}
