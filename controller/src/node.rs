@@ -307,9 +307,8 @@ impl Process for ControllerNode {
     fn start(&mut self, io: &mut dyn Io) -> Result<Next, ControllerError> {
         // A run in progress (this is a restart): start from the plant's latest state, and
         // as phase owner resume from the phase in it.
-        let running = io
-            .newest_state(TopicId::State, RESTART_PATIENCE)?
-            .filter(|s| s.header.tick > 0);
+        let newest = io.newest_state(TopicId::State, RESTART_PATIENCE)?;
+        let running = newest.filter(|s| s.header.tick > 0);
         if self.owns_phase {
             let seq = match &running {
                 Some(s) => Sequencer::resume(&self.mission, phase_of_state(s)),
@@ -318,7 +317,9 @@ impl Process for ControllerNode {
             io.send(Msg::Phase(seq.phase()))?;
             self.sequencer = Some(seq);
         }
-        self.state = running;
+        // The plant's first state counts too: across hosts this controller may start after
+        // it crossed, and lockstep waits for its command.
+        self.state = newest;
         let now = io.now_ns();
         self.stale.fresh(now);
         self.last_refresh_ns = now;
