@@ -273,6 +273,8 @@ type Forwarded = Option<(u64, Option<u32>)>;
 /// One incoming topic's publisher, any type.
 trait Republish {
     fn republish(&mut self, bytes: &[u8], dedup: &mut Dedup, topic: TopicId) -> Result<Forwarded>;
+    /// Gives the history to local subscribers that joined since the last republish.
+    fn refresh(&self) -> Result<()>;
 }
 
 impl<T: Payload + RobotOf> Republish for Outbox<T> {
@@ -291,6 +293,10 @@ impl<T: Payload + RobotOf> Republish for Outbox<T> {
         }
         self.forward(&v)?;
         Ok(Some((h.stamp_ns, v.robot_of())))
+    }
+
+    fn refresh(&self) -> Result<()> {
+        Ok(Outbox::refresh(self)?)
     }
 }
 
@@ -405,6 +411,12 @@ fn inbound(
                 .recv_timeout(wait)
                 .map_err(|e| anyhow!("zenoh receive: {e}"))?
             else {
+                // Idle: a consumer that subscribed since (one that started after the
+                // plant's first state crossed) gets what it missed, as every process's
+                // loop gives it.
+                for (_, o) in &outs {
+                    o.refresh()?;
+                }
                 continue;
             };
             let key = sample.key_expr().as_str();

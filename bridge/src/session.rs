@@ -45,7 +45,7 @@ pub fn use_one_zenoh_thread() {
 }
 
 /// What the bridge always sets, over the host's own Zenoh file.
-const ALWAYS: [(&str, &str); 7] = [
+const ALWAYS: [(&str, &str); 5] = [
     ("mode", "\"peer\""),
     // The deployment names every endpoint.
     ("scouting/multicast/enabled", "false"),
@@ -57,16 +57,28 @@ const ALWAYS: [(&str, &str); 7] = [
         "connect/retry",
         "{period_init_ms: 10, period_max_ms: 100, period_increase_factor: 2}",
     ),
-    // The low-latency transport writes a sample to the socket from the sending thread,
-    // without the transmission pipeline's own thread: one wake-up less per sample. It
-    // needs QoS off (the bridge uses no priorities) and samples within one batch
-    // (64 KiB; the largest payload is a few KiB: see the tests).
+];
+
+/// Over TCP: the low-latency transport writes a sample to the socket from the sending
+/// thread, without the transmission pipeline's own thread: one wake-up less per sample.
+/// It needs QoS off (the bridge uses no priorities) and samples within one batch (64 KiB;
+/// the largest payload is a few KiB: see the tests). Not over TLS: there Zenoh 1.10's
+/// low-latency transport stalled the run after its first samples (tested here).
+const LOW_LATENCY: [(&str, &str); 2] = [
     ("transport/unicast/lowlatency", "true"),
     ("transport/unicast/qos/enabled", "false"),
 ];
 
+/// Whether `host` takes [`LOW_LATENCY`]: every endpoint is plain TCP.
+pub fn low_latency(host: &Host) -> bool {
+    host.listen
+        .iter()
+        .chain(&host.connect)
+        .all(|e| e.starts_with("tcp/"))
+}
+
 /// The Zenoh configuration of `host`: its own file if it names one, then its endpoints,
-/// then [`ALWAYS`].
+/// then [`ALWAYS`] (and [`LOW_LATENCY`] where it applies).
 pub fn config_of(host: &Host) -> Result<zenoh::Config, SessionError> {
     let mut config = match &host.zenoh_config {
         Some(path) => zenoh::Config::from_file(path).map_err(|e| SessionError::File {
@@ -79,7 +91,12 @@ pub fn config_of(host: &Host) -> Result<zenoh::Config, SessionError> {
         ("listen/endpoints", json_list(&host.listen)),
         ("connect/endpoints", json_list(&host.connect)),
     ];
-    let always = ALWAYS.iter().map(|&(k, v)| (k, v.to_string()));
+    let low = if low_latency(host) {
+        &LOW_LATENCY[..]
+    } else {
+        &[]
+    };
+    let always = ALWAYS.iter().chain(low).map(|&(k, v)| (k, v.to_string()));
     for (key, value) in endpoints.into_iter().chain(always) {
         config
             .insert_json5(key, &value)
@@ -127,6 +144,16 @@ mod tests {
         assert_eq!(get(&c, "transport/unicast/lowlatency"), "true");
         assert_eq!(get(&c, "transport/unicast/qos/enabled"), "false");
         assert_eq!(get(&c, "scouting/multicast/enabled"), "false");
+    }
+
+    #[test]
+    fn over_tls_the_session_keeps_zenohs_usual_transport() {
+        let mut h = host(None);
+        h.connect = vec!["tls/127.0.0.1:7447".into()];
+        assert!(!low_latency(&h));
+        let c = config_of(&h).unwrap();
+        assert_eq!(get(&c, "transport/unicast/lowlatency"), "false");
+        assert_eq!(get(&c, "transport/unicast/qos/enabled"), "true");
     }
 
     #[test]

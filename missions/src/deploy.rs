@@ -76,7 +76,7 @@ fn valid_name(s: &str) -> bool {
             .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
 }
 
-/// A Zenoh endpoint this build speaks: `tcp/HOST:PORT` (`tls/...` with the `tls` feature).
+/// A Zenoh endpoint every build speaks: `tcp/HOST:PORT` or `tls/HOST:PORT`.
 fn valid_endpoint(s: &str) -> bool {
     let Some((proto, addr)) = s.split_once('/') else {
         return false;

@@ -190,15 +190,54 @@ fn lockstep_across_hosts_equals_tandem_sim() {
     assert!(!dir.join("base/controller.right.log").exists());
 }
 
+/// The recording of a run across hosts holds every plant state (0..=`ticks`, the last one
+/// at rest) and every message of every publisher, the right arm's from across the bridge:
+/// each topic's sequence numbers run whole from 0, once each.
+fn assert_recorded_whole(path: &Path, ticks: u64) {
+    let bytes = std::fs::read(path).unwrap();
+    let mut states = Vec::new();
+    let mut seqs = std::collections::BTreeMap::<(String, u64), Vec<u64>>::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        let Some(h) = tandem_logger::header_of(&v) else {
+            continue;
+        };
+        if m.channel.topic == "/plant/state" {
+            states.push(h.tick);
+        }
+        let key = (m.channel.topic.clone(), h.epoch);
+        seqs.entry(key).or_default().push(h.seq);
+    }
+    states.sort_unstable();
+    let all: Vec<u64> = (0..=ticks).collect();
+    assert_eq!(states, all, "every plant state, once");
+    for arm in ["left", "right"] {
+        let topic = format!("/command/{arm}");
+        assert!(seqs.keys().any(|(t, _)| *t == topic), "no {topic}");
+    }
+    for ((topic, _), mut got) in seqs {
+        got.sort_unstable();
+        let whole: Vec<u64> = (0..got.len() as u64).collect();
+        assert!(
+            got == whole,
+            "{topic}: {} recorded, not 0..{}",
+            got.len(),
+            got.len()
+        );
+    }
+    crate::common::assert_ends_at_rest(path);
+}
+
 #[test]
 fn realtime_across_hosts_completes_with_the_grasp_stress_under_a_tenth_of_a_mm() {
     needs_unshare!();
     let _rt = realtime_slot();
-    // No logger: it runs at normal priority, which the real-time processes of two hosts
-    // on one machine's two cores starve (its hang limit is issue 14's).
-    let (dir, _) = two_hosts("realtime", 1, &["--mode", "realtime", "--no-record"], &[]);
+    // Recorded: the logger on base keeps up beside two hosts' real-time processes.
+    let (dir, _) = two_hosts("realtime", 1, &["--mode", "realtime"], &[]);
     let s = summary(&dir);
     assert!(s.summary.completed);
+    assert_recorded_whole(&dir.join("base/run.mcap"), s.summary.ticks);
     let stress = s.summary.grasp_stress.expect("an object").max_position_m;
     assert!(stress <= 1e-4, "grasp stress {stress} m");
     let rt = s.timing.realtime.as_ref().expect("real-time timing");
@@ -374,8 +413,6 @@ fn realtime_across_a_link_blackholed_beyond_the_lease_reconnects_and_completes()
 const REALTIME: &[&str] = &["--mode", "realtime", "--no-record"];
 
 #[test]
-#[ignore = "hangs until the bridge's inbound thread refreshes its republishing ports when idle \
-            (the fix is bridge/src/process.rs's; docs/DEPLOY.md, Faults)"]
 fn lockstep_across_a_link_cut_from_the_start_equals_tandem_sim() {
     needs_unshare!();
     let _rt = realtime_slot();
