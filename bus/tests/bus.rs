@@ -15,16 +15,19 @@ use tandem_testkit::{allocations_in, CountingAlloc};
 #[global_allocator]
 static GLOBAL: CountingAlloc = CountingAlloc;
 
+/// A run of its own under this machine's temporary directory.
+fn fresh_run() -> Run {
+    let prefix = Run::fresh_prefix();
+    let root = std::env::temp_dir().join("tandem").join(&prefix);
+    Run::new(prefix, root)
+}
+
 /// Allocations iceoryx2 0.10 makes per published sample (see the module doc).
 const ICEORYX2_PER_LOAN: usize = 1;
 
 #[test]
 fn sending_and_receiving_a_state_allocates_only_iceoryx2s_loan() {
-    let prefix = Run::fresh_prefix();
-    let run = Run::new(
-        prefix.clone(),
-        std::env::temp_dir().join("tandem").join(&prefix),
-    );
+    let run = fresh_run();
     let publisher = Bus::join(&run, &Role::Plant).unwrap();
     let subscriber = Bus::join(&run, &Role::controller("left")).unwrap();
     let services = publisher
@@ -70,11 +73,7 @@ fn sending_and_receiving_a_state_allocates_only_iceoryx2s_loan() {
 
 #[test]
 fn a_wait_shorter_than_a_microsecond_returns_at_once() {
-    let prefix = Run::fresh_prefix();
-    let run = Run::new(
-        prefix.clone(),
-        std::env::temp_dir().join("tandem").join(&prefix),
-    );
+    let run = fresh_run();
     let bus = Bus::join(&run, &Role::Plant).unwrap();
     let services = bus.create_all(&[Role::Plant]).unwrap();
     let wake = bus.wake().unwrap();
@@ -105,11 +104,7 @@ fn a_wait_shorter_than_a_microsecond_returns_at_once() {
 #[test]
 fn a_late_logger_gets_the_recent_past_a_late_controller_only_the_present() {
     use tandem_bus::limits::{HISTORY, RECORD_DEPTH};
-    let prefix = Run::fresh_prefix();
-    let run = Run::new(
-        prefix.clone(),
-        std::env::temp_dir().join("tandem").join(&prefix),
-    );
+    let run = fresh_run();
     let plant = Bus::join(&run, &Role::Plant).unwrap();
     let services = plant.create_all(&[Role::Plant]).unwrap();
     let mut outbox = plant.outbox(&PLANT_STATE, &[]).unwrap();
@@ -160,11 +155,7 @@ fn a_late_logger_gets_the_recent_past_a_late_controller_only_the_present() {
 #[test]
 fn a_drain_takes_at_most_one_buffer_while_samples_keep_arriving() {
     use tandem_bus::limits::BUFFER;
-    let prefix = Run::fresh_prefix();
-    let run = Run::new(
-        prefix.clone(),
-        std::env::temp_dir().join("tandem").join(&prefix),
-    );
+    let run = fresh_run();
     let plant = Bus::join(&run, &Role::Plant).unwrap();
     let services = plant.create_all(&[Role::Plant]).unwrap();
     let mut outbox = plant.outbox(&PLANT_STATE, &[]).unwrap();

@@ -5,7 +5,7 @@
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
 tandem=$root/target/release/tandem
-runs=${1:-5}
+runs=${1:-3}
 out=$(mktemp -d)
 rate() { python3 -c "import json,sys; print(round(json.load(open(sys.argv[1]))['timing']['ticks_per_s']))" "$1"; }
 echo "lockstep ticks/s, cooperative, --no-record"
@@ -14,9 +14,9 @@ for i in $(seq "$runs"); do
     "$root/tools/xhost/two_hosts.sh" "$out/two$i" --no-record
     echo "run $i: one host $(rate "$out/one$i/summary.json"), two hosts $(rate "$out/two$i/base/summary.json")"
 done
-echo "real time, two hosts, --no-record: bridge hop p50/p99 (us) per stream, arm latency p50/p99 (us)"
+echo "real time, two hosts, recorded: bridge hop p50/p99 (us) per stream, arm latency p50/p99 (us)"
 for i in $(seq "$runs"); do
-    "$root/tools/xhost/two_hosts.sh" "$out/rt$i" --mode realtime --no-record
+    "$root/tools/xhost/two_hosts.sh" "$out/rt$i" --mode realtime
     python3 - "$out/rt$i" <<'PY'
 import json, sys
 d = sys.argv[1]
