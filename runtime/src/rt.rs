@@ -95,9 +95,10 @@ pub fn realtime_setup(priority: i32) -> Vec<String> {
     warnings
 }
 
-/// Sets this process's nice value. Returns a warning if that was not permitted.
+/// Sets the nice value of the calling thread (on Linux nice is per thread) and so of the
+/// threads it starts from now on. Returns a warning if that was not permitted.
 pub fn nice(value: i32) -> Option<String> {
-    // SAFETY: setpriority takes plain integers and acts on this process (who 0).
+    // SAFETY: setpriority takes plain integers; who 0 is the calling thread on Linux.
     if unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, value) } != 0 {
         return Some(format!(
             "nice {value} not permitted ({}): running at the default",

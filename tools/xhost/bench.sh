@@ -15,8 +15,23 @@ for i in $(seq "$runs"); do
     echo "run $i: one host $(rate "$out/one$i/summary.json"), two hosts $(rate "$out/two$i/base/summary.json")"
 done
 echo "real time, two hosts, recorded: bridge hop p50/p99 (us) per stream, arm latency p50/p99 (us)"
+# CPU of each host's bridge: its threads' utime + stime (clock ticks) from /proc over 4 s.
+bridge_ticks() {
+    for p in $(pgrep -f "^$tandem bridge"); do
+        host=$(tr '\0' ' ' <"/proc/$p/cmdline" | grep -o 'host [a-z]*' | cut -d' ' -f2)
+        # Thread names may hold spaces: fields counted after the name's ")".
+        echo "$host $(cat /proc/"$p"/task/*/stat 2>/dev/null | sed 's/.*) //' | awk '{s += $12 + $13} END {print s}')"
+    done | sort
+}
 for i in $(seq "$runs"); do
-    "$root/tools/xhost/two_hosts.sh" "$out/rt$i" --mode realtime
+    "$root/tools/xhost/two_hosts.sh" "$out/rt$i" --mode realtime &
+    sleep 4
+    bridge_ticks >"$out/cpu0"
+    sleep 4
+    bridge_ticks >"$out/cpu1"
+    wait
+    hz=$(getconf CLK_TCK)
+    join "$out/cpu0" "$out/cpu1" | awk -v hz="$hz" '{printf "bridge %s %.0f %% of a core; ", $1, ($3 - $2) * 100 / hz / 4}'
     python3 - "$out/rt$i" <<'PY'
 import json, sys
 d = sys.argv[1]
