@@ -7,20 +7,6 @@ use tandem_messages::Role;
 use tandem_missions::Deploy;
 use tandem_runtime::Topology;
 
-/// Every topic, in the order the bridge handles them.
-pub const TOPICS: [TopicId; 10] = [
-    TopicId::State,
-    TopicId::Command,
-    TopicId::Request,
-    TopicId::Velocity,
-    TopicId::Phase,
-    TopicId::Status,
-    TopicId::Events,
-    TopicId::Restore,
-    TopicId::Timing,
-    TopicId::Progress,
-];
-
 /// Outgoing topics woken together: the bridge listens on the wake service of `listen`
 /// (a consumer on another host, whose wake service here nobody else listens on, or this
 /// host's supervisor, as a second listener) and drains `topics` when woken.
@@ -95,7 +81,11 @@ impl Plan {
         let mut lanes: Vec<Lane> = Vec::new();
         let mut incoming = Vec::new();
         // The restore goes from the plant's supervisor to the plant, on one host.
-        for topic in TOPICS.into_iter().filter(|t| *t != TopicId::Restore) {
+        for topic in TopicId::ALL
+            .iter()
+            .copied()
+            .filter(|t| *t != TopicId::Restore)
+        {
             let publishers = topology.publishers(topic);
             let here = |r: &Role| on(r, host);
             let sent_here = publishers.iter().any(here);

@@ -20,10 +20,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use anyhow::{anyhow, Context, Result};
-use tandem_bus::{
-    Bus, Inbox, Outbox, Run, TopicId, COMMAND, COOP_REQUEST, COOP_VELOCITY, EVENTS,
-    LOGGER_PROGRESS, PHASE, PLANT_STATE, RESTORE, STATUS, TIMING,
-};
+use tandem_bus::{Bus, Inbox, Outbox, Run, Topic, TopicId, Visit, EVENTS};
 use tandem_messages::protocol::HEARTBEAT_INTERVAL;
 use tandem_messages::{EventKind, Payload, ProcessEvent, Role};
 use tandem_missions::{Deploy, Host, Mission};
@@ -61,62 +58,24 @@ pub const PRIORITY: i32 = 75;
 /// How long a blocked thread waits before it looks at the stop flag.
 const STOP_CHECK: Duration = Duration::from_millis(100);
 
-/// Calls `$body` with `$t` the payload type of topic `$topic` and `$svc` its service.
-macro_rules! typed {
-    ($topic:expr, |$svc:ident: $t:ident| $body:expr) => {
-        match $topic {
-            TopicId::State => {
-                type $t = tandem_messages::PlantState;
-                let $svc = &PLANT_STATE;
-                $body
-            }
-            TopicId::Command => {
-                type $t = tandem_messages::Command;
-                let $svc = &COMMAND;
-                $body
-            }
-            TopicId::Request => {
-                type $t = tandem_messages::CoopRequest;
-                let $svc = &COOP_REQUEST;
-                $body
-            }
-            TopicId::Velocity => {
-                type $t = tandem_messages::CoopVelocity;
-                let $svc = &COOP_VELOCITY;
-                $body
-            }
-            TopicId::Phase => {
-                type $t = tandem_messages::MissionPhase;
-                let $svc = &PHASE;
-                $body
-            }
-            TopicId::Status => {
-                type $t = tandem_messages::ControllerStatus;
-                let $svc = &STATUS;
-                $body
-            }
-            TopicId::Events => {
-                type $t = tandem_messages::ProcessEvent;
-                let $svc = &EVENTS;
-                $body
-            }
-            TopicId::Restore => {
-                type $t = tandem_messages::PlantState;
-                let $svc = &RESTORE;
-                $body
-            }
-            TopicId::Timing => {
-                type $t = tandem_messages::PlantTiming;
-                let $svc = &TIMING;
-                $body
-            }
-            TopicId::Progress => {
-                type $t = tandem_messages::LoggerProgress;
-                let $svc = &LOGGER_PROGRESS;
-                $body
-            }
-        }
-    };
+/// Opens a lane's inbox of a topic (leaving out what this bridge republished).
+struct OpenDrain<'a>(&'a Bus);
+
+impl Visit for OpenDrain<'_> {
+    type Out = Result<Box<dyn Drain>, tandem_bus::InboxError>;
+    fn visit<T: Payload>(self, topic: Topic<T>) -> Self::Out {
+        Ok(Box::new(self.0.inbox_of_others(&topic)?))
+    }
+}
+
+/// Opens the republishing outbox of an incoming topic, waking its local consumers.
+struct OpenRepublish<'a>(&'a Bus, &'a [Role]);
+
+impl Visit for OpenRepublish<'_> {
+    type Out = Result<Box<dyn Republish>, tandem_bus::OutboxError>;
+    fn visit<T: Payload>(self, topic: Topic<T>) -> Self::Out {
+        Ok(Box::new(self.0.outbox(&topic, self.1)?))
+    }
 }
 
 /// The outgoing side shared by the lanes and the resender: a publisher per topic and
@@ -212,12 +171,7 @@ fn lane(
         let inboxes = lane
             .topics
             .iter()
-            .map(|&t| {
-                typed!(t, |svc: T| {
-                    let i: Box<dyn Drain> = Box::new(bus.inbox_of_others::<T>(svc)?);
-                    Ok::<_, tandem_bus::BusError>((t, i))
-                })
-            })
+            .map(|&t| t.visit(OpenDrain(&bus)).map(|i| (t, i)))
             .collect::<Result<Vec<_>, _>>()?;
         Ok((bus, wake, inboxes))
     };
@@ -240,33 +194,6 @@ fn lane(
     Ok(())
 }
 
-/// The robot a sample is about, for the per-robot latency of commands and requests.
-trait RobotOf {
-    fn robot_of(&self) -> Option<u32> {
-        None
-    }
-}
-
-impl RobotOf for tandem_messages::Command {
-    fn robot_of(&self) -> Option<u32> {
-        Some(self.robot)
-    }
-}
-
-impl RobotOf for tandem_messages::CoopRequest {
-    fn robot_of(&self) -> Option<u32> {
-        Some(self.robot)
-    }
-}
-
-impl RobotOf for tandem_messages::PlantState {}
-impl RobotOf for tandem_messages::CoopVelocity {}
-impl RobotOf for tandem_messages::MissionPhase {}
-impl RobotOf for tandem_messages::ControllerStatus {}
-impl RobotOf for ProcessEvent {}
-impl RobotOf for tandem_messages::PlantTiming {}
-impl RobotOf for tandem_messages::LoggerProgress {}
-
 /// A sample republished: its sender's stamp and its robot, if any (None: a duplicate).
 type Forwarded = Option<(u64, Option<u32>)>;
 
@@ -277,7 +204,7 @@ trait Republish {
     fn refresh(&self) -> Result<()>;
 }
 
-impl<T: Payload + RobotOf> Republish for Outbox<T> {
+impl<T: Payload> Republish for Outbox<T> {
     fn republish(&mut self, bytes: &[u8], dedup: &mut Dedup, topic: TopicId) -> Result<Forwarded> {
         let Some(v) = wire::decode::<T>(bytes) else {
             eprintln!(
@@ -292,7 +219,7 @@ impl<T: Payload + RobotOf> Republish for Outbox<T> {
             return Ok(None);
         }
         self.forward(&v)?;
-        Ok(Some((h.stamp_ns, v.robot_of())))
+        Ok(Some((h.stamp_ns, v.robot())))
     }
 
     fn refresh(&self) -> Result<()> {
@@ -375,8 +302,7 @@ fn inbound(
         let bus = Bus::join(&run, &Role::Bridge)?;
         let mut outs: Vec<(TopicId, Box<dyn Republish>)> = Vec::new();
         for (t, wakes) in &plan.incoming {
-            let o: Box<dyn Republish> = typed!(*t, |svc: T| Box::new(bus.outbox::<T>(svc, wakes)?));
-            outs.push((*t, o));
+            outs.push((*t, t.visit(OpenRepublish(&bus, wakes))?));
         }
         let subs = plan
             .peers

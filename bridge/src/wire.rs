@@ -35,8 +35,9 @@ pub fn alive_host<'a>(deploy: &str, key: &'a str) -> Option<&'a str> {
 pub fn topic_of(deploy: &str, host: &str, key: &str) -> Option<TopicId> {
     let prefix = format!("tandem/{deploy}/data/{host}/");
     let rest = key.strip_prefix(&prefix)?;
-    crate::plan::TOPICS
-        .into_iter()
+    TopicId::ALL
+        .iter()
+        .copied()
         .find(|t| t.name().strip_prefix("tandem/") == Some(rest))
 }
 
@@ -81,7 +82,7 @@ mod tests {
             key("two_hosts", "right", TopicId::Command),
             "tandem/two_hosts/data/right/command"
         );
-        for t in crate::plan::TOPICS {
+        for &t in TopicId::ALL {
             let k = key("d", "base", t);
             assert_eq!(topic_of("d", "base", &k), Some(t), "{k}");
             assert_eq!(topic_of("d", "right", &k), None);

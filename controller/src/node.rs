@@ -307,7 +307,7 @@ impl Process for ControllerNode {
     fn start(&mut self, io: &mut dyn Io) -> Result<Next, ControllerError> {
         // A run in progress (this is a restart): start from the plant's latest state, and
         // as phase owner resume from the phase in it.
-        let newest = io.newest_state(TopicId::State, RESTART_PATIENCE)?;
+        let newest = io.newest_of(tandem_bus::PLANT_STATE, RESTART_PATIENCE)?;
         let running = newest.filter(|s| s.header.tick > 0);
         if self.owns_phase {
             let seq = match &running {
@@ -737,7 +737,7 @@ mod tests {
         running.action_start_ticks[1] = 400;
         let s = state(&m, 500, 1, &running);
         let mut io = MemoryIo::at(0);
-        io.states.push((TopicId::State, s));
+        io.offer(tandem_bus::PLANT_STATE, s);
         let mut node = ControllerNode::new(&m, "central", Mode::Lockstep).unwrap();
         node.start(&mut io).unwrap();
         let sent = io.take();
@@ -766,8 +766,7 @@ mod tests {
     fn a_fresh_phase_owner_starts_the_mission_and_a_state_of_tick_0_is_no_restart() {
         let m = mission("bimanual");
         let mut io = MemoryIo::at(0);
-        io.states
-            .push((TopicId::State, state(&m, 0, 1, &phase(&m, 2, 0))));
+        io.offer(tandem_bus::PLANT_STATE, state(&m, 0, 1, &phase(&m, 2, 0)));
         let mut node = ControllerNode::new(&m, "central", Mode::Lockstep).unwrap();
         node.start(&mut io).unwrap();
         let sent = io.take();

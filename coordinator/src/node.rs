@@ -93,7 +93,7 @@ impl Process for CoordinatorNode {
     fn start(&mut self, io: &mut dyn Io) -> Result<Next, CoordinatorError> {
         // A run in progress (this is a restart): resume from the phase the plant follows.
         let running = io
-            .newest_state(TopicId::State, RESTART_PATIENCE)?
+            .newest_of(tandem_bus::PLANT_STATE, RESTART_PATIENCE)?
             .filter(|s| s.header.tick > 0);
         io.close_input(TopicId::State)?;
         if let Some(s) = &running {
@@ -291,7 +291,7 @@ mod tests {
         state.phase.switch_tick = 2100;
         state.phase.grasped = 1;
         let mut io = MemoryIo::at(0);
-        io.states.push((TopicId::State, state));
+        io.offer(tandem_bus::PLANT_STATE, state);
         let mut node = CoordinatorNode::new(&m, Mode::Lockstep);
         node.start(&mut io).unwrap();
         let sent = io.take();
@@ -318,7 +318,7 @@ mod tests {
         let mut io = MemoryIo::at(0);
         let mut s = PlantState::default();
         s.phase.action = 3;
-        io.states.push((TopicId::State, s)); // tick 0: not a run in progress
+        io.offer(tandem_bus::PLANT_STATE, s); // tick 0: not a run in progress
         let mut node = CoordinatorNode::new(&m, Mode::Lockstep);
         node.start(&mut io).unwrap();
         let sent = io.take();

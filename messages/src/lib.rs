@@ -15,6 +15,7 @@
 
 pub mod protocol;
 mod role;
+pub mod topics;
 
 pub use iceoryx2_bb_derive_macros::ZeroCopySend;
 pub use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
@@ -525,25 +526,38 @@ pub trait Payload: ZeroCopySend + Copy + std::fmt::Debug + 'static {
     fn header(&self) -> &Header;
     /// The payload's header, to stamp before sending.
     fn header_mut(&mut self) -> &mut Header;
+    /// The robot it is about, for payloads of one robot (a command, a request).
+    fn robot(&self) -> Option<u32> {
+        None
+    }
 }
 
 macro_rules! payloads {
-    ($($t:ty),*) => {$(
-        impl Payload for $t {
-            fn header(&self) -> &Header { &self.header }
-            fn header_mut(&mut self) -> &mut Header { &mut self.header }
-        }
-    )*};
+    ($($t:ty),*; robot: $($r:ty),*) => {
+        $(
+            impl Payload for $t {
+                fn header(&self) -> &Header { &self.header }
+                fn header_mut(&mut self) -> &mut Header { &mut self.header }
+            }
+        )*
+        $(
+            impl Payload for $r {
+                fn header(&self) -> &Header { &self.header }
+                fn header_mut(&mut self) -> &mut Header { &mut self.header }
+                fn robot(&self) -> Option<u32> { Some(self.robot) }
+            }
+        )*
+    };
 }
 
 payloads!(
     PlantState,
-    Command,
-    CoopRequest,
     CoopVelocity,
     MissionPhase,
     ControllerStatus,
     ProcessEvent,
     PlantTiming,
-    LoggerProgress
+    LoggerProgress;
+    robot: Command,
+    CoopRequest
 );

@@ -354,7 +354,7 @@ impl Process for PlantNode {
     fn start(&mut self, io: &mut dyn Io) -> Result<Next, PlantError> {
         if self.options.resume {
             let state = io
-                .newest_state(TopicId::Restore, CHECKPOINT_PATIENCE)?
+                .newest_of(tandem_bus::RESTORE, CHECKPOINT_PATIENCE)?
                 .ok_or(PlantError::NoCheckpoint)?;
             if !self.quiet {
                 eprintln!(
@@ -814,7 +814,7 @@ mod tests {
         let mut checkpoint = *p.plant().state();
         checkpoint.header.tick = p.max_ticks - 1;
         checkpoint.robots[0].q[3] += 0.25;
-        io.states.push((TopicId::Restore, checkpoint));
+        io.offer(tandem_bus::RESTORE, checkpoint);
         p.start(&mut io).unwrap();
         let s = states(&io);
         assert_eq!(s[0].header.tick, p.max_ticks - 1);

@@ -5,7 +5,6 @@
 
 use std::collections::{BTreeSet, HashMap};
 
-use tandem_bus::TopicId;
 use tandem_controller::ControllerNode;
 use tandem_messages::{Command, ControllerStatus, Role};
 use tandem_missions::Mission;
@@ -246,7 +245,7 @@ fn replay_life<'a>(
             .state(start.header.tick)
             .filter(|_| start.header.tick > 0)
         {
-            io.states.push((TopicId::State, *s));
+            io.offer(tandem_bus::PLANT_STATE, *s);
         }
     }
     let node = ControllerNode::new(mission, name, ix.mode).map_err(|e| e.to_string())?;

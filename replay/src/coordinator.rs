@@ -3,7 +3,6 @@
 
 use std::collections::BTreeSet;
 
-use tandem_bus::TopicId;
 use tandem_coordinator::CoordinatorNode;
 use tandem_messages::{CoopVelocity, MissionPhase};
 use tandem_missions::Mission;
@@ -83,7 +82,7 @@ fn replay_life<'a>(
             .state(start.header.tick)
             .filter(|_| start.header.tick > 0)
         {
-            io.states.push((TopicId::State, *s));
+            io.offer(tandem_bus::PLANT_STATE, *s);
         }
     }
     let mut node = CoordinatorNode::new(mission, ix.mode);

@@ -3,7 +3,6 @@
 //! restarted plant is, then fed the phase and the commands its next state names
 //! (`phase.header.tick`, `command_tick` per robot, `held` telling a hold from a command).
 
-use tandem_bus::TopicId;
 use tandem_messages::{Command, MissionPhase, PlantState, NO_COMMAND};
 use tandem_missions::Mission;
 use tandem_plant::{PlantNode, PlantOptions};
@@ -72,7 +71,7 @@ impl Stepper {
             ..self.options
         };
         if let Some(s) = from {
-            io.states.push((TopicId::Restore, *s));
+            io.offer(tandem_bus::RESTORE, *s);
         }
         let mut node = PlantNode::new(self.mission.clone(), options).quiet();
         node.start(&mut io).map_err(|e| e.to_string())?;

@@ -2,79 +2,11 @@
 
 use std::time::Duration;
 
-use tandem_bus::TopicId;
-use tandem_messages::{
-    Command, ControllerStatus, CoopRequest, CoopVelocity, LoggerProgress, MissionPhase, Payload,
-    PlantState, PlantTiming, ProcessEvent,
-};
+pub use tandem_messages::topics::Owned;
+use tandem_messages::topics::{Topic, TopicId, COMMAND, EVENTS};
+use tandem_messages::{Command, Payload, ProcessEvent};
 
 use crate::node::{Io, IoError, Msg};
-
-/// An owned copy of a [`Msg`].
-// The variants are the payloads themselves (up to a few KiB): boxing them would allocate
-// per message, and these copies live only in tests.
-#[allow(clippy::large_enum_variant)]
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Owned {
-    State(PlantState),
-    Command(Command),
-    Request(CoopRequest),
-    Velocity(CoopVelocity),
-    Phase(MissionPhase),
-    Status(ControllerStatus),
-    Event(ProcessEvent),
-    Restore(PlantState),
-    Timing(PlantTiming),
-    Progress(LoggerProgress),
-}
-
-impl Owned {
-    /// A copy of `msg`.
-    pub fn of(msg: Msg<'_>) -> Self {
-        match msg {
-            Msg::State(m) => Owned::State(*m),
-            Msg::Command(m) => Owned::Command(*m),
-            Msg::Request(m) => Owned::Request(*m),
-            Msg::Velocity(m) => Owned::Velocity(*m),
-            Msg::Phase(m) => Owned::Phase(*m),
-            Msg::Status(m) => Owned::Status(*m),
-            Msg::Event(m) => Owned::Event(*m),
-            Msg::Restore(m) => Owned::Restore(*m),
-            Msg::Timing(m) => Owned::Timing(*m),
-            Msg::Progress(m) => Owned::Progress(*m),
-        }
-    }
-
-    /// The message, borrowed.
-    pub fn as_msg(&self) -> Msg<'_> {
-        match self {
-            Owned::State(m) => Msg::State(m),
-            Owned::Command(m) => Msg::Command(m),
-            Owned::Request(m) => Msg::Request(m),
-            Owned::Velocity(m) => Msg::Velocity(m),
-            Owned::Phase(m) => Msg::Phase(m),
-            Owned::Status(m) => Msg::Status(m),
-            Owned::Event(m) => Msg::Event(m),
-            Owned::Restore(m) => Msg::Restore(m),
-            Owned::Timing(m) => Msg::Timing(m),
-            Owned::Progress(m) => Msg::Progress(m),
-        }
-    }
-
-    fn header_mut(&mut self) -> &mut tandem_messages::Header {
-        match self {
-            Owned::State(m) | Owned::Restore(m) => m.header_mut(),
-            Owned::Command(m) => m.header_mut(),
-            Owned::Request(m) => m.header_mut(),
-            Owned::Velocity(m) => m.header_mut(),
-            Owned::Phase(m) => m.header_mut(),
-            Owned::Status(m) => m.header_mut(),
-            Owned::Event(m) => m.header_mut(),
-            Owned::Timing(m) => m.header_mut(),
-            Owned::Progress(m) => m.header_mut(),
-        }
-    }
-}
 
 /// Ports in memory: what a process sends is kept in order, the clock is set by the test.
 #[derive(Debug, Default)]
@@ -88,8 +20,8 @@ pub struct MemoryIo {
     pub now_ns: u64,
     /// The epoch stamped into what is sent.
     pub epoch: u64,
-    /// What [`Io::newest_state`] finds, per topic.
-    pub states: Vec<(TopicId, PlantState)>,
+    /// What [`Io::newest`] finds (the last of each topic).
+    pub newest: Vec<Owned>,
     seq: Vec<(TopicId, u64)>,
 }
 
@@ -112,10 +44,7 @@ impl MemoryIo {
     pub fn commands(&self) -> Vec<Command> {
         self.sent
             .iter()
-            .filter_map(|m| match m {
-                Owned::Command(c) => Some(*c),
-                _ => None,
-            })
+            .filter_map(|m| m.payload(COMMAND).copied())
             .collect()
     }
 
@@ -123,11 +52,13 @@ impl MemoryIo {
     pub fn events(&self) -> Vec<ProcessEvent> {
         self.sent
             .iter()
-            .filter_map(|m| match m {
-                Owned::Event(e) => Some(*e),
-                _ => None,
-            })
+            .filter_map(|m| m.payload(EVENTS).copied())
             .collect()
+    }
+
+    /// Offers `value` on `topic` to [`Io::newest`] (what a restarted process finds).
+    pub fn offer<T: Payload>(&mut self, topic: Topic<T>, value: T) {
+        self.newest.push(Owned::of(topic.msg(&value)));
     }
 
     /// Advances the clock by `d`.
@@ -167,23 +98,20 @@ impl Io for MemoryIo {
         self.now_ns
     }
 
-    fn newest_state(
-        &mut self,
-        topic: TopicId,
-        _patience: Duration,
-    ) -> Result<Option<PlantState>, IoError> {
+    fn newest(&mut self, topic: TopicId, _patience: Duration) -> Result<Option<Owned>, IoError> {
         Ok(self
-            .states
+            .newest
             .iter()
             .rev()
-            .find(|(t, _)| *t == topic)
-            .map(|(_, s)| *s))
+            .find(|m| m.topic() == topic)
+            .copied())
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use tandem_messages::PlantState;
 
     #[test]
     fn sent_messages_are_stamped_like_the_bus_does() {

@@ -2,44 +2,10 @@
 
 use std::time::Duration;
 
-use tandem_bus::{BusError, TopicId};
-use tandem_messages::{
-    Command, ControllerStatus, CoopRequest, CoopVelocity, LoggerProgress, MissionPhase, PlantState,
-    PlantTiming, ProcessEvent, Role,
-};
-
-/// One message of a topic, borrowed from where it arrived (shared memory, or a test).
-#[derive(Clone, Copy, Debug)]
-pub enum Msg<'a> {
-    State(&'a PlantState),
-    Command(&'a Command),
-    Request(&'a CoopRequest),
-    Velocity(&'a CoopVelocity),
-    Phase(&'a MissionPhase),
-    Status(&'a ControllerStatus),
-    Event(&'a ProcessEvent),
-    Restore(&'a PlantState),
-    Timing(&'a PlantTiming),
-    Progress(&'a LoggerProgress),
-}
-
-impl Msg<'_> {
-    /// The topic the message travels on.
-    pub fn topic(&self) -> TopicId {
-        match self {
-            Msg::State(_) => TopicId::State,
-            Msg::Command(_) => TopicId::Command,
-            Msg::Request(_) => TopicId::Request,
-            Msg::Velocity(_) => TopicId::Velocity,
-            Msg::Phase(_) => TopicId::Phase,
-            Msg::Status(_) => TopicId::Status,
-            Msg::Event(_) => TopicId::Events,
-            Msg::Restore(_) => TopicId::Restore,
-            Msg::Timing(_) => TopicId::Timing,
-            Msg::Progress(_) => TopicId::Progress,
-        }
-    }
-}
+use tandem_bus::BusError;
+pub use tandem_messages::topics::Msg;
+use tandem_messages::topics::{Owned, Topic, TopicId};
+use tandem_messages::{Payload, Role};
 
 /// A port operation that failed.
 #[derive(Debug, thiserror::Error)]
@@ -62,18 +28,28 @@ pub trait Io {
     fn refresh(&mut self, topic: TopicId) -> Result<(), IoError>;
     /// The monotonic clock (ns) that stamps every header.
     fn now_ns(&self) -> u64;
-    /// Start only: the newest plant state on `topic` (`State` or `Restore`, an input of
-    /// the process), waiting up to `patience` for one.
-    fn newest_state(
-        &mut self,
-        topic: TopicId,
-        patience: Duration,
-    ) -> Result<Option<PlantState>, IoError>;
-    /// Start only: closes the input `topic`, read only by [`Io::newest_state`], so that
+    /// Start only: the newest message on `topic` (an input of the process), waiting up to
+    /// `patience` for one.
+    fn newest(&mut self, topic: TopicId, patience: Duration) -> Result<Option<Owned>, IoError>;
+    /// Start only: closes the input `topic`, read only by [`Io::newest`], so that
     /// the loop neither drains it nor costs its publisher a subscriber.
     fn close_input(&mut self, topic: TopicId) -> Result<(), IoError> {
         let _ = topic;
         Ok(())
+    }
+}
+
+impl dyn Io + '_ {
+    /// Start only: the newest payload on `topic` (an input of the process), waiting up to
+    /// `patience` for one.
+    pub fn newest_of<T: Payload>(
+        &mut self,
+        topic: Topic<T>,
+        patience: Duration,
+    ) -> Result<Option<T>, IoError> {
+        Ok(self
+            .newest(topic.id, patience)?
+            .and_then(|m| m.payload(topic).copied()))
     }
 }
 

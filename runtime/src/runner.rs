@@ -4,15 +4,10 @@ use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use tandem_bus::{
-    Bus, BusError, Inbox, Outbox, Topic, TopicId, Wake, COMMAND, COOP_REQUEST, COOP_VELOCITY,
-    EVENTS, LOGGER_PROGRESS, PHASE, PLANT_STATE, RESTORE, STATUS, TIMING,
-};
+use tandem_bus::{Bus, BusError, Inbox, Outbox, Wake};
 use tandem_messages::protocol::HEARTBEAT_INTERVAL;
-use tandem_messages::{
-    Command, ControllerStatus, CoopRequest, CoopVelocity, EventKind, LoggerProgress, MissionPhase,
-    Payload, PlantState, PlantTiming, ProcessEvent, Role,
-};
+use tandem_messages::topics::{Owned, Topic, TopicId, Visit, EVENTS};
+use tandem_messages::{EventKind, Payload, ProcessEvent, Role};
 
 use crate::args::{Mode, RunArgs};
 use crate::node::{Io, IoError, Msg, Next, Process, Spec, Woken};
@@ -39,7 +34,7 @@ pub fn run<P: Process>(
     topology: &Topology,
 ) -> Result<(), RunError<P::Error>> {
     let spec = process.spec();
-    let bus = Bus::join(&args.run(), &spec.role).map_err(RunError::Bus)?;
+    let bus = Bus::join(&args.run(), &spec.role).map_err(|e| RunError::Bus(e.into()))?;
     let stop = rt::stop_flag().map_err(RunError::Signal)?;
     let mut io = BusIo::open(&bus, &spec, topology, Arc::clone(&stop)).map_err(RunError::Bus)?;
     if args.mode == Mode::Realtime {
@@ -85,130 +80,88 @@ pub fn run<P: Process>(
     process.stop(&mut io).map_err(RunError::Process)
 }
 
-/// One subscriber of any topic.
-enum AnyInbox {
-    State(Inbox<PlantState>),
-    Command(Inbox<Command>),
-    Request(Inbox<CoopRequest>),
-    Velocity(Inbox<CoopVelocity>),
-    Phase(Inbox<MissionPhase>),
-    Status(Inbox<ControllerStatus>),
-    Event(Inbox<ProcessEvent>),
-    Restore(Inbox<PlantState>),
-    Timing(Inbox<PlantTiming>),
-    Progress(Inbox<LoggerProgress>),
-}
-
-impl AnyInbox {
-    fn open(bus: &Bus, topic: TopicId) -> Result<Self, BusError> {
-        Ok(match topic {
-            TopicId::State => AnyInbox::State(bus.inbox(&PLANT_STATE)?),
-            TopicId::Command => AnyInbox::Command(bus.inbox(&COMMAND)?),
-            TopicId::Request => AnyInbox::Request(bus.inbox(&COOP_REQUEST)?),
-            TopicId::Velocity => AnyInbox::Velocity(bus.inbox(&COOP_VELOCITY)?),
-            TopicId::Phase => AnyInbox::Phase(bus.inbox(&PHASE)?),
-            TopicId::Status => AnyInbox::Status(bus.inbox(&STATUS)?),
-            TopicId::Events => AnyInbox::Event(bus.inbox(&EVENTS)?),
-            TopicId::Restore => AnyInbox::Restore(bus.inbox(&RESTORE)?),
-            TopicId::Timing => AnyInbox::Timing(bus.inbox(&TIMING)?),
-            TopicId::Progress => AnyInbox::Progress(bus.inbox(&LOGGER_PROGRESS)?),
-        })
-    }
-
-    fn topic(&self) -> TopicId {
-        match self {
-            AnyInbox::State(_) => TopicId::State,
-            AnyInbox::Command(_) => TopicId::Command,
-            AnyInbox::Request(_) => TopicId::Request,
-            AnyInbox::Velocity(_) => TopicId::Velocity,
-            AnyInbox::Phase(_) => TopicId::Phase,
-            AnyInbox::Status(_) => TopicId::Status,
-            AnyInbox::Event(_) => TopicId::Events,
-            AnyInbox::Restore(_) => TopicId::Restore,
-            AnyInbox::Timing(_) => TopicId::Timing,
-            AnyInbox::Progress(_) => TopicId::Progress,
-        }
-    }
-
+/// A subscriber of any topic, behind its topic's typed handle.
+trait AnyInbox {
+    fn topic(&self) -> TopicId;
     /// A publisher outside the run whose samples were dropped (once each), and the service.
-    fn take_foreign(&self) -> Option<(u32, &'static str)> {
-        let (pid, service) = match self {
-            AnyInbox::State(i) => (i.take_foreign(), i.service()),
-            AnyInbox::Command(i) => (i.take_foreign(), i.service()),
-            AnyInbox::Request(i) => (i.take_foreign(), i.service()),
-            AnyInbox::Velocity(i) => (i.take_foreign(), i.service()),
-            AnyInbox::Phase(i) => (i.take_foreign(), i.service()),
-            AnyInbox::Status(i) => (i.take_foreign(), i.service()),
-            AnyInbox::Event(i) => (i.take_foreign(), i.service()),
-            AnyInbox::Restore(i) => (i.take_foreign(), i.service()),
-            AnyInbox::Timing(i) => (i.take_foreign(), i.service()),
-            AnyInbox::Progress(i) => (i.take_foreign(), i.service()),
-        };
-        pid.map(|p| (p, service))
+    fn take_foreign(&self) -> Option<(u32, &'static str)>;
+    /// Calls `f` on the samples received since the last call, oldest first.
+    fn drain(&self, f: &mut dyn FnMut(Msg<'_>)) -> Result<usize, BusError>;
+}
+
+impl<T: Payload> AnyInbox for (Topic<T>, Inbox<T>) {
+    fn topic(&self) -> TopicId {
+        self.0.id
     }
 
-    /// Calls `f` on every sample received since the last call, oldest first.
-    fn drain(&self, mut f: impl FnMut(Msg<'_>)) -> Result<usize, BusError> {
-        match self {
-            AnyInbox::State(i) => i.drain(|m| f(Msg::State(m))),
-            AnyInbox::Command(i) => i.drain(|m| f(Msg::Command(m))),
-            AnyInbox::Request(i) => i.drain(|m| f(Msg::Request(m))),
-            AnyInbox::Velocity(i) => i.drain(|m| f(Msg::Velocity(m))),
-            AnyInbox::Phase(i) => i.drain(|m| f(Msg::Phase(m))),
-            AnyInbox::Status(i) => i.drain(|m| f(Msg::Status(m))),
-            AnyInbox::Event(i) => i.drain(|m| f(Msg::Event(m))),
-            AnyInbox::Restore(i) => i.drain(|m| f(Msg::Restore(m))),
-            AnyInbox::Timing(i) => i.drain(|m| f(Msg::Timing(m))),
-            AnyInbox::Progress(i) => i.drain(|m| f(Msg::Progress(m))),
+    fn take_foreign(&self) -> Option<(u32, &'static str)> {
+        self.1.take_foreign().map(|pid| (pid, self.1.service()))
+    }
+
+    fn drain(&self, f: &mut dyn FnMut(Msg<'_>)) -> Result<usize, BusError> {
+        let topic = self.0;
+        Ok(self.1.drain(|m| f(topic.msg(m)))?)
+    }
+}
+
+/// A publisher of any topic.
+trait AnyOutbox {
+    /// Sends `msg` (a message of its topic).
+    fn send(&mut self, msg: Msg<'_>) -> Result<(), BusError>;
+    fn refresh(&self) -> Result<(), BusError>;
+}
+
+impl<T: Payload> AnyOutbox for (Topic<T>, Outbox<T>) {
+    fn send(&mut self, msg: Msg<'_>) -> Result<(), BusError> {
+        // Only messages of its topic are routed here (`Outboxes` is indexed by topic).
+        match self.0.payload(msg) {
+            Some(v) => Ok(self.1.send(*v)?),
+            None => Ok(()),
         }
     }
+
+    fn refresh(&self) -> Result<(), BusError> {
+        Ok(self.1.refresh()?)
+    }
 }
 
-/// The publishers of a process, one per output topic.
-#[derive(Default)]
-struct Outboxes {
-    state: Option<Outbox<PlantState>>,
-    command: Option<Outbox<Command>>,
-    request: Option<Outbox<CoopRequest>>,
-    velocity: Option<Outbox<CoopVelocity>>,
-    phase: Option<Outbox<MissionPhase>>,
-    status: Option<Outbox<ControllerStatus>>,
-    events: Option<Outbox<ProcessEvent>>,
-    restore: Option<Outbox<PlantState>>,
-    timing: Option<Outbox<PlantTiming>>,
-    progress: Option<Outbox<LoggerProgress>>,
+/// Opens a topic's inbox.
+struct OpenInbox<'a>(&'a Bus);
+
+impl Visit for OpenInbox<'_> {
+    type Out = Result<Box<dyn AnyInbox>, BusError>;
+    fn visit<T: Payload>(self, topic: Topic<T>) -> Self::Out {
+        Ok(Box::new((topic, self.0.inbox(&topic)?)))
+    }
 }
 
-fn outbox<T: Payload>(
-    bus: &Bus,
-    topic: &Topic<T>,
-    id: TopicId,
-    topology: &Topology,
-) -> Result<Option<Outbox<T>>, BusError> {
-    bus.outbox(topic, &topology.wakes(id)).map(Some)
+/// Opens a topic's outbox, waking the topic's consumers.
+struct OpenOutbox<'a>(&'a Bus, &'a Topology);
+
+impl Visit for OpenOutbox<'_> {
+    type Out = Result<Box<dyn AnyOutbox>, BusError>;
+    fn visit<T: Payload>(self, topic: Topic<T>) -> Self::Out {
+        let outbox = self.0.outbox(&topic, &self.1.wakes(topic.id))?;
+        Ok(Box::new((topic, outbox)))
+    }
 }
+
+/// The publishers of a process, one per output topic, by topic.
+struct Outboxes(Vec<Option<Box<dyn AnyOutbox>>>);
 
 impl Outboxes {
     fn open(bus: &Bus, outputs: &[TopicId], topology: &Topology) -> Result<Self, BusError> {
-        let mut o = Outboxes::default();
+        let mut o: Vec<Option<Box<dyn AnyOutbox>>> = TopicId::ALL.iter().map(|_| None).collect();
         for &id in outputs.iter().chain([TopicId::Events].iter()) {
-            match id {
-                TopicId::State => o.state = outbox(bus, &PLANT_STATE, id, topology)?,
-                TopicId::Command => o.command = outbox(bus, &COMMAND, id, topology)?,
-                TopicId::Request => o.request = outbox(bus, &COOP_REQUEST, id, topology)?,
-                TopicId::Velocity => o.velocity = outbox(bus, &COOP_VELOCITY, id, topology)?,
-                TopicId::Phase => o.phase = outbox(bus, &PHASE, id, topology)?,
-                TopicId::Status => o.status = outbox(bus, &STATUS, id, topology)?,
-                TopicId::Events if o.events.is_none() => {
-                    o.events = outbox(bus, &EVENTS, id, topology)?;
-                }
-                TopicId::Events => {}
-                TopicId::Restore => o.restore = outbox(bus, &RESTORE, id, topology)?,
-                TopicId::Timing => o.timing = outbox(bus, &TIMING, id, topology)?,
-                TopicId::Progress => o.progress = outbox(bus, &LOGGER_PROGRESS, id, topology)?,
+            if o[id as usize].is_none() {
+                o[id as usize] = Some(id.visit(OpenOutbox(bus, topology))?);
             }
         }
-        Ok(o)
+        Ok(Outboxes(o))
+    }
+
+    fn get(&mut self, topic: TopicId) -> Option<&mut Box<dyn AnyOutbox>> {
+        self.0[topic as usize].as_mut()
     }
 }
 
@@ -216,26 +169,12 @@ impl Outboxes {
 struct BusIo {
     role: Role,
     outs: Outboxes,
-    inboxes: Vec<AnyInbox>,
+    inboxes: Vec<Box<dyn AnyInbox>>,
     /// None for a process that polls (it has no wake-up service).
     wake: Option<Wake>,
     stop: Arc<AtomicBool>,
     heartbeat: ProcessEvent,
     last_beat: Instant,
-}
-
-/// `Some(outbox)` or the error that the process has no such output.
-macro_rules! out {
-    ($self:ident, $field:ident, $topic:expr) => {
-        $self
-            .outs
-            .$field
-            .as_mut()
-            .ok_or_else(|| IoError::NotAnOutput {
-                role: $self.role.clone(),
-                topic: $topic,
-            })?
-    };
 }
 
 impl BusIo {
@@ -248,7 +187,7 @@ impl BusIo {
         let inboxes = spec
             .inputs
             .iter()
-            .map(|&t| AnyInbox::open(bus, t))
+            .map(|&t| t.visit(OpenInbox(bus)))
             .collect::<Result<_, _>>()?;
         let wake = if topology.woken().contains(&spec.role) {
             Some(bus.wake()?)
@@ -269,7 +208,7 @@ impl BusIo {
     /// Waits for a wake-up or `timeout` (a polling process sleeps); true when woken.
     fn wait(&self, timeout: Duration) -> Result<bool, BusError> {
         match &self.wake {
-            Some(w) => w.wait(timeout),
+            Some(w) => Ok(w.wait(timeout)?),
             None => {
                 if !timeout.is_zero() {
                     std::thread::sleep(timeout);
@@ -281,15 +220,16 @@ impl BusIo {
 
     /// Consumes pending wake-ups without waiting; true if there were any.
     fn poll(&self) -> Result<bool, BusError> {
-        self.wake.as_ref().map_or(Ok(false), Wake::poll)
+        Ok(self.wake.as_ref().map_or(Ok(false), Wake::poll)?)
     }
 
     /// The heartbeat, at most every [`HEARTBEAT_INTERVAL`]. No allocation.
     fn heartbeat(&mut self) -> Result<(), BusError> {
         if self.last_beat.elapsed() >= HEARTBEAT_INTERVAL {
             self.last_beat = Instant::now();
-            if let Some(events) = &mut self.outs.events {
-                events.send(self.heartbeat)?;
+            let beat = self.heartbeat;
+            if let Some(events) = self.outs.get(TopicId::Events) {
+                events.send(EVENTS.msg(&beat))?;
             }
         }
         Ok(())
@@ -304,8 +244,9 @@ impl BusIo {
             comm.trim()
         );
         eprintln!("{text}");
-        match self.outs.events.as_mut() {
-            Some(events) => events.send(ProcessEvent::fault(&self.role.to_string(), 0, &text)),
+        let fault = ProcessEvent::fault(&self.role.to_string(), 0, &text);
+        match self.outs.get(TopicId::Events) {
+            Some(events) => events.send(EVENTS.msg(&fault)),
             None => Ok(()),
         }
     }
@@ -316,7 +257,7 @@ impl BusIo {
         let mut n = 0;
         let mut failed = None;
         for inbox in &inboxes {
-            let got = inbox.drain(|m| {
+            let got = inbox.drain(&mut |m| {
                 if failed.is_none() {
                     failed = process.input(m, self).err();
                 }
@@ -339,38 +280,23 @@ impl BusIo {
     }
 }
 
+impl BusIo {
+    /// The outbox of `topic`, or the error that the process has no such output.
+    fn outbox(&mut self, topic: TopicId) -> Result<&mut Box<dyn AnyOutbox>, IoError> {
+        let role = self.role.clone();
+        self.outs
+            .get(topic)
+            .ok_or(IoError::NotAnOutput { role, topic })
+    }
+}
+
 impl Io for BusIo {
     fn send(&mut self, msg: Msg<'_>) -> Result<(), IoError> {
-        let topic = msg.topic();
-        match msg {
-            Msg::State(m) => out!(self, state, topic).send(*m)?,
-            Msg::Command(m) => out!(self, command, topic).send(*m)?,
-            Msg::Request(m) => out!(self, request, topic).send(*m)?,
-            Msg::Velocity(m) => out!(self, velocity, topic).send(*m)?,
-            Msg::Phase(m) => out!(self, phase, topic).send(*m)?,
-            Msg::Status(m) => out!(self, status, topic).send(*m)?,
-            Msg::Event(m) => out!(self, events, topic).send(*m)?,
-            Msg::Restore(m) => out!(self, restore, topic).send(*m)?,
-            Msg::Timing(m) => out!(self, timing, topic).send(*m)?,
-            Msg::Progress(m) => out!(self, progress, topic).send(*m)?,
-        }
-        Ok(())
+        Ok(self.outbox(msg.topic())?.send(msg)?)
     }
 
     fn refresh(&mut self, topic: TopicId) -> Result<(), IoError> {
-        match topic {
-            TopicId::State => out!(self, state, topic).refresh()?,
-            TopicId::Command => out!(self, command, topic).refresh()?,
-            TopicId::Request => out!(self, request, topic).refresh()?,
-            TopicId::Velocity => out!(self, velocity, topic).refresh()?,
-            TopicId::Phase => out!(self, phase, topic).refresh()?,
-            TopicId::Status => out!(self, status, topic).refresh()?,
-            TopicId::Events => out!(self, events, topic).refresh()?,
-            TopicId::Restore => out!(self, restore, topic).refresh()?,
-            TopicId::Timing => out!(self, timing, topic).refresh()?,
-            TopicId::Progress => out!(self, progress, topic).refresh()?,
-        }
-        Ok(())
+        Ok(self.outbox(topic)?.refresh()?)
     }
 
     fn now_ns(&self) -> u64 {
@@ -382,11 +308,7 @@ impl Io for BusIo {
         Ok(())
     }
 
-    fn newest_state(
-        &mut self,
-        topic: TopicId,
-        patience: Duration,
-    ) -> Result<Option<PlantState>, IoError> {
+    fn newest(&mut self, topic: TopicId, patience: Duration) -> Result<Option<Owned>, IoError> {
         let Some(inbox) = self.inboxes.iter().find(|i| i.topic() == topic) else {
             return Err(IoError::NotAnInput {
                 role: self.role.clone(),
@@ -396,11 +318,7 @@ impl Io for BusIo {
         let started = Instant::now();
         loop {
             let mut newest = None;
-            inbox.drain(|m| {
-                if let Msg::State(s) | Msg::Restore(s) = m {
-                    newest = Some(*s);
-                }
-            })?;
+            inbox.drain(&mut |m| newest = Some(Owned::of(m)))?;
             if newest.is_some() {
                 return Ok(newest);
             }

@@ -1,6 +1,6 @@
 //! The one registry of a run's processes: roles, order, phase owner, and who wakes whom.
 
-use tandem_bus::TopicId;
+use tandem_messages::topics::{Party, TopicId};
 use tandem_messages::Role;
 use tandem_missions::{Control, Mission};
 
@@ -45,49 +45,34 @@ impl Topology {
         }
     }
 
-    /// Who publishes `topic` (the supervisor publishes events and the restore; every
-    /// process its events).
-    pub fn publishers(&self, topic: TopicId) -> Vec<Role> {
-        match topic {
-            TopicId::State | TopicId::Timing => vec![Role::Plant],
-            TopicId::Command | TopicId::Request | TopicId::Status => self.controller_roles(),
-            TopicId::Velocity => vec![Role::Coordinator],
-            TopicId::Phase => vec![self.phase_owner()],
-            TopicId::Restore => vec![Role::Supervisor],
-            TopicId::Progress => vec![Role::Logger],
-            TopicId::Events => {
-                let mut v = self.start_order_all(true);
-                v.push(Role::Supervisor);
-                v
+    /// The roles a party of the topic table stands for in this run.
+    fn expand(&self, parties: &[Party]) -> Vec<Role> {
+        let mut v = Vec::new();
+        for party in parties {
+            match party {
+                Party::Plant => v.push(Role::Plant),
+                Party::Controllers => v.extend(self.controllers().cloned()),
+                Party::Coordinator if self.coordinator => v.push(Role::Coordinator),
+                Party::Coordinator => {}
+                Party::PhaseOwner => v.push(self.phase_owner()),
+                Party::Logger => v.push(Role::Logger),
+                Party::Supervisor => v.push(Role::Supervisor),
+                Party::Processes => v.extend(self.start_order_all(true)),
             }
-        }
-    }
-
-    /// Which processes read `topic` (the supervisor aside: it reads what it follows on
-    /// every host). The logger reads every topic.
-    pub fn consumers(&self, topic: TopicId) -> Vec<Role> {
-        let mut v = match topic {
-            TopicId::State => {
-                let mut v = self.controller_roles();
-                if self.coordinator {
-                    v.push(Role::Coordinator); // at its start only
-                }
-                v
-            }
-            TopicId::Command | TopicId::Restore | TopicId::Progress => vec![Role::Plant],
-            TopicId::Velocity => self.controller_roles(),
-            TopicId::Phase => {
-                let mut v = self.controller_roles();
-                v.push(Role::Plant);
-                v
-            }
-            TopicId::Request | TopicId::Status if self.coordinator => vec![Role::Coordinator],
-            TopicId::Request | TopicId::Status | TopicId::Events | TopicId::Timing => Vec::new(),
-        };
-        if !matches!(topic, TopicId::Restore | TopicId::Progress) {
-            v.push(Role::Logger);
         }
         v
+    }
+
+    /// Who publishes `topic` (the topic table's `from`: the supervisor publishes events
+    /// and the restore; every process its events).
+    pub fn publishers(&self, topic: TopicId) -> Vec<Role> {
+        self.expand(topic.info().from)
+    }
+
+    /// Which processes read `topic` (the table's `to`; the supervisor aside: it reads what
+    /// it follows on every host). The logger reads every recorded topic.
+    pub fn consumers(&self, topic: TopicId) -> Vec<Role> {
+        self.expand(topic.info().to)
     }
 
     /// The controllers' roles, in mission order (a status's `controller` index).
@@ -183,40 +168,20 @@ impl Topology {
         v
     }
 
-    /// Processes that wait on a wake-up service (all but the logger, which polls; the
-    /// supervisor is woken by events).
+    /// Processes that wait on a wake-up service: those some topic wakes (all but the
+    /// logger, which polls; the supervisor is woken by events).
     pub fn woken(&self) -> Vec<Role> {
-        let mut v = vec![Role::Plant];
-        v.extend(self.controllers().cloned());
-        if self.coordinator {
-            v.push(Role::Coordinator);
-        }
-        v.push(Role::Supervisor);
-        v
+        let mut all = vec![Role::Plant];
+        all.extend(self.controllers().cloned());
+        all.extend([Role::Coordinator, Role::Logger, Role::Supervisor]);
+        let woken: Vec<Role> = TopicId::ALL.iter().flat_map(|&t| self.wakes(t)).collect();
+        all.retain(|r| woken.contains(r));
+        all
     }
 
-    /// Whom a publisher on `topic` wakes after each sample.
+    /// Whom a publisher on `topic` wakes after each sample (the table's `wakes`).
     pub fn wakes(&self, topic: TopicId) -> Vec<Role> {
-        let coordinator = || {
-            if self.coordinator {
-                vec![Role::Coordinator]
-            } else {
-                Vec::new()
-            }
-        };
-        match topic {
-            TopicId::State | TopicId::Velocity => self.controller_roles(),
-            TopicId::Command | TopicId::Restore | TopicId::Progress => vec![Role::Plant],
-            TopicId::Phase => {
-                let mut v = self.controller_roles();
-                v.push(Role::Plant);
-                v
-            }
-            TopicId::Request | TopicId::Status => coordinator(),
-            // Ready, heartbeats, faults, the plant's end: the supervisor acts on them.
-            TopicId::Events => vec![Role::Supervisor],
-            TopicId::Timing => Vec::new(),
-        }
+        self.expand(topic.info().wakes)
     }
 }
 

@@ -5,7 +5,8 @@ use std::mem::{align_of, offset_of, size_of};
 use std::process::ExitCode;
 
 use anyhow::Result;
-use tandem_bus::{self as bus, limits};
+use tandem_bus::limits;
+use tandem_messages::topics::TopicId;
 use tandem_messages::*;
 
 #[derive(clap::Args)]
@@ -59,55 +60,13 @@ pub fn document() -> String {
         s,
         "## Services\n\n| service | payload | from -> to |\n|---|---|---|"
     );
-    for (name, payload, flow) in [
-        (
-            bus::PLANT_STATE.name,
-            "PlantState",
-            "plant -> controllers, logger, supervisor",
-        ),
-        (bus::COMMAND.name, "Command", "controllers -> plant"),
-        (
-            bus::COOP_REQUEST.name,
-            "CoopRequest",
-            "controllers -> coordinator",
-        ),
-        (
-            bus::COOP_VELOCITY.name,
-            "CoopVelocity",
-            "coordinator -> controllers",
-        ),
-        (
-            bus::PHASE.name,
-            "MissionPhase",
-            "phase owner (coordinator, or the central controller) -> all",
-        ),
-        (
-            bus::STATUS.name,
-            "ControllerStatus",
-            "controllers -> coordinator, logger, supervisor",
-        ),
-        (
-            bus::EVENTS.name,
-            "ProcessEvent",
-            "any -> logger, supervisor",
-        ),
-        (
-            bus::TIMING.name,
-            "PlantTiming",
-            "plant -> supervisor (real time, at the end)",
-        ),
-        (
-            bus::RESTORE.name,
-            "PlantState",
-            "supervisor -> restarted plant (the dead plant's last state)",
-        ),
-        (
-            bus::LOGGER_PROGRESS.name,
-            "LoggerProgress",
-            "logger -> plant (lockstep pacing)",
-        ),
-    ] {
-        let _ = writeln!(s, "| `{name}` | `{payload}` | {flow} |");
+    for t in TopicId::ALL {
+        let info = t.info();
+        let _ = writeln!(
+            s,
+            "| `{}` | `{}` | {} |",
+            info.service, info.payload, info.flow
+        );
     }
     let _ = writeln!(s, "\n## Payloads\n\nConstants: MAX_ROBOTS = {MAX_ROBOTS}, MAX_TASKS = {MAX_TASKS}, MAX_ACTIONS = {MAX_ACTIONS}, ARM_JOINTS = {ARM_JOINTS}.");
     layout!(s, Header, "Header", [tick: "u64", seq: "u64", epoch: "u64", stamp_ns: "u64 (CLOCK_MONOTONIC)"]);
