@@ -17,7 +17,7 @@ use tandem_messages::{EventKind, LoggerProgress, Role};
 use tandem_runtime::{Io, IoError, Msg, Next, Priority, Process, Spec, Woken};
 
 use crate::observe::{EndReason, EndWatch, Linger, Observe, RecordStatus, TickGaps, STATUS_EVERY};
-use crate::{RecordError, Recorder};
+use tandem_recording::{RecordError, Recorder};
 
 /// How long the logger sleeps when a poll found nothing.
 const IDLE_POLL: Duration = Duration::from_millis(1);
@@ -406,7 +406,7 @@ mod tests {
         let topics: Vec<String> = mcap::MessageStream::new(&bytes)
             .unwrap()
             .map(|m| m.unwrap().channel.topic.clone())
-            .filter(|t| t != crate::topics::TF)
+            .filter(|t| t != tandem_recording::topics::TF)
             .collect();
         assert_eq!(topics, ["/plant/state", "/plant/state", "/events"]);
     }

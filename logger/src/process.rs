@@ -5,10 +5,11 @@ use std::process::ExitCode;
 
 use anyhow::Result;
 use tandem_missions::Mission;
+use tandem_recording::resume::earlier_segments;
+use tandem_recording::{Recorded, Recorder};
 use tandem_runtime::{RunArgs, Topology};
 
-use crate::resume::earlier_segments;
-use crate::{Logger, Recorded, Recorder};
+use crate::Logger;
 
 /// `tandem logger`.
 #[derive(clap::Args)]

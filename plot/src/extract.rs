@@ -10,12 +10,12 @@ use tandem_messages::{ControllerStatus, MissionPhase, PlantState};
 use tandem_missions::tasks::HeadingTarget;
 use tandem_missions::view::object_pose;
 use tandem_missions::{Kind, Mission, RobotModel, Task, View};
+use tandem_recording::{Recording, Stamped};
 use tandem_robots::frames::{cartesian_error, reduced_versor_lemma};
 use tandem_tpik::Solver;
 use tandem_tpik::SolverParams;
 
 use crate::figure::{Content, Figure, Panel, Series, Span};
-use crate::recording::{Recording, Stamped};
 
 /// The mission's actions over time, from `/mission/phase`: one span per run of ticks with
 /// the same action, the last one ending with the last state.

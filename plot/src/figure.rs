@@ -5,13 +5,15 @@
 use std::path::{Path, PathBuf};
 use std::sync::Once;
 
-use crate::PlotError;
-
-/// A drawing step's result: the backend's error as text (its type is the backend's).
-type Drawn = Result<(), String>;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
+
+use crate::error::BackendError;
+use crate::PlotError;
+
+/// A drawing step's result: the backend's error, boxed (its type is the backend's).
+type Drawn = Result<(), BackendError>;
 
 /// Width of every figure (px).
 pub const WIDTH: u32 = 1400;
@@ -158,16 +160,16 @@ impl Figure {
         {
             let root = BitMapBackend::new(&png, size).into_drawing_area();
             self.draw(&root)
-                .map_err(|m| draw_error("drawing", &png, m))?;
+                .map_err(|e| draw_error("drawing", &png, e))?;
             root.present()
-                .map_err(|e| draw_error("writing", &png, e.to_string()))?;
+                .map_err(|e| draw_error("writing", &png, e.into()))?;
         }
         {
             let root = SVGBackend::new(&svg, size).into_drawing_area();
             self.draw(&root)
-                .map_err(|m| draw_error("drawing", &svg, m))?;
+                .map_err(|e| draw_error("drawing", &svg, e))?;
             root.present()
-                .map_err(|e| draw_error("writing", &svg, e.to_string()))?;
+                .map_err(|e| draw_error("writing", &svg, e.into()))?;
         }
         Ok([png, svg])
     }
@@ -176,7 +178,7 @@ impl Figure {
     where
         DB::ErrorType: 'static,
     {
-        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| BackendError::from(e);
         root.fill(&WHITE).map_err(err)?;
         let (title, body) = root.split_vertically(TITLE_HEIGHT);
         title
@@ -206,7 +208,7 @@ impl Figure {
     where
         DB::ErrorType: 'static,
     {
-        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| BackendError::from(e);
         let (x0, x1) = self.time_range(series);
         let (y0, y1) = value_range(
             series
@@ -319,7 +321,7 @@ fn draw_bars<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| BackendError::from(e);
     let top = bars.iter().map(|b| b.1).fold(0.0_f64, f64::max);
     let top = if top > 0.0 { top * 1.15 } else { 1.0 };
     let n = bars.len().max(1) as f64;
@@ -488,11 +490,11 @@ fn register_font() {
     });
 }
 
-fn draw_error(what: &'static str, path: &Path, message: String) -> PlotError {
+fn draw_error(what: &'static str, path: &Path, source: BackendError) -> PlotError {
     PlotError::Draw {
         what,
         path: path.to_path_buf(),
-        message,
+        source,
     }
 }
 

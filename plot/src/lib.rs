@@ -1,19 +1,17 @@
-//! Figures of a tandem run: [`recording`] reads the MCAP files back, [`extract`] turns them
-//! into figures (data: panels of series, the actions as spans) with the project's own
-//! kinematics and tasks, [`figure`] draws them to PNG and SVG. No process wiring: the
-//! `tandem plot` command and the gain study call this.
+//! Figures of a tandem run: [`extract`] turns a recording (read back by
+//! [`tandem_recording::Recording`]) into figures (data: panels of series, the actions as
+//! spans) with the project's own kinematics and tasks, [`figure`] draws them to PNG and SVG.
+//! No process wiring: the `tandem plot` command and the gain study call this.
 #![warn(missing_docs)]
 
 mod error;
 pub mod extract;
 pub mod figure;
-pub mod recording;
 
 use std::path::{Path, PathBuf};
 
-pub use error::PlotError;
+pub use error::{BackendError, PlotError};
 pub use figure::{Content, Figure, Panel, Series, Span, Stroke};
-pub use recording::Recording;
 
 /// Where the figures of `input` go by default: `<run dir>/plots` for a run directory (or
 /// its `run.mcap`), `<dir>/<stem>-plots` next to any other MCAP file.

@@ -3,11 +3,11 @@
 
 use std::collections::{BTreeMap, HashMap};
 
-use tandem_logger::topics;
 use tandem_messages::{
     Command, ControllerStatus, CoopRequest, CoopVelocity, MissionPhase, Payload, PlantState,
 };
 use tandem_missions::Mission;
+use tandem_recording::topics;
 use tandem_runtime::{Mode, Msg};
 
 use crate::recorded::{At, Recorded};

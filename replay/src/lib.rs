@@ -32,7 +32,7 @@ use index::Index;
 pub enum ReplayError {
     /// Reading the recording failed.
     #[error(transparent)]
-    Read(#[from] tandem_plot::PlotError),
+    Read(#[from] tandem_recording::ReadError),
     /// A message is not the payload its topic carries.
     #[error("{}: a message does not read back", .path.display())]
     Json {

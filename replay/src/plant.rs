@@ -153,7 +153,7 @@ pub fn replay<'a>(ix: &Index<'a>, mission: &Mission) -> Result<Vec<Life<'a>>, St
             s.header.seq = replayed.len() as u64;
             replayed.push(s);
         }
-        let topic = || tandem_logger::topics::STATE.to_string();
+        let topic = || tandem_recording::topics::STATE.to_string();
         out.push(Life {
             recorded: states.iter().map(|s| (topic(), Msg::State(s))).collect(),
             replayed: replayed
@@ -170,7 +170,7 @@ pub fn replay<'a>(ix: &Index<'a>, mission: &Mission) -> Result<Vec<Life<'a>>, St
 mod tests {
     use super::*;
     use crate::recorded::Recorded;
-    use tandem_logger::topics;
+    use tandem_recording::topics;
 
     fn mission() -> Mission {
         let config = concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/cooperative.toml");

@@ -5,12 +5,13 @@ use std::collections::{BTreeMap, HashSet};
 use std::path::{Path, PathBuf};
 
 use serde::Serialize;
-use tandem_logger::topics;
 use tandem_messages::{
     Command, ControllerStatus, CoopRequest, CoopVelocity, Header, MissionPhase, Payload, PlantState,
 };
 use tandem_missions::Mission;
-use tandem_plot::recording::{for_each_message, MissionSource};
+use tandem_recording::read::{files_of, for_each_message};
+use tandem_recording::topics;
+use tandem_recording::MissionSource;
 use tandem_runtime::{Mode, Topology};
 
 use crate::ReplayError;
@@ -81,7 +82,7 @@ impl Recorded {
         // Room for every message at once: growing vectors of 2 KiB payloads copies them
         // over and over. An upper bound (a message takes at least ~100 compressed bytes);
         // pages never written cost nothing.
-        let bytes: u64 = tandem_plot::recording::files_of(path)?
+        let bytes: u64 = files_of(path)?
             .iter()
             .filter_map(|f| std::fs::metadata(f).ok())
             .map(|m| m.len())

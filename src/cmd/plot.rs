@@ -5,7 +5,8 @@ use std::process::ExitCode;
 
 use anyhow::Result;
 use tandem::study::Study;
-use tandem_plot::{extract, Recording};
+use tandem_plot::extract;
+use tandem_recording::Recording;
 
 use super::InputError;
 

@@ -8,8 +8,9 @@ use std::time::Duration;
 use anyhow::Result;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use tandem_logger::observe::StatusFn;
-use tandem_logger::{Logger, Observe, RecordStatus, Recorder, TopicFilter};
+use tandem_logger::{Logger, Observe, RecordStatus};
 use tandem_missions::Mission;
+use tandem_recording::{Recorder, TopicFilter};
 use tandem_runtime::{Mode, RunArgs, Topology};
 use tandem_supervisor::files::RunInfo;
 

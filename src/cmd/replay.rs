@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use tandem_messages::Role;
 use tandem_missions::Mission;
-use tandem_plot::recording::MissionSource;
+use tandem_recording::MissionSource;
 use tandem_replay::{ProcessReplay, Recorded};
 use tandem_runtime::Owned;
 
@@ -152,7 +152,7 @@ fn write(
     // The recorder stores the mission from a file: the recorded config's text.
     let config = std::env::temp_dir().join(format!("tandem-replay-{}.toml", std::process::id()));
     std::fs::write(&config, &source.text).with_context(|| config.display().to_string())?;
-    let mut w = tandem_logger::Recorder::create(out, mission)?;
+    let mut w = tandem_recording::Recorder::create(out, mission)?;
     let stored = w.config(&config, overrides);
     let _ = std::fs::remove_file(&config);
     stored?;

@@ -37,7 +37,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let names: Vec<String> = mission.actions.iter().map(|a| a.name.clone()).collect();
     let mut recorder = match &args.record {
         Some(path) => {
-            let mut rec = tandem_logger::Recorder::create(path, &mission)?;
+            let mut rec = tandem_recording::Recorder::create(path, &mission)?;
             rec.config(&args.config, &args.overrides)?;
             Some(rec)
         }
@@ -107,7 +107,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     })
 }
 
-fn record(rec: &mut tandem_logger::Recorder, tick: &tandem::sim::Tick) -> Result<()> {
+fn record(rec: &mut tandem_recording::Recorder, tick: &tandem::sim::Tick) -> Result<()> {
     rec.phase(tick.phase)?;
     rec.state(tick.state)?;
     for r in tick.requests {

@@ -238,7 +238,7 @@ fn judge(
     let same = reference.map(|r| deterministic_differences(&s.summary, r).is_empty());
     // Every tick's state should be in the recording (segments of a restarted logger
     // together); what is missing was lost with a killed logger's unflushed buffer.
-    let recorded = tandem_plot::recording::Recording::read(dir)
+    let recorded = tandem_recording::Recording::read(dir)
         .map(|r| r.states.len() as u64)
         .unwrap_or(0);
     let expected = s.summary.ticks + 1;

@@ -71,7 +71,7 @@ fn last_state_tick(messages: &[(String, Value)]) -> Option<u64> {
     messages
         .iter()
         .filter(|(t, _)| t == "/plant/state")
-        .filter_map(|(_, v)| tandem_logger::header_of(v))
+        .filter_map(|(_, v)| tandem_recording::header_of(v))
         .map(|h| h.tick)
         .max()
 }
@@ -197,7 +197,7 @@ fn a_killed_loggers_segment_reads_whole_with_the_standard_reader() {
     let ticks: Vec<u64> = first
         .iter()
         .filter(|(t, _)| t == "/plant/state")
-        .filter_map(|(_, v)| tandem_logger::header_of(v))
+        .filter_map(|(_, v)| tandem_recording::header_of(v))
         .map(|h| h.tick)
         .collect();
     // The lockstep plant waits for its logger: the segment holds every tick up to its
@@ -260,7 +260,7 @@ fn a_logger_fault_loses_no_recorded_tick(mode: &str) {
             );
             if m.channel.topic == "/plant/state" {
                 let v: Value = serde_json::from_slice(&m.data).unwrap();
-                ticks.push(tandem_logger::header_of(&v).unwrap().tick);
+                ticks.push(tandem_recording::header_of(&v).unwrap().tick);
             }
         }
     }

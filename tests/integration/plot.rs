@@ -10,7 +10,8 @@ use tandem::sim::{Simulation, Summary, Tick};
 use tandem_messages::{ControllerStatus, CoopRequest, CoopVelocity, PlantState, PlantTiming};
 use tandem_missions::Mission;
 use tandem_plot::extract::{figures, task_status};
-use tandem_plot::{Content, Figure, Recording};
+use tandem_plot::{Content, Figure};
+use tandem_recording::Recording;
 
 /// What the run produced, captured in-process next to the recording.
 #[derive(Default)]
@@ -25,7 +26,7 @@ struct Captured {
 fn record(config: &str, overrides: &[String], path: &Path) -> (Summary, Captured) {
     let config = common::config(config);
     let mission = Mission::load(&config, overrides).unwrap();
-    let mut rec = tandem_logger::Recorder::create(path, &mission).unwrap();
+    let mut rec = tandem_recording::Recorder::create(path, &mission).unwrap();
     rec.config(Path::new(&config), overrides).unwrap();
     let mut sim = Simulation::new(mission).unwrap();
     let mut cap = Captured::default();
@@ -285,7 +286,7 @@ fn a_restarted_loggers_segments_are_read_in_order_and_a_damaged_one_up_to_the_cu
         ("run.mcap", 0..split + 1),
         ("run.1.mcap", split..cap.states.len()),
     ] {
-        let mut rec = tandem_logger::Recorder::create(&d.join(name), &mission).unwrap();
+        let mut rec = tandem_recording::Recorder::create(&d.join(name), &mission).unwrap();
         rec.config(Path::new(&common::config("cooperative_course")), &[])
             .unwrap();
         for s in &cap.states[range] {
@@ -320,7 +321,7 @@ fn a_real_time_runs_timing_is_drawn_from_its_summary_statistics() {
     let d = dir("timing");
     let file = d.join("rt.mcap");
     let mission = Mission::load(common::config("cooperative_course"), &[]).unwrap();
-    let mut rec = tandem_logger::Recorder::create(&file, &mission).unwrap();
+    let mut rec = tandem_recording::Recorder::create(&file, &mission).unwrap();
     rec.state(&PlantState::default()).unwrap();
     let timing = PlantTiming {
         ticks: 1000,
@@ -544,7 +545,7 @@ fn a_real_time_runs_per_tick_timing_is_drawn_as_histograms() {
     let d = dir("timing-per-tick");
     let file = d.join("rt.mcap");
     let mission = Mission::load(common::config("cooperative_course"), &[]).unwrap();
-    let mut rec = tandem_logger::Recorder::create(&file, &mission).unwrap();
+    let mut rec = tandem_recording::Recorder::create(&file, &mission).unwrap();
     rec.config(Path::new(&common::config("cooperative_course")), &[])
         .unwrap();
     // Lateness per tick; the left arm held (no command) at the last tick.

@@ -52,7 +52,7 @@ fn state_ticks(path: &Path) -> (Vec<u64>, bool) {
     let has_mission = summary
         .metadata_indexes
         .iter()
-        .any(|m| m.name == tandem_logger::MISSION_METADATA);
+        .any(|m| m.name == tandem_recording::MISSION_METADATA);
     (ticks, has_mission)
 }
 

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use serde_json::Value;
-use tandem_plot::Recording;
+use tandem_recording::Recording;
 
 use crate::common::{self, launch, realtime_slot};
 

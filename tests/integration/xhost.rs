@@ -200,7 +200,7 @@ fn assert_recorded_whole(path: &Path, ticks: u64) {
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
         let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
-        let Some(h) = tandem_logger::header_of(&v) else {
+        let Some(h) = tandem_recording::header_of(&v) else {
             continue;
         };
         if m.channel.topic == "/plant/state" {

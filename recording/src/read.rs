@@ -7,16 +7,80 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use crate::PlotError;
-
-type Result<T> = std::result::Result<T, PlotError>;
-use tandem_logger::{topics, MISSION_METADATA};
 use tandem_messages::{
     ControllerStatus, CoopRequest, CoopVelocity, MissionPhase, PlantState, PlantTiming,
 };
 use tandem_missions::Mission;
 
-/// The mission config a recorder stored (see `tandem_logger::Recorder::config`).
+use crate::{topics, MISSION_METADATA};
+
+/// Why a recording could not be read, naming the file and what was expected.
+#[derive(Debug, thiserror::Error)]
+pub enum ReadError {
+    /// A file or directory could not be read or listed.
+    #[error("{what} {}", .path.display())]
+    File {
+        /// `reading`, `listing`.
+        what: &'static str,
+        /// The file or directory.
+        path: PathBuf,
+        /// The operating system's error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The input is not a recording.
+    #[error("{}: {expected}", .path.display())]
+    NotARecording {
+        /// The file or directory given.
+        path: PathBuf,
+        /// What it is not, and what was expected.
+        expected: String,
+    },
+    /// The MCAP reader refused the file.
+    #[error("reading {}", .path.display())]
+    Mcap {
+        /// The file.
+        path: PathBuf,
+        /// The reader's error.
+        #[source]
+        source: mcap::McapError,
+    },
+    /// A recorded message is not the payload its topic carries.
+    #[error("{}: a {topic} message at t = {t} s", .path.display())]
+    Message {
+        /// The file.
+        path: PathBuf,
+        /// Its topic.
+        topic: String,
+        /// Its log time (s).
+        t: f64,
+        /// The decoding error.
+        #[source]
+        source: serde_json::Error,
+    },
+    /// A run directory's `run.json` is not JSON of a run.
+    #[error("{}: not JSON", .path.display())]
+    RunJson {
+        /// The run.json file.
+        path: PathBuf,
+        /// The decoding error.
+        #[source]
+        source: serde_json::Error,
+    },
+    /// The mission config (given, stored in the recording, or named by run.json).
+    #[error("{context}")]
+    Mission {
+        /// Where the config came from.
+        context: &'static str,
+        /// The config error (file, line, column, key).
+        #[source]
+        source: tandem_missions::ConfigError,
+    },
+}
+
+type Result<T> = std::result::Result<T, ReadError>;
+
+/// The mission config a recorder stored (see [`Recorder::config`](crate::Recorder::config)).
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct MissionSource {
     /// The file it was read from.
@@ -28,7 +92,7 @@ pub struct MissionSource {
 impl MissionSource {
     /// The mission, with further `key=value` overrides.
     pub fn mission(&self, overrides: &[String]) -> Result<Mission> {
-        Mission::parse(&self.text, &self.file, overrides).map_err(|source| PlotError::Mission {
+        Mission::parse(&self.text, &self.file, overrides).map_err(|source| ReadError::Mission {
             context: "the mission config stored in the recording",
             source,
         })
@@ -87,7 +151,7 @@ pub fn files_of(path: &Path) -> Result<Vec<PathBuf>> {
         ));
     }
     let mut segments: Vec<(u64, PathBuf)> = std::fs::read_dir(path)
-        .map_err(|source| PlotError::File {
+        .map_err(|source| ReadError::File {
             what: "listing",
             path: path.to_path_buf(),
             source,
@@ -122,7 +186,8 @@ pub struct Segments {
 
 /// Calls `on(file index, topic, log time (s), JSON data)` for every message of every file
 /// of `path` (see [`files_of`]), in file order: the one MCAP reader of the project
-/// (`tandem replay` reads every message with it, epochs and all).
+/// ([`Recording::read`] keeps what the figures use; `tandem replay` reads every message
+/// with it, epochs and all).
 pub fn for_each_message(
     path: &Path,
     mut on: impl FnMut(usize, &str, f64, &[u8]) -> serde_json::Result<()>,
@@ -138,7 +203,7 @@ pub fn for_each_message(
 type OnMessage<'a> = dyn FnMut(&str, f64, &[u8]) -> serde_json::Result<()> + 'a;
 
 fn read_file(file: &Path, seg: &mut Segments, on: &mut OnMessage<'_>) -> Result<()> {
-    let bytes = std::fs::read(file).map_err(|source| PlotError::File {
+    let bytes = std::fs::read(file).map_err(|source| ReadError::File {
         what: "reading",
         path: file.to_path_buf(),
         source,
@@ -150,7 +215,7 @@ fn read_file(file: &Path, seg: &mut Segments, on: &mut OnMessage<'_>) -> Result<
         &bytes,
         mcap::read::Options::IgnoreEndMagic.into(),
     )
-    .map_err(|source| PlotError::Mcap {
+    .map_err(|source| ReadError::Mcap {
         path: file.to_path_buf(),
         source,
     })?;
@@ -181,7 +246,7 @@ fn read_file(file: &Path, seg: &mut Segments, on: &mut OnMessage<'_>) -> Result<
                     continue;
                 };
                 let t = header.log_time as f64 * 1e-9;
-                on(topic, t, &data).map_err(|source| PlotError::Message {
+                on(topic, t, &data).map_err(|source| ReadError::Message {
                     path: file.to_path_buf(),
                     topic: topic.clone(),
                     t,
@@ -284,7 +349,7 @@ impl Recording {
         overrides: &[String],
     ) -> Result<Mission> {
         let load = |c: &Path| {
-            Mission::load(c, overrides).map_err(|source| PlotError::Mission {
+            Mission::load(c, overrides).map_err(|source| ReadError::Mission {
                 context: "the mission config",
                 source,
             })
@@ -303,7 +368,7 @@ impl Recording {
                 config: Option<PathBuf>,
             }
             let run: RunConfig =
-                serde_json::from_str(&text).map_err(|source| PlotError::RunJson {
+                serde_json::from_str(&text).map_err(|source| ReadError::RunJson {
                     path: run_json.clone(),
                     source,
                 })?;
@@ -318,8 +383,8 @@ impl Recording {
     }
 }
 
-fn not_a_recording(path: &Path, expected: &str) -> PlotError {
-    PlotError::NotARecording {
+fn not_a_recording(path: &Path, expected: &str) -> ReadError {
+    ReadError::NotARecording {
         path: path.to_path_buf(),
         expected: expected.to_string(),
     }

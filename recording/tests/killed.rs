@@ -10,9 +10,9 @@ use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
-use tandem_logger::{topics, Recorder};
 use tandem_messages::PlantState;
 use tandem_missions::Mission;
+use tandem_recording::{topics, Recorder};
 
 const CHILD: &str = "TANDEM_KILLED_RECORDER";
 /// States written and flushed before the kill, and written after the last flush.
@@ -89,7 +89,7 @@ fn messages(bytes: &[u8]) -> Vec<(String, u64)> {
         .map(|m| {
             let m = m.expect("every record of the file reads");
             let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
-            let tick = tandem_logger::header_of(&v).map_or(u64::MAX, |h| h.tick);
+            let tick = tandem_recording::header_of(&v).map_or(u64::MAX, |h| h.tick);
             (m.channel.topic.clone(), tick)
         })
         .collect()

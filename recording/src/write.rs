@@ -1,0 +1,413 @@
+//! Writing a run to an MCAP file: [`Recorder`] (the channels and their schemas, one
+//! message at a time, flushed on time through the `sink`).
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use mcap::records::MessageHeader;
+use mcap::{Compression, WriteOptions, Writer};
+use serde::Serialize;
+use tandem_messages::{
+    Command, ControllerStatus, CoopRequest, CoopVelocity, MissionPhase, PlantState, PlantTiming,
+    ProcessEvent,
+};
+use tandem_missions::{Mission, RobotModel};
+
+use crate::foxglove::{self, FRAME_TRANSFORMS_SCHEMA, LOG_SCHEMA};
+use crate::sink::{self, CompleteAtFlush};
+use crate::{topics, Recorded, TopicFilter, MISSION_METADATA};
+
+/// The open chunk is written at least this often (and every [`FLUSH_STATES`] plant states).
+pub const FLUSH_INTERVAL: Duration = Duration::from_millis(100);
+
+/// The open chunk is written after this many plant states at the latest: a fast lockstep
+/// run's unflushed part stays well inside what a restarted logger gets as history
+/// (`tandem_bus::limits::RECORD_DEPTH`).
+pub const FLUSH_STATES: u64 = 128;
+
+struct Channel {
+    id: u16,
+    seq: u32,
+}
+
+/// A recording that could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// A file could not be created or read (the recording, its config, an earlier segment).
+    #[error("{}", .path.display())]
+    File {
+        /// The file.
+        path: PathBuf,
+        /// The operating system's error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The MCAP writer failed.
+    #[error("writing the MCAP file")]
+    Mcap(#[from] mcap::McapError),
+    /// A message or schema did not encode.
+    #[error("encoding a message as JSON")]
+    Json(#[from] serde_json::Error),
+    /// The mission config to store did not take its overrides.
+    #[error(transparent)]
+    Config(#[from] tandem_missions::ConfigError),
+}
+
+type Result<T> = std::result::Result<T, RecordError>;
+
+/// Writes one run to an MCAP file.
+pub struct Recorder {
+    writer: Writer<CompleteAtFlush>,
+    channels: BTreeMap<String, Channel>,
+    dt: f64,
+    robots: Vec<(String, RobotModel)>,
+    controllers: Vec<String>,
+    has_object: bool,
+    last_flush: Instant,
+    messages: u64,
+    last_state_tick: Option<u64>,
+    /// Plant states written since the last flush.
+    unflushed_states: u64,
+    filter: TopicFilter,
+    /// What earlier segments hold: not written again.
+    recorded: Recorded,
+    /// Tells when the file holds every flush (the write is on the sink's thread).
+    written: std::sync::Arc<sink::Written>,
+}
+
+impl Recorder {
+    /// Creates `path` with every channel of `mission`'s run.
+    pub fn create(path: &Path, mission: &Mission) -> Result<Self> {
+        Self::create_filtered(path, mission, TopicFilter::all())
+    }
+
+    /// Creates `path` with the channels of `mission`'s run that `filter` keeps; messages of
+    /// the others are not written.
+    pub fn create_filtered(path: &Path, mission: &Mission, filter: TopicFilter) -> Result<Self> {
+        let file = File::create(path).map_err(|source| RecordError::File {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let sink = CompleteAtFlush::new(file);
+        let written = sink.written();
+        let writer = WriteOptions::new()
+            .compression(Some(Compression::Zstd))
+            .compression_threads(0) // small chunks: one thread is faster
+            // Chunks are built in memory and reach the file whole, at a flush (see `sink`).
+            .disable_seeking(true)
+            .create(sink)?;
+        let mut r = Self {
+            writer,
+            channels: BTreeMap::new(),
+            dt: mission.dt,
+            robots: mission
+                .robots
+                .iter()
+                .map(|r| (r.name.clone(), r.model))
+                .collect(),
+            controllers: mission
+                .controllers()
+                .iter()
+                .map(|c| c.name.clone())
+                .collect(),
+            has_object: mission.world.object.is_some(),
+            last_flush: Instant::now(),
+            messages: 0,
+            last_state_tick: None,
+            unflushed_states: 0,
+            filter,
+            recorded: Recorded::default(),
+            written,
+        };
+        r.channel::<PlantState>(topics::STATE)?;
+        r.channel::<MissionPhase>(topics::PHASE)?;
+        r.channel::<CoopVelocity>(topics::COOP_VELOCITY)?;
+        r.channel::<PlantTiming>(topics::TIMING)?;
+        for (name, _) in r.robots.clone() {
+            r.channel::<Command>(&topics::command(&name))?;
+            r.channel::<CoopRequest>(&topics::request(&name))?;
+        }
+        for c in r.controllers.clone() {
+            r.channel::<ControllerStatus>(&topics::status(&c))?;
+        }
+        r.raw_channel(
+            topics::TF,
+            "foxglove.FrameTransforms",
+            FRAME_TRANSFORMS_SCHEMA,
+        )?;
+        r.raw_channel(topics::EVENTS, "foxglove.Log", LOG_SCHEMA)?;
+        // Schemas and channels live in the first chunk: close it now so that even an early
+        // death leaves a readable file.
+        r.flush()?;
+        Ok(r)
+    }
+
+    /// Stores the mission's config (its text, with the overrides applied) as MCAP metadata
+    /// [`MISSION_METADATA`], so that a recording can be read back (`tandem plot`) without
+    /// its config file.
+    pub fn config(&mut self, file: &Path, overrides: &[String]) -> Result<()> {
+        let text = std::fs::read_to_string(file).map_err(|source| RecordError::File {
+            path: file.to_path_buf(),
+            source,
+        })?;
+        let file = file.display().to_string();
+        let text = tandem_missions::apply_overrides(&text, &file, overrides)?;
+        let metadata = BTreeMap::from([
+            ("file".to_string(), file),
+            ("text".to_string(), text),
+            ("overrides".to_string(), serde_json::to_string(overrides)?),
+        ]);
+        self.writer.write_metadata(&mcap::records::Metadata {
+            name: MISSION_METADATA.to_string(),
+            metadata,
+        })?;
+        self.flush()
+    }
+
+    fn channel<T: schemars::JsonSchema>(&mut self, topic: &str) -> Result<()> {
+        let schema = schemars::schema_for!(T);
+        let name = format!(
+            "tandem.{}",
+            std::any::type_name::<T>()
+                .rsplit("::")
+                .next()
+                .unwrap_or("Payload")
+        );
+        self.raw_channel(topic, &name, &serde_json::to_string(&schema)?)
+    }
+
+    fn raw_channel(&mut self, topic: &str, schema_name: &str, schema: &str) -> Result<()> {
+        if !self.filter.keeps(topic) {
+            return Ok(());
+        }
+        let schema_id = self
+            .writer
+            .add_schema(schema_name, "jsonschema", schema.as_bytes())?;
+        let id = self
+            .writer
+            .add_channel(schema_id, topic, "json", &BTreeMap::new())?;
+        self.channels
+            .insert(topic.to_string(), Channel { id, seq: 0 });
+        Ok(())
+    }
+
+    fn tick_ns(&self, tick: u64) -> u64 {
+        (tick as f64 * self.dt * 1e9).round() as u64
+    }
+
+    /// Writes `value` unless an earlier segment holds it; true when written. The publish
+    /// time is the sender's stamp (the log time where there is none: the simulation).
+    fn write_json(
+        &mut self,
+        topic: &str,
+        tick: u64,
+        stamp: u64,
+        value: &impl Serialize,
+    ) -> Result<bool> {
+        let log_time = self.tick_ns(tick);
+        let Some(ch) = self.channels.get_mut(topic) else {
+            return Ok(false);
+        };
+        if self.recorded.holds(topic, stamp) {
+            return Ok(false);
+        }
+        let data = serde_json::to_vec(value)?;
+        self.writer.write_to_known_channel(
+            &MessageHeader {
+                channel_id: ch.id,
+                sequence: ch.seq,
+                log_time,
+                publish_time: if stamp == 0 { log_time } else { stamp },
+            },
+            &data,
+        )?;
+        ch.seq = ch.seq.wrapping_add(1);
+        self.messages += 1;
+        Ok(true)
+    }
+
+    /// Leaves out what `recorded` (the earlier segments of the run) holds: a restarted
+    /// logger's history then adds only what its predecessor had not written.
+    pub fn resume(&mut self, recorded: Recorded) {
+        self.recorded = recorded;
+    }
+
+    /// The plant state, and the frame transforms it implies.
+    pub fn state(&mut self, s: &PlantState) -> Result<()> {
+        if !self.write_json(topics::STATE, s.header.tick, s.header.stamp_ns, s)? {
+            return Ok(());
+        }
+        self.last_state_tick = Some(s.header.tick);
+        self.unflushed_states += 1;
+        if !self.channels.contains_key(topics::TF) {
+            return Ok(());
+        }
+        let ns = self.tick_ns(s.header.tick);
+        let transforms = foxglove::frame_transforms(ns, &self.robots, self.has_object, s);
+        self.write_json(topics::TF, s.header.tick, s.header.stamp_ns, &transforms)?;
+        Ok(())
+    }
+
+    /// A robot's command, on its robot's `/command/<robot>`.
+    pub fn command(&mut self, c: &Command) -> Result<()> {
+        let Some((name, _)) = self.robots.get(c.robot as usize) else {
+            return Ok(());
+        };
+        let topic = topics::command(&name.clone());
+        self.write_json(&topic, c.header.tick, c.header.stamp_ns, c)?;
+        Ok(())
+    }
+
+    /// A robot's cooperation request, on `/coop/request/<robot>`.
+    pub fn request(&mut self, r: &CoopRequest) -> Result<()> {
+        let Some((name, _)) = self.robots.get(r.robot as usize) else {
+            return Ok(());
+        };
+        let topic = topics::request(&name.clone());
+        self.write_json(&topic, r.header.tick, r.header.stamp_ns, r)?;
+        Ok(())
+    }
+
+    /// The coordinator's cooperative velocity.
+    pub fn coop(&mut self, c: &CoopVelocity) -> Result<()> {
+        self.write_json(topics::COOP_VELOCITY, c.header.tick, c.header.stamp_ns, c)?;
+        Ok(())
+    }
+
+    /// The phase owner's mission phase.
+    pub fn phase(&mut self, p: &MissionPhase) -> Result<()> {
+        self.write_json(topics::PHASE, p.header.tick, p.header.stamp_ns, p)?;
+        Ok(())
+    }
+
+    /// A controller's status, on `/controller/<name>/status`.
+    pub fn status(&mut self, s: &ControllerStatus) -> Result<()> {
+        let Some(name) = self.controllers.get(s.controller as usize) else {
+            return Ok(());
+        };
+        let topic = topics::status(&name.clone());
+        self.write_json(&topic, s.header.tick, s.header.stamp_ns, s)?;
+        Ok(())
+    }
+
+    /// The plant's timing statistics.
+    pub fn timing(&mut self, t: &PlantTiming) -> Result<()> {
+        self.write_json(topics::TIMING, t.header.tick, t.header.stamp_ns, t)?;
+        Ok(())
+    }
+
+    /// A process or fault event, as a `foxglove.Log`.
+    pub fn event(&mut self, e: &ProcessEvent) -> Result<()> {
+        let log = foxglove::log(self.tick_ns(e.header.tick), e);
+        self.write_json(topics::EVENTS, e.header.tick, e.header.stamp_ns, &log)?;
+        Ok(())
+    }
+
+    /// Ends the open chunk if the last flush is older than [`FLUSH_INTERVAL`] or
+    /// [`FLUSH_STATES`] plant states were written since.
+    pub fn flush_if_due(&mut self) -> Result<()> {
+        if self.unflushed_states >= FLUSH_STATES || self.last_flush.elapsed() >= FLUSH_INTERVAL {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Ends the open chunk now and writes it: the file on disk is a complete MCAP holding
+    /// every message written so far.
+    pub fn flush(&mut self) -> Result<()> {
+        self.writer.flush()?;
+        self.last_flush = Instant::now();
+        self.unflushed_states = 0;
+        Ok(())
+    }
+
+    /// Blocks until the file on disk holds every flush so far.
+    pub fn sync(&self) {
+        self.written.wait();
+    }
+
+    /// Tick of the last plant state written.
+    pub fn last_state_tick(&self) -> Option<u64> {
+        self.last_state_tick
+    }
+
+    /// Topics with at least one message written.
+    pub fn topics_recorded(&self) -> usize {
+        self.channels.values().filter(|c| c.seq > 0).count()
+    }
+
+    /// The MCAP topics of the file.
+    pub fn topics(&self) -> impl Iterator<Item = &str> {
+        self.channels.keys().map(String::as_str)
+    }
+
+    /// Messages written so far.
+    pub fn messages(&self) -> u64 {
+        self.messages
+    }
+
+    /// Writes the summary and closes the file.
+    pub fn finish(self) -> Result<()> {
+        let Self { mut writer, .. } = self;
+        writer.finish()?;
+        writer
+            .into_inner()
+            .close()
+            .map_err(|e| RecordError::Mcap(e.into()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_filtered_recording_has_only_the_matching_channels_and_their_messages() {
+        let config = concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/cooperative.toml");
+        let mission = Mission::load(config, &[]).unwrap();
+        let dir =
+            std::env::temp_dir().join(format!("tandem-recording-write-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("filtered.mcap");
+        let filter = TopicFilter::new(["/plant/*"]);
+        let mut rec = Recorder::create_filtered(&path, &mission, filter).unwrap();
+        let mut state = PlantState::default();
+        state.header.tick = 3;
+        rec.state(&state).unwrap();
+        rec.command(&Command::default()).unwrap();
+        rec.phase(&MissionPhase::default()).unwrap();
+        rec.timing(&PlantTiming::default()).unwrap();
+        assert_eq!(rec.messages(), 2);
+        assert_eq!(rec.topics_recorded(), 2);
+        rec.finish().unwrap();
+
+        let bytes = std::fs::read(&path).unwrap();
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        let mut channels: Vec<String> =
+            summary.channels.values().map(|c| c.topic.clone()).collect();
+        channels.sort();
+        assert_eq!(channels, [topics::STATE, topics::TIMING]);
+        let got: Vec<String> = mcap::MessageStream::new(&bytes)
+            .unwrap()
+            .map(|m| m.unwrap().channel.topic.clone())
+            .collect();
+        assert_eq!(got, [topics::STATE, topics::TIMING]);
+    }
+
+    #[test]
+    fn an_unfiltered_recording_has_every_channel() {
+        let config = concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/cooperative.toml");
+        let mission = Mission::load(config, &[]).unwrap();
+        let dir =
+            std::env::temp_dir().join(format!("tandem-recording-write-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let rec = Recorder::create(&dir.join("all.mcap"), &mission).unwrap();
+        let topics: Vec<&str> = rec.topics().collect();
+        for t in [topics::STATE, topics::TF, topics::EVENTS, "/command/left"] {
+            assert!(topics.contains(&t), "{t} in {topics:?}");
+        }
+        rec.finish().unwrap();
+    }
+}
