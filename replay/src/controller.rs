@@ -14,6 +14,7 @@ use tandem_runtime::{MemoryIo, Mode, Msg, Owned, Process, Topology, Woken};
 use crate::compare::header_of;
 use crate::index::{lives, Index};
 use crate::life::Life;
+use crate::NodeError;
 
 /// One step of a controller's life.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -72,34 +73,33 @@ impl Driver<'_> {
         );
     }
 
-    fn wake(&mut self, by_event: bool) -> Result<(), String> {
+    fn wake(&mut self, by_event: bool) -> Result<(), NodeError> {
         self.io.now_ns = self.t;
         let woken = Woken {
             by_event,
             at_ns: self.t,
             received: usize::from(by_event),
         };
-        self.node
-            .wake(woken, &mut self.io)
-            .map_err(|e| e.to_string())?;
+        self.node.wake(woken, &mut self.io)?;
         self.t += 1_000;
         Ok(())
     }
 
-    fn input(&mut self, msg: Msg<'_>) -> Result<(), String> {
-        self.node
-            .input(msg, &mut self.io)
-            .map_err(|e| e.to_string())
+    fn input(&mut self, msg: Msg<'_>) -> Result<(), NodeError> {
+        Ok(self.node.input(msg, &mut self.io)?)
     }
 
     /// Tick `k`: its state and phase, the wake; then, if it asked the coordinator, the
     /// answer its command names (a hold: the wait ends without one).
-    fn compute(&mut self, k: u64, phase_tick: u64, first: Option<&Command>) -> Result<(), String> {
+    fn compute(
+        &mut self,
+        k: u64,
+        phase_tick: u64,
+        first: Option<&Command>,
+    ) -> Result<(), NodeError> {
         let ix = self.ix;
         let Some(state) = ix.state(k) else {
-            return Err(format!(
-                "the plant state of tick {k} is not in the recording"
-            ));
+            return Err(NodeError::MissingState(k));
         };
         self.input(Msg::State(state))?;
         let p = if ix.mode == Mode::Lockstep {
@@ -147,19 +147,23 @@ impl Driver<'_> {
     }
 
     /// The plant went silent: the stale limit passes without a state.
-    fn zero(&mut self) -> Result<(), String> {
+    fn zero(&mut self) -> Result<(), NodeError> {
         self.t = self.t.max(self.last_fresh + self.stale_ns + 1);
         self.wake(false)
     }
 }
 
 /// Every life of controller `role`.
-pub fn replay<'a>(ix: &Index<'a>, mission: &Mission, role: &Role) -> Result<Vec<Life<'a>>, String> {
+pub fn replay<'a>(
+    ix: &Index<'a>,
+    mission: &Mission,
+    role: &Role,
+) -> Result<Vec<Life<'a>>, NodeError> {
     let spec = mission
         .controllers()
         .into_iter()
         .find(|c| Role::controller(c.name.clone()) == *role)
-        .ok_or_else(|| format!("no controller {role} in the mission"))?;
+        .ok_or_else(|| NodeError::NoController(role.clone()))?;
     let index = spec.index as u32;
     let robots: Vec<u32> = spec.robots.iter().map(|&r| r as u32).collect();
     let owns_phase = Topology::of(mission).phase_owner() == *role;
@@ -229,7 +233,7 @@ fn replay_life<'a>(
     epoch: u64,
     rec: &Outputs<'a>,
     robots: usize,
-) -> Result<Life<'a>, String> {
+) -> Result<Life<'a>, NodeError> {
     let cut = ix.cut;
     let statuses: Vec<&ControllerStatus> = rec
         .statuses
@@ -249,7 +253,7 @@ fn replay_life<'a>(
             io.states.push((TopicId::State, *s));
         }
     }
-    let node = ControllerNode::new(mission, name, ix.mode).map_err(|e| e.to_string())?;
+    let node = ControllerNode::new(mission, name, ix.mode)?;
     let period = 1e9 / mission.rate_hz;
     let mut d = Driver {
         ix,
@@ -261,7 +265,7 @@ fn replay_life<'a>(
         last_fresh: 1_000_000,
         replayed: Vec::new(),
     };
-    d.node.start(&mut d.io).map_err(|e| e.to_string())?;
+    d.node.start(&mut d.io)?;
     d.t += 1_000;
     // The first command of each tick: the tick's own (a later one is a zero command).
     let mut first: HashMap<u64, &Command> = HashMap::new();

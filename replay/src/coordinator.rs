@@ -12,6 +12,7 @@ use tandem_runtime::{MemoryIo, Msg, Process, Woken};
 use crate::compare::tick_of;
 use crate::index::{lives, Index};
 use crate::life::Life;
+use crate::NodeError;
 
 /// What the coordinator did at one wake, by the tick of the inputs it used.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
@@ -40,7 +41,7 @@ fn events(velocities: &[&CoopVelocity], phases: &[&MissionPhase]) -> Vec<Event> 
 }
 
 /// Every life of the coordinator.
-pub fn replay<'a>(ix: &Index<'a>, mission: &Mission) -> Result<Vec<Life<'a>>, String> {
+pub fn replay<'a>(ix: &Index<'a>, mission: &Mission) -> Result<Vec<Life<'a>>, NodeError> {
     let rec = ix.recorded();
     let velocities = lives(rec.velocities.iter().map(|v| &v.msg));
     let phases = lives(rec.phases.iter().map(|p| &p.msg));
@@ -63,7 +64,7 @@ fn replay_life<'a>(
     epoch: u64,
     velocities: &[&'a CoopVelocity],
     phases: &[&'a MissionPhase],
-) -> Result<Life<'a>, String> {
+) -> Result<Life<'a>, NodeError> {
     let cut = ix.cut;
     let velocities: Vec<&CoopVelocity> = velocities
         .iter()
@@ -87,26 +88,24 @@ fn replay_life<'a>(
         }
     }
     let mut node = CoordinatorNode::new(mission, ix.mode);
-    let err = |e: tandem_coordinator::CoordinatorError| e.to_string();
-    node.start(&mut io).map_err(err)?;
+    node.start(&mut io)?;
     let arms = mission.robots.len() as u32;
     let controllers = mission.controllers().len() as u32;
     for ev in events(&velocities, &phases) {
         match ev {
             Event::Answer(k) => {
                 for r in (0..arms).filter_map(|r| ix.request(r, k)) {
-                    node.input(Msg::Request(r), &mut io).map_err(err)?;
+                    node.input(Msg::Request(r), &mut io)?;
                 }
             }
             Event::Sequence(k) => {
                 for s in (0..controllers).filter_map(|c| ix.status(c, k)) {
-                    node.input(Msg::Status(s), &mut io).map_err(err)?;
+                    node.input(Msg::Status(s), &mut io)?;
                 }
             }
         }
         io.now_ns += 1_000;
-        node.wake(Woken::event_at(io.now_ns), &mut io)
-            .map_err(err)?;
+        node.wake(Woken::event_at(io.now_ns), &mut io)?;
     }
     Ok(Life {
         recorded: velocities

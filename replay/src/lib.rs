@@ -53,14 +53,39 @@ pub enum ReplayError {
         /// The run's processes.
         known: String,
     },
-    /// A node refused its inputs (a port error in memory: a bug).
-    #[error("{process}: {message}")]
+    /// A process could not be replayed (its node refused its inputs, or the recording
+    /// lacks what they name).
+    #[error("{process}")]
     Node {
         /// The process.
         process: String,
-        /// The node's error.
-        message: String,
+        /// What failed.
+        #[source]
+        source: NodeError,
     },
+}
+
+/// Why a node could not be driven through its recorded inputs.
+#[derive(Debug, thiserror::Error)]
+pub enum NodeError {
+    /// The plant node refused an input or a wake (a port error in memory: a bug).
+    #[error(transparent)]
+    Plant(#[from] tandem_plant::PlantError),
+    /// A controller node could not start or refused an input or a wake.
+    #[error(transparent)]
+    Controller(#[from] tandem_controller::ControllerError),
+    /// The coordinator node refused an input or a wake.
+    #[error(transparent)]
+    Coordinator(#[from] tandem_coordinator::CoordinatorError),
+    /// A controller's status names a tick whose plant state is not recorded.
+    #[error("the plant state of tick {0} is not in the recording")]
+    MissingState(u64),
+    /// The plant node sent no state after the step from this tick.
+    #[error("no state after tick {0}")]
+    NoStateAfter(u64),
+    /// The role is no controller of the mission.
+    #[error("no controller {0} in the mission")]
+    NoController(Role),
 }
 
 /// What replaying one process found.
@@ -144,9 +169,9 @@ pub fn replay(
             Role::Controller(_) => controller::replay(&ix, mission, role),
             _ => Ok(Vec::new()),
         }
-        .map_err(|message| ReplayError::Node {
+        .map_err(|source| ReplayError::Node {
             process: role.to_string(),
-            message,
+            source,
         })?;
         Ok(life::report(role, lives, cut.clone()))
     };

@@ -11,6 +11,7 @@ use tandem_runtime::{MemoryIo, Mode, Msg, Owned, Process, Woken};
 
 use crate::index::{lives, Index};
 use crate::life::Life;
+use crate::NodeError;
 
 /// The command robot `r` moved on in the step that produced `next` (None: held without
 /// one), from the recorded ones of its tick: the one whose hold flag the state reports, of
@@ -64,7 +65,7 @@ impl Stepper {
         &self,
         from: Option<&PlantState>,
         epoch: u64,
-    ) -> Result<(PlantNode, MemoryIo), String> {
+    ) -> Result<(PlantNode, MemoryIo), NodeError> {
         let mut io = MemoryIo::at(1_000_000);
         io.epoch = epoch;
         let options = PlantOptions {
@@ -75,7 +76,7 @@ impl Stepper {
             io.states.push((TopicId::Restore, *s));
         }
         let mut node = PlantNode::new(self.mission.clone(), options).quiet();
-        node.start(&mut io).map_err(|e| e.to_string())?;
+        node.start(&mut io)?;
         Ok((node, io))
     }
 
@@ -86,29 +87,27 @@ impl Stepper {
         phase: &MissionPhase,
         commands: &[Option<&Command>],
         epoch: u64,
-    ) -> Result<PlantState, String> {
+    ) -> Result<PlantState, NodeError> {
         let (mut node, mut io) = self.start(Some(from), epoch)?;
         io.sent.clear();
-        let err = |e: tandem_plant::PlantError| e.to_string();
-        node.input(Msg::Phase(phase), &mut io).map_err(err)?;
+        node.input(Msg::Phase(phase), &mut io)?;
         for c in commands.iter().flatten() {
-            node.input(Msg::Command(c), &mut io).map_err(err)?;
+            node.input(Msg::Command(c), &mut io)?;
         }
         io.now_ns += self.period_ns;
-        node.wake(Woken::event_at(io.now_ns), &mut io)
-            .map_err(err)?;
+        node.wake(Woken::event_at(io.now_ns), &mut io)?;
         io.sent
             .iter()
             .find_map(|m| match m {
                 Owned::State(s) => Some(*s),
                 _ => None,
             })
-            .ok_or_else(|| format!("no state after tick {}", from.header.tick))
+            .ok_or(NodeError::NoStateAfter(from.header.tick))
     }
 }
 
 /// Every life of the plant.
-pub fn replay<'a>(ix: &Index<'a>, mission: &Mission) -> Result<Vec<Life<'a>>, String> {
+pub fn replay<'a>(ix: &Index<'a>, mission: &Mission) -> Result<Vec<Life<'a>>, NodeError> {
     let rec = ix.recorded();
     let all = lives(rec.states.iter().map(|s| &s.msg));
     let stepper = Stepper::new(mission);
