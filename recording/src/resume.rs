@@ -5,7 +5,7 @@
 //! A message is known by its topic and its publish time, the sender's monotonic stamp
 //! (`Header::stamp_ns`; one clock for every process of a host, so stamps of different
 //! senders compare). A predecessor lost at most its unflushed part, under
-//! [`FLUSH_INTERVAL`](crate::FLUSH_INTERVAL) old: only the tail of its segment, the last
+//! [`FLUSH_INTERVAL`] old: only the tail of its segment, the last
 //! [`WINDOW`] of stamps, needs reading. History older than that tail was recorded before.
 
 use std::collections::{HashMap, HashSet};
