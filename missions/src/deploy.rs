@@ -90,7 +90,7 @@ fn valid_endpoint(s: &str) -> bool {
 impl Deploy {
     /// Reads and checks a deployment file.
     pub fn load(path: impl AsRef<Path>) -> Result<Deploy, ConfigError> {
-        let (name, text) = crate::mission::read_config(path.as_ref())?;
+        let (name, text) = crate::error::read_config(path.as_ref())?;
         Self::parse(&text, &name)
     }
 

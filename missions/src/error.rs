@@ -1,9 +1,12 @@
-//! Config errors that say where: file, line, column, key, and what was expected.
+//! Config errors that say where: file, line, column, key, and what was expected. Shared
+//! by every config file of tandem (the mission's here, the deployment's in
+//! `tandem-deploy`), so that all of them report errors alike.
 
 use std::fmt;
 use std::ops::Range;
+use std::path::Path;
 
-/// A mission config error. Displays as `file:line:column: key: message`.
+/// A config error. Displays as `file:line:column: key: message`.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct ConfigError {
     /// The config file (or `--set` for a command-line override).
@@ -33,10 +36,26 @@ impl fmt::Display for ConfigError {
 
 impl std::error::Error for ConfigError {}
 
+/// A config file's name (as errors give it) and its text; an unreadable file is a config
+/// error naming it.
+pub fn read_config(path: &Path) -> Result<(String, String), ConfigError> {
+    let name = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
+        file: name.clone(),
+        line: 0,
+        column: 0,
+        key: String::new(),
+        message: format!("cannot read: {e}"),
+    })?;
+    Ok((name, text))
+}
+
 /// Source text and its name, to turn byte spans into lines and columns.
 #[derive(Clone, Copy)]
-pub(crate) struct Source<'a> {
+pub struct Source<'a> {
+    /// The file name errors give.
     pub name: &'a str,
+    /// The whole text, which spans index.
     pub text: &'a str,
 }
 

@@ -4,13 +4,27 @@
 //! poses, the unified task list in priority order, and the actions (ordered subsets of the
 //! list) with the condition that ends each. [`Mission::load`] checks every key and reports
 //! errors with file, line, column and key. Nothing here knows about processes or transport.
+//!
+//! The files depend on each other in this order only (each uses those before it, none
+//! after it):
+//!
+//! 1. `error`: config errors that point into the file, shared by every config of tandem;
+//! 2. `overrides`: `--set key=value` applied to the text;
+//! 3. `model/` (`kinds`, `robot`, `task`, `mission`): the compiled mission as data;
+//! 4. `compile/` (`raw`, `numbers`, `world`, `task`, `actions`, `settings`, `mod`): the
+//!    config compiled into the model ([`Mission::load`], [`Mission::parse`]);
+//! 5. `view`: what a controller knows of its robots at one tick;
+//! 6. `tasks/` (`level`, `pose`, `vehicle`, `arm`, `cooperation`, `projector`, `apply`):
+//!    the task library, evaluated on a view;
+//! 7. `lookahead`, `phase`, `summary`: the course scheme's look-ahead, the mission phases,
+//!    the result of a run.
 #![warn(missing_docs)]
 
-mod config;
+mod compile;
 pub mod deploy;
 mod error;
 pub mod lookahead;
-mod mission;
+mod model;
 mod overrides;
 pub mod phase;
 pub mod summary;
@@ -18,8 +32,8 @@ pub mod tasks;
 pub mod view;
 
 pub use deploy::{Deploy, Host};
-pub use error::ConfigError;
-pub use mission::{
+pub use error::{read_config, ConfigError, Source};
+pub use model::{
     Action, Condition, Control, ControllerSpec, Coordination, FaultLimits, Mission, ModelName,
     ObjectSpec, Robot, RobotModel, SaturationNorm, Scheme, TaskKind, World,
 };

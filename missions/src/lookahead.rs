@@ -12,9 +12,8 @@ use nalgebra::{Const, SVector};
 use tandem_messages::PlantState;
 use tandem_tpik::{Solver, Stack};
 
-use crate::config::Scheme;
-use crate::mission::Mission;
-use crate::tasks::{Outcome, Task};
+use crate::model::{Mission, Scheme, Task};
+use crate::tasks::Outcome;
 use crate::view::View;
 
 /// The state a controller's command leads to, and its tasks evaluated there (course

@@ -3,7 +3,7 @@
 use tandem_messages::{MissionPhase, PlantState};
 use tandem_tpik::ActionTransition;
 
-use crate::mission::Mission;
+use crate::model::{Condition, Mission};
 use crate::tasks::Outcome;
 
 /// Owns the mission phase: switches actions when their condition holds.
@@ -14,7 +14,7 @@ use crate::tasks::Outcome;
 pub struct Sequencer {
     phase: MissionPhase,
     dt: f64,
-    conditions: Vec<crate::mission::Condition>,
+    conditions: Vec<Condition>,
     grasp: Vec<bool>,
 }
 

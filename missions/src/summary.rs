@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 use tandem_messages::{ControllerStatus, MissionPhase, PlantState};
 
-use crate::mission::{Mission, TaskKind};
+use crate::model::{Mission, Task, TaskKind};
 
 /// One action of the run, as it happened.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -97,7 +97,7 @@ impl Summary {
                 .find(|x| x.task as usize == t && x.was_active != 0)
         };
         // The task of the latest action that has one matching `pred`.
-        let latest = |pred: &dyn Fn(&crate::Task) -> bool| -> Option<usize> {
+        let latest = |pred: &dyn Fn(&Task) -> bool| -> Option<usize> {
             m.actions.iter().rev().find_map(|a| {
                 (0..m.tasks.len()).find(|&t| a.tasks.contains(t) && pred(&m.tasks[t]))
             })

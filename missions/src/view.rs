@@ -7,8 +7,7 @@ use tandem_robots::frames::skew;
 use tandem_robots::panda::PandaFrame;
 use tandem_robots::uvms::VehiclePose;
 
-use crate::config::Scheme;
-use crate::mission::{Mission, RobotModel};
+use crate::model::{Mission, RobotModel, Scheme};
 
 /// Vehicle quantities (UVMS only).
 #[derive(Clone, Copy, Debug, PartialEq)]

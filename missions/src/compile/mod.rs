@@ -1,0 +1,78 @@
+//! The compiler: a mission config (TOML, with `--set` overrides) to a [`Mission`], section
+//! by section, every error pointing at its file, line, column and key.
+//!
+//! Files in dependency order: `raw` (the file as written), `numbers`, `world`, `task`,
+//! `actions`, `settings`, then this one, which runs them.
+
+mod actions;
+mod numbers;
+mod raw;
+mod settings;
+mod task;
+mod world;
+
+use std::path::Path;
+
+use crate::compile::actions::compile_actions;
+use crate::compile::raw::RawConfig;
+use crate::compile::settings::{
+    check_controllers, check_course_robots, compile_coordination, compile_faults, compile_solver,
+    compile_timing,
+};
+use crate::compile::task::compile_tasks;
+use crate::compile::world::{compile_goals, compile_robots, compile_world};
+use crate::error::{read_config, ConfigError, Source};
+use crate::model::Mission;
+use crate::overrides::apply_overrides;
+
+impl Mission {
+    /// Reads and compiles a mission file, with `key=value` overrides (`--set`).
+    pub fn load(path: impl AsRef<Path>, overrides: &[String]) -> Result<Mission, ConfigError> {
+        let (name, text) = read_config(path.as_ref())?;
+        Self::parse(&text, &name, overrides)
+    }
+
+    /// Compiles mission `text` (named `file` in errors), with `key=value` overrides.
+    pub fn parse(text: &str, file: &str, overrides: &[String]) -> Result<Mission, ConfigError> {
+        let text = apply_overrides(text, file, overrides)?;
+        let src = Source {
+            name: file,
+            text: &text,
+        };
+        let raw: RawConfig = toml::from_str(&text).map_err(|e| src.toml_error(&e))?;
+        compile(raw, src)
+    }
+}
+
+/// The mission from its checked config, section by section in file order (so the first
+/// error reported is the first one met).
+fn compile(raw: RawConfig, src: Source) -> Result<Mission, ConfigError> {
+    let m = &raw.mission;
+    let (dt, max_time_s, transition_s, rate_hz) = compile_timing(m, src)?;
+    let solver = compile_solver(&m.solver, src)?;
+    let world = compile_world(&raw.world, src)?;
+    let robots = compile_robots(&raw.robots, src)?;
+    let goals = compile_goals(&raw.goals, src)?;
+    let tasks = compile_tasks(&raw, src, &robots, &goals, &world)?;
+    let actions = compile_actions(&raw, src, &tasks, &world)?;
+    let coordination = compile_coordination(&raw.coordination, src)?;
+    check_course_robots(&raw.coordination, &robots, src)?;
+    let mission = Mission {
+        name: m.name.clone(),
+        file: src.name.to_string(),
+        control: m.control,
+        dt,
+        max_time_s,
+        transition_s,
+        rate_hz,
+        solver,
+        world,
+        robots,
+        tasks,
+        actions,
+        coordination,
+        faults: compile_faults(&raw.faults, src)?,
+    };
+    check_controllers(&mission, src)?;
+    Ok(mission)
+}
