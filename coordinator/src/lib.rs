@@ -26,6 +26,7 @@ pub mod process;
 pub use node::{CoordinatorError, CoordinatorNode};
 
 pub use tandem_missions::tasks::{object_projector, PROJECTOR_EPS};
+use tandem_missions::Coordination;
 
 use nalgebra::{
     DMatrix, DVector, Isometry3, SMatrix, SVector, Translation3, UnitQuaternion, Vector3, SVD,
@@ -33,9 +34,6 @@ use nalgebra::{
 
 /// An object twist `[w; v]` (angular first), world frame.
 pub type Twist = SVector<f64, 6>;
-
-/// Default `mu0` of [`CoordinatorParams`].
-pub const DEFAULT_MU0: f64 = 1e-3;
 
 /// Singular values of the constraint matrix `C` at or below this are treated as zero when
 /// forming its null-space projector.
@@ -67,11 +65,13 @@ pub struct CoordinatorParams {
     pub stress_gain: f64,
 }
 
+/// The mission's defaults ([`Coordination::default`]): stated once, in missions.
 impl Default for CoordinatorParams {
     fn default() -> Self {
+        let d = Coordination::default();
         Self {
-            mu0: DEFAULT_MU0,
-            stress_gain: 0.0,
+            mu0: d.mu0,
+            stress_gain: d.stress_gain,
         }
     }
 }

@@ -94,26 +94,35 @@ pub(super) fn compile_faults(f: &RawFaults, src: Source) -> Result<FaultLimits, 
     Ok(limits)
 }
 
-/// `[coordination]`: the scheme, the coordinator's weights and scales.
+/// `[coordination]`: the scheme, the coordinator's weights and scales, the defaults of
+/// [`Coordination::default`] where unset.
 ///
-/// The course scheme has neither a constraint scale nor a stress feedback: setting one is
-/// an error rather than silently ignored.
+/// The course scheme has neither a constraint scale nor a stress feedback: setting one to
+/// anything but its neutral default (what the course runs with) is an error rather than
+/// silently ignored.
 pub(super) fn compile_coordination(
     c: &RawCoordination,
     src: Source,
 ) -> Result<Coordination, ConfigError> {
-    let scheme = c.scheme.as_ref().map_or(Scheme::Tandem, |s| *s.get_ref());
+    let d = Coordination::default();
+    let scheme = c.scheme.as_ref().map_or(d.scheme, |s| *s.get_ref());
     if scheme == Scheme::Course {
         let extra = [
-            ("stress_gain", &c.stress_gain, "no grasp-stress feedback"),
+            (
+                "stress_gain",
+                &c.stress_gain,
+                d.stress_gain,
+                "no grasp-stress feedback",
+            ),
             (
                 "constraint_scale",
                 &c.constraint_scale,
+                d.constraint_scale,
                 "no constraint scale",
             ),
         ];
-        for (key, value, what) in extra {
-            if let Some(v) = value.as_ref().filter(|v| *v.get_ref() != default_of(key)) {
+        for (key, value, neutral, what) in extra {
+            if let Some(v) = value.as_ref().filter(|v| *v.get_ref() != neutral) {
                 return Err(src.error(
                     v.span(),
                     format!("coordination.{key}"),
@@ -126,11 +135,16 @@ pub(super) fn compile_coordination(
     }
     Ok(Coordination {
         scheme,
-        mu0: non_negative_or(src, &c.mu0, "coordination.mu0", 1e-3)?,
-        stress_gain: non_negative_or(src, &c.stress_gain, "coordination.stress_gain", 0.0)?,
+        mu0: non_negative_or(src, &c.mu0, "coordination.mu0", d.mu0)?,
+        stress_gain: non_negative_or(
+            src,
+            &c.stress_gain,
+            "coordination.stress_gain",
+            d.stress_gain,
+        )?,
         constraint_scale: match &c.constraint_scale {
             Some(v) => finite_positive(src, v, "coordination.constraint_scale")?,
-            None => 1.0,
+            None => d.constraint_scale,
         },
     })
 }
@@ -154,15 +168,6 @@ pub(super) fn check_course_robots(
             ),
         )),
         None => Ok(()),
-    }
-}
-
-/// The neutral value of a `[coordination]` key the course scheme lacks (what it runs with).
-fn default_of(key: &str) -> f64 {
-    if key == "stress_gain" {
-        0.0
-    } else {
-        1.0
     }
 }
 

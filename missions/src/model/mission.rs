@@ -50,6 +50,19 @@ pub struct Coordination {
     pub constraint_scale: f64,
 }
 
+/// What `[coordination]` runs with where a key is unset: also the coordinator's own
+/// defaults, so they are stated once.
+impl Default for Coordination {
+    fn default() -> Self {
+        Self {
+            scheme: Scheme::Tandem,
+            mu0: 1e-3,
+            stress_gain: 0.0,
+            constraint_scale: 1.0,
+        }
+    }
+}
+
 /// How the stack reacts to faults (`[faults]`): every limit of docs/MATH.md, section Faults.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FaultLimits {
