@@ -3,8 +3,8 @@
 //! reads what) and the deployment (who runs where).
 
 use tandem_bus::TopicId;
+use tandem_deploy::Deploy;
 use tandem_messages::Role;
-use tandem_missions::Deploy;
 use tandem_runtime::Topology;
 
 /// Every topic, in the order the bridge handles them.

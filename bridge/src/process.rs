@@ -24,9 +24,10 @@ use tandem_bus::{
     Bus, Inbox, Outbox, Run, TopicId, COMMAND, COOP_REQUEST, COOP_VELOCITY, EVENTS,
     LOGGER_PROGRESS, PHASE, PLANT_STATE, RESTORE, STATUS, TIMING,
 };
+use tandem_deploy::{Deploy, Host};
 use tandem_messages::protocol::HEARTBEAT_INTERVAL;
 use tandem_messages::{EventKind, Payload, ProcessEvent, Role};
-use tandem_missions::{Deploy, Host, Mission};
+use tandem_missions::Mission;
 use tandem_runtime::rt::{self, stop_flag, stopping};
 use tandem_runtime::{Mode, RunArgs, Topology};
 use zenoh::pubsub::Publisher;

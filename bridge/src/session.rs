@@ -2,7 +2,7 @@
 //! endpoints, its optional Zenoh file for TLS and access control) plus the settings the
 //! bridge's latency depends on, which are always set.
 
-use tandem_missions::Host;
+use tandem_deploy::Host;
 use thiserror::Error;
 
 /// A Zenoh setting refused, or the host's Zenoh file unreadable.

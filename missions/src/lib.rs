@@ -8,7 +8,8 @@
 //! The files depend on each other in this order only (each uses those before it, none
 //! after it):
 //!
-//! 1. `error`: config errors that point into the file, shared by every config of tandem;
+//! 1. `error`: config errors that point into the file, shared by every config of tandem
+//!    (`tandem-deploy` reads its deployment files with them);
 //! 2. `overrides`: `--set key=value` applied to the text;
 //! 3. `model/` (`kinds`, `robot`, `task`, `mission`): the compiled mission as data;
 //! 4. `compile/` (`raw`, `numbers`, `world`, `task`, `actions`, `settings`, `mod`): the
@@ -21,7 +22,6 @@
 #![warn(missing_docs)]
 
 mod compile;
-pub mod deploy;
 mod error;
 pub mod lookahead;
 mod model;
@@ -31,7 +31,6 @@ pub mod summary;
 pub mod tasks;
 pub mod view;
 
-pub use deploy::{Deploy, Host};
 pub use error::{read_config, ConfigError, Source};
 pub use model::{
     Action, Condition, Control, ControllerSpec, Coordination, FaultLimits, Mission, ModelName,

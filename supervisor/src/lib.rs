@@ -23,8 +23,9 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use tandem_bus::{now_ns, remove_stale_runs, Bus, Outbox, Run, Services, Wake, EVENTS, RESTORE};
+use tandem_deploy::Deploy;
 use tandem_messages::{ControllerStatus, EventKind, PlantState, ProcessEvent, Role};
-use tandem_missions::{Deploy, Mission, Summary};
+use tandem_missions::{Mission, Summary};
 use tandem_runtime::rt::{stop_flag, stopping};
 use tandem_runtime::{Mode, RunArgs, Topology};
 

@@ -1,15 +1,15 @@
 //! The deployment file: which host runs which processes of a run, and each host's Zenoh
-//! endpoints. Separate from the mission: the same mission runs on one host or several.
-//! Errors point into the file (file:line:column, key, what was expected), as the
-//! mission's do.
+//! endpoints. Separate from the mission: the same mission runs on one host or several,
+//! and the mission knows nothing of processes or transport. Errors point into the file
+//! (file:line:column, key, what was expected) with the mission's error type.
+#![warn(missing_docs)]
 
 use std::path::Path;
 
 use serde::Deserialize;
 use tandem_messages::Role;
+use tandem_missions::{read_config, ConfigError, Source};
 use toml::Spanned;
-
-use crate::error::{ConfigError, Source};
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -90,7 +90,7 @@ fn valid_endpoint(s: &str) -> bool {
 impl Deploy {
     /// Reads and checks a deployment file.
     pub fn load(path: impl AsRef<Path>) -> Result<Deploy, ConfigError> {
-        let (name, text) = crate::error::read_config(path.as_ref())?;
+        let (name, text) = read_config(path.as_ref())?;
         Self::parse(&text, &name)
     }
 
