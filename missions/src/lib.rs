@@ -19,6 +19,9 @@
 //!    the task library, evaluated on a view;
 //! 7. `lookahead`, `phase`, `summary`: the course scheme's look-ahead, the mission phases,
 //!    the result of a run.
+//!
+//! A directory's `mod.rs` declares its files and re-exports what the others use; the files
+//! inside import each other by their own paths (`crate::tasks::level`), never through it.
 #![warn(missing_docs)]
 
 mod compile;
