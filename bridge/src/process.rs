@@ -21,9 +21,10 @@ use std::time::Duration;
 
 use anyhow::{anyhow, Context, Result};
 use tandem_bus::{Bus, Inbox, Outbox, Run, Topic, TopicId, Visit, EVENTS};
+use tandem_deploy::{Deploy, Host};
 use tandem_messages::protocol::HEARTBEAT_INTERVAL;
 use tandem_messages::{EventKind, Payload, ProcessEvent, Role};
-use tandem_missions::{Deploy, Host, Mission};
+use tandem_missions::Mission;
 use tandem_runtime::rt::{self, stop_flag, stopping};
 use tandem_runtime::{Mode, RunArgs, Topology};
 use zenoh::pubsub::Publisher;
