@@ -11,7 +11,7 @@ use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 use std::time::Duration;
 
-use tandem_bus::TopicId;
+use tandem_bus::{Channel, TopicId};
 use tandem_messages::protocol::LOGGER_PROGRESS_EVERY;
 use tandem_messages::{EventKind, LoggerProgress, Role};
 use tandem_runtime::{Io, IoError, Msg, Next, Priority, Process, Spec, Woken};
@@ -184,9 +184,12 @@ impl Process for Logger {
         };
         Spec {
             role,
-            inputs: vec![
-                State, Command, Request, Velocity, Phase, Status, Events, Timing,
-            ],
+            // Every recorded topic of the table.
+            inputs: TopicId::ALL
+                .iter()
+                .copied()
+                .filter(|t| t.info().channel != Channel::None)
+                .collect(),
             outputs,
             priority,
         }

@@ -15,5 +15,6 @@ mod plot;
 mod record;
 mod replay;
 mod stack;
+mod topology;
 mod xhost;
 mod xhost_tls;
