@@ -4,7 +4,7 @@
 //! synchronized (PTP) for these numbers to mean anything (docs/DEPLOY.md).
 
 use tandem_bus::TopicId;
-use tandem_supervisor::files::HopReport;
+use tandem_runfiles::HopReport;
 
 /// Histogram resolution: 1 us buckets up to 20 ms, the rest in the last one.
 const BUCKETS: usize = 20_000;

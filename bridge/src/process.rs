@@ -35,7 +35,7 @@ use zenoh::sample::{Locality, SampleKind};
 use zenoh::{Session, Wait};
 
 use crate::{wire, Dedup, Hops, Lane, Plan, Recent};
-use tandem_supervisor::files::BridgeReport;
+use tandem_runfiles::BridgeReport;
 
 /// `tandem bridge`.
 #[derive(clap::Args)]
@@ -334,7 +334,7 @@ impl Measured {
             duplicates_dropped: self.duplicates,
             resent: out.resent.load(Ordering::Relaxed),
         };
-        tandem_supervisor::files::write(path, &report)?;
+        tandem_runfiles::write(path, &report)?;
         Ok(())
     }
 }

@@ -10,8 +10,8 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use tandem_logger::observe::StatusFn;
 use tandem_logger::{Logger, Observe, RecordStatus, Recorder, TopicFilter};
 use tandem_missions::Mission;
+use tandem_runfiles::RunInfo;
 use tandem_runtime::{Mode, RunArgs, Topology};
-use tandem_supervisor::files::RunInfo;
 
 use super::InputError;
 

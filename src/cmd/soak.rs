@@ -13,9 +13,8 @@ use rand::{Rng, SeedableRng};
 use serde::Serialize;
 use tandem_messages::Role;
 use tandem_missions::Summary;
+use tandem_runfiles::{deterministic_differences, FaultKind, FaultReport, LaunchSummary};
 use tandem_runtime::Mode;
-use tandem_supervisor::files::{self, deterministic_differences, FaultReport, LaunchSummary};
-use tandem_supervisor::inject::FaultKind;
 
 use super::sim::load;
 
@@ -74,7 +73,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     if !status.success() {
         bail!("tandem sim {} failed", args.config.display());
     }
-    let reference: Summary = files::read(&reference, "tandem sim summary")?;
+    let reference: Summary = tandem_runfiles::read(&reference, "tandem sim summary")?;
     let end_s = reference.sim_time_s;
     // Fault targets, in the order the seeded schedule draws from (kept: same seed, same
     // schedule as before).

@@ -21,9 +21,9 @@ use tandem_messages::{
     MAX_ROBOTS,
 };
 use tandem_missions::Mission;
+use tandem_runfiles::RunInfo;
 use tandem_runtime::rt::{stop_flag, stopping};
 use tandem_runtime::Topology;
-use tandem_supervisor::files::RunInfo;
 
 #[derive(clap::Args)]
 pub struct Args {

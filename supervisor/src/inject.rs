@@ -6,23 +6,9 @@
 use std::collections::BTreeMap;
 use std::time::Duration;
 
-use serde::{Deserialize, Serialize};
 use tandem_messages::{PlantState, RobotState, Role};
+use tandem_runfiles::{FaultKind, FaultReport};
 use tandem_runtime::Topology;
-
-use crate::files::FaultReport;
-
-/// What a fault does to its target.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum FaultKind {
-    /// SIGKILL once.
-    Kill,
-    /// SIGSTOP, then SIGCONT after a while.
-    Stop,
-    /// SIGKILL, and again at every restart.
-    Crashloop,
-}
 
 /// An `--inject` that is no fault of this run.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]

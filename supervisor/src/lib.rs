@@ -9,7 +9,6 @@
 //! stop in order (see `child`); the next launch removes what the dead run left.
 
 mod child;
-pub mod files;
 pub mod inject;
 pub mod policy;
 mod watch;
@@ -25,13 +24,13 @@ use anyhow::{bail, Context, Result};
 use tandem_bus::{now_ns, remove_stale_runs, Bus, Outbox, Run, Services, Wake, EVENTS, RESTORE};
 use tandem_messages::{ControllerStatus, EventKind, PlantState, ProcessEvent, Role};
 use tandem_missions::{Deploy, Mission, Summary};
+use tandem_runfiles::{
+    BridgeReport, HostSummary, LaunchSummary, ProcessReport, RealtimeTiming, RunInfo, Timing,
+};
 use tandem_runtime::rt::{stop_flag, stopping};
 use tandem_runtime::{Mode, RunArgs, Topology};
 
 use child::Child;
-use files::{
-    BridgeReport, HostSummary, LaunchSummary, ProcessReport, RealtimeTiming, RunInfo, Timing,
-};
 use inject::{Fault, Injections, Seen, Signal};
 use policy::{Action, Observed, Policy, StartFailure};
 use watch::{Inboxes, Latest};
@@ -198,7 +197,7 @@ fn supervise(
         config: config.to_path_buf(),
         overrides: overrides.to_vec(),
     };
-    files::write(&run_dir.join(RunInfo::FILE), &run_info)?;
+    tandem_runfiles::write(&run_dir.join(RunInfo::FILE), &run_info)?;
     eprintln!(
         "[supervisor] run {} (iceoryx2 prefix `{}`, root {})",
         run_dir.display(),
@@ -574,7 +573,7 @@ impl Supervisor<'_> {
             summary,
         };
         let path = self.run_dir.join(LaunchSummary::FILE);
-        files::write(&path, &out)?;
+        tandem_runfiles::write(&path, &out)?;
         let stopped = stopping(&self.stop);
         let s = &out.summary;
         eprintln!(
@@ -616,7 +615,7 @@ impl Supervisor<'_> {
             bridge: self.bridge_report(),
         };
         let path = self.run_dir.join(HostSummary::FILE);
-        files::write(&path, &out)?;
+        tandem_runfiles::write(&path, &out)?;
         let stopped = stopping(&self.stop);
         eprintln!(
             "[supervisor] host {}: {}; its summary in {} (the run's is on host {})",
@@ -645,7 +644,7 @@ impl Supervisor<'_> {
     fn bridge_report(&self) -> Option<BridgeReport> {
         self.on_host?;
         let path = self.run_dir.join(BridgeReport::FILE);
-        match files::read(&path, "bridge.json") {
+        match tandem_runfiles::read(&path, "bridge.json") {
             Ok(r) => Some(r),
             Err(e) => {
                 eprintln!("[supervisor] no report of the bridge: {e}");

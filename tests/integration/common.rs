@@ -5,7 +5,7 @@ use std::process::{Command, Stdio};
 
 use serde_json::Value;
 use tandem_missions::Summary;
-use tandem_supervisor::files::{self, deterministic_differences, LaunchSummary};
+use tandem_runfiles::{deterministic_differences, LaunchSummary};
 
 /// Path of a shipped config.
 pub fn config(name: &str) -> String {
@@ -56,7 +56,7 @@ pub fn sim_summary(config_name: &str) -> Summary {
         .output()
         .unwrap();
     assert!(out.status.success());
-    files::read(&path, "tandem sim summary").unwrap()
+    tandem_runfiles::read(&path, "tandem sim summary").unwrap()
 }
 
 /// The keys of a launch's summary that must equal `tandem sim`'s.

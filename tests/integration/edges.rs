@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 use serde_json::Value;
 use tandem_bus::{Bus, Run, COMMAND};
 use tandem_messages::Role;
-use tandem_supervisor::files::RunInfo;
+use tandem_runfiles::RunInfo;
 
 use crate::common::{self, assert_ends_at_rest, launch, realtime_slot, shm_of};
 

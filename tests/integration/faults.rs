@@ -8,8 +8,8 @@ use std::time::{Duration, Instant};
 
 use serde_json::Value;
 use tandem_messages::Role;
-use tandem_supervisor::files::{FaultReport, LaunchSummary};
-use tandem_supervisor::inject::FaultKind;
+use tandem_runfiles::FaultKind;
+use tandem_runfiles::{FaultReport, LaunchSummary};
 
 use crate::common::{self, launch, realtime_slot, shm_of, summary};
 

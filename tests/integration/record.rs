@@ -5,7 +5,7 @@ use std::process::{Child, Command, Output, Stdio};
 use std::time::Duration;
 
 use serde_json::Value;
-use tandem_supervisor::files::RunInfo;
+use tandem_runfiles::RunInfo;
 
 use crate::common::{self, launch, realtime_slot, shm_of, summary};
 

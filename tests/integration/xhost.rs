@@ -8,7 +8,7 @@ use std::process::{Child, Command, Output, Stdio};
 use std::time::Duration;
 
 use tandem_messages::Role;
-use tandem_supervisor::files::{BridgeReport, HostSummary, LaunchSummary};
+use tandem_runfiles::{BridgeReport, HostSummary, LaunchSummary};
 
 use crate::common::{assert_same_as_sim, config, realtime_slot};
 use crate::link::{Cut, Link, Report};

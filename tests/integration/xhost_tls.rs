@@ -15,7 +15,7 @@ use std::time::Duration;
 use tandem_bridge::wire;
 use tandem_bus::TopicId;
 use tandem_messages::{Command, PlantState, ARM_JOINTS};
-use tandem_supervisor::files::HostSummary;
+use tandem_runfiles::HostSummary;
 use zenoh::Wait;
 
 use crate::common::{assert_same_as_sim, realtime_slot};

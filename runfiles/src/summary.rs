@@ -1,9 +1,6 @@
-//! The files a launch writes into its run directory, as types: `run.json` ([`RunInfo`],
-//! where a client finds the run) and `summary.json` ([`LaunchSummary`], what came of it).
-//! The supervisor writes them, `tandem top`, `tandem soak` and the tests read them; the keys
-//! are documented (docs/ABI.md, docs/RELIABILITY.md) and stay as they are.
+//! `summary.json`: the mission's summary, the processes, the timing, the faults.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 use tandem_messages::protocol::{Stage, STAGES};
@@ -11,57 +8,7 @@ use tandem_messages::{PlantTiming, Role};
 use tandem_missions::{Mission, Summary};
 use tandem_runtime::Mode;
 
-use crate::inject::FaultKind;
-
-/// A run file that could not be read, parsed or written.
-#[derive(Debug, thiserror::Error)]
-pub enum FileError {
-    /// Reading or writing it.
-    #[error("{path}")]
-    Io {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
-    /// Its content.
-    #[error("{path}: not a {what} written by tandem launch")]
-    Json {
-        path: PathBuf,
-        what: &'static str,
-        #[source]
-        source: serde_json::Error,
-    },
-}
-
-/// `run.json`: where a third-party client finds the run (see docs/ABI.md and examples/).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct RunInfo {
-    /// The iceoryx2 prefix of the run's files in `/dev/shm`.
-    pub prefix: String,
-    /// The iceoryx2 root directory of the run.
-    pub root: PathBuf,
-    /// The mission's name.
-    pub mission: String,
-    /// The mission config (canonical path).
-    pub config: PathBuf,
-    /// The `--set` overrides every process got.
-    pub overrides: Vec<String>,
-}
-
-impl RunInfo {
-    /// Its file name in a run directory.
-    pub const FILE: &'static str = "run.json";
-
-    /// Reads `run.json` from `path` (a run directory or the file itself).
-    pub fn read(path: &Path) -> Result<Self, FileError> {
-        let path = if path.is_dir() {
-            path.join(Self::FILE)
-        } else {
-            path.to_path_buf()
-        };
-        read(&path, "run.json")
-    }
-}
+use crate::{read, BridgeReport, FaultReport, FileError, RunInfo};
 
 /// How one child ended, for the summary.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -194,27 +141,6 @@ pub struct Timing {
     pub realtime: Option<RealtimeTiming>,
 }
 
-/// One `--inject` fault and what came of it (docs/RELIABILITY.md).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct FaultReport {
-    /// `kill`, `stop` or `crashloop`.
-    pub kind: FaultKind,
-    /// The process it hit.
-    pub target: Role,
-    /// When, in simulated time (s).
-    pub at_s: f64,
-    /// Plant ticks from the fault until the stack noticed (a fault event, or the exit).
-    pub ticks_until_detected: Option<u64>,
-    /// Plant ticks from the fault until every affected robot was held.
-    pub ticks_until_held: Option<u64>,
-    /// Wall time from the fault until the process was back (ms).
-    pub restart_ms: Option<f64>,
-    /// Largest grasp stress during the outage and a second of recovery (m).
-    pub max_grasp_stress_m: f64,
-    /// Whether the mission completed.
-    pub mission_completed: bool,
-}
-
 /// `summary.json` of a launch: the mission's summary (as `tandem sim` writes it), then the
 /// launch's own parts.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -258,73 +184,6 @@ impl LaunchSummary {
     }
 }
 
-/// `bridge.json`: what a host's bridge measured, written when it stops (docs/DEPLOY.md).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct BridgeReport {
-    /// The bridge's host.
-    pub host: String,
-    /// One-way latency of each incoming stream, from its sender's send to the republish
-    /// here (the right arm's commands: `command.right`).
-    pub streams: Vec<HopReport>,
-    /// Samples that came again (a peer's resend, a restarted bridge) and were dropped.
-    pub duplicates_dropped: u64,
-    /// Samples this bridge sent again to a peer that (re)appeared.
-    pub resent: u64,
-}
-
-impl BridgeReport {
-    /// Its file name in a run directory.
-    pub const FILE: &'static str = "bridge.json";
-}
-
-/// One incoming stream of a bridge.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct HopReport {
-    /// The stream: a topic (`plant/state`), per robot for commands and requests
-    /// (`command.right`).
-    pub stream: String,
-    /// Samples republished.
-    pub samples: u64,
-    /// Median one-way latency (us).
-    pub p50_us: f64,
-    /// 99th percentile (us).
-    pub p99_us: f64,
-    /// Largest (us).
-    pub max_us: f64,
-}
-
-/// `host.json` of a host of a deployment that does not run the plant: its own processes
-/// and faults (the plant's host writes the run's `summary.json`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct HostSummary {
-    /// This host's name in the deployment.
-    pub host: String,
-    /// The timing mode.
-    pub mode: Mode,
-    /// Whether the plant's end of the run reached this host.
-    pub plant_finished: bool,
-    /// Wall time from the first start to the stop (s).
-    pub wall_s: f64,
-    /// Every child of this host, in start order (its bridge among them).
-    pub processes: Vec<ProcessReport>,
-    /// The faults injected on this host, in `--inject` order.
-    pub faults: Vec<FaultReport>,
-    /// The run on this host (as in `run.json`).
-    pub run: RunInfo,
-    /// What this host's bridge measured.
-    pub bridge: Option<BridgeReport>,
-}
-
-impl HostSummary {
-    /// Its file name in a run directory.
-    pub const FILE: &'static str = "host.json";
-
-    /// Reads `host.json` of the run directory `dir`.
-    pub fn read(dir: &Path) -> Result<Self, FileError> {
-        read(&dir.join(Self::FILE), "host.json")
-    }
-}
-
 /// The parts of a summary in which a lockstep launch must equal `tandem sim`
 /// ([`tandem_missions::summary::DETERMINISTIC_KEYS`]) that differ between `a` and `b`.
 pub fn deterministic_differences(a: &Summary, b: &Summary) -> Vec<&'static str> {
@@ -344,35 +203,10 @@ pub fn deterministic_differences(a: &Summary, b: &Summary) -> Vec<&'static str> 
         .collect()
 }
 
-/// Writes `value` as pretty JSON to `path`.
-pub fn write<T: Serialize>(path: &Path, value: &T) -> Result<(), FileError> {
-    let text = serde_json::to_string_pretty(value).map_err(|source| FileError::Json {
-        path: path.to_path_buf(),
-        what: "run file",
-        source,
-    })?;
-    std::fs::write(path, text).map_err(|source| FileError::Io {
-        path: path.to_path_buf(),
-        source,
-    })
-}
-
-/// Reads a JSON file of type `T`.
-pub fn read<T: for<'de> Deserialize<'de>>(path: &Path, what: &'static str) -> Result<T, FileError> {
-    let text = std::fs::read_to_string(path).map_err(|source| FileError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    serde_json::from_str(&text).map_err(|source| FileError::Json {
-        path: path.to_path_buf(),
-        what,
-        source,
-    })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::{FaultKind, HopReport};
     use tandem_missions::summary::{ActionRecord, Final, GraspStress};
 
     fn sample(realtime: bool) -> LaunchSummary {
