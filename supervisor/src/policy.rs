@@ -59,6 +59,15 @@ pub enum StartFailure {
     NotReady(Role),
 }
 
+impl StartFailure {
+    /// The child that did not start.
+    pub fn role(&self) -> &Role {
+        match self {
+            Self::Exited(r) | Self::NotReady(r) => r,
+        }
+    }
+}
+
 /// What the wiring does, in the order given.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Action {

@@ -1,0 +1,40 @@
+//! The command line of `tandem launch`.
+
+use std::path::PathBuf;
+
+use tandem_runtime::Mode;
+
+/// `tandem launch`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Mission config (TOML).
+    pub config: PathBuf,
+    /// Timing mode: lockstep (deterministic, as fast as possible) or realtime (absolute
+    /// deadlines at the mission's rate).
+    #[arg(long, value_enum, default_value = "lockstep")]
+    pub mode: Mode,
+    /// Where the run's files go (summary, recording, logs). Default: runs/<timestamp>/.
+    #[arg(long, value_name = "DIR")]
+    pub run_dir: Option<PathBuf>,
+    /// Override a config value (repeatable), as for `tandem sim`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub overrides: Vec<String>,
+    /// Do not start the logger (no recording).
+    #[arg(long)]
+    pub no_record: bool,
+    /// Fault injection (repeatable): `kill:PROCESS@T` sends SIGKILL to PROCESS (e.g.
+    /// `controller.left`, `plant`) when the simulated time reaches T seconds;
+    /// `stop:PROCESS@T+D` sends SIGSTOP at T, then SIGCONT after D seconds of wall time;
+    /// `crashloop:PROCESS@T` kills it again at every restart from then on. The restart
+    /// policy and the watchdogs are the config's `[faults]` values.
+    #[arg(long, value_name = "kill:PROCESS@T")]
+    pub inject: Vec<String>,
+    /// Run across hosts (docs/DEPLOY.md): the deployment file says which host runs which
+    /// processes and each host's Zenoh endpoints. Run `launch` on every host, with --host.
+    #[arg(long, value_name = "FILE", requires = "host")]
+    pub deploy: Option<PathBuf>,
+    /// This host's name in the deployment: its supervisor starts its processes and its
+    /// bridge (the `bridge` process of --inject).
+    #[arg(long, value_name = "NAME", requires = "deploy")]
+    pub host: Option<String>,
+}
