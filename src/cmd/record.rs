@@ -11,8 +11,8 @@ use tandem_logger::observe::StatusFn;
 use tandem_logger::{Logger, Observe, RecordStatus};
 use tandem_missions::Mission;
 use tandem_recording::{Recorder, TopicFilter};
+use tandem_runfiles::RunInfo;
 use tandem_runtime::{Mode, RunArgs, Topology};
-use tandem_supervisor::files::RunInfo;
 
 use super::InputError;
 

@@ -63,8 +63,13 @@ fn specs(mission: &Mission, mode: Mode, dir: &std::path::Path) -> Vec<Spec> {
 fn every_process_opens_exactly_what_the_registry_says_for_every_shipped_mission() {
     let dir = std::env::temp_dir().join(format!("tandem-topology-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    for name in ["cooperative", "bimanual", "cooperative_course", "uvms_nodule"] {
-        let mission = Mission::load(config(name)).unwrap();
+    for name in [
+        "cooperative",
+        "bimanual",
+        "cooperative_course",
+        "uvms_nodule",
+    ] {
+        let mission = Mission::load(config(name), &[]).unwrap();
         let topology = Topology::of(&mission);
         for mode in [Mode::Lockstep, Mode::Realtime] {
             let specs = specs(&mission, mode, &dir);
