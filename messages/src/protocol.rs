@@ -1,7 +1,7 @@
 //! The tick protocol: the one definition of each of its constants and rules, for every
 //! process and tool.
 //!
-//! Real time, one period of a cooperative tick `k` (docs/ARCHITECTURE.md, "One period"):
+//! Real time, one period of a cooperative tick `k` (docs/PROTOCOL.md, "One period"):
 //! the plant publishes state `k` at its deadline; each arm's controller answers it with
 //! its request of tick `k`; the coordinator answers only the pair of requests of one tick
 //! (never two ticks' requests together); each controller takes only the answer of its own

@@ -3,7 +3,7 @@
 //! and what it sends is compared with what it sent, field by field.
 //!
 //! Pure: a [`Recorded`] run and a mission in, [`ProcessReplay`]s out. The contract (which
-//! stamp names which input, how lives and segments are read) is docs/ARCHITECTURE.md,
+//! stamp names which input, how lives and segments are read) is docs/REPLAY.md,
 //! "Replay".
 #![warn(missing_docs)]
 

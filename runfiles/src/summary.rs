@@ -51,7 +51,7 @@ pub struct RobotLatency {
     pub late_commands: u64,
     /// Steps it was held with the object (no tick with every arm's command, or a hold).
     pub held_ticks: u64,
-    /// Its commands' period, stage by stage (docs/ARCHITECTURE.md, "One period").
+    /// Its commands' period, stage by stage (docs/PROTOCOL.md, "One period").
     pub stages_us: StageBudget,
 }
 

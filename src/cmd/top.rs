@@ -483,7 +483,7 @@ impl Watch {
     }
 }
 
-/// The stages column: each stage's mean over the last tally (docs/ARCHITECTURE.md).
+/// The stages column: each stage's mean over the last tally (docs/PROTOCOL.md, "One period").
 const STAGES_HEADER: &str = "pub/1st/req/coord/2nd/cmd (us)";
 
 /// An epoch (the process's start, ns since 1970) as a UTC time of day and its age.

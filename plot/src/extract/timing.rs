@@ -39,7 +39,7 @@ pub fn histogram(values: impl Iterator<Item = f64>) -> Vec<(String, f64)> {
 /// Short names of the stages, for a dozen bars side by side.
 const STAGE_SHORT: [&str; STAGES] = ["pub", "1st", "req", "coord", "2nd", "cmd"];
 
-/// Per robot: the stages of its commands' periods (docs/ARCHITECTURE.md, "One period"),
+/// Per robot: the stages of its commands' periods (docs/PROTOCOL.md, "One period"),
 /// p50 and p99 side by side, from the plant's timing summary.
 fn stage_panels(mission: &Mission, rec: &Recording) -> Vec<Panel> {
     let Some(t) = &rec.timing else {
