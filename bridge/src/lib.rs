@@ -4,15 +4,19 @@
 //! wake-up each outgoing one rides on ([`Plan`]), the keys and bytes on the wire
 //! ([`wire`]), dropping duplicates ([`Dedup`]) and what to send again when a peer
 //! (re)appears ([`Recent`]), the latency of each hop ([`Hops`]), and the Zenoh settings
-//! ([`session`]). The `process` module is wiring.
+//! ([`session`]). The bridge is a process of the run like any other ([`node::Bridge`]:
+//! its start opens the Zenoh session and starts the threads that carry the samples,
+//! `threads`); the `process` module is wiring.
 #![warn(missing_docs)]
 
 mod dedup;
 mod hops;
+pub mod node;
 mod plan;
 pub mod process;
 mod recent;
 pub mod session;
+mod threads;
 pub mod wire;
 
 pub use dedup::Dedup;

@@ -198,6 +198,15 @@ macro_rules! topics {
             }
         }
 
+        /// A message serializes as its payload.
+        impl serde::Serialize for Msg<'_> {
+            fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+                match self {
+                    $(Msg::$msg(m) => m.serialize(s)),*
+                }
+            }
+        }
+
         /// An owned copy of a [`Msg`].
         // The variants are the payloads themselves (up to a few KiB): boxing them would
         // allocate per message.

@@ -48,48 +48,17 @@ pub fn carry_measured(recorded: &Owned, replayed: &mut Owned) {
 }
 
 fn json(m: &Owned) -> Value {
-    let v = match m {
-        Owned::State(x) | Owned::Restore(x) => serde_json::to_value(x),
-        Owned::Command(x) => serde_json::to_value(x),
-        Owned::Request(x) => serde_json::to_value(x),
-        Owned::Velocity(x) => serde_json::to_value(x),
-        Owned::Phase(x) => serde_json::to_value(x),
-        Owned::Status(x) => serde_json::to_value(x),
-        Owned::Timing(x) => serde_json::to_value(x),
-        Owned::Event(x) => serde_json::to_value(x),
-        Owned::Progress(x) => serde_json::to_value(x),
-    };
-    v.unwrap_or(Value::Null)
+    serde_json::to_value(m.as_msg()).unwrap_or(Value::Null)
 }
 
 /// The tick in the header of `m`.
 pub fn tick_of(m: &Owned) -> u64 {
-    match m {
-        Owned::State(x) | Owned::Restore(x) => x.header.tick,
-        Owned::Command(x) => x.header.tick,
-        Owned::Request(x) => x.header.tick,
-        Owned::Velocity(x) => x.header.tick,
-        Owned::Phase(x) => x.header.tick,
-        Owned::Status(x) => x.header.tick,
-        Owned::Timing(x) => x.header.tick,
-        Owned::Event(x) => x.header.tick,
-        Owned::Progress(x) => x.header.tick,
-    }
+    m.as_msg().header().tick
 }
 
 /// The tick and seq in the header of a borrowed payload.
 pub fn header_of(m: &Msg<'_>) -> (u64, u64) {
-    let h = match m {
-        Msg::State(x) | Msg::Restore(x) => &x.header,
-        Msg::Command(x) => &x.header,
-        Msg::Request(x) => &x.header,
-        Msg::Velocity(x) => &x.header,
-        Msg::Phase(x) => &x.header,
-        Msg::Status(x) => &x.header,
-        Msg::Timing(x) => &x.header,
-        Msg::Event(x) => &x.header,
-        Msg::Progress(x) => &x.header,
-    };
+    let h = m.header();
     (h.tick, h.seq)
 }
 

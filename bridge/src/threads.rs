@@ -1,0 +1,415 @@
+//! The bridge's threads, each blocked until there is work (no polling):
+//! - one per [`crate::Lane`]: waits on a wake service, drains its topics' inboxes, puts
+//!   every sample on the wire and keeps it in [`Recent`];
+//! - the inbound one: waits on the Zenoh subscriber, drops duplicates, republishes each
+//!   sample with its header and wakes the local consumers;
+//! - the resender: waits on the peers' liveliness, sends the recent samples to a peer that
+//!   (re)appears;
+//! - Zenoh's one thread ([`crate::session::ZENOH_RUNTIME`]): reads the sockets. A lane
+//!   writes its samples to the socket itself (Zenoh's low-latency transport).
+//!
+//! The main thread is the bridge's [`crate::node::Bridge`] process.
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use anyhow::{anyhow, Result};
+use tandem_bus::{Bus, Inbox, Outbox, Run, Topic, TopicId, Visit};
+use tandem_deploy::{Deploy, Host};
+use tandem_messages::{Payload, ProcessEvent, Role};
+use tandem_missions::Mission;
+use tandem_runfiles::BridgeReport;
+use tandem_runtime::rt::stopping;
+use tandem_runtime::Topology;
+use zenoh::pubsub::Publisher;
+use zenoh::qos::CongestionControl;
+use zenoh::sample::{Locality, SampleKind};
+use zenoh::{Session, Wait};
+
+use crate::{wire, Dedup, Hops, Lane, Plan, Recent};
+
+/// How long a blocked thread waits before it looks at the stop flag.
+pub(crate) const STOP_CHECK: Duration = Duration::from_millis(100);
+
+/// Opens a lane's inbox of a topic (leaving out what this bridge republished).
+struct OpenDrain<'a>(&'a Bus);
+
+impl Visit for OpenDrain<'_> {
+    type Out = Result<Box<dyn Drain>, tandem_bus::InboxError>;
+    fn visit<T: Payload>(self, topic: Topic<T>) -> Self::Out {
+        Ok(Box::new(self.0.inbox_of_others(&topic)?))
+    }
+}
+
+/// Opens the republishing outbox of an incoming topic, waking its local consumers.
+struct OpenRepublish<'a>(&'a Bus, &'a [Role]);
+
+impl Visit for OpenRepublish<'_> {
+    type Out = Result<Box<dyn Republish>, tandem_bus::OutboxError>;
+    fn visit<T: Payload>(self, topic: Topic<T>) -> Self::Out {
+        Ok(Box::new(self.0.outbox(&topic, self.1)?))
+    }
+}
+
+/// The outgoing side shared by the lanes and the resender: a publisher per topic and
+/// the recent samples, under one lock so that a resend and a send never interleave.
+pub(crate) struct Outgoing {
+    pub(crate) wire: Mutex<(Vec<(TopicId, Publisher<'static>)>, Recent)>,
+    /// Samples sent again to peers that (re)appeared.
+    pub(crate) resent: AtomicU64,
+}
+
+impl Outgoing {
+    fn send(&self, topic: TopicId, bytes: &[u8]) -> Result<()> {
+        let mut g = self
+            .wire
+            .lock()
+            .map_err(|_| anyhow!("a bridge thread died"))?;
+        let (publishers, recent) = &mut *g;
+        if let Some((_, p)) = publishers.iter().find(|(t, _)| *t == topic) {
+            p.put(bytes).wait().map_err(|e| anyhow!("zenoh put: {e}"))?;
+        }
+        recent.keep(topic, bytes);
+        Ok(())
+    }
+
+    fn resend(&self) -> Result<usize> {
+        let g = self
+            .wire
+            .lock()
+            .map_err(|_| anyhow!("a bridge thread died"))?;
+        let (publishers, recent) = &*g;
+        let mut n = 0;
+        let mut failed = None;
+        recent.each(|topic, bytes| {
+            if let Some((_, p)) = publishers.iter().find(|(t, _)| *t == topic) {
+                match p.put(bytes).wait() {
+                    Ok(()) => n += 1,
+                    Err(e) => failed = Some(e),
+                }
+            }
+        });
+        self.resent.fetch_add(n as u64, Ordering::Relaxed);
+        match failed {
+            Some(e) => Err(anyhow!("zenoh put: {e}")),
+            None => Ok(n),
+        }
+    }
+}
+
+/// The Zenoh session of `host` ([`crate::session::config_of`]).
+pub(crate) fn open_session(host: &Host) -> Result<Session> {
+    zenoh::open(crate::session::config_of(host)?)
+        .wait()
+        .map_err(|e| anyhow!("opening the zenoh session of host {}: {e}", host.name))
+}
+
+/// Draining an inbox into the wire.
+trait Drain {
+    fn drain_into(&self, topic: TopicId, out: &Outgoing) -> Result<()>;
+}
+
+impl<T: Payload> Drain for Inbox<T> {
+    fn drain_into(&self, topic: TopicId, out: &Outgoing) -> Result<()> {
+        let mut result = Ok(());
+        self.drain(|v| {
+            if result.is_ok() && crosses(topic, v) {
+                result = out.send(topic, wire::encode(v));
+            }
+        })?;
+        result
+    }
+}
+
+/// Whether a sample of `topic` crosses (heartbeats stay).
+fn crosses<T: Payload>(topic: TopicId, v: &T) -> bool {
+    if topic != TopicId::Events {
+        return true;
+    }
+    let bytes = wire::encode(v);
+    wire::decode::<ProcessEvent>(bytes).is_none_or(|e| wire::crosses(&e))
+}
+
+/// A lane: woken with `lane.listen`, drains its topics onto the wire.
+pub(crate) fn lane(
+    run: Run,
+    lane: Lane,
+    out: Arc<Outgoing>,
+    stop: Arc<AtomicBool>,
+    ready: mpsc::Sender<Result<()>>,
+) -> Result<()> {
+    let setup = || -> Result<_> {
+        let bus = Bus::join(&run, &Role::Bridge)?;
+        let wake = bus.wake_of(&lane.listen)?;
+        let inboxes = lane
+            .topics
+            .iter()
+            .map(|&t| t.visit(OpenDrain(&bus)).map(|i| (t, i)))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok((bus, wake, inboxes))
+    };
+    let (_bus, wake, inboxes) = match setup() {
+        Ok(v) => {
+            let _ = ready.send(Ok(()));
+            v
+        }
+        Err(e) => {
+            let _ = ready.send(Err(anyhow!("lane {}: {e:#}", lane.listen)));
+            return Err(e);
+        }
+    };
+    while !stopping(&stop) {
+        for (t, i) in &inboxes {
+            i.drain_into(*t, &out)?;
+        }
+        wake.wait(STOP_CHECK)?;
+    }
+    Ok(())
+}
+
+/// A sample republished: its sender's stamp and its robot, if any (None: a duplicate).
+type Forwarded = Option<(u64, Option<u32>)>;
+
+/// One incoming topic's publisher, any type.
+trait Republish {
+    fn republish(&mut self, bytes: &[u8], dedup: &mut Dedup, topic: TopicId) -> Result<Forwarded>;
+    /// Gives the history to local subscribers that joined since the last republish.
+    fn refresh(&self) -> Result<()>;
+}
+
+impl<T: Payload> Republish for Outbox<T> {
+    fn republish(&mut self, bytes: &[u8], dedup: &mut Dedup, topic: TopicId) -> Result<Forwarded> {
+        let Some(v) = wire::decode::<T>(bytes) else {
+            eprintln!(
+                "dropped a sample of {} of {} bytes",
+                topic.name(),
+                bytes.len()
+            );
+            return Ok(None);
+        };
+        let h = v.header();
+        if !dedup.fresh(topic, h.epoch, h.seq) {
+            return Ok(None);
+        }
+        self.forward(&v)?;
+        Ok(Some((h.stamp_ns, v.robot())))
+    }
+
+    fn refresh(&self) -> Result<()> {
+        Ok(Outbox::refresh(self)?)
+    }
+}
+
+/// What the inbound side measures, and where it writes it when the bridge stops.
+pub(crate) struct Measured {
+    pub(crate) streams: Vec<Hops>,
+    pub(crate) duplicates: u64,
+    pub(crate) file: Option<PathBuf>,
+    pub(crate) host: String,
+}
+
+impl Measured {
+    fn record(&mut self, topic: TopicId, forwarded: Forwarded) {
+        let Some((sent, robot)) = forwarded else {
+            self.duplicates += 1;
+            return;
+        };
+        let now = tandem_bus::now_ns();
+        if let Some(h) = self
+            .streams
+            .iter_mut()
+            .find(|h| h.topic == topic && (h.robot.is_none() || h.robot == robot))
+        {
+            h.record(sent, now);
+        }
+    }
+
+    fn write(&self, out: &Outgoing) -> Result<()> {
+        let Some(path) = &self.file else {
+            return Ok(());
+        };
+        let report = BridgeReport {
+            host: self.host.clone(),
+            streams: self.streams.iter().map(Hops::report).collect(),
+            duplicates_dropped: self.duplicates,
+            resent: out.resent.load(Ordering::Relaxed),
+        };
+        tandem_runfiles::write(path, &report)?;
+        Ok(())
+    }
+}
+
+/// The streams measured of `plan.incoming`: per remote robot for commands and requests.
+pub(crate) fn streams(
+    plan: &Plan,
+    topology: &Topology,
+    deploy: &Deploy,
+    mission: &Mission,
+) -> Vec<Hops> {
+    let remote: Vec<usize> = topology
+        .controllers()
+        .filter(|c| deploy.host_of(c).is_some_and(|h| h.name != plan.host))
+        .flat_map(|c| topology.robots_of(c))
+        .collect();
+    let mut v = Vec::new();
+    for (t, _) in &plan.incoming {
+        let name = t.name().strip_prefix("tandem/").unwrap_or(t.name());
+        if matches!(t, TopicId::Command | TopicId::Request) {
+            let short = name.rsplit('/').next().unwrap_or(name);
+            for &r in &remote {
+                let robot = &mission.robots[r].name;
+                v.push(Hops::new(format!("{short}.{robot}"), *t, Some(r as u32)));
+            }
+        } else if *t != TopicId::Events {
+            v.push(Hops::new(name, *t, None));
+        }
+    }
+    v
+}
+
+/// The inbound side: every sample of the peers, republished here.
+pub(crate) fn inbound(
+    run: Run,
+    plan: Plan,
+    (deploy, session): (String, Session),
+    (mut measured, out): (Measured, Arc<Outgoing>),
+    stop: Arc<AtomicBool>,
+    ready: mpsc::Sender<Result<()>>,
+) -> Result<()> {
+    let setup = || -> Result<_> {
+        let bus = Bus::join(&run, &Role::Bridge)?;
+        let mut outs: Vec<(TopicId, Box<dyn Republish>)> = Vec::new();
+        for (t, wakes) in &plan.incoming {
+            outs.push((*t, t.visit(OpenRepublish(&bus, wakes))?));
+        }
+        let subs = plan
+            .peers
+            .iter()
+            .map(|p| {
+                session
+                    .declare_subscriber(wire::from_host(&deploy, p))
+                    .allowed_origin(Locality::Remote)
+                    .wait()
+                    .map(|s| (p.clone(), s))
+                    .map_err(|e| anyhow!("zenoh subscriber: {e}"))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Ok((bus, outs, subs))
+    };
+    let (_bus, mut outs, subs) = match setup() {
+        Ok(v) => {
+            let _ = ready.send(Ok(()));
+            v
+        }
+        Err(e) => {
+            let _ = ready.send(Err(anyhow!("inbound: {e:#}")));
+            return Err(e);
+        }
+    };
+    let mut dedup = Dedup::default();
+    // One subscriber per peer; with one peer (the usual case) this blocks on it alone.
+    let wait = STOP_CHECK / u32::try_from(subs.len().max(1)).unwrap_or(1);
+    while !stopping(&stop) {
+        for (peer, sub) in &subs {
+            let Some(sample) = sub
+                .recv_timeout(wait)
+                .map_err(|e| anyhow!("zenoh receive: {e}"))?
+            else {
+                // Idle: a consumer that subscribed since (one that started after the
+                // plant's first state crossed) gets what it missed, as every process's
+                // loop gives it.
+                for (_, o) in &outs {
+                    o.refresh()?;
+                }
+                continue;
+            };
+            let key = sample.key_expr().as_str();
+            let Some(topic) = wire::topic_of(&deploy, peer, key) else {
+                continue;
+            };
+            let bytes = sample.payload().to_bytes();
+            if let Some((_, o)) = outs.iter_mut().find(|(t, _)| *t == topic) {
+                let forwarded = o.republish(&bytes, &mut dedup, topic)?;
+                measured.record(topic, forwarded);
+            }
+        }
+    }
+    measured.write(&out)
+}
+
+/// Sends the recent samples again to every peer bridge that (re)appears.
+pub(crate) fn resender(
+    session: Session,
+    deploy: String,
+    peers: Vec<String>,
+    out: Arc<Outgoing>,
+    stop: Arc<AtomicBool>,
+) -> Result<()> {
+    let sub = session
+        .liveliness()
+        .declare_subscriber(format!("tandem/{deploy}/alive/*"))
+        .history(true)
+        .wait()
+        .map_err(|e| anyhow!("zenoh liveliness subscriber: {e}"))?;
+    while !stopping(&stop) {
+        let Some(s) = sub
+            .recv_timeout(STOP_CHECK)
+            .map_err(|e| anyhow!("zenoh liveliness: {e}"))?
+        else {
+            continue;
+        };
+        let key = s.key_expr().as_str();
+        let Some(host) = wire::alive_host(&deploy, key) else {
+            continue;
+        };
+        if !peers.iter().any(|p| p == host) {
+            continue;
+        }
+        if s.kind() == SampleKind::Put {
+            let n = out.resend()?;
+            eprintln!("peer {host} is up: sent it the {n} most recent samples again");
+        } else {
+            eprintln!("peer {host} is gone");
+        }
+    }
+    Ok(())
+}
+
+/// A Zenoh publisher for every outgoing topic: reliable (TCP, blocking when congested
+/// rather than dropping), express (sent at once, not batched), to other sessions only.
+pub(crate) fn declare_publishers(
+    session: &Session,
+    plan: &Plan,
+    deploy: &str,
+) -> Result<Vec<(TopicId, Publisher<'static>)>> {
+    let mut publishers = Vec::new();
+    for l in &plan.lanes {
+        for &t in &l.topics {
+            let p = session
+                .declare_publisher(wire::key(deploy, &plan.host, t))
+                .congestion_control(CongestionControl::Block)
+                .express(true)
+                .allowed_destination(Locality::Remote)
+                .wait()
+                .map_err(|e| anyhow!("zenoh publisher: {e}"))?;
+            publishers.push((t, p));
+        }
+    }
+    Ok(publishers)
+}
+
+/// After the stop: the threads see the flag within [`STOP_CHECK`] and end (the inbound
+/// one writes the report); their errors are told, not returned (the run is over).
+pub(crate) fn join_threads(done: &mpsc::Receiver<(String, Result<()>)>) {
+    let deadline = std::time::Instant::now() + 5 * STOP_CHECK;
+    while let Some(left) = deadline.checked_duration_since(std::time::Instant::now()) {
+        match done.recv_timeout(left) {
+            Ok((name, Err(e))) => eprintln!("bridge thread {name}: {e:#}"),
+            Ok((_, Ok(()))) => {}
+            Err(_) => break,
+        }
+    }
+}
