@@ -24,9 +24,46 @@ mod write;
 pub use filter::{glob_match, TopicFilter};
 pub use read::{MissionSource, ReadError, Recording, Stamped};
 pub use resume::Recorded;
-pub use write::{RecordError, Recorder, FLUSH_INTERVAL, FLUSH_STATES};
+pub use write::Recorder;
+
+use std::path::PathBuf;
+use std::time::Duration;
 
 use tandem_messages::Header;
+
+// The writer's bounds and error, shared with `resume` (what earlier segments hold): here,
+// so that neither of the two imports the other.
+
+/// The open chunk is written at least this often (and every [`FLUSH_STATES`] plant states).
+pub const FLUSH_INTERVAL: Duration = Duration::from_millis(100);
+
+/// The open chunk is written after this many plant states at the latest: a fast lockstep
+/// run's unflushed part stays well inside what a restarted logger gets as history
+/// (`tandem_bus::limits::RECORD_DEPTH`).
+pub const FLUSH_STATES: u64 = 128;
+
+/// A recording that could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// A file could not be created or read (the recording, its config, an earlier segment).
+    #[error("{}", .path.display())]
+    File {
+        /// The file.
+        path: PathBuf,
+        /// The operating system's error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The MCAP writer failed.
+    #[error("writing the MCAP file")]
+    Mcap(#[from] mcap::McapError),
+    /// A message or schema did not encode.
+    #[error("encoding a message as JSON")]
+    Json(#[from] serde_json::Error),
+    /// The mission config to store did not take its overrides.
+    #[error(transparent)]
+    Config(#[from] tandem_missions::ConfigError),
+}
 
 /// Name of the MCAP metadata record holding the mission config (keys `file`, `text` with the
 /// overrides applied, `overrides` as a JSON array).

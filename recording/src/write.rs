@@ -3,8 +3,8 @@
 
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::path::Path;
+use std::time::Instant;
 
 use mcap::records::MessageHeader;
 use mcap::{Compression, WriteOptions, Writer};
@@ -17,42 +17,13 @@ use tandem_missions::{Mission, RobotModel};
 
 use crate::foxglove::{self, FRAME_TRANSFORMS_SCHEMA, LOG_SCHEMA};
 use crate::sink::{self, CompleteAtFlush};
-use crate::{topics, Recorded, TopicFilter, MISSION_METADATA};
-
-/// The open chunk is written at least this often (and every [`FLUSH_STATES`] plant states).
-pub const FLUSH_INTERVAL: Duration = Duration::from_millis(100);
-
-/// The open chunk is written after this many plant states at the latest: a fast lockstep
-/// run's unflushed part stays well inside what a restarted logger gets as history
-/// (`tandem_bus::limits::RECORD_DEPTH`).
-pub const FLUSH_STATES: u64 = 128;
+use crate::{
+    topics, RecordError, Recorded, TopicFilter, FLUSH_INTERVAL, FLUSH_STATES, MISSION_METADATA,
+};
 
 struct Channel {
     id: u16,
     seq: u32,
-}
-
-/// A recording that could not be written.
-#[derive(Debug, thiserror::Error)]
-pub enum RecordError {
-    /// A file could not be created or read (the recording, its config, an earlier segment).
-    #[error("{}", .path.display())]
-    File {
-        /// The file.
-        path: PathBuf,
-        /// The operating system's error.
-        #[source]
-        source: std::io::Error,
-    },
-    /// The MCAP writer failed.
-    #[error("writing the MCAP file")]
-    Mcap(#[from] mcap::McapError),
-    /// A message or schema did not encode.
-    #[error("encoding a message as JSON")]
-    Json(#[from] serde_json::Error),
-    /// The mission config to store did not take its overrides.
-    #[error(transparent)]
-    Config(#[from] tandem_missions::ConfigError),
 }
 
 type Result<T> = std::result::Result<T, RecordError>;
