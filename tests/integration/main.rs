@@ -9,6 +9,7 @@ mod config_errors;
 mod edges;
 mod faults;
 mod golden;
+mod layout;
 mod link;
 mod missions;
 mod plot;
