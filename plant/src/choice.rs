@@ -88,16 +88,7 @@ impl RecentCommands {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn command(robot: u32, tick: u64, v: f64) -> Command {
-        let mut c = Command {
-            robot,
-            qdot: [v; 7],
-            ..Command::default()
-        };
-        c.header.tick = tick;
-        c
-    }
+    use tandem_testkit::command;
 
     fn hold(robot: u32, tick: u64) -> Command {
         Command {

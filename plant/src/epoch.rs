@@ -23,14 +23,11 @@ impl EpochGate {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use tandem_testkit::WithHeader;
 
+    /// A command of `robot` (tick 0, at rest) sent in `epoch`.
     fn command(robot: u32, epoch: u64) -> Command {
-        let mut c = Command {
-            robot,
-            ..Command::default()
-        };
-        c.header.epoch = epoch;
-        c
+        tandem_testkit::command(robot, 0, 0.0).with_epoch(epoch)
     }
 
     #[test]

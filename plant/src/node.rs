@@ -435,13 +435,13 @@ mod tests {
     use tandem_messages::protocol::Stage;
     use tandem_messages::{LoggerProgress, PlantState, NO_COMMAND};
     use tandem_runtime::{MemoryIo, Owned};
+    use tandem_testkit::{phase, WithHeader};
 
     const MS: u64 = 1_000_000;
 
     fn node(mode: Mode, resume: bool, paced_by_logger: bool) -> PlantNode {
-        let mission = Mission::load(tandem_testkit::config("cooperative"), &[]).unwrap();
         PlantNode::new(
-            mission,
+            tandem_testkit::mission("cooperative"),
             PlantOptions {
                 mode,
                 resume,
@@ -450,21 +450,9 @@ mod tests {
         )
     }
 
+    /// A command of the controllers' first epoch.
     fn command(robot: u32, tick: u64, v: f64) -> Command {
-        let mut c = Command {
-            robot,
-            qdot: [v; 7],
-            ..Command::default()
-        };
-        c.header.tick = tick;
-        c.header.epoch = 1;
-        c
-    }
-
-    fn phase(tick: u64) -> MissionPhase {
-        let mut p = MissionPhase::default();
-        p.header.tick = tick;
-        p
+        tandem_testkit::command(robot, tick, v).with_epoch(1)
     }
 
     fn woken(by_event: bool, at_ns: u64) -> Woken {

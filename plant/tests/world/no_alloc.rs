@@ -1,25 +1,16 @@
 //! A plant step allocates nothing: the real-time loop steps it every tick.
 
 use tandem_messages::{Command, MissionPhase};
-use tandem_missions::Mission;
 use tandem_plant::Plant;
-use tandem_testkit::{allocations_in, config};
+use tandem_testkit::{allocations_in, command, mission};
 
 fn commands(tick: u64, v: f64) -> [Option<Command>; 2] {
-    std::array::from_fn(|r| {
-        let mut c = Command {
-            robot: r as u32,
-            qdot: [v; 7],
-            ..Command::default()
-        };
-        c.header.tick = tick;
-        Some(c)
-    })
+    std::array::from_fn(|r| Some(command(r as u32, tick, v)))
 }
 
 #[test]
 fn a_cooperative_step_with_the_object_held_allocates_nothing() {
-    let mission = Mission::load(config("cooperative"), &[]).unwrap();
+    let mission = mission("cooperative");
     let mut plant = Plant::new(&mission);
     let mut phase = MissionPhase {
         grasped: 1,

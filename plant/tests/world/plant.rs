@@ -1,22 +1,14 @@
 //! The plant integrates good commands and refuses bad ones.
 
 use tandem_messages::{Command, MissionPhase};
-use tandem_missions::Mission;
 use tandem_plant::{FaultKind, Plant};
+use tandem_testkit::mission;
 
-fn mission(name: &str) -> Mission {
-    Mission::load(
-        format!("{}/../configs/{name}.toml", env!("CARGO_MANIFEST_DIR")),
-        &[],
-    )
-    .unwrap()
-}
-
+/// A command of `robot` (tick 0) moving its joints at `qdot`.
 fn command(robot: u32, qdot: [f64; 7]) -> Option<Command> {
     Some(Command {
-        robot,
         qdot,
-        ..Command::default()
+        ..tandem_testkit::command(robot, 0, 0.0)
     })
 }
 
