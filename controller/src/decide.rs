@@ -232,13 +232,12 @@ pub type EpochFilter = tandem_messages::protocol::NewestEpoch;
 mod tests {
     use super::*;
 
+    /// The phase of `action`, stamped `tick`.
     fn phase(tick: u64, action: u32) -> MissionPhase {
-        let mut p = MissionPhase {
+        MissionPhase {
             action,
-            ..MissionPhase::default()
-        };
-        p.header.tick = tick;
-        p
+            ..tandem_testkit::phase(tick)
+        }
     }
 
     fn answer(tick: u64) -> CoopVelocity {

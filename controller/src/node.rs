@@ -367,13 +367,9 @@ mod tests {
     use tandem_messages::{EventKind, MissionPhase};
     use tandem_plant::Plant;
     use tandem_runtime::{MemoryIo, Owned};
+    use tandem_testkit::mission;
 
     const MS: u64 = 1_000_000;
-
-    fn mission(name: &str) -> Mission {
-        let config = format!("{}/../configs/{name}.toml", env!("CARGO_MANIFEST_DIR"));
-        Mission::load(config, &[]).unwrap()
-    }
 
     /// The first cooperative action of `m`.
     fn cooperative_action(m: &Mission) -> u32 {
@@ -382,13 +378,11 @@ mod tests {
 
     /// The phase of `action` (grasped if it is cooperative), stamped `tick`.
     fn phase(m: &Mission, action: u32, tick: u64) -> MissionPhase {
-        let mut p = MissionPhase {
+        MissionPhase {
             action,
             grasped: u8::from(m.actions[..=action as usize].iter().any(|a| a.grasp)),
-            ..MissionPhase::default()
-        };
-        p.header.tick = tick;
-        p
+            ..tandem_testkit::phase(tick)
+        }
     }
 
     /// The plant's initial state, stamped `tick` of plant `epoch`, following `phase`.

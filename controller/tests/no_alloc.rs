@@ -10,7 +10,7 @@ use tandem_messages::{Command, ControllerStatus, CoopRequest};
 use tandem_missions::phase::Sequencer;
 use tandem_missions::{Mission, Outcome};
 use tandem_plant::Plant;
-use tandem_testkit::{allocations_in, config, CountingAlloc};
+use tandem_testkit::{allocations_in, mission, CountingAlloc};
 
 #[global_allocator]
 static GLOBAL: CountingAlloc = CountingAlloc;
@@ -107,7 +107,7 @@ impl Run {
 
 #[test]
 fn a_controllers_tick_does_not_allocate_after_warm_up() {
-    let mission = Mission::load(config("cooperative"), &[]).unwrap();
+    let mission = mission("cooperative");
     let mut run = Run::new(&mission);
     // Warm-up: the first ticks (and the grasp) may size things once.
     const WARM_UP: usize = 2;
@@ -145,7 +145,7 @@ fn the_controller_process_ticks_without_allocating() {
     use tandem_messages::{CoopVelocity, MissionPhase};
     use tandem_runtime::{MemoryIo, Mode, Msg, Process, Woken};
 
-    let mission = Mission::load(config("cooperative"), &[]).unwrap();
+    let mission = mission("cooperative");
     let action = mission.actions.iter().position(|a| a.cooperative).unwrap() as u32;
     let mut phase = MissionPhase {
         action,
