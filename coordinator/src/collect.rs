@@ -217,15 +217,7 @@ impl PhaseKeeper {
 mod tests {
     use super::*;
     use tandem_messages::TaskStatus;
-
-    fn request(robot: u32, tick: u64) -> CoopRequest {
-        let mut r = CoopRequest {
-            robot,
-            ..CoopRequest::default()
-        };
-        r.header.tick = tick;
-        r
-    }
+    use tandem_testkit::{mission, request};
 
     #[test]
     fn a_slot_counts_each_sender_once_and_starts_afresh_for_a_new_tick() {
@@ -307,18 +299,9 @@ mod tests {
         assert_eq!(p.realtime().map(|(k, _)| k), Some(29));
     }
 
-    fn mission() -> Mission {
-        let config = concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/cooperative.toml");
-        Mission::load(config, &[]).unwrap()
-    }
-
     /// A status of `controller` at `tick` with all its tasks reached and active (or not).
     fn status(mission: &Mission, controller: u32, tick: u64, reached: bool) -> ControllerStatus {
-        let mut s = ControllerStatus {
-            controller,
-            ..ControllerStatus::default()
-        };
-        s.header.tick = tick;
+        let mut s = tandem_testkit::status(controller, tick);
         let tasks = &mission.controllers()[controller as usize].tasks;
         for (k, &t) in tasks.iter().enumerate() {
             s.tasks[k] = TaskStatus {
@@ -334,7 +317,7 @@ mod tests {
 
     #[test]
     fn every_controllers_status_of_a_tick_decides_the_next_phase_oldest_first() {
-        let m = mission();
+        let m = mission("cooperative");
         let mut keeper = PhaseKeeper::new(&m, 2, None);
         assert_eq!(keeper.phase(), Sequencer::new(&m).phase());
         keeper.put(&status(&m, 0, 3, false));
@@ -362,7 +345,7 @@ mod tests {
 
     #[test]
     fn the_phase_follows_the_sequencer_on_the_folded_outcomes() {
-        let m = mission();
+        let m = mission("cooperative");
         let mut keeper = PhaseKeeper::new(&m, 2, None);
         let mut seq = Sequencer::new(&m);
         let mut outcomes = vec![Outcome::default(); m.tasks.len()];
@@ -387,7 +370,7 @@ mod tests {
 
     #[test]
     fn a_restarted_keeper_resumes_from_the_plants_phase() {
-        let m = mission();
+        let m = mission("cooperative");
         let mut state = PlantState::default();
         state.header.tick = 1234;
         state.phase.action = 2;

@@ -138,37 +138,15 @@ impl Process for CoordinatorNode {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use tandem_messages::{ControllerStatus, CoopRequest, PlantState};
+    use tandem_messages::PlantState;
     use tandem_runtime::{MemoryIo, Owned};
-
-    fn mission() -> Mission {
-        let config = concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/cooperative.toml");
-        Mission::load(config, &[]).unwrap()
-    }
+    use tandem_testkit::{mission, request, status};
 
     fn started(mode: Mode, io: &mut MemoryIo) -> CoordinatorNode {
-        let mut node = CoordinatorNode::new(&mission(), mode);
+        let mut node = CoordinatorNode::new(&mission("cooperative"), mode);
         node.start(io).unwrap();
         io.take();
         node
-    }
-
-    fn request(robot: u32, tick: u64) -> CoopRequest {
-        let mut r = CoopRequest {
-            robot,
-            ..CoopRequest::default()
-        };
-        r.header.tick = tick;
-        r
-    }
-
-    fn status(controller: u32, tick: u64) -> ControllerStatus {
-        let mut s = ControllerStatus {
-            controller,
-            ..ControllerStatus::default()
-        };
-        s.header.tick = tick;
-        s
     }
 
     fn woken(at_ns: u64) -> Woken {
@@ -193,7 +171,7 @@ mod tests {
 
     #[test]
     fn the_spec_reads_the_state_only_to_start() {
-        let node = CoordinatorNode::new(&mission(), Mode::Realtime);
+        let node = CoordinatorNode::new(&mission("cooperative"), Mode::Realtime);
         let spec = node.spec();
         use TopicId::*;
         assert_eq!(spec.role, Role::Coordinator);
@@ -284,7 +262,7 @@ mod tests {
 
     #[test]
     fn a_restarted_coordinator_resumes_from_the_plants_phase() {
-        let m = mission();
+        let m = mission("cooperative");
         let mut state = PlantState::default();
         state.header.tick = 2500;
         state.phase.action = 2;
@@ -314,7 +292,7 @@ mod tests {
 
     #[test]
     fn a_fresh_coordinator_starts_the_mission_phase() {
-        let m = mission();
+        let m = mission("cooperative");
         let mut io = MemoryIo::at(0);
         let mut s = PlantState::default();
         s.phase.action = 3;

@@ -75,10 +75,9 @@ fn two_arm_cooperate_and_projector_do_not_allocate() {
 fn the_coordinator_process_answers_and_sequences_without_allocating() {
     use tandem_coordinator::CoordinatorNode;
     use tandem_messages::{ControllerStatus, CoopRequest};
-    use tandem_missions::Mission;
     use tandem_runtime::{MemoryIo, Mode, Msg, Process, Woken};
 
-    let mission = Mission::load(tandem_testkit::config("cooperative"), &[]).unwrap();
+    let mission = tandem_testkit::mission("cooperative");
     for mode in [Mode::Lockstep, Mode::Realtime] {
         let mut node = CoordinatorNode::new(&mission, mode);
         let mut io = MemoryIo::at(0);
