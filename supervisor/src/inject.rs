@@ -324,13 +324,12 @@ impl Tracked {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use tandem_testkit::WithHeader;
 
     const MS: u64 = 1_000_000;
 
     fn topology() -> Topology {
-        let mission =
-            tandem_missions::Mission::load(tandem_testkit::config("cooperative"), &[]).unwrap();
-        Topology::of(&mission)
+        Topology::of(&tandem_testkit::mission("cooperative"))
     }
 
     fn processes() -> Vec<Role> {
@@ -346,10 +345,8 @@ mod tests {
         let mut s = PlantState {
             robot_count: 2,
             time_s: tick as f64 * 1e-3,
-            ..PlantState::default()
+            ..tandem_testkit::state(tick).with_stamp_ns(stamp_ns)
         };
-        s.header.tick = tick;
-        s.header.stamp_ns = stamp_ns;
         s.object.attached = u8::from(held_object);
         for r in &mut s.robots[..2] {
             r.qdot[0] = 0.1;

@@ -402,9 +402,7 @@ mod tests {
     const MS: u64 = 1_000_000;
 
     fn cooperative() -> Topology {
-        let mission =
-            tandem_missions::Mission::load(tandem_testkit::config("cooperative"), &[]).unwrap();
-        Topology::of(&mission)
+        Topology::of(&tandem_testkit::mission("cooperative"))
     }
 
     fn limits() -> FaultLimits {

@@ -257,13 +257,10 @@ impl RunEnd<'_> {
 mod tests {
     use tandem_messages::{MissionPhase, PlantState, PlantTiming};
     use tandem_runtime::Topology;
+    use tandem_testkit::mission;
 
     use super::*;
     use crate::inject::Fault;
-
-    fn mission() -> Mission {
-        Mission::load(tandem_testkit::config("cooperative"), &[]).unwrap()
-    }
 
     /// One kill of the left controller.
     fn injections(m: &Mission) -> Injections {
@@ -347,7 +344,7 @@ mod tests {
 
     #[test]
     fn a_completed_run_writes_its_summary_and_exits_0() {
-        let (m, latest) = (mission(), latest(true));
+        let (m, latest) = (mission("cooperative"), latest(true));
         let inj = injections(&m);
         let e = run_end(&m, &latest, &inj).end().unwrap();
         assert_eq!(e.exit, Exit::Success);
@@ -376,7 +373,7 @@ mod tests {
 
     #[test]
     fn a_run_not_completed_exits_1() {
-        let (m, latest) = (mission(), latest(false));
+        let (m, latest) = (mission("cooperative"), latest(false));
         let inj = injections(&m);
         let e = run_end(&m, &latest, &inj).end().unwrap();
         assert_eq!(e.exit, Exit::NotCompleted);
@@ -393,7 +390,7 @@ mod tests {
 
     #[test]
     fn a_stop_asked_for_exits_0_completed_or_not() {
-        let m = mission();
+        let m = mission("cooperative");
         let inj = injections(&m);
         for completed in [false, true] {
             let latest = latest(completed);
@@ -408,7 +405,7 @@ mod tests {
 
     #[test]
     fn a_child_given_up_on_fails_the_launch_after_its_summary() {
-        let (m, latest) = (mission(), latest(true));
+        let (m, latest) = (mission("cooperative"), latest(true));
         let inj = injections(&m);
         let mut end = run_end(&m, &latest, &inj);
         end.failure = Some(gave_up());
@@ -429,7 +426,7 @@ mod tests {
 
     #[test]
     fn without_a_state_of_the_plant_there_is_no_summary() {
-        let (m, latest) = (mission(), Latest::default());
+        let (m, latest) = (mission("cooperative"), Latest::default());
         let inj = injections(&m);
         let error = run_end(&m, &latest, &inj).end().unwrap_err();
         assert_eq!(
@@ -450,7 +447,7 @@ mod tests {
 
     #[test]
     fn real_time_adds_the_plants_timing_when_it_came() {
-        let m = mission();
+        let m = mission("cooperative");
         let inj = injections(&m);
         let mut latest = latest(true);
         for (mode, timing, has) in [
@@ -474,7 +471,7 @@ mod tests {
 
     #[test]
     fn without_the_plants_first_stamp_the_loop_takes_the_wall_time() {
-        let m = mission();
+        let m = mission("cooperative");
         let inj = injections(&m);
         let mut latest = latest(true);
         latest.first_state_ns = None;
@@ -485,7 +482,7 @@ mod tests {
 
     #[test]
     fn a_host_without_the_plant_writes_its_own_summary_and_exits_as_the_plant_ended() {
-        let m = mission();
+        let m = mission("cooperative");
         let inj = injections(&m);
         let host = OtherHost {
             name: "arm",
