@@ -150,6 +150,7 @@ mod tests {
     use super::*;
     use crate::Recorder;
     use tandem_messages::PlantState;
+    use tandem_testkit::WithHeader;
 
     const MS: u64 = 1_000_000;
 
@@ -160,17 +161,12 @@ mod tests {
     }
 
     fn recorder(path: &Path) -> Recorder {
-        let config = concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/cooperative.toml");
-        let mission = tandem_missions::Mission::load(config, &[]).unwrap();
-        Recorder::create(path, &mission).unwrap()
+        Recorder::create(path, &tandem_testkit::mission("cooperative")).unwrap()
     }
 
     /// A state of tick `k`, sent at `k` ms (a 1 kHz run started at 1 s).
     fn state(k: u64) -> PlantState {
-        let mut s = PlantState::default();
-        s.header.tick = k;
-        s.header.stamp_ns = 1_000 * MS + k * MS;
-        s
+        tandem_testkit::state(k).with_stamp_ns(1_000 * MS + k * MS)
     }
 
     #[test]

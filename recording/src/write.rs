@@ -365,8 +365,7 @@ mod tests {
 
     #[test]
     fn a_filtered_recording_has_only_the_matching_channels_and_their_messages() {
-        let config = concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/cooperative.toml");
-        let mission = Mission::load(config, &[]).unwrap();
+        let mission = tandem_testkit::mission("cooperative");
         let dir =
             std::env::temp_dir().join(format!("tandem-recording-write-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
@@ -398,8 +397,7 @@ mod tests {
 
     #[test]
     fn an_unfiltered_recording_has_every_channel() {
-        let config = concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/cooperative.toml");
-        let mission = Mission::load(config, &[]).unwrap();
+        let mission = tandem_testkit::mission("cooperative");
         let dir =
             std::env::temp_dir().join(format!("tandem-recording-write-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();

@@ -10,29 +10,17 @@ use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
-use tandem_messages::PlantState;
-use tandem_missions::Mission;
 use tandem_recording::{topics, Recorder};
+use tandem_testkit::state;
 
 const CHILD: &str = "TANDEM_KILLED_RECORDER";
 /// States written and flushed before the kill, and written after the last flush.
 const FLUSHED: u64 = 300;
 const UNFLUSHED: u64 = 50;
 
-fn mission() -> Mission {
-    let config = concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/cooperative.toml");
-    Mission::load(config, &[]).unwrap()
-}
-
-fn state(tick: u64) -> PlantState {
-    let mut s = PlantState::default();
-    s.header.tick = tick;
-    s
-}
-
 /// The child: records, flushes, records on, and waits for SIGKILL.
 fn record_until_killed(path: &Path) -> ! {
-    let mut rec = Recorder::create(path, &mission()).unwrap();
+    let mut rec = Recorder::create(path, &tandem_testkit::mission("cooperative")).unwrap();
     for k in 0..FLUSHED {
         rec.state(&state(k)).unwrap();
     }
