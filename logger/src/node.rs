@@ -290,23 +290,17 @@ impl Process for Logger {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use tandem_messages::{PlantState, ProcessEvent};
+    use tandem_messages::ProcessEvent;
     use tandem_runtime::{MemoryIo, Owned};
+    use tandem_testkit::state;
 
     fn logger(name: &str) -> (Logger, PathBuf) {
-        let config = concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/cooperative.toml");
-        let mission = tandem_missions::Mission::load(config, &[]).unwrap();
+        let mission = tandem_testkit::mission("cooperative");
         let dir = std::env::temp_dir().join(format!("tandem-logger-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join(format!("{name}.mcap"));
         let rec = Recorder::create(&path, &mission).unwrap();
         (Logger::new(rec, path.clone()), path)
-    }
-
-    fn state(tick: u64) -> PlantState {
-        let mut s = PlantState::default();
-        s.header.tick = tick;
-        s
     }
 
     #[test]
