@@ -306,19 +306,17 @@ fn replay_life<'a>(
 mod tests {
     use super::*;
 
+    /// Controller 0's status of state `k`, run in the phase stamped `p`.
     fn status(k: u64, p: u64) -> ControllerStatus {
-        let mut s = ControllerStatus {
+        ControllerStatus {
             phase_tick: p,
-            ..ControllerStatus::default()
-        };
-        s.header.tick = k;
-        s
+            ..tandem_testkit::status(0, k)
+        }
     }
 
+    /// Robot 0's command of state `k`, at rest.
     fn command(k: u64) -> Command {
-        let mut c = Command::default();
-        c.header.tick = k;
-        c
+        tandem_testkit::command(0, k, 0.0)
     }
 
     #[test]

@@ -152,15 +152,11 @@ pub fn report(role: &Role, lives: Vec<Life<'_>>, cut: Option<Cut>) -> ProcessRep
 #[cfg(test)]
 mod tests {
     use super::*;
-    use tandem_messages::Command;
+    use tandem_testkit::WithHeader;
 
+    /// Robot 0's command of `tick`, sent `seq`-th, on its recorded topic.
     fn command(tick: u64, seq: u64, v: f64) -> (String, Owned) {
-        let mut c = Command {
-            qdot: [v; 7],
-            ..Command::default()
-        };
-        c.header.tick = tick;
-        c.header.seq = seq;
+        let c = tandem_testkit::command(0, tick, v).with_seq(seq);
         ("/command/left".into(), Owned::Command(c))
     }
 

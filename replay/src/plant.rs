@@ -169,26 +169,19 @@ mod tests {
     use super::*;
     use crate::recorded::Recorded;
     use tandem_recording::topics;
+    use tandem_testkit::{mission, WithHeader};
 
-    fn mission() -> Mission {
-        let config = concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/cooperative.toml");
-        Mission::load(config, &[]).unwrap()
-    }
-
+    /// Robot 0's command of `tick` in `epoch`, a hold or not.
     fn command(tick: u64, epoch: u64, hold: u32, v: f64) -> Command {
-        let mut c = Command {
+        Command {
             hold,
-            qdot: [v; 7],
-            ..Command::default()
-        };
-        c.header.tick = tick;
-        c.header.epoch = epoch;
-        c
+            ..tandem_testkit::command(0, tick, v).with_epoch(epoch)
+        }
     }
 
     #[test]
     fn the_applied_command_is_the_one_of_the_stamped_tick_and_hold_flag() {
-        let m = mission();
+        let m = mission("cooperative");
         let mut rec = Recorded::default();
         // Tick 5: the command, then (the plant went silent) the zero one, both epoch 1;
         // a restarted controller's command of tick 5 in epoch 2.
@@ -227,7 +220,7 @@ mod tests {
 
     #[test]
     fn a_step_from_a_state_on_its_commands_is_the_plants_own_step() {
-        let m = mission();
+        let m = mission("cooperative");
         let stepper = Stepper::new(&m);
         let (_, io) = stepper.start(None, 1).unwrap();
         let Some(Owned::State(s0)) = io.sent.first().copied() else {
