@@ -8,11 +8,7 @@ use tandem_missions::tasks::{
 use tandem_missions::{Kind, Mission, SaturationNorm, Scheme};
 
 fn text(name: &str) -> String {
-    std::fs::read_to_string(format!(
-        "{}/../configs/{name}.toml",
-        env!("CARGO_MANIFEST_DIR")
-    ))
-    .unwrap()
+    std::fs::read_to_string(tandem_testkit::config(name)).unwrap()
 }
 
 fn parse(text: &str) -> Result<Mission, String> {
@@ -176,9 +172,9 @@ mod first_pass_and_lookahead {
     use tandem_missions::{Outcome, View};
     use tandem_tpik::{Solver, Stack};
 
+    /// A state of `tick` with every robot's joints `dq` off their start.
     fn state(mission: &Mission, tick: u64, dq: f64) -> PlantState {
-        let mut s = PlantState::default();
-        s.header.tick = tick;
+        let mut s = tandem_testkit::state(tick);
         for (i, r) in mission.robots.iter().enumerate() {
             s.robots[i].q = (r.q0 + SVector::<f64, 7>::repeat(dq)).into();
         }
