@@ -140,11 +140,7 @@ mod tests {
     const DEPLOY: &str = include_str!("../../configs/deploy/two_hosts.toml");
 
     fn plan(host: &str) -> Plan {
-        let mission = tandem_missions::Mission::load(
-            concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/cooperative.toml"),
-            &[],
-        )
-        .unwrap();
+        let mission = tandem_testkit::mission("cooperative");
         let deploy = Deploy::parse(DEPLOY, "two_hosts.toml").unwrap();
         Plan::of(&Topology::of(&mission), &deploy, host).unwrap()
     }
@@ -190,11 +186,7 @@ mod tests {
 
     #[test]
     fn an_unknown_host_is_an_error_naming_the_hosts() {
-        let mission = tandem_missions::Mission::load(
-            concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/cooperative.toml"),
-            &[],
-        )
-        .unwrap();
+        let mission = tandem_testkit::mission("cooperative");
         let deploy = Deploy::parse(DEPLOY, "two_hosts.toml").unwrap();
         let e = Plan::of(&Topology::of(&mission), &deploy, "left").unwrap_err();
         assert_eq!(
