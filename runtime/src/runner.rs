@@ -283,10 +283,14 @@ impl BusIo {
 impl BusIo {
     /// The outbox of `topic`, or the error that the process has no such output.
     fn outbox(&mut self, topic: TopicId) -> Result<&mut Box<dyn AnyOutbox>, IoError> {
-        let role = self.role.clone();
-        self.outs
-            .get(topic)
-            .ok_or(IoError::NotAnOutput { role, topic })
+        // The role is cloned for the error only: a send allocates nothing.
+        let role = &self.role;
+        self.outs.0[topic as usize]
+            .as_mut()
+            .ok_or_else(|| IoError::NotAnOutput {
+                role: role.clone(),
+                topic,
+            })
     }
 }
 

@@ -18,7 +18,7 @@ if sys.argv[1] == "lockstep":
     print(f"lockstep {t['ticks_per_s']:.0f} ticks/s, completed {s['completed']}")
 else:
     r = t  # the real-time fields are flattened into timing
-    lat = [f"{x['latency']['p99']:.0f}" for x in r["latency_us"]]
+    lat = [f"{x['p99']:.0f}" for x in r["latency_us"]]
     print(f"realtime lateness p99 {r['lateness_us']['p99']:.0f} us, misses {r['deadline_misses']},"
           f" arm latency p99 {'/'.join(lat)} us, completed {s['completed']}")
 PY
