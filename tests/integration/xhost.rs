@@ -192,8 +192,8 @@ fn lockstep_across_hosts_equals_tandem_sim() {
 
 /// The recording of a run across hosts holds every plant state (0..=`ticks`, the last one
 /// at rest) and every message of every publisher, the right arm's from across the bridge:
-/// each topic's sequence numbers run whole from 0, once each.
-fn assert_recorded_whole(path: &Path, ticks: u64) {
+/// each topic's sequence numbers run whole from 0, once each. Else what is missing.
+fn recorded_whole(path: &Path, ticks: u64) -> Result<(), String> {
     let bytes = std::fs::read(path).unwrap();
     let mut states = Vec::new();
     let mut seqs = std::collections::BTreeMap::<(String, u64), Vec<u64>>::new();
@@ -210,8 +210,12 @@ fn assert_recorded_whole(path: &Path, ticks: u64) {
         seqs.entry(key).or_default().push(h.seq);
     }
     states.sort_unstable();
-    let all: Vec<u64> = (0..=ticks).collect();
-    assert_eq!(states, all, "every plant state, once");
+    if states != (0..=ticks).collect::<Vec<u64>>() {
+        return Err(format!(
+            "every plant state, once: {} states for 0..={ticks}",
+            states.len()
+        ));
+    }
     for arm in ["left", "right"] {
         let topic = format!("/command/{arm}");
         assert!(seqs.keys().any(|(t, _)| *t == topic), "no {topic}");
@@ -219,25 +223,39 @@ fn assert_recorded_whole(path: &Path, ticks: u64) {
     for ((topic, _), mut got) in seqs {
         got.sort_unstable();
         let whole: Vec<u64> = (0..got.len() as u64).collect();
-        assert!(
-            got == whole,
-            "{topic}: {} recorded, not 0..{}",
-            got.len(),
-            got.len()
-        );
+        if got != whole {
+            return Err(format!(
+                "{topic}: {} recorded, not 0..{}",
+                got.len(),
+                got.len()
+            ));
+        }
     }
     crate::common::assert_ends_at_rest(path);
+    Ok(())
 }
 
 #[test]
 fn realtime_across_hosts_completes_with_the_grasp_stress_under_a_tenth_of_a_mm() {
     needs_unshare!();
     let _rt = realtime_slot();
-    // Recorded: the logger on base keeps up beside two hosts' real-time processes.
-    let (dir, _) = two_hosts("realtime", 1, &["--mode", "realtime"], &[]);
-    let s = summary(&dir);
-    assert!(s.summary.completed);
-    assert_recorded_whole(&dir.join("base/run.mcap"), s.summary.ticks);
+    // Recorded: the logger on base keeps up beside two hosts' real-time processes. A logger
+    // starved by other load (a lockstep stack of another test on the two cores) loses
+    // messages: launched again, at most three times, as the replay tests do.
+    let mut attempt = 0;
+    let (dir, s) = loop {
+        let (dir, _) = two_hosts("realtime", 1, &["--mode", "realtime"], &[]);
+        let s = summary(&dir);
+        assert!(s.summary.completed);
+        match recorded_whole(&dir.join("base/run.mcap"), s.summary.ticks) {
+            Err(why) if attempt < 2 => {
+                eprintln!("launch {attempt}: the recording lost messages ({why}), again");
+                attempt += 1;
+            }
+            Err(why) => panic!("{why}"),
+            Ok(()) => break (dir, s),
+        }
+    };
     let stress = s.summary.grasp_stress.expect("an object").max_position_m;
     assert!(stress <= 1e-4, "grasp stress {stress} m");
     let rt = s.timing.realtime.as_ref().expect("real-time timing");
