@@ -162,9 +162,4 @@ impl<T: Payload> Outbox<T> {
                 source,
             })
     }
-
-    /// The service's name.
-    pub fn service(&self) -> &'static str {
-        self.service
-    }
 }

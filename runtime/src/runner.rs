@@ -227,9 +227,8 @@ impl BusIo {
     fn heartbeat(&mut self) -> Result<(), BusError> {
         if self.last_beat.elapsed() >= HEARTBEAT_INTERVAL {
             self.last_beat = Instant::now();
-            let beat = self.heartbeat;
             if let Some(events) = self.outs.get(TopicId::Events) {
-                events.send(EVENTS.msg(&beat))?;
+                events.send(EVENTS.msg(&self.heartbeat))?;
             }
         }
         Ok(())
