@@ -17,12 +17,16 @@ fn missions(c: &mut Criterion) {
     ] {
         let path = format!("{}/configs/{name}.toml", env!("CARGO_MANIFEST_DIR"));
         let mission = Mission::load(&path, &[]).expect("shipped config");
-        let ticks = Simulation::new(mission.clone()).unwrap().run(|_| {}).ticks;
+        let ticks = Simulation::new(mission.clone())
+            .unwrap()
+            .run(|_| {})
+            .unwrap()
+            .ticks;
         group.throughput(Throughput::Elements(ticks));
         group.bench_function(name, |b| {
             b.iter(|| {
                 let mut sim = Simulation::new(mission.clone()).unwrap();
-                sim.run(|_| {})
+                sim.run(|_| {}).unwrap()
             })
         });
     }

@@ -1,173 +1,252 @@
-//! The single-process simulation: plant, controllers and coordinator stepped in the order
-//! the distributed stack uses, so that a lockstep run gives the same numbers.
+//! The single-process simulation: the run's own lockstep processes (the plant, each
+//! controller, the coordinator) on the in-memory [`Executor`], so that `tandem sim` and a
+//! lockstep run of `tandem launch` are the same code fed the same messages.
 
-use tandem_controller::AnyController;
-use tandem_coordinator::Coordinator;
-use tandem_messages::{
-    Command, ControllerStatus, CoopRequest, CoopVelocity, MissionPhase, PlantState,
+use tandem_controller::{ControllerError, ControllerNode};
+use tandem_coordinator::CoordinatorNode;
+use tandem_messages::topics::{
+    Msg, COMMAND, COOP_REQUEST, COOP_VELOCITY, PHASE, PLANT_STATE, STATUS,
 };
-use tandem_missions::phase::Sequencer;
+use tandem_messages::{
+    Command, ControllerStatus, CoopRequest, CoopVelocity, MissionPhase, PlantState, Role,
+};
 pub use tandem_missions::summary::{ActionRecord, Final, GraspStress, RobotFinal, Summary};
 use tandem_missions::{Mission, Outcome};
-use tandem_plant::Plant;
+use tandem_plant::{PlantNode, PlantOptions};
+use tandem_runtime::{ExecError, Executor, Mode, Topology};
+
+/// A simulation that could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// A controller of the mission cannot be built.
+    #[error(transparent)]
+    Controller(#[from] ControllerError),
+    /// A process failed during the run.
+    #[error(transparent)]
+    Process(#[from] ExecError),
+}
 
 /// Everything that happened in one tick, for observers (recorders, tests).
 pub struct Tick<'a> {
     /// State the tick started from.
     pub state: &'a PlantState,
+    /// The phase the tick ran in.
     pub phase: &'a MissionPhase,
+    /// Each robot's command of the tick.
     pub commands: &'a [Option<Command>],
     /// The cooperative answer, in cooperative ticks.
     pub coop: Option<&'a CoopVelocity>,
+    /// The cooperation requests of the tick.
     pub requests: &'a [CoopRequest],
     /// Each controller's status.
     pub statuses: &'a [ControllerStatus],
-    /// Outcome of every task of the unified list.
+    /// Outcome of every task of the unified list, from the statuses (the newest of each).
     pub outcomes: &'a [Outcome],
 }
 
 /// The in-process run of a mission.
 pub struct Simulation {
     mission: Mission,
-    plant: Plant,
-    controllers: Vec<AnyController>,
-    coordinator: Option<Coordinator>,
-    sequencer: Sequencer,
-    outcomes: Vec<Outcome>,
-    statuses: Vec<ControllerStatus>,
-    requests: Vec<CoopRequest>,
-    scratch_requests: Vec<CoopRequest>,
-    commands: Vec<Option<Command>>,
-    scratch_commands: Vec<Command>,
-    /// The last state before the robots were brought to rest (once the run ended).
-    before_rest: Option<PlantState>,
+    executor: Executor<'static>,
 }
 
 impl Simulation {
     /// A run of `mission` from its initial state.
-    pub fn new(mission: Mission) -> Result<Self, String> {
-        let controllers = mission
-            .controllers()
-            .iter()
-            .map(|spec| AnyController::new(&mission, spec))
-            .collect::<Result<Vec<_>, _>>()?;
-        let coordinator = mission
-            .is_cooperative()
-            .then(|| Coordinator::for_mission(&mission));
-        let n_robots = mission.robots.len();
-        Ok(Self {
-            plant: Plant::new(&mission),
-            sequencer: Sequencer::new(&mission),
-            statuses: vec![ControllerStatus::default(); controllers.len()],
-            controllers,
-            coordinator,
-            outcomes: vec![Outcome::default(); mission.tasks.len()],
-            requests: Vec::with_capacity(n_robots),
-            scratch_requests: Vec::with_capacity(n_robots),
-            commands: vec![None; n_robots],
-            scratch_commands: Vec::with_capacity(n_robots),
-            before_rest: None,
-            mission,
-        })
+    pub fn new(mission: Mission) -> Result<Self, SimError> {
+        let topology = Topology::of(&mission);
+        let mut executor = Executor::new(topology.clone(), Role::Plant);
+        if topology.has_coordinator() {
+            executor.add(CoordinatorNode::new(&mission, Mode::Lockstep));
+        }
+        for c in mission.controllers() {
+            executor.add(ControllerNode::new(&mission, &c.name, Mode::Lockstep)?);
+        }
+        let options = PlantOptions {
+            mode: Mode::Lockstep,
+            resume: false,
+            paced_by_logger: false,
+        };
+        executor.add(PlantNode::new(mission.clone(), options));
+        Ok(Self { mission, executor })
     }
 
+    /// The mission.
     pub fn mission(&self) -> &Mission {
         &self.mission
     }
 
-    pub fn state(&self) -> &PlantState {
-        self.plant.state()
+    /// The executor's clock (ns): zero unless some process had to wait for a timeout,
+    /// which a lockstep run without faults never does.
+    pub fn waited_ns(&self) -> u64 {
+        self.executor.now_ns()
     }
 
-    /// The states no tick observed, as a recording ends: the last one the run reached and
-    /// the robots at rest after it (the plant process publishes both); before the end,
-    /// the current state.
-    pub fn final_states(&self) -> impl Iterator<Item = &PlantState> {
-        self.before_rest
-            .iter()
-            .chain(std::iter::once(self.plant.state()))
+    /// Runs until the mission completes or its time is up; `observe` sees every message
+    /// of the run, in the order it was sent.
+    pub fn run_messages(&mut self, mut observe: impl FnMut(Msg<'_>)) -> Result<Summary, SimError> {
+        let mut latest = Latest::new(&self.mission);
+        self.executor.run(&mut |m| {
+            latest.see(m);
+            observe(m);
+        })?;
+        Ok(latest.summary(&self.mission))
     }
 
-    pub fn phase(&self) -> &MissionPhase {
-        self.sequencer.phase()
+    /// Runs until the mission completes or its time is up; `observe` sees every tick the
+    /// plant stepped with the controllers' commands.
+    pub fn run(&mut self, mut observe: impl FnMut(&Tick)) -> Result<Summary, SimError> {
+        let mut ticks = Ticks::new(&self.mission);
+        self.run_messages(|m| ticks.see(m, &mut observe))
     }
+}
 
-    pub fn completed(&self) -> bool {
-        self.sequencer.completed()
-    }
+/// The newest state, phase and status of each controller: what the summary is made of
+/// (as the supervisor makes a run's).
+struct Latest {
+    state: Option<PlantState>,
+    phase: Option<MissionPhase>,
+    statuses: Vec<Option<ControllerStatus>>,
+}
 
-    /// One tick: phase, plant state, controllers (two passes around the coordinator in a
-    /// cooperative action), mission phase update, plant integration.
-    pub fn step(&mut self, mut observe: impl FnMut(&Tick)) {
-        let mut phase = *self.sequencer.phase();
-        // Stamped with the tick it applies to, as the phase owner process does (the
-        // recording's log time of the phase).
-        phase.header.tick = self.plant.state().header.tick;
-        self.plant.follow(&phase);
-        let state = *self.plant.state();
-        let tick = state.header.tick;
-        for c in &mut self.controllers {
-            c.observe(&state, &phase);
-            c.solve();
+impl Latest {
+    fn new(mission: &Mission) -> Self {
+        Self {
+            state: None,
+            phase: None,
+            statuses: vec![None; mission.controllers().len()],
         }
-        self.requests.clear();
-        let mut coop = None;
-        if self.controllers.iter().any(|c| c.cooperative()) {
-            for c in &self.controllers {
-                c.requests(&mut self.scratch_requests);
-                self.requests.extend_from_slice(&self.scratch_requests);
+    }
+
+    fn see(&mut self, m: Msg<'_>) {
+        if let Some(s) = PLANT_STATE.payload(m) {
+            self.state = Some(*s);
+        } else if let Some(p) = PHASE.payload(m) {
+            self.phase = Some(*p);
+        } else if let Some(s) = STATUS.payload(m) {
+            if let Some(slot) = self.statuses.get_mut(s.controller as usize) {
+                *slot = Some(*s);
             }
-            let coordinator = self
-                .coordinator
-                .as_ref()
-                .expect("cooperative mission has a coordinator");
-            let answer = coordinator.step(tick, &self.requests);
-            for c in &mut self.controllers {
-                c.second_pass(&answer);
-            }
-            coop = Some(answer);
         }
-        self.commands.iter_mut().for_each(|c| *c = None);
-        for (k, c) in self.controllers.iter().enumerate() {
-            c.commands(&mut self.scratch_commands);
-            for cmd in &self.scratch_commands {
-                self.commands[cmd.robot as usize] = Some(*cmd);
+    }
+
+    fn summary(&self, mission: &Mission) -> Summary {
+        let state = self.state.unwrap_or_default();
+        let phase = self.phase.unwrap_or_default();
+        let statuses: Vec<ControllerStatus> = self.statuses.iter().flatten().copied().collect();
+        Summary::from_messages(mission, &state, &phase, &statuses)
+    }
+}
+
+/// The messages of one tick.
+#[derive(Clone)]
+struct Gathered {
+    state: PlantState,
+    phase: Option<MissionPhase>,
+    commands: Vec<Option<Command>>,
+    coop: Option<CoopVelocity>,
+    requests: Vec<CoopRequest>,
+    statuses: Vec<ControllerStatus>,
+}
+
+/// Gathers the run's messages into [`Tick`]s. A tick is complete once the plant stepped
+/// it: its state's successor is out and is not the last one (the plant publishes its
+/// last state, then one at rest, with no commands between them that it applied).
+struct Ticks {
+    /// The ticks whose states are out and not yet told, oldest first (at most two).
+    open: Vec<Gathered>,
+    /// A phase sent before the state of its tick (the phase owner's next phase).
+    early: Option<MissionPhase>,
+    phase: MissionPhase,
+    outcomes: Vec<Outcome>,
+    robots: usize,
+}
+
+impl Ticks {
+    fn new(mission: &Mission) -> Self {
+        Self {
+            open: Vec::with_capacity(3),
+            early: None,
+            phase: MissionPhase::default(),
+            outcomes: vec![Outcome::default(); mission.tasks.len()],
+            robots: mission.robots.len(),
+        }
+    }
+
+    fn tick_of(&mut self, tick: u64) -> Option<&mut Gathered> {
+        self.open.iter_mut().find(|g| g.state.header.tick == tick)
+    }
+
+    fn see(&mut self, m: Msg<'_>, observe: &mut impl FnMut(&Tick)) {
+        let tick = m.header().tick;
+        if let Some(s) = PLANT_STATE.payload(m) {
+            let g = self.gathered(s);
+            self.open.push(g);
+            if self.open.len() > 2 {
+                let done = self.open.remove(0);
+                self.tell(&done, observe);
             }
-            self.statuses[k] = c.status();
-            c.for_each_outcome(|i, o| self.outcomes[i] = *o);
+            return;
+        }
+        if let Some(p) = PHASE.payload(m) {
+            match self.tick_of(tick) {
+                Some(g) => g.phase = Some(*p),
+                None => self.early = Some(*p),
+            }
+            return;
+        }
+        let Some(g) = self.tick_of(tick) else {
+            return;
+        };
+        if let Some(c) = COMMAND.payload(m) {
+            if let Some(slot) = g.commands.get_mut(c.robot as usize) {
+                *slot = Some(*c);
+            }
+        } else if let Some(r) = COOP_REQUEST.payload(m) {
+            g.requests.push(*r);
+        } else if let Some(v) = COOP_VELOCITY.payload(m) {
+            g.coop = Some(*v);
+        } else if let Some(s) = STATUS.payload(m) {
+            g.statuses.push(*s);
+        }
+    }
+
+    fn gathered(&mut self, state: &PlantState) -> Gathered {
+        let early = self.early.take();
+        Gathered {
+            state: *state,
+            phase: early.filter(|p| p.header.tick == state.header.tick),
+            commands: vec![None; self.robots],
+            coop: None,
+            requests: Vec::new(),
+            statuses: Vec::new(),
+        }
+    }
+
+    fn tell(&mut self, g: &Gathered, observe: &mut impl FnMut(&Tick)) {
+        if let Some(p) = g.phase {
+            self.phase = p;
+        }
+        for s in &g.statuses {
+            for t in &s.tasks[..s.task_count as usize] {
+                if let Some(o) = self.outcomes.get_mut(t.task as usize) {
+                    *o = Outcome {
+                        activation: t.activation,
+                        error: t.error,
+                        angle_error: t.angle_error,
+                        reached: t.reached != 0,
+                        reference: None,
+                    };
+                }
+            }
         }
         observe(&Tick {
-            state: &state,
-            phase: &phase,
-            commands: &self.commands,
-            coop: coop.as_ref(),
-            requests: &self.requests,
-            statuses: &self.statuses,
+            state: &g.state,
+            phase: &self.phase,
+            commands: &g.commands,
+            coop: g.coop.as_ref(),
+            requests: &g.requests,
+            statuses: &g.statuses,
             outcomes: &self.outcomes,
         });
-        self.sequencer.observe(tick, &self.outcomes);
-        self.plant.step(&self.commands);
-    }
-
-    /// Runs until the mission completes or its time is up.
-    pub fn run(&mut self, mut observe: impl FnMut(&Tick)) -> Summary {
-        let max = self.mission.max_ticks();
-        while !self.completed() && self.plant.state().header.tick < max {
-            self.step(&mut observe);
-        }
-        // As the plant process ends every run: the robots brought to rest.
-        self.before_rest = Some(*self.plant.state());
-        self.plant.rest();
-        self.summary()
-    }
-
-    /// The summary so far.
-    pub fn summary(&self) -> Summary {
-        Summary::from_messages(
-            &self.mission,
-            self.plant.state(),
-            self.sequencer.phase(),
-            &self.statuses,
-        )
     }
 }

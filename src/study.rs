@@ -78,9 +78,10 @@ pub fn run(study: &Study) -> Result<Figure> {
         })?;
         quantity = error_label(&mission.tasks[task].kind);
         mission_name = mission.name.clone();
-        let mut sim = Simulation::new(mission).map_err(|e| anyhow!(e))?;
+        let mut sim = Simulation::new(mission)?;
         let mut points = Vec::new();
-        let summary = sim.run(|tick| points.push((tick.state.time_s, tick.outcomes[task].error)));
+        let summary =
+            sim.run(|tick| points.push((tick.state.time_s, tick.outcomes[task].error)))?;
         runs.push(StudyRun {
             label: format!("{} = {value}", study.param),
             points,

@@ -264,6 +264,10 @@ impl PlantNode {
         // A silent logger stops pacing after the watchdog.
         if self.logger_close(self.tick()) || now.saturating_sub(since_ns) > self.lock.watchdog_ns {
             self.publish(io)?;
+            // The phase of the new tick came early and ends the run: no command will.
+            if self.lock.phase_now.is_some_and(|ph| ph.completed != 0) {
+                return Ok(Next::Finish);
+            }
             self.lock.stage = Stage::Gather {
                 since_ns: io.now_ns(),
             };

@@ -10,6 +10,7 @@
 //! order, the phase owner, and who wakes whom.
 
 mod args;
+mod executor;
 mod memory;
 mod node;
 pub mod rt;
@@ -17,6 +18,7 @@ mod runner;
 mod topology;
 
 pub use args::{Mode, RunArgs};
+pub use executor::{ExecError, Executor};
 pub use memory::{MemoryIo, Owned};
 pub use node::{Io, IoError, Msg, Next, Priority, Process, Spec, Woken};
 pub use runner::{run, RunError};

@@ -22,6 +22,8 @@ pub struct MemoryIo {
     pub epoch: u64,
     /// What [`Io::newest`] finds (the last of each topic).
     pub newest: Vec<Owned>,
+    /// Inputs closed by [`Io::close_input`].
+    pub closed: Vec<TopicId>,
     seq: Vec<(TopicId, u64)>,
 }
 
@@ -105,6 +107,11 @@ impl Io for MemoryIo {
             .rev()
             .find(|m| m.topic() == topic)
             .copied())
+    }
+
+    fn close_input(&mut self, topic: TopicId) -> Result<(), IoError> {
+        self.closed.push(topic);
+        Ok(())
     }
 }
 

@@ -185,25 +185,28 @@ impl Topology {
     }
 }
 
+/// A run of two robots for the crate's tests: per-robot control with a coordinator, or
+/// one central controller.
+#[cfg(test)]
+pub(crate) fn topology(coordinator: bool) -> Topology {
+    let controllers = if coordinator {
+        vec![
+            (Role::controller("left"), vec![0]),
+            (Role::controller("right"), vec![1]),
+        ]
+    } else {
+        vec![(Role::controller("central"), vec![0, 1])]
+    };
+    Topology {
+        controllers,
+        coordinator,
+        host: None,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn topology(coordinator: bool) -> Topology {
-        let controllers = if coordinator {
-            vec![
-                (Role::controller("left"), vec![0]),
-                (Role::controller("right"), vec![1]),
-            ]
-        } else {
-            vec![(Role::controller("central"), vec![0, 1])]
-        };
-        Topology {
-            controllers,
-            coordinator,
-            host: None,
-        }
-    }
 
     #[test]
     fn the_logger_starts_first_and_stops_last_the_plant_starts_last_and_stops_first() {

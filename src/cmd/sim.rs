@@ -6,6 +6,7 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use tandem::sim::Simulation;
+use tandem_messages::topics::{Msg, PHASE, PLANT_STATE};
 use tandem_missions::Mission;
 
 use super::InputError;
@@ -43,7 +44,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         }
         None => None,
     };
-    let mut sim = Simulation::new(mission).map_err(InputError)?;
+    let mut sim = Simulation::new(mission).map_err(|e| InputError(e.to_string()))?;
     let mut record_error: Option<anyhow::Error> = None;
 
     let bar = ProgressBar::new(max_ticks);
@@ -52,30 +53,31 @@ pub fn run(args: Args) -> Result<ExitCode> {
             .expect("valid template")
             .progress_chars("=> "),
     );
-    let summary = sim.run(|tick| {
+    let mut action = 0;
+    let summary = sim.run_messages(|m| {
         if let Some(rec) = recorder.as_mut() {
-            if let Err(e) = record(rec, tick) {
+            if let Err(e) = record(rec, m) {
                 record_error.get_or_insert(e);
             }
         }
-        let k = tick.state.header.tick;
+        if let Some(p) = PHASE.payload(m) {
+            action = p.action as usize;
+        }
+        let Some(s) = PLANT_STATE.payload(m) else {
+            return;
+        };
+        let k = s.header.tick;
         if k % 200 == 0 {
             bar.set_position(k);
-            bar.set_message(format!(
-                "{:7.2} s  {}",
-                k as f64 * dt,
-                names[tick.phase.action as usize]
-            ));
+            let name = names.get(action).map_or("", String::as_str);
+            bar.set_message(format!("{:7.2} s  {name}", k as f64 * dt));
         }
-    });
+    })?;
     bar.finish_and_clear();
     if let Some(e) = record_error {
         return Err(e.context("recording"));
     }
-    if let Some(mut rec) = recorder {
-        for s in sim.final_states() {
-            rec.state(s)?;
-        }
+    if let Some(rec) = recorder {
         rec.finish()?;
     }
 
@@ -107,20 +109,17 @@ pub fn run(args: Args) -> Result<ExitCode> {
     })
 }
 
-fn record(rec: &mut tandem_recording::Recorder, tick: &tandem::sim::Tick) -> Result<()> {
-    rec.phase(tick.phase)?;
-    rec.state(tick.state)?;
-    for r in tick.requests {
-        rec.request(r)?;
-    }
-    if let Some(c) = tick.coop {
-        rec.coop(c)?;
-    }
-    for c in tick.commands.iter().flatten() {
-        rec.command(c)?;
-    }
-    for s in tick.statuses {
-        rec.status(s)?;
+fn record(rec: &mut tandem_recording::Recorder, m: Msg<'_>) -> Result<()> {
+    match m {
+        Msg::State(s) => rec.state(s)?,
+        Msg::Command(c) => rec.command(c)?,
+        Msg::Request(r) => rec.request(r)?,
+        Msg::Velocity(v) => rec.coop(v)?,
+        Msg::Phase(p) => rec.phase(p)?,
+        Msg::Status(s) => rec.status(s)?,
+        Msg::Event(e) => rec.event(e)?,
+        Msg::Timing(t) => rec.timing(t)?,
+        Msg::Restore(_) | Msg::Progress(_) => {}
     }
     Ok(())
 }

@@ -47,12 +47,13 @@ fn golden() -> Vec<Row> {
 fn ours() -> Vec<(u32, [f64; 14])> {
     let mission = Mission::load(config("cooperative_course"), &[]).unwrap();
     let mut out = Vec::new();
-    Simulation::new(mission).unwrap().run(|t| {
+    let run = Simulation::new(mission).unwrap().run(|t| {
         let mut q = [0.0; 14];
         q[..7].copy_from_slice(&t.state.robots[0].q);
         q[7..].copy_from_slice(&t.state.robots[1].q);
         out.push((t.phase.action, q));
     });
+    run.expect("the run");
     out
 }
 

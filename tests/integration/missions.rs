@@ -15,6 +15,7 @@ fn run(mission: Mission, mut f: impl FnMut(&tandem::sim::Tick)) -> Summary {
     Simulation::new(mission)
         .expect("supported mission")
         .run(|t| f(t))
+        .expect("the run")
 }
 
 #[test]
@@ -27,7 +28,13 @@ fn every_shipped_mission_completes_inside_its_joint_limits() {
     ] {
         let mission = load(name, &[]);
         let n_actions = mission.actions.len();
-        let s = run(mission, |_| {});
+        let mut sim = Simulation::new(mission).unwrap();
+        let s = sim.run(|_| {}).unwrap();
+        assert_eq!(
+            sim.waited_ns(),
+            0,
+            "{name}: no process waited for a timeout"
+        );
         assert!(s.completed, "{name} did not complete: {s:?}");
         assert_eq!(s.actions.len(), n_actions, "{name}: every action runs");
         assert_eq!(

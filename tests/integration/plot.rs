@@ -6,7 +6,8 @@ use crate::common;
 
 use std::path::{Path, PathBuf};
 
-use tandem::sim::{Simulation, Summary, Tick};
+use tandem::sim::{Simulation, Summary};
+use tandem_messages::topics::Msg;
 use tandem_messages::{ControllerStatus, CoopRequest, CoopVelocity, PlantState, PlantTiming};
 use tandem_missions::Mission;
 use tandem_plot::extract::{figures, task_status};
@@ -30,29 +31,35 @@ fn record(config: &str, overrides: &[String], path: &Path) -> (Summary, Captured
     rec.config(Path::new(&config), overrides).unwrap();
     let mut sim = Simulation::new(mission).unwrap();
     let mut cap = Captured::default();
-    let summary = sim.run(|tick: &Tick| {
-        rec.phase(tick.phase).unwrap();
-        rec.state(tick.state).unwrap();
-        tick.requests.iter().for_each(|r| rec.request(r).unwrap());
-        if let Some(c) = tick.coop {
-            rec.coop(c).unwrap();
-            cap.coop.push(*c);
-        }
-        tick.commands
-            .iter()
-            .flatten()
-            .for_each(|c| rec.command(c).unwrap());
-        tick.statuses.iter().for_each(|s| rec.status(s).unwrap());
-        cap.states.push(*tick.state);
-        cap.statuses.extend_from_slice(tick.statuses);
-        cap.requests.extend_from_slice(tick.requests);
-    });
-    for s in sim.final_states() {
-        rec.state(s).unwrap();
-        cap.states.push(*s);
-    }
+    let summary = sim
+        .run_messages(|m| {
+            record_one(&mut rec, m);
+            match m {
+                Msg::State(s) => cap.states.push(*s),
+                Msg::Status(s) => cap.statuses.push(*s),
+                Msg::Request(r) => cap.requests.push(*r),
+                Msg::Velocity(v) => cap.coop.push(*v),
+                _ => {}
+            }
+        })
+        .unwrap();
     rec.finish().unwrap();
     (summary, cap)
+}
+
+fn record_one(rec: &mut tandem_recording::Recorder, m: Msg<'_>) {
+    match m {
+        Msg::State(s) => rec.state(s),
+        Msg::Command(c) => rec.command(c),
+        Msg::Request(r) => rec.request(r),
+        Msg::Velocity(v) => rec.coop(v),
+        Msg::Phase(p) => rec.phase(p),
+        Msg::Status(s) => rec.status(s),
+        Msg::Event(e) => rec.event(e),
+        Msg::Timing(t) => rec.timing(t),
+        Msg::Restore(_) | Msg::Progress(_) => Ok(()),
+    }
+    .unwrap();
 }
 
 fn dir(name: &str) -> PathBuf {
