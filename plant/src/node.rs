@@ -229,51 +229,72 @@ impl PlantNode {
                 .map_or(k <= LOGGER_WINDOW, |l| l + LOGGER_WINDOW >= k)
     }
 
+    /// Lockstep: gathering the commands of this tick, or waiting for the logger.
     fn lockstep_wake(&mut self, woken: Woken, io: &mut dyn Io) -> Result<Next, PlantError> {
         let now = io.now_ns();
-        if let Stage::Gather { since_ns } = self.lock.stage {
-            if !woken.by_event {
-                io.refresh(TopicId::State)?;
-            }
-            if self.lock.phase_now.is_some_and(|ph| ph.completed != 0) {
-                return Ok(Next::Finish);
-            }
-            let ready = self.lock.phase_now.is_some()
-                && self.commands[..self.robots].iter().all(Option::is_some);
-            let watchdog = now.saturating_sub(since_ns) > self.lock.watchdog_ns;
-            if !ready && !watchdog {
-                return Ok(Next::Wait(GATHER_WAIT));
-            }
-            // Step (past the watchdog, robots without a command are held).
-            if let Some(ph) = &self.lock.phase_now {
-                self.plant.follow(ph);
-            }
-            self.plant.step(&self.commands[..self.robots]);
-            self.report_faults(io)?;
-            self.commands = [None; MAX_ROBOTS];
-            self.lock.phase_now = self.lock.phase_next.take();
-            if self.tick() >= self.max_ticks {
-                self.publish(io)?;
-                return Ok(Next::Finish);
-            }
-            self.lock.stage = Stage::Logger { since_ns: now };
+        match self.lock.stage {
+            Stage::Gather { since_ns } => self.gather(woken.by_event, now, since_ns, io),
+            Stage::Logger { since_ns } => self.await_logger(now, since_ns, io),
         }
-        let Stage::Logger { since_ns } = self.lock.stage else {
-            unreachable!("the gather stage ends in the logger stage");
-        };
-        // A silent logger stops pacing after the watchdog.
-        if self.logger_close(self.tick()) || now.saturating_sub(since_ns) > self.lock.watchdog_ns {
-            self.publish(io)?;
-            // The phase of the new tick came early and ends the run: no command will.
-            if self.lock.phase_now.is_some_and(|ph| ph.completed != 0) {
-                return Ok(Next::Finish);
-            }
-            self.lock.stage = Stage::Gather {
-                since_ns: io.now_ns(),
-            };
+    }
+
+    /// Steps once every robot's command and the phase of this tick are in (or past the
+    /// watchdog, holding the robots without one), then waits for the logger.
+    fn gather(
+        &mut self,
+        by_event: bool,
+        now: u64,
+        since_ns: u64,
+        io: &mut dyn Io,
+    ) -> Result<Next, PlantError> {
+        if !by_event {
+            io.refresh(TopicId::State)?;
+        }
+        if self.lock.phase_now.is_some_and(|ph| ph.completed != 0) {
+            return Ok(Next::Finish);
+        }
+        let ready = self.lock.phase_now.is_some()
+            && self.commands[..self.robots].iter().all(Option::is_some);
+        let watchdog = now.saturating_sub(since_ns) > self.lock.watchdog_ns;
+        if !ready && !watchdog {
             return Ok(Next::Wait(GATHER_WAIT));
         }
-        Ok(Next::Wait(LOGGER_WAIT))
+        if let Some(ph) = &self.lock.phase_now {
+            self.plant.follow(ph);
+        }
+        self.plant.step(&self.commands[..self.robots]);
+        self.report_faults(io)?;
+        self.commands = [None; MAX_ROBOTS];
+        self.lock.phase_now = self.lock.phase_next.take();
+        if self.tick() >= self.max_ticks {
+            self.publish(io)?;
+            return Ok(Next::Finish);
+        }
+        self.lock.stage = Stage::Logger { since_ns: now };
+        self.await_logger(now, now, io)
+    }
+
+    /// Publishes the new state once the logger is close (a silent logger stops pacing
+    /// after the watchdog), and gathers its tick.
+    fn await_logger(
+        &mut self,
+        now: u64,
+        since_ns: u64,
+        io: &mut dyn Io,
+    ) -> Result<Next, PlantError> {
+        if !self.logger_close(self.tick()) && now.saturating_sub(since_ns) <= self.lock.watchdog_ns
+        {
+            return Ok(Next::Wait(LOGGER_WAIT));
+        }
+        self.publish(io)?;
+        // The phase of the new tick came early and ends the run: no command will.
+        if self.lock.phase_now.is_some_and(|ph| ph.completed != 0) {
+            return Ok(Next::Finish);
+        }
+        self.lock.stage = Stage::Gather {
+            since_ns: io.now_ns(),
+        };
+        Ok(Next::Wait(GATHER_WAIT))
     }
 
     fn realtime_wake(&mut self, woken: Woken, io: &mut dyn Io) -> Result<Next, PlantError> {
