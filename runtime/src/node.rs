@@ -94,10 +94,19 @@ pub struct Spec {
     pub role: Role,
     /// Topics it reads, in the order they are drained after each wait.
     pub inputs: Vec<TopicId>,
-    /// Topics it publishes (the events topic is always open: heartbeat and ready).
+    /// Topics it publishes (the events topic is always open, heartbeat and ready, but for
+    /// an observer).
     pub outputs: Vec<TopicId>,
     /// How it is scheduled in real-time mode.
     pub priority: Priority,
+}
+
+impl Spec {
+    /// Whether it only watches the run (`tandem top`, `tandem record`): it publishes nothing,
+    /// not even a ready event or heartbeats, so it takes no publisher slot of the run.
+    pub fn is_observer(&self) -> bool {
+        matches!(self.role, Role::Observer(_))
+    }
 }
 
 /// How a process is scheduled in real-time mode (lockstep: always normal).

@@ -48,12 +48,14 @@ pub fn run<P: Process>(
         }
     }
     let mut next = process.start(&mut io).map_err(RunError::Process)?;
-    let ready = ProcessEvent::new(
-        EventKind::Ready,
-        &spec.role.to_string(),
-        &process.ready_text(),
-    );
-    io.send(Msg::Event(&ready)).map_err(RunError::Io)?;
+    if !spec.is_observer() {
+        let ready = ProcessEvent::new(
+            EventKind::Ready,
+            &spec.role.to_string(),
+            &process.ready_text(),
+        );
+        io.send(Msg::Event(&ready)).map_err(RunError::Io)?;
+    }
     loop {
         if stopping(&stop) {
             break;
@@ -150,9 +152,12 @@ impl Visit for OpenOutbox<'_> {
 struct Outboxes(Vec<Option<Box<dyn AnyOutbox>>>);
 
 impl Outboxes {
-    fn open(bus: &Bus, outputs: &[TopicId], topology: &Topology) -> Result<Self, BusError> {
+    /// The outboxes of `spec`'s outputs, and of the events (heartbeat, ready) unless it is
+    /// an observer, which takes no publisher slot of the run.
+    fn open(bus: &Bus, spec: &Spec, topology: &Topology) -> Result<Self, BusError> {
         let mut o: Vec<Option<Box<dyn AnyOutbox>>> = TopicId::ALL.iter().map(|_| None).collect();
-        for &id in outputs.iter().chain([TopicId::Events].iter()) {
+        let events = (!spec.is_observer()).then_some(TopicId::Events);
+        for &id in spec.outputs.iter().chain(events.iter()) {
             if o[id as usize].is_none() {
                 o[id as usize] = Some(id.visit(OpenOutbox(bus, topology))?);
             }
@@ -196,7 +201,7 @@ impl BusIo {
         };
         Ok(Self {
             role: spec.role.clone(),
-            outs: Outboxes::open(bus, &spec.outputs, topology)?,
+            outs: Outboxes::open(bus, spec, topology)?,
             inboxes,
             wake,
             stop,

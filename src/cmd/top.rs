@@ -11,19 +11,18 @@ use anyhow::{bail, Context, Result};
 use ratatui::layout::{Constraint, Layout};
 use ratatui::style::{Modifier, Style};
 use ratatui::widgets::{Block, Paragraph, Row, Table};
-use tandem_bus::{
-    now_ns, Bus, Inbox, Run, COMMAND, EVENTS, LOGGER_PROGRESS, PHASE, PLANT_STATE, STATUS,
-};
+use tandem_bus::now_ns;
 use tandem_messages::protocol::{Stage, STAGES};
+use tandem_messages::topics::TopicId;
 use tandem_messages::Role;
 use tandem_messages::{
-    Command, ControllerStatus, EventKind, LoggerProgress, MissionPhase, PlantState, ProcessEvent,
-    MAX_ROBOTS,
+    Command, ControllerStatus, EventKind, MissionPhase, PlantState, ProcessEvent, MAX_ROBOTS,
 };
 use tandem_missions::Mission;
 use tandem_runfiles::RunInfo;
-use tandem_runtime::rt::{stop_flag, stopping};
-use tandem_runtime::Topology;
+use tandem_runtime::{
+    Io, IoError, Mode, Msg, Next, Priority, Process, RunArgs, Spec, Topology, Woken,
+};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -47,58 +46,128 @@ pub fn run(args: Args) -> Result<ExitCode> {
         );
     }
     let mission = Mission::load(&info.config, &info.overrides)?;
-    // A name of its own per viewer: several may watch one run.
-    let bus = Bus::join(
-        &Run::new(info.prefix.as_str(), info.root.as_path()),
-        &Role::observer(format!("top{}", std::process::id())),
-    )
-    .context("joining the run")?;
-    let mut watch = Watch::new(&bus, mission)?;
-    let stop = stop_flag()?;
+    let topology = Topology::of(&mission);
+    let run = RunArgs {
+        config: info.config.clone(),
+        overrides: info.overrides.clone(),
+        run: info.prefix.clone(),
+        run_root: info.root.clone(),
+        mode: Mode::Lockstep, // an observer has no real-time priority in either mode
+    };
+    let screen = match args.once {
+        Some(secs) => Screen::Once {
+            until: Instant::now() + Duration::from_secs_f64(secs),
+        },
+        None => Screen::Terminal(ratatui::init()),
+    };
+    let top = Top {
+        watch: Watch::new(mission),
+        every: Duration::from_secs_f64(args.every.max(0.05)),
+        last: Instant::now(),
+        screen,
+    };
+    let result = tandem_runtime::run(top, &run, &topology);
+    if args.once.is_none() {
+        ratatui::restore();
+    }
+    result.context("tandem top")?;
+    Ok(ExitCode::SUCCESS)
+}
 
-    if let Some(secs) = args.once {
-        let until = Instant::now() + Duration::from_secs_f64(secs);
-        let mut last = Instant::now();
-        while Instant::now() < until && !stopping(&stop) {
-            std::thread::sleep(Duration::from_millis(20));
-            watch.drain()?;
-            if last.elapsed() > Duration::from_millis(250) {
-                watch.tally(last.elapsed());
-                last = Instant::now();
-            }
+/// Where the view goes.
+enum Screen {
+    /// The terminal, redrawn every `--every` until q, Esc or Ctrl-C.
+    Terminal(ratatui::DefaultTerminal),
+    /// One plain-text snapshot on stdout at this time.
+    Once { until: Instant },
+}
+
+/// `tandem top` as an observer process of the run: it reads, never publishes.
+struct Top {
+    watch: Watch,
+    every: Duration,
+    last: Instant,
+    screen: Screen,
+}
+
+/// Why the view stopped.
+#[derive(Debug, thiserror::Error)]
+enum TopError {
+    #[error(transparent)]
+    Io(#[from] IoError),
+    #[error("drawing the terminal")]
+    Terminal(#[from] std::io::Error),
+}
+
+/// How often the view looks at its inputs and keys.
+const POLL: Duration = Duration::from_millis(20);
+
+impl Process for Top {
+    type Error = TopError;
+
+    fn spec(&self) -> Spec {
+        use TopicId::*;
+        Spec {
+            // A name of its own per viewer: several may watch one run.
+            role: Role::observer(format!("top{}", std::process::id())),
+            inputs: vec![State, Command, Phase, Status, Progress, Events],
+            outputs: vec![],
+            priority: Priority::Normal,
         }
-        watch.tally(last.elapsed());
-        println!("{}", watch.text());
-        return Ok(ExitCode::SUCCESS);
     }
 
-    let mut terminal = ratatui::init();
-    let result = (|| -> Result<()> {
-        let every = Duration::from_secs_f64(args.every.max(0.05));
-        let mut last = Instant::now();
-        while !stopping(&stop) {
-            watch.drain()?;
-            if last.elapsed() >= every {
-                watch.tally(last.elapsed());
-                last = Instant::now();
-                terminal.draw(|frame| watch.render(frame))?;
-            }
-            // q or Esc quits; the poll is the loop's wait.
-            if ratatui::crossterm::event::poll(Duration::from_millis(20))? {
-                if let ratatui::crossterm::event::Event::Key(k) = ratatui::crossterm::event::read()?
-                {
-                    use ratatui::crossterm::event::KeyCode;
-                    if matches!(k.code, KeyCode::Char('q') | KeyCode::Esc) {
-                        break;
-                    }
+    fn start(&mut self, _io: &mut dyn Io) -> Result<Next, TopError> {
+        Ok(Next::Wait(POLL))
+    }
+
+    fn input(&mut self, msg: Msg<'_>, _io: &mut dyn Io) -> Result<(), TopError> {
+        self.watch.see(msg);
+        Ok(())
+    }
+
+    fn wake(&mut self, _woken: Woken, _io: &mut dyn Io) -> Result<Next, TopError> {
+        let due = self.last.elapsed() >= self.every;
+        if due {
+            self.watch.tally(self.last.elapsed());
+            self.last = Instant::now();
+        }
+        match &mut self.screen {
+            Screen::Once { until } if Instant::now() >= *until => return Ok(Next::Finish),
+            Screen::Once { .. } => {}
+            Screen::Terminal(terminal) => {
+                if due {
+                    terminal.draw(|frame| self.watch.render(frame))?;
+                }
+                if quit_pressed()? {
+                    return Ok(Next::Finish);
                 }
             }
         }
+        Ok(Next::Wait(POLL))
+    }
+
+    fn stop(&mut self, _io: &mut dyn Io) -> Result<(), TopError> {
+        if let Screen::Once { .. } = self.screen {
+            self.watch.tally(self.last.elapsed());
+            println!("{}", self.watch.text());
+        }
         Ok(())
-    })();
-    ratatui::restore();
-    result?;
-    Ok(ExitCode::SUCCESS)
+    }
+}
+
+/// q, Esc or Ctrl-C, if pressed (the terminal is raw: Ctrl-C is a key, not a signal).
+fn quit_pressed() -> std::io::Result<bool> {
+    use ratatui::crossterm::event::{self, Event, KeyCode, KeyModifiers};
+    while event::poll(Duration::ZERO)? {
+        if let Event::Key(k) = event::read()? {
+            let ctrl_c =
+                k.code == KeyCode::Char('c') && k.modifiers.contains(KeyModifiers::CONTROL);
+            if ctrl_c || matches!(k.code, KeyCode::Char('q') | KeyCode::Esc) {
+                return Ok(true);
+            }
+        }
+    }
+    Ok(false)
 }
 
 /// What one process has shown since the last tally.
@@ -161,12 +230,6 @@ impl Latency {
 
 struct Watch {
     mission: Mission,
-    states: Inbox<PlantState>,
-    commands: Inbox<Command>,
-    phases: Inbox<MissionPhase>,
-    statuses: Inbox<ControllerStatus>,
-    events: Inbox<ProcessEvent>,
-    progress: Inbox<LoggerProgress>,
     processes: BTreeMap<String, ProcessView>,
     controllers: Vec<String>,
     phase_owner: String,
@@ -180,20 +243,14 @@ struct Watch {
 }
 
 impl Watch {
-    fn new(bus: &Bus, mission: Mission) -> Result<Self> {
+    fn new(mission: Mission) -> Self {
         let topology = Topology::of(&mission);
         let mut processes = BTreeMap::new();
         for role in topology.start_order(true) {
             processes.insert(role.to_string(), ProcessView::default());
         }
         let controllers: Vec<String> = topology.controllers().map(Role::to_string).collect();
-        Ok(Self {
-            states: bus.inbox(&PLANT_STATE)?,
-            commands: bus.inbox(&COMMAND)?,
-            phases: bus.inbox(&PHASE)?,
-            statuses: bus.inbox(&STATUS)?,
-            events: bus.inbox(&EVENTS)?,
-            progress: bus.inbox(&LOGGER_PROGRESS)?,
+        Self {
             processes,
             phase_owner: topology.phase_owner().to_string(),
             status: vec![None; controllers.len()],
@@ -204,7 +261,7 @@ impl Watch {
             state_stamps: [0; 256],
             latency: [Latency::default(); MAX_ROBOTS],
             notes: Vec::new(),
-        })
+        }
     }
 
     fn saw(&mut self, process: &str, epoch: u64) {
@@ -213,78 +270,75 @@ impl Watch {
         }
     }
 
-    fn drain(&mut self) -> Result<()> {
-        let mut states = Vec::new();
-        self.states.drain(|s| states.push(*s))?;
-        for s in states {
-            for (l, st) in self.latency.iter_mut().zip(&s.stage_us) {
-                l.stages(st);
-            }
-            self.state_stamps[(s.header.tick % 256) as usize] = s.header.stamp_ns;
-            self.saw("plant", s.header.epoch);
-            self.state = Some(s);
-        }
-        let mut commands = Vec::new();
-        self.commands.drain(|c| commands.push(*c))?;
-        for c in commands {
-            let r = c.robot as usize;
-            let published = self.state_stamps[(c.header.tick % 256) as usize];
-            if r < MAX_ROBOTS && published != 0 && c.header.stamp_ns >= published {
-                let us = (c.header.stamp_ns - published) as f64 / 1e3;
-                let l = &mut self.latency[r];
-                l.sum += us;
-                l.n += 1;
-                l.max = l.max.max(us);
-            }
-        }
-        let mut phases = Vec::new();
-        self.phases.drain(|p| phases.push(*p))?;
-        for p in phases {
-            let owner = self.phase_owner.clone();
-            self.saw(&owner, p.header.epoch);
-            if self.phase.is_none_or(|o| p.header.tick >= o.header.tick) {
-                self.phase = Some(p);
-            }
-        }
-        let mut statuses = Vec::new();
-        self.statuses.drain(|s| statuses.push(*s))?;
-        for s in statuses {
-            let c = s.controller as usize;
-            if let Some(name) = self.controllers.get(c).cloned() {
-                self.saw(&name, s.header.epoch);
-                self.status[c] = Some(s);
-            }
-        }
-        if let Some(p) = self.progress.latest()? {
-            self.saw("logger", p.header.epoch);
-        }
-        let mut events = Vec::new();
-        self.events.drain(|e| events.push(*e))?;
-        for e in events {
-            let name = e.process_name().to_string();
-            // Heartbeats prove life (the epoch is the sender's).
-            self.saw(&name, e.header.epoch);
-            if e.is(EventKind::Restarted) {
-                // The supervisor's word: `<process>: restart <n> ...`.
-                let text = e.text();
-                let (child, rest) = text.split_once(": restart ").unwrap_or_default();
-                let n: u64 = rest
-                    .split(' ')
-                    .next()
-                    .and_then(|n| n.parse().ok())
-                    .unwrap_or(0);
-                if let Some(p) = self.processes.get_mut(child) {
-                    p.restarts_told = p.restarts_told.max(n);
+    /// One message of the run.
+    fn see(&mut self, m: Msg<'_>) {
+        match m {
+            Msg::State(s) => self.state(s),
+            Msg::Command(c) => self.command(c),
+            Msg::Phase(p) => {
+                let owner = self.phase_owner.clone();
+                self.saw(&owner, p.header.epoch);
+                if self.phase.is_none_or(|o| p.header.tick >= o.header.tick) {
+                    self.phase = Some(*p);
                 }
             }
-            if e.is(EventKind::Fault) || e.is(EventKind::Exited) {
-                self.notes.push(format!("{name}: {}", e.text()));
-                if self.notes.len() > 5 {
-                    self.notes.remove(0);
+            Msg::Status(s) => {
+                let c = s.controller as usize;
+                if let Some(name) = self.controllers.get(c).cloned() {
+                    self.saw(&name, s.header.epoch);
+                    self.status[c] = Some(*s);
                 }
             }
+            Msg::Progress(p) => self.saw("logger", p.header.epoch),
+            Msg::Event(e) => self.event(e),
+            _ => {}
         }
-        Ok(())
+    }
+
+    fn state(&mut self, s: &PlantState) {
+        for (l, st) in self.latency.iter_mut().zip(&s.stage_us) {
+            l.stages(st);
+        }
+        self.state_stamps[(s.header.tick % 256) as usize] = s.header.stamp_ns;
+        self.saw("plant", s.header.epoch);
+        self.state = Some(*s);
+    }
+
+    fn command(&mut self, c: &Command) {
+        let r = c.robot as usize;
+        let published = self.state_stamps[(c.header.tick % 256) as usize];
+        if r < MAX_ROBOTS && published != 0 && c.header.stamp_ns >= published {
+            let us = (c.header.stamp_ns - published) as f64 / 1e3;
+            let l = &mut self.latency[r];
+            l.sum += us;
+            l.n += 1;
+            l.max = l.max.max(us);
+        }
+    }
+
+    fn event(&mut self, e: &ProcessEvent) {
+        let name = e.process_name().to_string();
+        // Heartbeats prove life (the epoch is the sender's).
+        self.saw(&name, e.header.epoch);
+        if e.is(EventKind::Restarted) {
+            // The supervisor's word: `<process>: restart <n> ...`.
+            let text = e.text();
+            let (child, rest) = text.split_once(": restart ").unwrap_or_default();
+            let n: u64 = rest
+                .split(' ')
+                .next()
+                .and_then(|n| n.parse().ok())
+                .unwrap_or(0);
+            if let Some(p) = self.processes.get_mut(child) {
+                p.restarts_told = p.restarts_told.max(n);
+            }
+        }
+        if e.is(EventKind::Fault) || e.is(EventKind::Exited) {
+            self.notes.push(format!("{name}: {}", e.text()));
+            if self.notes.len() > 5 {
+                self.notes.remove(0);
+            }
+        }
     }
 
     /// Turns the counts since the last tally into rates.
