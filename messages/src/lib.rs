@@ -520,8 +520,11 @@ pub struct LoggerProgress {
     pub header: Header,
 }
 
-/// Every payload carries a [`Header`].
-pub trait Payload: ZeroCopySend + Copy + std::fmt::Debug + 'static {
+/// Every payload carries a [`Header`]. It serializes, and has a JSON Schema: the recorder
+/// writes any payload with its schema.
+pub trait Payload:
+    ZeroCopySend + Copy + std::fmt::Debug + Serialize + JsonSchema + 'static
+{
     /// The payload's header.
     fn header(&self) -> &Header;
     /// The payload's header, to stamp before sending.
@@ -530,10 +533,14 @@ pub trait Payload: ZeroCopySend + Copy + std::fmt::Debug + 'static {
     fn robot(&self) -> Option<u32> {
         None
     }
+    /// The controller it is about, for payloads of one controller (a status).
+    fn controller(&self) -> Option<u32> {
+        None
+    }
 }
 
 macro_rules! payloads {
-    ($($t:ty),*; robot: $($r:ty),*) => {
+    ($($t:ty),*; robot: $($r:ty),*; controller: $($c:ty),*) => {
         $(
             impl Payload for $t {
                 fn header(&self) -> &Header { &self.header }
@@ -547,6 +554,13 @@ macro_rules! payloads {
                 fn robot(&self) -> Option<u32> { Some(self.robot) }
             }
         )*
+        $(
+            impl Payload for $c {
+                fn header(&self) -> &Header { &self.header }
+                fn header_mut(&mut self) -> &mut Header { &mut self.header }
+                fn controller(&self) -> Option<u32> { Some(self.controller) }
+            }
+        )*
     };
 }
 
@@ -554,10 +568,10 @@ payloads!(
     PlantState,
     CoopVelocity,
     MissionPhase,
-    ControllerStatus,
     ProcessEvent,
     PlantTiming,
     LoggerProgress;
     robot: Command,
-    CoopRequest
+    CoopRequest;
+    controller: ControllerStatus
 );

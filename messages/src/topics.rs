@@ -54,6 +54,19 @@ impl Channel {
             Channel::None => None,
         }
     }
+
+    /// The robot or controller a channel of this kind is of: the inverse of
+    /// [`Channel::name`] (`""` for [`Channel::One`]; None: not a channel of this kind).
+    pub fn who<'a>(&self, channel: &'a str) -> Option<&'a str> {
+        match self {
+            Channel::One(name) => (channel == *name).then_some(""),
+            Channel::PerRobot(prefix) => channel.strip_prefix(prefix),
+            Channel::PerController(prefix, suffix) => {
+                channel.strip_prefix(prefix)?.strip_suffix(suffix)
+            }
+            Channel::None => None,
+        }
+    }
 }
 
 /// A row of the table.
@@ -194,6 +207,20 @@ macro_rules! topics {
             pub fn header(&self) -> &Header {
                 match self {
                     $(Msg::$msg(m) => m.header()),*
+                }
+            }
+
+            /// The robot it is about (a command, a request; see [`Payload::robot`]).
+            pub fn robot(&self) -> Option<u32> {
+                match self {
+                    $(Msg::$msg(m) => m.robot()),*
+                }
+            }
+
+            /// The controller it is about (a status; see [`Payload::controller`]).
+            pub fn controller(&self) -> Option<u32> {
+                match self {
+                    $(Msg::$msg(m) => m.controller()),*
                 }
             }
         }
@@ -402,6 +429,34 @@ mod tests {
         );
         assert_eq!(name(TopicId::State, "").unwrap(), "/plant/state");
         assert_eq!(name(TopicId::Progress, ""), None);
+        // And back.
+        let who = |t: TopicId, channel| t.info().channel.who(channel);
+        assert_eq!(who(TopicId::Command, "/command/left"), Some("left"));
+        assert_eq!(
+            who(TopicId::Status, "/controller/central/status"),
+            Some("central")
+        );
+        assert_eq!(who(TopicId::Status, "/controller/central/x"), None);
+        assert_eq!(who(TopicId::State, "/plant/state"), Some(""));
+        assert_eq!(who(TopicId::State, "/plant/timing"), None);
+        assert_eq!(who(TopicId::Progress, ""), None);
+    }
+
+    #[test]
+    fn a_message_names_its_robot_or_controller() {
+        let c = Command {
+            robot: 1,
+            ..Command::default()
+        };
+        assert_eq!(COMMAND.msg(&c).robot(), Some(1));
+        assert_eq!(COMMAND.msg(&c).controller(), None);
+        let s = ControllerStatus {
+            controller: 2,
+            ..ControllerStatus::default()
+        };
+        assert_eq!(STATUS.msg(&s).controller(), Some(2));
+        assert_eq!(STATUS.msg(&s).robot(), None);
+        assert_eq!(PLANT_STATE.msg(&PlantState::default()).robot(), None);
     }
 
     #[test]
