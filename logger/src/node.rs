@@ -221,20 +221,13 @@ impl Process for Logger {
                 _ => {}
             }
         }
-        let rec = self.rec();
-        match msg {
-            Msg::State(m) => rec.state(m)?,
-            Msg::Command(m) => rec.command(m)?,
-            Msg::Request(m) => rec.request(m)?,
-            Msg::Velocity(m) => rec.coop(m)?,
-            Msg::Phase(m) => rec.phase(m)?,
-            Msg::Status(m) => rec.status(m)?,
-            // Heartbeats only prove life to the supervisor.
-            Msg::Event(m) if m.is(EventKind::Heartbeat) => {}
-            Msg::Event(m) => rec.event(m)?,
-            Msg::Timing(m) => rec.timing(m)?,
-            Msg::Restore(_) | Msg::Progress(_) => {}
+        // Heartbeats only prove life to the supervisor.
+        if let Msg::Event(e) = msg {
+            if e.is(EventKind::Heartbeat) {
+                return Ok(());
+            }
         }
+        self.rec().record(msg)?;
         Ok(())
     }
 

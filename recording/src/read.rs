@@ -7,6 +7,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use tandem_messages::topics::TopicId;
 use tandem_messages::{
     ControllerStatus, CoopRequest, CoopVelocity, MissionPhase, PlantState, PlantTiming,
 };
@@ -281,43 +282,41 @@ impl Recording {
         Ok(rec)
     }
 
-    fn message(&mut self, topic: &str, t: f64, data: &[u8]) -> serde_json::Result<()> {
+    fn message(&mut self, channel: &str, t: f64, data: &[u8]) -> serde_json::Result<()> {
+        use serde_json::from_slice as json;
+        let Some((topic, who)) = topics::parse(channel) else {
+            return Ok(());
+        };
+        // The figures' topics, each into its own vector.
         match topic {
-            topics::STATE => self.states.push(Stamped {
+            TopicId::State => self.states.push(Stamped {
                 t,
-                msg: serde_json::from_slice::<PlantState>(data)?,
+                msg: json(data)?,
             }),
-            topics::PHASE => self.phases.push(Stamped {
+            TopicId::Phase => self.phases.push(Stamped {
                 t,
-                msg: serde_json::from_slice::<MissionPhase>(data)?,
+                msg: json(data)?,
             }),
-            topics::COOP_VELOCITY => self.coop.push(Stamped {
+            TopicId::Velocity => self.coop.push(Stamped {
                 t,
-                msg: serde_json::from_slice::<CoopVelocity>(data)?,
+                msg: json(data)?,
             }),
-            topics::TIMING => self.timing = Some(serde_json::from_slice::<PlantTiming>(data)?),
-            _ => {
-                if let Some(robot) = topic.strip_prefix("/coop/request/") {
-                    self.requests
-                        .entry(robot.to_string())
-                        .or_default()
-                        .push(Stamped {
-                            t,
-                            msg: serde_json::from_slice::<CoopRequest>(data)?,
-                        });
-                } else if let Some(name) = topic
-                    .strip_prefix("/controller/")
-                    .and_then(|s| s.strip_suffix("/status"))
-                {
-                    self.statuses
-                        .entry(name.to_string())
-                        .or_default()
-                        .push(Stamped {
-                            t,
-                            msg: serde_json::from_slice::<ControllerStatus>(data)?,
-                        });
-                }
+            TopicId::Timing => self.timing = Some(json(data)?),
+            TopicId::Request => {
+                let v = self.requests.entry(who.to_string()).or_default();
+                v.push(Stamped {
+                    t,
+                    msg: json(data)?,
+                });
             }
+            TopicId::Status => {
+                let v = self.statuses.entry(who.to_string()).or_default();
+                v.push(Stamped {
+                    t,
+                    msg: json(data)?,
+                });
+            }
+            _ => {}
         }
         Ok(())
     }

@@ -149,6 +149,7 @@ pub fn earlier_segments(first: &Path, path: &Path) -> Vec<PathBuf> {
 mod tests {
     use super::*;
     use crate::Recorder;
+    use tandem_messages::topics::Msg;
     use tandem_messages::PlantState;
     use tandem_testkit::WithHeader;
 
@@ -174,7 +175,7 @@ mod tests {
         let first = dir().join("killed.mcap");
         let mut rec = recorder(&first);
         for k in 0..2_000 {
-            rec.state(&state(k)).unwrap();
+            rec.record(Msg::State(&state(k))).unwrap();
             // Flushed every 100 ms, the last time after state 1499.
             if k % 100 == 99 && k < 1_500 {
                 rec.flush().unwrap();
@@ -198,13 +199,13 @@ mod tests {
     fn a_restarted_recorder_writes_only_what_the_earlier_segments_lack() {
         let first = dir().join("resumed.mcap");
         let mut rec = recorder(&first);
-        (0..300).for_each(|k| rec.state(&state(k)).unwrap());
+        (0..300).for_each(|k| rec.record(Msg::State(&state(k))).unwrap());
         rec.finish().unwrap();
         let second = first.with_file_name("resumed.1.mcap");
         let mut rec = recorder(&second);
         rec.resume(Recorded::read(&earlier_segments(&first, &second)).unwrap());
         // The history: the last 200 states again, then new ones.
-        (100..500).for_each(|k| rec.state(&state(k)).unwrap());
+        (100..500).for_each(|k| rec.record(Msg::State(&state(k))).unwrap());
         assert_eq!(rec.last_state_tick(), Some(499));
         rec.finish().unwrap();
         let ticks = |path: &Path| -> Vec<u64> {

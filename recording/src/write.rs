@@ -4,22 +4,20 @@
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::path::Path;
+use std::sync::Arc;
 use std::time::Instant;
 
 use mcap::records::MessageHeader;
 use mcap::{Compression, WriteOptions, Writer};
 use serde::Serialize;
-use tandem_messages::{
-    Command, ControllerStatus, CoopRequest, CoopVelocity, MissionPhase, PlantState, PlantTiming,
-    ProcessEvent,
-};
+use tandem_messages::topics::{Msg, Topic, TopicId, Visit, EVENTS, PLANT_STATE};
+use tandem_messages::{Payload, PlantState};
 use tandem_missions::{Mission, RobotModel};
 
 use crate::foxglove::{self, FRAME_TRANSFORMS_SCHEMA, LOG_SCHEMA};
 use crate::sink::{self, CompleteAtFlush};
-use crate::{
-    topics, RecordError, Recorded, TopicFilter, FLUSH_INTERVAL, FLUSH_STATES, MISSION_METADATA,
-};
+use crate::topics::{self, Names};
+use crate::{RecordError, Recorded, TopicFilter, FLUSH_INTERVAL, FLUSH_STATES, MISSION_METADATA};
 
 struct Channel {
     id: u16,
@@ -34,7 +32,7 @@ pub struct Recorder {
     channels: BTreeMap<String, Channel>,
     dt: f64,
     robots: Vec<(String, RobotModel)>,
-    controllers: Vec<String>,
+    names: Arc<Names>,
     has_object: bool,
     last_flush: Instant,
     messages: u64,
@@ -45,7 +43,7 @@ pub struct Recorder {
     /// What earlier segments hold: not written again.
     recorded: Recorded,
     /// Tells when the file holds every flush (the write is on the sink's thread).
-    written: std::sync::Arc<sink::Written>,
+    written: Arc<sink::Written>,
 }
 
 impl Recorder {
@@ -78,11 +76,7 @@ impl Recorder {
                 .iter()
                 .map(|r| (r.name.clone(), r.model))
                 .collect(),
-            controllers: mission
-                .controllers()
-                .iter()
-                .map(|c| c.name.clone())
-                .collect(),
+            names: Arc::new(Names::of(mission)),
             has_object: mission.world.object.is_some(),
             last_flush: Instant::now(),
             messages: 0,
@@ -92,23 +86,21 @@ impl Recorder {
             recorded: Recorded::default(),
             written,
         };
-        r.channel::<PlantState>(topics::STATE)?;
-        r.channel::<MissionPhase>(topics::PHASE)?;
-        r.channel::<CoopVelocity>(topics::COOP_VELOCITY)?;
-        r.channel::<PlantTiming>(topics::TIMING)?;
-        for (name, _) in r.robots.clone() {
-            r.channel::<Command>(&topics::command(&name))?;
-            r.channel::<CoopRequest>(&topics::request(&name))?;
-        }
-        for c in r.controllers.clone() {
-            r.channel::<ControllerStatus>(&topics::status(&c))?;
+        let names = Arc::clone(&r.names);
+        for (topic, channel) in names.channels() {
+            if topic == TopicId::Events {
+                // Events are written as logs (see `record`).
+                r.raw_channel(channel, "foxglove.Log", LOG_SCHEMA)?;
+            } else {
+                let (name, schema) = topic.visit(SchemaOf);
+                r.raw_channel(channel, &name, &schema?)?;
+            }
         }
         r.raw_channel(
             topics::TF,
             "foxglove.FrameTransforms",
             FRAME_TRANSFORMS_SCHEMA,
         )?;
-        r.raw_channel(topics::EVENTS, "foxglove.Log", LOG_SCHEMA)?;
         // Schemas and channels live in the first chunk: close it now so that even an early
         // death leaves a readable file.
         r.flush()?;
@@ -135,18 +127,6 @@ impl Recorder {
             metadata,
         })?;
         self.flush()
-    }
-
-    fn channel<T: schemars::JsonSchema>(&mut self, topic: &str) -> Result<()> {
-        let schema = schemars::schema_for!(T);
-        let name = format!(
-            "tandem.{}",
-            std::any::type_name::<T>()
-                .rsplit("::")
-                .next()
-                .unwrap_or("Payload")
-        );
-        self.raw_channel(topic, &name, &serde_json::to_string(&schema)?)
     }
 
     fn raw_channel(&mut self, topic: &str, schema_name: &str, schema: &str) -> Result<()> {
@@ -205,9 +185,31 @@ impl Recorder {
         self.recorded = recorded;
     }
 
+    /// Writes `msg` on its channel: the table's, of its robot or controller. Topics the
+    /// run does not record are left out. A plant state also writes its frame transforms
+    /// on [`topics::TF`]; an event is written as a `foxglove.Log`.
+    pub fn record(&mut self, msg: Msg<'_>) -> Result<()> {
+        // The channel's name borrows the names while the writer changes.
+        let names = Arc::clone(&self.names);
+        let Some(channel) = names.channel(msg) else {
+            return Ok(());
+        };
+        let h = *msg.header();
+        if let Some(s) = PLANT_STATE.payload(msg) {
+            self.state(channel, s)
+        } else if let Some(e) = EVENTS.payload(msg) {
+            let log = foxglove::log(self.tick_ns(h.tick), e);
+            self.write_json(channel, h.tick, h.stamp_ns, &log)?;
+            Ok(())
+        } else {
+            self.write_json(channel, h.tick, h.stamp_ns, &msg)?;
+            Ok(())
+        }
+    }
+
     /// The plant state, and the frame transforms it implies.
-    pub fn state(&mut self, s: &PlantState) -> Result<()> {
-        if !self.write_json(topics::STATE, s.header.tick, s.header.stamp_ns, s)? {
+    fn state(&mut self, channel: &str, s: &PlantState) -> Result<()> {
+        if !self.write_json(channel, s.header.tick, s.header.stamp_ns, s)? {
             return Ok(());
         }
         self.last_state_tick = Some(s.header.tick);
@@ -218,61 +220,6 @@ impl Recorder {
         let ns = self.tick_ns(s.header.tick);
         let transforms = foxglove::frame_transforms(ns, &self.robots, self.has_object, s);
         self.write_json(topics::TF, s.header.tick, s.header.stamp_ns, &transforms)?;
-        Ok(())
-    }
-
-    /// A robot's command, on its robot's `/command/<robot>`.
-    pub fn command(&mut self, c: &Command) -> Result<()> {
-        let Some((name, _)) = self.robots.get(c.robot as usize) else {
-            return Ok(());
-        };
-        let topic = topics::command(&name.clone());
-        self.write_json(&topic, c.header.tick, c.header.stamp_ns, c)?;
-        Ok(())
-    }
-
-    /// A robot's cooperation request, on `/coop/request/<robot>`.
-    pub fn request(&mut self, r: &CoopRequest) -> Result<()> {
-        let Some((name, _)) = self.robots.get(r.robot as usize) else {
-            return Ok(());
-        };
-        let topic = topics::request(&name.clone());
-        self.write_json(&topic, r.header.tick, r.header.stamp_ns, r)?;
-        Ok(())
-    }
-
-    /// The coordinator's cooperative velocity.
-    pub fn coop(&mut self, c: &CoopVelocity) -> Result<()> {
-        self.write_json(topics::COOP_VELOCITY, c.header.tick, c.header.stamp_ns, c)?;
-        Ok(())
-    }
-
-    /// The phase owner's mission phase.
-    pub fn phase(&mut self, p: &MissionPhase) -> Result<()> {
-        self.write_json(topics::PHASE, p.header.tick, p.header.stamp_ns, p)?;
-        Ok(())
-    }
-
-    /// A controller's status, on `/controller/<name>/status`.
-    pub fn status(&mut self, s: &ControllerStatus) -> Result<()> {
-        let Some(name) = self.controllers.get(s.controller as usize) else {
-            return Ok(());
-        };
-        let topic = topics::status(&name.clone());
-        self.write_json(&topic, s.header.tick, s.header.stamp_ns, s)?;
-        Ok(())
-    }
-
-    /// The plant's timing statistics.
-    pub fn timing(&mut self, t: &PlantTiming) -> Result<()> {
-        self.write_json(topics::TIMING, t.header.tick, t.header.stamp_ns, t)?;
-        Ok(())
-    }
-
-    /// A process or fault event, as a `foxglove.Log`.
-    pub fn event(&mut self, e: &ProcessEvent) -> Result<()> {
-        let log = foxglove::log(self.tick_ns(e.header.tick), e);
-        self.write_json(topics::EVENTS, e.header.tick, e.header.stamp_ns, &log)?;
         Ok(())
     }
 
@@ -330,9 +277,26 @@ impl Recorder {
     }
 }
 
+/// A payload's schema name (`tandem.PlantState`) and JSON Schema.
+struct SchemaOf;
+
+impl Visit for SchemaOf {
+    type Out = (String, serde_json::Result<String>);
+
+    fn visit<T: Payload>(self, _: Topic<T>) -> Self::Out {
+        let name = std::any::type_name::<T>()
+            .rsplit("::")
+            .next()
+            .unwrap_or("Payload");
+        let schema = schemars::schema_for!(T);
+        (format!("tandem.{name}"), serde_json::to_string(&schema))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use tandem_messages::{Command, MissionPhase, PlantTiming};
 
     #[test]
     fn a_filtered_recording_has_only_the_matching_channels_and_their_messages() {
@@ -345,10 +309,10 @@ mod tests {
         let mut rec = Recorder::create_filtered(&path, &mission, filter).unwrap();
         let mut state = PlantState::default();
         state.header.tick = 3;
-        rec.state(&state).unwrap();
-        rec.command(&Command::default()).unwrap();
-        rec.phase(&MissionPhase::default()).unwrap();
-        rec.timing(&PlantTiming::default()).unwrap();
+        rec.record(Msg::State(&state)).unwrap();
+        rec.record(Msg::Command(&Command::default())).unwrap();
+        rec.record(Msg::Phase(&MissionPhase::default())).unwrap();
+        rec.record(Msg::Timing(&PlantTiming::default())).unwrap();
         assert_eq!(rec.messages(), 2);
         assert_eq!(rec.topics_recorded(), 2);
         rec.finish().unwrap();
@@ -358,12 +322,12 @@ mod tests {
         let mut channels: Vec<String> =
             summary.channels.values().map(|c| c.topic.clone()).collect();
         channels.sort();
-        assert_eq!(channels, [topics::STATE, topics::TIMING]);
+        assert_eq!(channels, [topics::STATE, "/plant/timing"]);
         let got: Vec<String> = mcap::MessageStream::new(&bytes)
             .unwrap()
             .map(|m| m.unwrap().channel.topic.clone())
             .collect();
-        assert_eq!(got, [topics::STATE, topics::TIMING]);
+        assert_eq!(got, [topics::STATE, "/plant/timing"]);
     }
 
     #[test]
@@ -378,5 +342,48 @@ mod tests {
             assert!(topics.contains(&t), "{t} in {topics:?}");
         }
         rec.finish().unwrap();
+    }
+
+    #[test]
+    fn each_channel_has_its_payloads_schema() {
+        let mission = tandem_testkit::mission("cooperative");
+        let dir =
+            std::env::temp_dir().join(format!("tandem-recording-write-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("schemas.mcap");
+        Recorder::create(&path, &mission).unwrap().finish().unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        let schemas: BTreeMap<String, String> = summary
+            .channels
+            .values()
+            .map(|c| {
+                let s = c.schema.as_ref().unwrap();
+                (c.topic.clone(), s.name.clone())
+            })
+            .collect();
+        let want = [
+            ("/command/left", "tandem.Command"),
+            ("/command/right", "tandem.Command"),
+            ("/controller/left/status", "tandem.ControllerStatus"),
+            ("/controller/right/status", "tandem.ControllerStatus"),
+            ("/coop/request/left", "tandem.CoopRequest"),
+            ("/coop/request/right", "tandem.CoopRequest"),
+            ("/coop/velocity", "tandem.CoopVelocity"),
+            ("/events", "foxglove.Log"),
+            ("/mission/phase", "tandem.MissionPhase"),
+            ("/plant/state", "tandem.PlantState"),
+            ("/plant/timing", "tandem.PlantTiming"),
+            ("/tf", "foxglove.FrameTransforms"),
+        ];
+        let want: BTreeMap<String, String> = want
+            .iter()
+            .map(|(t, s)| (t.to_string(), s.to_string()))
+            .collect();
+        assert_eq!(schemas, want);
+        let state = summary.channels.values().find(|c| c.topic == topics::STATE);
+        let data = &state.unwrap().schema.as_ref().unwrap().data;
+        let schema = serde_json::to_vec(&schemars::schema_for!(PlantState)).unwrap();
+        assert_eq!(data.as_ref(), schema.as_slice());
     }
 }

@@ -10,6 +10,7 @@ use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
+use tandem_messages::topics::Msg;
 use tandem_recording::{topics, Recorder};
 use tandem_testkit::state;
 
@@ -22,12 +23,12 @@ const UNFLUSHED: u64 = 50;
 fn record_until_killed(path: &Path) -> ! {
     let mut rec = Recorder::create(path, &tandem_testkit::mission("cooperative")).unwrap();
     for k in 0..FLUSHED {
-        rec.state(&state(k)).unwrap();
+        rec.record(Msg::State(&state(k))).unwrap();
     }
     rec.flush().unwrap();
     rec.sync();
     for k in FLUSHED..FLUSHED + UNFLUSHED {
-        rec.state(&state(k)).unwrap();
+        rec.record(Msg::State(&state(k))).unwrap();
     }
     println!("flushed");
     loop {

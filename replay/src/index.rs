@@ -7,7 +7,7 @@ use tandem_messages::{
     Command, ControllerStatus, CoopRequest, CoopVelocity, MissionPhase, Payload, PlantState,
 };
 use tandem_missions::Mission;
-use tandem_recording::topics;
+use tandem_recording::topics::Names;
 use tandem_runtime::{Mode, Msg};
 
 use crate::recorded::{At, Recorded};
@@ -18,7 +18,7 @@ pub struct Index<'a> {
     pub mode: Mode,
     /// The first tick not compared.
     pub cut: u64,
-    mission: &'a Mission,
+    names: Names,
     states: HashMap<u64, &'a PlantState>,
     phases: HashMap<u64, &'a MissionPhase>,
     phase_messages: HashMap<(u64, u64), &'a MissionPhase>,
@@ -81,7 +81,7 @@ impl<'a> Index<'a> {
         Self {
             mode: rec.mode(),
             cut,
-            mission,
+            names: Names::of(mission),
             states: newest(&rec.states, |s| s.header.tick),
             phases: newest(&rec.phases, |p| p.header.tick),
             phase_messages: rec
@@ -133,19 +133,9 @@ impl<'a> Index<'a> {
 
     /// The recording topic of an output (None: not a compared payload).
     pub fn topic_of(&self, m: &Msg<'_>) -> Option<String> {
-        let robot = |r: u32| self.mission.robots.get(r as usize).map(|r| r.name.clone());
-        match m {
-            Msg::State(_) => Some(topics::STATE.into()),
-            Msg::Phase(_) => Some(topics::PHASE.into()),
-            Msg::Velocity(_) => Some(topics::COOP_VELOCITY.into()),
-            Msg::Command(c) => robot(c.robot).map(|n| topics::command(&n)),
-            Msg::Request(r) => robot(r.robot).map(|n| topics::request(&n)),
-            Msg::Status(s) => self
-                .mission
-                .controllers()
-                .get(s.controller as usize)
-                .map(|c| topics::status(&c.name)),
-            _ => None,
+        if !crate::recorded::replays(m.topic()) {
+            return None;
         }
+        self.names.channel(*m).map(str::to_string)
     }
 }

@@ -168,7 +168,6 @@ pub fn replay<'a>(ix: &Index<'a>, mission: &Mission) -> Result<Vec<Life<'a>>, No
 mod tests {
     use super::*;
     use crate::recorded::Recorded;
-    use tandem_recording::topics;
     use tandem_testkit::{mission, WithHeader};
 
     /// Robot 0's command of `tick` in `epoch`, a hold or not.
@@ -196,7 +195,7 @@ mod tests {
             let mut c = *c;
             c.header.seq = i as u64;
             let data = serde_json::to_vec(&c).unwrap();
-            rec.message(0, &topics::command("left"), &data).unwrap();
+            rec.message(0, "/command/left", &data).unwrap();
         }
         let ix = Index::new(&rec, &m, u64::MAX);
         let mut next = PlantState::default();

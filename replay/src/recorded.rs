@@ -5,6 +5,9 @@ use std::collections::{BTreeMap, HashSet};
 use std::path::{Path, PathBuf};
 
 use serde::Serialize;
+use tandem_messages::topics::{
+    Msg, Topic, TopicId, COMMAND, COOP_REQUEST, COOP_VELOCITY, PHASE, PLANT_STATE, STATUS,
+};
 use tandem_messages::{
     Command, ControllerStatus, CoopRequest, CoopVelocity, Header, MissionPhase, Payload, PlantState,
 };
@@ -104,7 +107,7 @@ impl Recorded {
                 .collect::<serde_json::Result<Vec<_>>>()
         });
         let seg = for_each_message(path, |file, topic, _, data| {
-            if kind_of(topic) == Some(Kind::Status) {
+            if topic_of(topic) == Some(TopicId::Status) {
                 let t = rec.topic_index(topic);
                 let _ = tx.send((file, t, data.to_vec()));
                 Ok(())
@@ -163,13 +166,28 @@ impl Recorded {
 
     /// Takes in one message of the recording (`file` the segment's index); a message seen
     /// already (a restarted logger's history) is dropped.
-    pub fn message(&mut self, file: usize, topic: &str, data: &[u8]) -> serde_json::Result<()> {
-        if kind_of(topic).is_some() {
-            let t = self.topic_index(topic);
-            let m = parse(topic, data)?;
+    pub fn message(&mut self, file: usize, channel: &str, data: &[u8]) -> serde_json::Result<()> {
+        let Some(topic) = topic_of(channel) else {
+            return Ok(());
+        };
+        if let Some(m) = parse(topic, data)? {
+            let t = self.topic_index(channel);
             self.insert(file, t, m);
         }
         Ok(())
+    }
+
+    /// Every recorded payload, in recording order by topic.
+    pub fn messages(&self) -> impl Iterator<Item = Msg<'_>> {
+        fn msgs<T: Payload>(v: &[At<T>], topic: Topic<T>) -> impl Iterator<Item = Msg<'_>> {
+            v.iter().map(move |m| topic.msg(&m.msg))
+        }
+        msgs(&self.states, PLANT_STATE)
+            .chain(msgs(&self.commands, COMMAND))
+            .chain(msgs(&self.requests, COOP_REQUEST))
+            .chain(msgs(&self.velocities, COOP_VELOCITY))
+            .chain(msgs(&self.phases, PHASE))
+            .chain(msgs(&self.statuses, STATUS))
     }
 
     fn insert(&mut self, file: usize, topic: usize, m: Parsed) {
@@ -278,27 +296,18 @@ impl Recorded {
     }
 }
 
-/// The payload kinds replay reads, by recording topic.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Kind {
-    State,
-    Phase,
-    Velocity,
-    Command,
-    Request,
-    Status,
+/// Whether replay reads and compares the messages of `topic`: the computed outputs of
+/// the run (events and timing are measurements, the rest is not recorded).
+pub fn replays(topic: TopicId) -> bool {
+    use TopicId::*;
+    matches!(topic, State | Command | Request | Velocity | Phase | Status)
 }
 
-fn kind_of(topic: &str) -> Option<Kind> {
-    Some(match topic {
-        topics::STATE => Kind::State,
-        topics::PHASE => Kind::Phase,
-        topics::COOP_VELOCITY => Kind::Velocity,
-        t if t.starts_with("/command/") => Kind::Command,
-        t if t.starts_with("/coop/request/") => Kind::Request,
-        t if t.starts_with("/controller/") && t.ends_with("/status") => Kind::Status,
-        _ => return None,
-    })
+/// The topic of a recorded `channel`, if replay reads it.
+fn topic_of(channel: &str) -> Option<TopicId> {
+    topics::parse(channel)
+        .map(|(t, _)| t)
+        .filter(|t| replays(*t))
 }
 
 /// One parsed payload.
@@ -311,16 +320,18 @@ enum Parsed {
     Status(Box<ControllerStatus>),
 }
 
-fn parse(topic: &str, data: &[u8]) -> serde_json::Result<Parsed> {
+/// The payload of `topic` in `data` (one [`replays`] reads).
+fn parse(topic: TopicId, data: &[u8]) -> serde_json::Result<Option<Parsed>> {
     use serde_json::from_slice as json;
-    Ok(match kind_of(topic) {
-        Some(Kind::State) | None => Parsed::State(json(data)?),
-        Some(Kind::Phase) => Parsed::Phase(json(data)?),
-        Some(Kind::Velocity) => Parsed::Velocity(json(data)?),
-        Some(Kind::Command) => Parsed::Command(json(data)?),
-        Some(Kind::Request) => Parsed::Request(json(data)?),
-        Some(Kind::Status) => Parsed::Status(json(data)?),
-    })
+    Ok(Some(match topic {
+        TopicId::State => Parsed::State(json(data)?),
+        TopicId::Phase => Parsed::Phase(json(data)?),
+        TopicId::Velocity => Parsed::Velocity(json(data)?),
+        TopicId::Command => Parsed::Command(json(data)?),
+        TopicId::Request => Parsed::Request(json(data)?),
+        TopicId::Status => Parsed::Status(json(data)?),
+        _ => return Ok(None),
+    }))
 }
 
 /// The cut of one sender's messages of one service: a seq missing within an epoch (or at

@@ -157,15 +157,7 @@ fn write(
     let _ = std::fs::remove_file(&config);
     stored?;
     for m in &msgs {
-        match m {
-            Owned::State(s) => w.state(s)?,
-            Owned::Command(c) => w.command(c)?,
-            Owned::Request(r) => w.request(r)?,
-            Owned::Velocity(v) => w.coop(v)?,
-            Owned::Phase(p) => w.phase(p)?,
-            Owned::Status(s) => w.status(s)?,
-            _ => {}
-        }
+        w.record(m.as_msg())?;
     }
     w.finish()?;
     Ok(())

@@ -74,7 +74,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     }
     if let Some(mut rec) = recorder {
         for s in sim.final_states() {
-            rec.state(s)?;
+            rec.record(tandem_messages::topics::Msg::State(s))?;
         }
         rec.finish()?;
     }
@@ -108,19 +108,20 @@ pub fn run(args: Args) -> Result<ExitCode> {
 }
 
 fn record(rec: &mut tandem_recording::Recorder, tick: &tandem::sim::Tick) -> Result<()> {
-    rec.phase(tick.phase)?;
-    rec.state(tick.state)?;
+    use tandem_messages::topics::Msg;
+    rec.record(Msg::Phase(tick.phase))?;
+    rec.record(Msg::State(tick.state))?;
     for r in tick.requests {
-        rec.request(r)?;
+        rec.record(Msg::Request(r))?;
     }
     if let Some(c) = tick.coop {
-        rec.coop(c)?;
+        rec.record(Msg::Velocity(c))?;
     }
     for c in tick.commands.iter().flatten() {
-        rec.command(c)?;
+        rec.record(Msg::Command(c))?;
     }
     for s in tick.statuses {
-        rec.status(s)?;
+        rec.record(Msg::Status(s))?;
     }
     Ok(())
 }

@@ -7,6 +7,7 @@ use crate::common;
 use std::path::{Path, PathBuf};
 
 use tandem::sim::{Simulation, Summary, Tick};
+use tandem_messages::topics::Msg;
 use tandem_messages::{ControllerStatus, CoopRequest, CoopVelocity, PlantState, PlantTiming};
 use tandem_missions::Mission;
 use tandem_plot::extract::{figures, task_status};
@@ -31,24 +32,28 @@ fn record(config: &str, overrides: &[String], path: &Path) -> (Summary, Captured
     let mut sim = Simulation::new(mission).unwrap();
     let mut cap = Captured::default();
     let summary = sim.run(|tick: &Tick| {
-        rec.phase(tick.phase).unwrap();
-        rec.state(tick.state).unwrap();
-        tick.requests.iter().for_each(|r| rec.request(r).unwrap());
+        rec.record(Msg::Phase(tick.phase)).unwrap();
+        rec.record(Msg::State(tick.state)).unwrap();
+        tick.requests
+            .iter()
+            .for_each(|r| rec.record(Msg::Request(r)).unwrap());
         if let Some(c) = tick.coop {
-            rec.coop(c).unwrap();
+            rec.record(Msg::Velocity(c)).unwrap();
             cap.coop.push(*c);
         }
         tick.commands
             .iter()
             .flatten()
-            .for_each(|c| rec.command(c).unwrap());
-        tick.statuses.iter().for_each(|s| rec.status(s).unwrap());
+            .for_each(|c| rec.record(Msg::Command(c)).unwrap());
+        tick.statuses
+            .iter()
+            .for_each(|s| rec.record(Msg::Status(s)).unwrap());
         cap.states.push(*tick.state);
         cap.statuses.extend_from_slice(tick.statuses);
         cap.requests.extend_from_slice(tick.requests);
     });
     for s in sim.final_states() {
-        rec.state(s).unwrap();
+        rec.record(Msg::State(s)).unwrap();
         cap.states.push(*s);
     }
     rec.finish().unwrap();
@@ -290,8 +295,8 @@ fn a_restarted_loggers_segments_are_read_in_order_and_a_damaged_one_up_to_the_cu
         rec.config(Path::new(&common::config("cooperative_course")), &[])
             .unwrap();
         for s in &cap.states[range] {
-            rec.phase(&s.phase).unwrap();
-            rec.state(s).unwrap();
+            rec.record(Msg::Phase(&s.phase)).unwrap();
+            rec.record(Msg::State(s)).unwrap();
         }
         rec.finish().unwrap();
     }
@@ -322,7 +327,7 @@ fn a_real_time_runs_timing_is_drawn_from_its_summary_statistics() {
     let file = d.join("rt.mcap");
     let mission = Mission::load(common::config("cooperative_course"), &[]).unwrap();
     let mut rec = tandem_recording::Recorder::create(&file, &mission).unwrap();
-    rec.state(&PlantState::default()).unwrap();
+    rec.record(Msg::State(&PlantState::default())).unwrap();
     let timing = PlantTiming {
         ticks: 1000,
         lateness_us: [12.0, 48.0, 310.0],
@@ -349,7 +354,7 @@ fn a_real_time_runs_timing_is_drawn_from_its_summary_statistics() {
         ],
         ..PlantTiming::default()
     };
-    rec.timing(&timing).unwrap();
+    rec.record(Msg::Timing(&timing)).unwrap();
     rec.finish().unwrap();
     let rec = Recording::read(&file).unwrap();
     // No config stored in this file: it must be given.
@@ -555,7 +560,7 @@ fn a_real_time_runs_per_tick_timing_is_drawn_as_histograms() {
         s.header.tick = k as u64;
         s.lateness_us = *late;
         s.command_latency_us = [if k == 4 { 0.0 } else { 120.0 }, 450.0, 0.0, 0.0];
-        rec.state(&s).unwrap();
+        rec.record(Msg::State(&s)).unwrap();
     }
     rec.finish().unwrap();
     let rec = Recording::read(&file).unwrap();
