@@ -23,26 +23,21 @@ pub struct Difference {
     pub replayed: Value,
 }
 
-/// Copies the clock readings of `recorded` into `replayed` (see the module doc).
+/// Copies the clock readings of `recorded` into `replayed` (see the module doc): the
+/// send stamp of any payload, and the payloads' own measured fields.
 pub fn carry_measured(recorded: &Owned, replayed: &mut Owned) {
+    if recorded.topic() != replayed.topic() {
+        return;
+    }
+    replayed.header_mut().stamp_ns = recorded.as_msg().header().stamp_ns;
     match (recorded, replayed) {
         (Owned::State(r), Owned::State(p)) => {
-            p.header.stamp_ns = r.header.stamp_ns;
             p.lateness_us = r.lateness_us;
             p.command_latency_us = r.command_latency_us;
             p.stage_us = r.stage_us;
         }
-        (Owned::Command(r), Owned::Command(p)) => {
-            p.header.stamp_ns = r.header.stamp_ns;
-            p.request_ns = r.request_ns;
-        }
-        (Owned::Request(r), Owned::Request(p)) => p.header.stamp_ns = r.header.stamp_ns,
-        (Owned::Velocity(r), Owned::Velocity(p)) => {
-            p.header.stamp_ns = r.header.stamp_ns;
-            p.paired_ns = r.paired_ns;
-        }
-        (Owned::Phase(r), Owned::Phase(p)) => p.header.stamp_ns = r.header.stamp_ns,
-        (Owned::Status(r), Owned::Status(p)) => p.header.stamp_ns = r.header.stamp_ns,
+        (Owned::Command(r), Owned::Command(p)) => p.request_ns = r.request_ns,
+        (Owned::Velocity(r), Owned::Velocity(p)) => p.paired_ns = r.paired_ns,
         _ => {}
     }
 }

@@ -185,38 +185,68 @@ pub fn replay(
     })
 }
 
-/// The process that sent `m` in `mission`'s run (None: not a payload replay compares).
+/// The process that sent `m` in `mission`'s run (None: not a payload replay compares):
+/// its topic's one publisher, or the controller of its robot or its controller index.
 pub fn sender(mission: &Mission, m: &Owned) -> Option<Role> {
-    let topo = Topology::of(mission);
-    let controller_of = |robot: u32| {
-        topo.controllers()
-            .find(|c| topo.robots_of(c).contains(&(robot as usize)))
-            .cloned()
-    };
-    match m {
-        Owned::State(_) => Some(Role::Plant),
-        Owned::Velocity(_) => Some(Role::Coordinator),
-        Owned::Phase(_) => Some(topo.phase_owner()),
-        Owned::Command(c) => controller_of(c.robot),
-        Owned::Request(r) => controller_of(r.robot),
-        Owned::Status(s) => mission
-            .controllers()
-            .get(s.controller as usize)
-            .map(|c| Role::controller(c.name.clone())),
-        _ => None,
+    let m = m.as_msg();
+    if !recorded::replays(m.topic()) {
+        return None;
     }
+    let topo = Topology::of(mission);
+    let publishers = topo.publishers(m.topic());
+    if let [one] = publishers.as_slice() {
+        return Some(one.clone());
+    }
+    if let Some(robot) = m.robot() {
+        return topo
+            .controllers()
+            .find(|c| topo.robots_of(c).contains(&(robot as usize)))
+            .cloned();
+    }
+    let controller = topo.controllers().nth(m.controller()? as usize).cloned();
+    controller
 }
 
 impl Recorded {
-    /// Every recorded payload, in recording order by topic kind.
+    /// Every recorded payload, in recording order by topic.
     pub fn outputs(&self) -> impl Iterator<Item = Owned> + '_ {
-        self.states
-            .iter()
-            .map(|m| Owned::State(m.msg))
-            .chain(self.commands.iter().map(|m| Owned::Command(m.msg)))
-            .chain(self.requests.iter().map(|m| Owned::Request(m.msg)))
-            .chain(self.velocities.iter().map(|m| Owned::Velocity(m.msg)))
-            .chain(self.phases.iter().map(|m| Owned::Phase(m.msg)))
-            .chain(self.statuses.iter().map(|m| Owned::Status(m.msg)))
+        self.messages().map(Owned::of)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tandem_messages::{Command, ControllerStatus, MissionPhase, PlantState, ProcessEvent};
+
+    #[test]
+    fn the_sender_is_the_topics_publisher_or_the_controller_of_its_robot() {
+        let m = tandem_testkit::mission("cooperative");
+        let sender = |o: Owned| sender(&m, &o).map(|r| r.to_string());
+        assert_eq!(
+            sender(Owned::State(PlantState::default())).as_deref(),
+            Some("plant")
+        );
+        assert_eq!(
+            sender(Owned::Phase(MissionPhase::default())).as_deref(),
+            Some("coordinator")
+        );
+        let right = Command {
+            robot: 1,
+            ..Command::default()
+        };
+        assert_eq!(
+            sender(Owned::Command(right)).as_deref(),
+            Some("controller.right")
+        );
+        let status = ControllerStatus::default();
+        assert_eq!(
+            sender(Owned::Status(status)).as_deref(),
+            Some("controller.left")
+        );
+        // Not compared: no sender.
+        let event = ProcessEvent::new(tandem_messages::EventKind::Ready, "plant", "");
+        assert_eq!(sender(Owned::Event(event)), None);
+        assert_eq!(sender(Owned::Restore(PlantState::default())), None);
     }
 }

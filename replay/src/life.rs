@@ -85,17 +85,17 @@ fn compare(life: Life<'_>) -> Compared {
     }
     // Each replayed output carries the measurements of its recorded twin (same topic,
     // seq and tick).
-    let twins: HashMap<(&str, Option<u64>, u64), &Msg<'_>> = life
+    let twins: HashMap<(&str, u64, u64), &Msg<'_>> = life
         .recorded
         .iter()
-        .map(|(t, m)| ((t.as_str(), Some(header_of(m).1), header_of(m).0), m))
+        .map(|(t, m)| ((t.as_str(), header_of(m).1, header_of(m).0), m))
         .collect();
     let ticks = life.recorded.iter().map(|(_, m)| header_of(m).0).collect();
     drop(rec);
     drop(rep);
     let mut outputs = life.replayed;
     for (topic, m) in &mut outputs {
-        if let Some(r) = twins.get(&(topic.as_str(), seq_of(m), tick_of(m))) {
+        if let Some(r) = twins.get(&(topic.as_str(), header_of(&m.as_msg()).1, tick_of(m))) {
             carry_measured(&Owned::of(**r), m);
         }
     }
@@ -103,19 +103,6 @@ fn compare(life: Life<'_>) -> Compared {
         ticks,
         first,
         outputs,
-    }
-}
-
-/// The header seq of a payload.
-fn seq_of(m: &Owned) -> Option<u64> {
-    match m {
-        Owned::State(x) => Some(x.header.seq),
-        Owned::Command(x) => Some(x.header.seq),
-        Owned::Request(x) => Some(x.header.seq),
-        Owned::Velocity(x) => Some(x.header.seq),
-        Owned::Phase(x) => Some(x.header.seq),
-        Owned::Status(x) => Some(x.header.seq),
-        _ => None,
     }
 }
 
