@@ -14,6 +14,7 @@ mod index;
 mod life;
 mod plant;
 pub mod recorded;
+mod senders;
 
 use std::path::PathBuf;
 
@@ -26,6 +27,7 @@ pub use compare::Difference;
 pub use recorded::{Cut, Damaged, Recorded};
 
 use index::Index;
+use senders::Senders;
 
 /// A replay that could not run.
 #[derive(Debug, thiserror::Error)]
@@ -188,29 +190,13 @@ pub fn replay(
 /// The process that sent `m` in `mission`'s run (None: not a payload replay compares):
 /// its topic's one publisher, or the controller of its robot or its controller index.
 pub fn sender(mission: &Mission, m: &Owned) -> Option<Role> {
-    let m = m.as_msg();
-    if !recorded::replays(m.topic()) {
-        return None;
-    }
-    let topo = Topology::of(mission);
-    let publishers = topo.publishers(m.topic());
-    if let [one] = publishers.as_slice() {
-        return Some(one.clone());
-    }
-    if let Some(robot) = m.robot() {
-        return topo
-            .controllers()
-            .find(|c| topo.robots_of(c).contains(&(robot as usize)))
-            .cloned();
-    }
-    let controller = topo.controllers().nth(m.controller()? as usize).cloned();
-    controller
+    Senders::of(mission).of_msg(m.as_msg()).cloned()
 }
 
 impl Recorded {
     /// Every recorded payload, in recording order by topic.
     pub fn outputs(&self) -> impl Iterator<Item = Owned> + '_ {
-        self.messages().map(Owned::of)
+        self.messages().map(|m| Owned::of(m.msg))
     }
 }
 

@@ -8,6 +8,7 @@ use serde::Serialize;
 use tandem_messages::topics::{
     Msg, Topic, TopicId, COMMAND, COOP_REQUEST, COOP_VELOCITY, PHASE, PLANT_STATE, STATUS,
 };
+use tandem_messages::Role;
 use tandem_messages::{
     Command, ControllerStatus, CoopRequest, CoopVelocity, Header, MissionPhase, Payload, PlantState,
 };
@@ -17,6 +18,7 @@ use tandem_recording::topics;
 use tandem_recording::MissionSource;
 use tandem_runtime::{Mode, Topology};
 
+use crate::senders::Senders;
 use crate::ReplayError;
 
 /// One recorded message and the segment (file index) it was read from.
@@ -177,10 +179,13 @@ impl Recorded {
         Ok(())
     }
 
-    /// Every recorded payload, in recording order by topic.
-    pub fn messages(&self) -> impl Iterator<Item = Msg<'_>> {
-        fn msgs<T: Payload>(v: &[At<T>], topic: Topic<T>) -> impl Iterator<Item = Msg<'_>> {
-            v.iter().map(move |m| topic.msg(&m.msg))
+    /// Every recorded payload with its file, in recording order by topic.
+    pub fn messages(&self) -> impl Iterator<Item = At<Msg<'_>>> {
+        fn msgs<T: Payload>(v: &[At<T>], topic: Topic<T>) -> impl Iterator<Item = At<Msg<'_>>> {
+            v.iter().map(move |m| At {
+                file: m.file,
+                msg: topic.msg(&m.msg),
+            })
         }
         msgs(&self.states, PLANT_STATE)
             .chain(msgs(&self.commands, COMMAND))
@@ -227,55 +232,23 @@ impl Recorded {
     /// Where messages are missing, if anywhere (the earliest such tick).
     pub fn cut(&self, mission: &Mission) -> Option<Cut> {
         let topo = Topology::of(mission);
+        let senders = Senders::of(mission);
         // Senders by index: the plant, the coordinator, the phase owner, each controller.
-        let controllers: Vec<String> = topo
-            .controller_roles()
-            .iter()
-            .map(ToString::to_string)
-            .collect();
-        let mut names = vec![
-            "plant".to_string(),
-            "coordinator".to_string(),
-            topo.phase_owner().to_string(),
-        ];
-        names.extend(controllers.iter().cloned());
-        let robot_sender: Vec<usize> = (0..mission.robots.len())
-            .map(|r| {
-                topo.controllers()
-                    .position(|c| topo.robots_of(c).contains(&r))
-                    .map_or(usize::MAX, |i| 3 + i)
-            })
-            .collect();
-        let of_robot = |r: u32| robot_sender.get(r as usize).copied().unwrap_or(usize::MAX);
+        let mut roles = vec![Role::Plant, Role::Coordinator, topo.phase_owner()];
+        roles.extend(topo.controller_roles());
+        let names: Vec<String> = roles.iter().map(ToString::to_string).collect();
+        // Each sender's messages of each service (named by its last segment: `state`).
         let mut streams: BTreeMap<(&str, usize), Vec<(usize, Header)>> = BTreeMap::new();
-        let mut add = |service: &'static str, sender: usize, file: usize, h: &Header| {
+        for At { file, msg } in self.messages() {
+            let sender = senders
+                .of_msg(msg)
+                .and_then(|r| roles.iter().position(|x| x == r))
+                .unwrap_or(usize::MAX);
+            let service = msg.topic().name().rsplit('/').next().unwrap_or_default();
             streams
                 .entry((service, sender))
                 .or_default()
-                .push((file, *h));
-        };
-        for s in &self.states {
-            add("state", 0, s.file, &s.msg.header);
-        }
-        for c in &self.commands {
-            add("command", of_robot(c.msg.robot), c.file, &c.msg.header);
-        }
-        for r in &self.requests {
-            add("request", of_robot(r.msg.robot), r.file, &r.msg.header);
-        }
-        for v in &self.velocities {
-            add("velocity", 1, v.file, &v.msg.header);
-        }
-        for p in &self.phases {
-            add("phase", 2, p.file, &p.msg.header);
-        }
-        for s in &self.statuses {
-            add(
-                "status",
-                3 + s.msg.controller as usize,
-                s.file,
-                &s.msg.header,
-            );
+                .push((file, *msg.header()));
         }
         let last_damaged = self
             .damaged
@@ -468,5 +441,44 @@ mod tests {
         rec.message(1, topics::STATE, &serde_json::to_vec(&s).unwrap())
             .unwrap();
         assert_eq!(rec.mode(), Mode::Realtime);
+    }
+
+    #[test]
+    fn a_cut_names_the_service_and_the_sender_of_the_missing_messages() {
+        let m = tandem_testkit::mission("cooperative");
+        let mut rec = Recorded::default();
+        for seq in [0, 1, 3] {
+            let s = PlantState {
+                header: header(seq, seq, 1),
+                ..PlantState::default()
+            };
+            rec.message(0, topics::STATE, &serde_json::to_vec(&s).unwrap())
+                .unwrap();
+        }
+        for seq in [0, 2] {
+            let c = Command {
+                header: header(seq, seq, 1),
+                robot: 1,
+                ..Command::default()
+            };
+            let data = serde_json::to_vec(&c).unwrap();
+            rec.message(0, "/command/right", &data).unwrap();
+        }
+        let cut = rec.cut(&m).unwrap();
+        assert_eq!(cut.tick, 0);
+        assert!(
+            cut.reason
+                .contains("1 command messages of controller.right after tick 0"),
+            "{}",
+            cut.reason
+        );
+        rec.commands.clear();
+        let cut = rec.cut(&m).unwrap();
+        assert_eq!(cut.tick, 1);
+        assert!(
+            cut.reason.contains("state messages of plant"),
+            "{}",
+            cut.reason
+        );
     }
 }
