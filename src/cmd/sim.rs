@@ -110,16 +110,6 @@ pub fn run(args: Args) -> Result<ExitCode> {
 }
 
 fn record(rec: &mut tandem_recording::Recorder, m: Msg<'_>) -> Result<()> {
-    match m {
-        Msg::State(s) => rec.state(s)?,
-        Msg::Command(c) => rec.command(c)?,
-        Msg::Request(r) => rec.request(r)?,
-        Msg::Velocity(v) => rec.coop(v)?,
-        Msg::Phase(p) => rec.phase(p)?,
-        Msg::Status(s) => rec.status(s)?,
-        Msg::Event(e) => rec.event(e)?,
-        Msg::Timing(t) => rec.timing(t)?,
-        Msg::Restore(_) | Msg::Progress(_) => {}
-    }
+    rec.record(m)?;
     Ok(())
 }

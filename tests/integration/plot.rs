@@ -48,18 +48,7 @@ fn record(config: &str, overrides: &[String], path: &Path) -> (Summary, Captured
 }
 
 fn record_one(rec: &mut tandem_recording::Recorder, m: Msg<'_>) {
-    match m {
-        Msg::State(s) => rec.state(s),
-        Msg::Command(c) => rec.command(c),
-        Msg::Request(r) => rec.request(r),
-        Msg::Velocity(v) => rec.coop(v),
-        Msg::Phase(p) => rec.phase(p),
-        Msg::Status(s) => rec.status(s),
-        Msg::Event(e) => rec.event(e),
-        Msg::Timing(t) => rec.timing(t),
-        Msg::Restore(_) | Msg::Progress(_) => Ok(()),
-    }
-    .unwrap();
+    rec.record(m).unwrap();
 }
 
 fn dir(name: &str) -> PathBuf {
