@@ -286,8 +286,8 @@ fn a_restarted_loggers_segments_are_read_in_order_and_a_damaged_one_up_to_the_cu
         rec.config(Path::new(&common::config("cooperative_course")), &[])
             .unwrap();
         for s in &cap.states[range] {
-            rec.phase(&s.phase).unwrap();
-            rec.state(s).unwrap();
+            rec.record(Msg::Phase(&s.phase)).unwrap();
+            rec.record(Msg::State(s)).unwrap();
         }
         rec.finish().unwrap();
     }
@@ -318,7 +318,7 @@ fn a_real_time_runs_timing_is_drawn_from_its_summary_statistics() {
     let file = d.join("rt.mcap");
     let mission = Mission::load(common::config("cooperative_course"), &[]).unwrap();
     let mut rec = tandem_recording::Recorder::create(&file, &mission).unwrap();
-    rec.state(&PlantState::default()).unwrap();
+    rec.record(Msg::State(&PlantState::default())).unwrap();
     let timing = PlantTiming {
         ticks: 1000,
         lateness_us: [12.0, 48.0, 310.0],
@@ -345,7 +345,7 @@ fn a_real_time_runs_timing_is_drawn_from_its_summary_statistics() {
         ],
         ..PlantTiming::default()
     };
-    rec.timing(&timing).unwrap();
+    rec.record(Msg::Timing(&timing)).unwrap();
     rec.finish().unwrap();
     let rec = Recording::read(&file).unwrap();
     // No config stored in this file: it must be given.
@@ -551,7 +551,7 @@ fn a_real_time_runs_per_tick_timing_is_drawn_as_histograms() {
         s.header.tick = k as u64;
         s.lateness_us = *late;
         s.command_latency_us = [if k == 4 { 0.0 } else { 120.0 }, 450.0, 0.0, 0.0];
-        rec.state(&s).unwrap();
+        rec.record(Msg::State(&s)).unwrap();
     }
     rec.finish().unwrap();
     let rec = Recording::read(&file).unwrap();
