@@ -133,7 +133,7 @@ impl<'a> Index<'a> {
 
     /// The recording topic of an output (None: not a compared payload).
     pub fn topic_of(&self, m: &Msg<'_>) -> Option<String> {
-        if !crate::recorded::replays(m.topic()) {
+        if !crate::senders::replays(m.topic()) {
             return None;
         }
         self.names.channel(*m).map(str::to_string)

@@ -18,6 +18,7 @@ use tandem_recording::topics;
 use tandem_recording::MissionSource;
 use tandem_runtime::{Mode, Topology};
 
+pub use crate::senders::replays;
 use crate::senders::Senders;
 use crate::ReplayError;
 
@@ -267,13 +268,6 @@ impl Recorded {
                 c
             })
     }
-}
-
-/// Whether replay reads and compares the messages of `topic`: the computed outputs of
-/// the run (events and timing are measurements, the rest is not recorded).
-pub fn replays(topic: TopicId) -> bool {
-    use TopicId::*;
-    matches!(topic, State | Command | Request | Velocity | Phase | Status)
 }
 
 /// The topic of a recorded `channel`, if replay reads it.

@@ -6,7 +6,12 @@ use tandem_messages::Role;
 use tandem_missions::Mission;
 use tandem_runtime::Topology;
 
-use crate::recorded::replays;
+/// Whether replay reads and compares the messages of `topic`: the computed outputs of
+/// the run (events and timing are measurements, the rest is not recorded).
+pub fn replays(topic: TopicId) -> bool {
+    use TopicId::*;
+    matches!(topic, State | Command | Request | Velocity | Phase | Status)
+}
 
 /// The senders of a run's compared payloads.
 pub struct Senders {

@@ -337,3 +337,59 @@ impl Io for BusIo {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use tandem_bus::Run;
+    use tandem_messages::PlantState;
+    use tandem_testkit::{allocations_in, CountingAlloc};
+
+    use super::*;
+    use crate::node::Priority;
+    use crate::topology::topology;
+
+    #[global_allocator]
+    static GLOBAL: CountingAlloc = CountingAlloc;
+
+    /// Allocations iceoryx2 0.10 makes per published sample (see bus/tests/bus.rs).
+    const ICEORYX2_PER_LOAN: usize = 1;
+
+    #[test]
+    fn a_send_through_the_erased_outboxes_allocates_only_iceoryx2s_loan() {
+        let prefix = Run::fresh_prefix();
+        let run = Run::new(
+            prefix.clone(),
+            std::env::temp_dir().join("tandem").join(&prefix),
+        );
+        let topology = topology(false);
+        let bus = Bus::join(&run, &Role::Plant).unwrap();
+        let services = bus.create_all(&topology.woken()).unwrap();
+        let spec = Spec {
+            role: Role::Plant,
+            inputs: vec![],
+            outputs: vec![TopicId::State],
+            priority: Priority::Normal,
+        };
+        let stop = Arc::new(AtomicBool::new(false));
+        let mut io = BusIo::open(&bus, &spec, &topology, stop).unwrap();
+        let mut state = PlantState::default();
+        // Warm-up: the first sends may set up connections.
+        for k in 0..10 {
+            state.header.tick = k;
+            io.send(Msg::State(&state)).unwrap();
+        }
+        const SENDS: usize = 1000;
+        let mut sending = 0;
+        for k in 10..10 + SENDS as u64 {
+            state.header.tick = k;
+            sending += allocations_in(|| io.send(Msg::State(&state)).unwrap());
+        }
+        assert_eq!(
+            sending,
+            SENDS * ICEORYX2_PER_LOAN,
+            "{SENDS} sends allocated {sending} times: more than iceoryx2's own loans"
+        );
+        drop((io, services, bus));
+        run.remove_files().unwrap();
+    }
+}

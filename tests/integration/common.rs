@@ -30,7 +30,25 @@ pub fn launch(config_name: &str, dir: &Path, extra: &[&str]) -> Command {
     cmd.stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped());
+    behind_real_time(&mut cmd, extra);
     cmd
+}
+
+/// A lockstep stack runs flat out on both cores: at nice 0 it starved a real-time stack's
+/// logger (nice -5) of another test running in parallel, which then lost messages. So a
+/// lockstep launch of a test runs at nice 10 (its children inherit it); real time as is.
+pub fn behind_real_time(cmd: &mut Command, args: &[&str]) {
+    use std::os::unix::process::CommandExt;
+    if args.contains(&"realtime") {
+        return;
+    }
+    // SAFETY: nice(2) is async-signal-safe and touches only the child about to exec.
+    unsafe {
+        cmd.pre_exec(|| {
+            libc::nice(10);
+            Ok(())
+        });
+    }
 }
 
 /// The run's summary.json.

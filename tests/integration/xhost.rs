@@ -73,8 +73,8 @@ fn deployment(dir: &Path, slot: u16) -> PathBuf {
 pub(crate) fn host(name: &str, deploy: &Path, dir: &Path, extra: &[&str]) -> Child {
     let roots = std::env::temp_dir().join("tandem");
     std::fs::create_dir_all(&roots).unwrap();
-    Command::new("unshare")
-        .args(["--mount", "--propagation", "private", "sh", "-c"])
+    let mut cmd = Command::new("unshare");
+    cmd.args(["--mount", "--propagation", "private", "sh", "-c"])
         .arg(r#"mount -t tmpfs tmpfs /dev/shm && mount -t tmpfs tmpfs "$0" && exec "$@""#)
         .arg(&roots)
         .arg(env!("CARGO_BIN_EXE_tandem"))
@@ -87,9 +87,9 @@ pub(crate) fn host(name: &str, deploy: &Path, dir: &Path, extra: &[&str]) -> Chi
         .args(extra)
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
+        .stderr(Stdio::piped());
+    crate::common::behind_real_time(&mut cmd, extra);
+    cmd.spawn().unwrap()
 }
 
 /// Both hosts of a run (`base_extra` for the plant's host), to their ends.
@@ -224,8 +224,10 @@ fn recorded_whole(path: &Path, ticks: u64) -> Result<(), String> {
         got.sort_unstable();
         let whole: Vec<u64> = (0..got.len() as u64).collect();
         if got != whole {
+            let first = got.iter().zip(&whole).position(|(a, b)| a != b);
+            let around = first.map(|i| &got[i.saturating_sub(2)..(i + 3).min(got.len())]);
             return Err(format!(
-                "{topic}: {} recorded, not 0..{}",
+                "{topic}: {} recorded, not 0..{} (seqs around the first gap: {around:?})",
                 got.len(),
                 got.len()
             ));
