@@ -1,5 +1,6 @@
 //! The topics of a run: the one table that says, for each, its id, service name, payload
-//! type, recorded channel, who publishes it, who reads it and whom a sample wakes.
+//! type, recorded channel, whether replay compares it, who publishes it, who reads it and
+//! whom a sample wakes.
 //!
 //! Everything else is derived from it: [`TopicId`] and [`TopicId::ALL`], the message
 //! enums [`Msg`] and [`Owned`], the typed handles ([`Topic`], one constant per topic),
@@ -82,6 +83,9 @@ pub struct TopicInfo {
     pub flow: &'static str,
     /// How the logger records it.
     pub channel: Channel,
+    /// Whether `tandem replay` recomputes and compares it: a computed output of the run
+    /// (events and timing are measurements).
+    pub replayed: bool,
     /// Who publishes it.
     pub from: &'static [Party],
     /// Who reads it (the supervisor aside: it reads what it follows, on every host).
@@ -142,6 +146,7 @@ macro_rules! topics {
             service: $service:literal,
             flow: $flow:literal,
             channel: $channel:expr,
+            replayed: $replayed:literal,
             from: [$($from:ident),*],
             to: [$($to:ident),*],
             wakes: [$($wakes:ident),*] $(,)?
@@ -159,6 +164,7 @@ macro_rules! topics {
             payload: stringify!($ty),
             flow: $flow,
             channel: $channel,
+            replayed: $replayed,
             from: &[$(Party::$from),*],
             to: &[$(Party::$to),*],
             wakes: &[$(Party::$wakes),*],
@@ -298,6 +304,7 @@ topics! {
         service: "tandem/plant/state",
         flow: "plant -> controllers, logger, supervisor",
         channel: Channel::One("/plant/state"),
+        replayed: true,
         from: [Plant],
         // The coordinator at its start only.
         to: [Controllers, Coordinator, Logger],
@@ -308,6 +315,7 @@ topics! {
         service: "tandem/command",
         flow: "controllers -> plant",
         channel: Channel::PerRobot("/command/"),
+        replayed: true,
         from: [Controllers],
         to: [Plant, Logger],
         wakes: [Plant],
@@ -317,6 +325,7 @@ topics! {
         service: "tandem/coop/request",
         flow: "controllers -> coordinator",
         channel: Channel::PerRobot("/coop/request/"),
+        replayed: true,
         from: [Controllers],
         to: [Coordinator, Logger],
         wakes: [Coordinator],
@@ -326,6 +335,7 @@ topics! {
         service: "tandem/coop/velocity",
         flow: "coordinator -> controllers",
         channel: Channel::One("/coop/velocity"),
+        replayed: true,
         from: [Coordinator],
         to: [Controllers, Logger],
         wakes: [Controllers],
@@ -335,6 +345,7 @@ topics! {
         service: "tandem/mission/phase",
         flow: "phase owner (coordinator, or the central controller) -> all",
         channel: Channel::One("/mission/phase"),
+        replayed: true,
         from: [PhaseOwner],
         to: [Controllers, Plant, Logger],
         wakes: [Controllers, Plant],
@@ -344,6 +355,7 @@ topics! {
         service: "tandem/controller/status",
         flow: "controllers -> coordinator, logger, supervisor",
         channel: Channel::PerController("/controller/", "/status"),
+        replayed: true,
         from: [Controllers],
         to: [Coordinator, Logger],
         wakes: [Coordinator],
@@ -353,6 +365,7 @@ topics! {
         service: "tandem/events",
         flow: "any -> logger, supervisor",
         channel: Channel::One("/events"),
+        replayed: false,
         from: [Processes, Supervisor],
         to: [Logger],
         wakes: [Supervisor],
@@ -362,6 +375,7 @@ topics! {
         service: "tandem/plant/restore",
         flow: "supervisor -> restarted plant (the dead plant's last state)",
         channel: Channel::None,
+        replayed: false,
         from: [Supervisor],
         to: [Plant],
         wakes: [Plant],
@@ -371,6 +385,7 @@ topics! {
         service: "tandem/plant/timing",
         flow: "plant -> supervisor (real time, at the end)",
         channel: Channel::One("/plant/timing"),
+        replayed: false,
         from: [Plant],
         to: [Logger],
         wakes: [],
@@ -380,6 +395,7 @@ topics! {
         service: "tandem/logger/progress",
         flow: "logger -> plant (lockstep pacing)",
         channel: Channel::None,
+        replayed: false,
         from: [Logger],
         to: [Plant],
         wakes: [Plant],
@@ -389,6 +405,19 @@ topics! {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn what_replay_compares_is_recorded_and_computed_by_a_process_of_the_tick() {
+        for t in TopicId::ALL {
+            let info = t.info();
+            if info.replayed {
+                assert_ne!(info.channel, Channel::None, "{t:?} is not recorded");
+                assert!(!info.from.contains(&Party::Supervisor), "{t:?}");
+            }
+        }
+        let replayed = TopicId::ALL.iter().filter(|t| t.info().replayed).count();
+        assert_eq!(replayed, 6);
+    }
 
     #[test]
     fn the_table_is_in_the_order_of_the_ids() {

@@ -6,11 +6,9 @@ use tandem_messages::Role;
 use tandem_missions::Mission;
 use tandem_runtime::Topology;
 
-/// Whether replay reads and compares the messages of `topic`: the computed outputs of
-/// the run (events and timing are measurements, the rest is not recorded).
+/// Whether replay reads and compares the messages of `topic` (the table's `replayed`).
 pub fn replays(topic: TopicId) -> bool {
-    use TopicId::*;
-    matches!(topic, State | Command | Request | Velocity | Phase | Status)
+    topic.info().replayed
 }
 
 /// The senders of a run's compared payloads.

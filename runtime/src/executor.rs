@@ -274,12 +274,17 @@ impl<'a> Executor<'a> {
     /// the ones it wakes.
     fn route(&mut self, from: usize, observe: &mut dyn FnMut(Msg<'_>)) {
         let mut sent = std::mem::take(&mut self.slots[from].io.sent);
+        // Only a process yet to start asks for the newest message of a topic.
+        let starting = self.slots.iter().any(|s| s.life == Life::Idle);
         for m in &sent {
             let topic = m.topic();
             observe(m.as_msg());
-            self.newest[topic as usize] = Some(*m);
+            if starting {
+                self.newest[topic as usize] = Some(*m);
+            }
             for (i, slot) in self.slots.iter_mut().enumerate() {
-                if slot.life == Life::Done || !slot.spec.inputs.contains(&topic) {
+                let reads = slot.spec.inputs.contains(&topic) && !slot.io.closed.contains(&topic);
+                if slot.life == Life::Done || !reads {
                     continue;
                 }
                 slot.inbox.push(*m);
