@@ -12,7 +12,7 @@
 //!    (`tandem-deploy` reads its deployment files with them);
 //! 2. `overrides`: `--set key=value` applied to the text;
 //! 3. `model/` (`kinds`, `robot`, `task`, `mission`): the compiled mission as data;
-//! 4. `compile/` (`raw`, `numbers`, `world`, `task`, `actions`, `settings`, `mod`): the
+//! 4. `compile/` (`raw`, `limits`, `numbers`, `world`, `task`, `actions`, `settings`, `mod`): the
 //!    config compiled into the model ([`Mission::load`], [`Mission::parse`]);
 //! 5. `view`: what a controller knows of its robots at one tick;
 //! 6. `tasks/` (`level`, `pose`, `vehicle`, `arm`, `cooperation`, `projector`, `apply`):
@@ -34,6 +34,7 @@ pub mod summary;
 pub mod tasks;
 pub mod view;
 
+pub use compile::Clock;
 pub use error::{read_config, ConfigError, Source};
 pub use model::{
     Action, Condition, Control, ControllerSpec, Coordination, FaultLimits, Mission, ModelName,

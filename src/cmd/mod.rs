@@ -28,6 +28,18 @@ pub fn exit_code_of(err: &anyhow::Error) -> ExitCode {
     }
 }
 
+/// A flag's seconds as a duration: finite, above 0 and at most a year (a deadline from
+/// now must not overflow the clock), or an input error naming the flag.
+pub fn seconds(flag: &str, s: f64) -> Result<std::time::Duration, InputError> {
+    const YEAR_S: f64 = 365.0 * 86_400.0;
+    if s.is_finite() && s > 0.0 && s <= YEAR_S {
+        return Ok(std::time::Duration::from_secs_f64(s));
+    }
+    Err(InputError(format!(
+        "{flag} {s}: expected a number of seconds > 0 and at most {YEAR_S} (a year)"
+    )))
+}
+
 /// Reads a file, or standard input for `-`.
 pub fn read_input(path: &str) -> anyhow::Result<String> {
     use anyhow::Context;

@@ -3,7 +3,6 @@
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::Duration;
 
 use anyhow::Result;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -14,7 +13,7 @@ use tandem_recording::{Recorder, TopicFilter};
 use tandem_runfiles::RunInfo;
 use tandem_runtime::{Mode, RunArgs, Topology};
 
-use super::InputError;
+use super::{seconds, InputError};
 
 /// `tandem record`.
 #[derive(clap::Args)]
@@ -101,14 +100,10 @@ fn status_line() -> (ProgressBar, StatusFn) {
 /// Attaches to the run of `RUN_DIR` and records it.
 pub fn run(args: Args) -> Result<ExitCode> {
     let info = running(&args.run_dir)?;
-    let duration = match args.duration {
-        Some(s) if !(s.is_finite() && s > 0.0) => {
-            return Err(
-                InputError(format!("--duration {s}: not a positive number of seconds")).into(),
-            )
-        }
-        other => other.map(Duration::from_secs_f64),
-    };
+    let duration = args
+        .duration
+        .map(|s| seconds("--duration", s))
+        .transpose()?;
     let mission = Mission::load(&info.config, &info.overrides)?;
     let path = args.out.unwrap_or_else(|| default_out(&args.run_dir));
     let mut rec = Recorder::create_filtered(&path, &mission, TopicFilter::new(args.topics))?;

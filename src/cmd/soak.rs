@@ -47,13 +47,20 @@ pub struct Args {
 /// kills the stopped process and restarts it.
 const STOPS_S: [f64; 4] = [0.05, 0.2, 0.5, 1.5];
 
+/// The fault counts: at least one, and a schedule that fits in memory.
+fn check_counts(args: &Args) -> Result<(), super::InputError> {
+    if (1..=100_000).contains(&args.faults) && (1..=100).contains(&args.per_run) {
+        return Ok(());
+    }
+    Err(super::InputError(format!(
+        "--faults {} --per-run {}: expected 1 to 100000 faults, 1 to 100 per launch",
+        args.faults, args.per_run
+    )))
+}
+
 pub fn run(args: Args) -> Result<ExitCode> {
     let mission = load(&args.config, &[])?;
-    if args.per_run == 0 || args.faults == 0 {
-        bail!(super::InputError(
-            "--faults and --per-run must be at least 1".into()
-        ));
-    }
+    check_counts(&args)?;
     let exe = std::env::current_exe().context("locating the tandem executable")?;
     let out = args
         .out

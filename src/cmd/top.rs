@@ -24,6 +24,8 @@ use tandem_runtime::{
     Io, IoError, Mode, Msg, Next, Priority, Process, RunArgs, Spec, Topology, Woken,
 };
 
+use super::seconds;
+
 #[derive(clap::Args)]
 pub struct Args {
     /// A running `tandem launch`'s run directory (or its run.json).
@@ -54,15 +56,16 @@ pub fn run(args: Args) -> Result<ExitCode> {
         run_root: info.root.clone(),
         mode: Mode::Lockstep, // an observer has no real-time priority in either mode
     };
+    let every = seconds("--every", args.every)?.max(Duration::from_millis(50));
     let screen = match args.once {
         Some(secs) => Screen::Once {
-            until: Instant::now() + Duration::from_secs_f64(secs),
+            until: Instant::now() + seconds("--once", secs)?,
         },
         None => Screen::Terminal(ratatui::init()),
     };
     let top = Top {
         watch: Watch::new(mission),
-        every: Duration::from_secs_f64(args.every.max(0.05)),
+        every,
         last: Instant::now(),
         screen,
     };

@@ -7,25 +7,56 @@ use std::collections::BTreeMap;
 use std::time::Duration;
 
 use tandem_messages::{PlantState, RobotState, Role};
+use tandem_missions::ConfigError;
 use tandem_runfiles::{FaultKind, FaultReport};
 use tandem_runtime::Topology;
 
 /// An `--inject` that is no fault of this run.
-#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum InjectError {
     /// Not `KIND:PROCESS@T` nor `stop:PROCESS@T+D`.
     #[error(
-        "--inject {spec}: expected KIND:PROCESS@SECONDS (kill, crashloop) or \
-         stop:PROCESS@SECONDS+SECONDS, e.g. kill:controller.left@4.0 or stop:coordinator@5.0+0.3"
+        "expected KIND:PROCESS@SECONDS (kill, crashloop) or stop:PROCESS@SECONDS+SECONDS, \
+         e.g. kill:controller.left@4.0 or stop:coordinator@5.0+0.3"
     )]
     Syntax { spec: String },
     /// The target does not run.
-    #[error("--inject {spec}: no process `{target}` in this run (processes: {processes})")]
+    #[error("no process `{target}` in this run (processes: {processes})")]
     NoProcess {
         spec: String,
         target: String,
         processes: String,
     },
+    /// A time the mission never reaches, or a stop longer than the mission.
+    #[error("{what} is {value} s: expected 0 to {max_s} s (the mission's max_time_s)")]
+    Time {
+        spec: String,
+        what: &'static str,
+        value: f64,
+        max_s: f64,
+    },
+}
+
+impl InjectError {
+    /// The `--inject` value at fault.
+    pub fn spec(&self) -> &str {
+        match self {
+            Self::Syntax { spec } | Self::NoProcess { spec, .. } | Self::Time { spec, .. } => spec,
+        }
+    }
+}
+
+impl From<InjectError> for ConfigError {
+    /// A config error of the flag (exit 2): `--inject: SPEC: what is wrong`.
+    fn from(e: InjectError) -> Self {
+        ConfigError {
+            file: "--inject".into(),
+            line: 0,
+            column: 0,
+            key: e.spec().to_string(),
+            message: e.to_string(),
+        }
+    }
 }
 
 /// One fault to inject.
@@ -41,19 +72,28 @@ pub struct Fault {
 
 impl Fault {
     /// Parses `kill:PROCESS@T`, `stop:PROCESS@T+D` or `crashloop:PROCESS@T`, for a run of
-    /// `processes`.
-    pub fn parse(spec: &str, processes: &[Role]) -> Result<Self, InjectError> {
+    /// `processes` that lasts at most `max_time_s`: the time within it, a stop no longer.
+    pub fn parse(spec: &str, processes: &[Role], max_time_s: f64) -> Result<Self, InjectError> {
         let bad = || InjectError::Syntax {
             spec: spec.to_string(),
+        };
+        let within = |what, text: &str| {
+            let value: f64 = text.parse().map_err(|_| bad())?;
+            if value.is_finite() && (0.0..=max_time_s).contains(&value) {
+                return Ok(value);
+            }
+            Err(InjectError::Time {
+                spec: spec.to_string(),
+                what,
+                value,
+                max_s: max_time_s,
+            })
         };
         let (kind, rest) = spec.split_once(':').ok_or_else(bad)?;
         let (target, at) = rest.split_once('@').ok_or_else(bad)?;
         let (kind, at, stop_for) = match (kind, at.split_once('+')) {
             ("stop", Some((at, d))) => {
-                let d: f64 = d.parse().map_err(|_| bad())?;
-                if !(d.is_finite() && d >= 0.0) {
-                    return Err(bad());
-                }
+                let d = within("the stop", d)?;
                 (FaultKind::Stop, at, Some(Duration::from_secs_f64(d)))
             }
             ("kill", None) => (FaultKind::Kill, at, None),
@@ -71,7 +111,7 @@ impl Fault {
                     .join(", "),
             });
         };
-        let at_s: f64 = at.parse().map_err(|_| bad())?;
+        let at_s = within("the time", at)?;
         Ok(Self {
             kind,
             target: target.clone(),
@@ -395,16 +435,16 @@ mod tests {
     #[test]
     fn faults_parse_with_their_kind_target_and_times() {
         let p = processes();
-        let f = Fault::parse("kill:controller.left@4.0", &p).unwrap();
+        let f = Fault::parse("kill:controller.left@4.0", &p, 12.0).unwrap();
         assert_eq!(
             (f.kind, &f.target, f.at_s, f.stop_for),
             (FaultKind::Kill, &left(), 4.0, None)
         );
-        let f = Fault::parse("stop:coordinator@5.0+0.3", &p).unwrap();
+        let f = Fault::parse("stop:coordinator@5.0+0.3", &p, 12.0).unwrap();
         assert_eq!(f.kind, FaultKind::Stop);
         assert_eq!(f.stop_for, Some(Duration::from_millis(300)));
         assert_eq!(
-            Fault::parse("crashloop:plant@1", &p).unwrap().kind,
+            Fault::parse("crashloop:plant@1", &p, 12.0).unwrap().kind,
             FaultKind::Crashloop
         );
         let syntax = "expected KIND:PROCESS@SECONDS (kill, crashloop) or \
@@ -415,26 +455,41 @@ mod tests {
             "kill:plant@x",
             "stop:plant@1",
             "kill:plant@1+2",
-            "stop:plant@1+-1",
             "boom:plant@1",
         ] {
-            let e = Fault::parse(bad, &p).unwrap_err().to_string();
-            assert_eq!(e, format!("--inject {bad}: {syntax}"));
+            let e = ConfigError::from(Fault::parse(bad, &p, 12.0).unwrap_err()).to_string();
+            assert_eq!(e, format!("--inject: {bad}: {syntax}"));
         }
         assert_eq!(
-            Fault::parse("kill:controller.up@1", &p)
+            Fault::parse("kill:controller.up@1", &p, 12.0)
                 .unwrap_err()
                 .to_string(),
-            "--inject kill:controller.up@1: no process `controller.up` in this run (processes: \
+            "no process `controller.up` in this run (processes: \
              logger, coordinator, controller.left, controller.right, plant)"
         );
+        for (bad, what) in [
+            ("kill:plant@-3", "the time is -3 s"),
+            ("kill:plant@1e9", "the time is 1000000000 s"),
+            ("kill:plant@NaN", "the time is NaN s"),
+            ("stop:plant@1+-1", "the stop is -1 s"),
+            (
+                "stop:plant@1+1e30",
+                "the stop is 1000000000000000000000000000000 s",
+            ),
+        ] {
+            let e = Fault::parse(bad, &p, 12.0).unwrap_err().to_string();
+            assert_eq!(
+                e,
+                format!("{what}: expected 0 to 12 s (the mission's max_time_s)")
+            );
+        }
     }
 
     #[test]
     fn a_kill_fires_at_its_time_and_is_followed_until_the_target_is_back() {
         let t = topology();
         let mut inj = Injections::new(
-            vec![Fault::parse("kill:controller.left@0.0045", &processes()).unwrap()],
+            vec![Fault::parse("kill:controller.left@0.0045", &processes(), 12.0).unwrap()],
             &t,
         );
         let mut w = World::new();
@@ -473,7 +528,7 @@ mod tests {
     fn an_exit_during_the_outage_is_its_detection_a_later_one_is_not() {
         let t = topology();
         let mut inj = Injections::new(
-            vec![Fault::parse("kill:coordinator@0", &processes()).unwrap()],
+            vec![Fault::parse("kill:coordinator@0", &processes(), 12.0).unwrap()],
             &t,
         );
         let mut w = World::new();
@@ -492,7 +547,7 @@ mod tests {
     fn a_stop_is_continued_after_its_duration_and_back_when_heard_from_after_it() {
         let t = topology();
         let mut inj = Injections::new(
-            vec![Fault::parse("stop:controller.left@0+0.05", &processes()).unwrap()],
+            vec![Fault::parse("stop:controller.left@0+0.05", &processes(), 12.0).unwrap()],
             &t,
         );
         let mut w = World::new();
@@ -519,7 +574,7 @@ mod tests {
     fn a_crash_loop_kills_its_target_at_every_restart() {
         let t = topology();
         let mut inj = Injections::new(
-            vec![Fault::parse("crashloop:logger@0", &processes()).unwrap()],
+            vec![Fault::parse("crashloop:logger@0", &processes(), 12.0).unwrap()],
             &t,
         );
         let mut w = World::new();
@@ -542,7 +597,7 @@ mod tests {
     fn the_grasp_stress_is_followed_during_the_outage_and_a_second_after() {
         let t = topology();
         let mut inj = Injections::new(
-            vec![Fault::parse("kill:plant@0", &processes()).unwrap()],
+            vec![Fault::parse("kill:plant@0", &processes(), 12.0).unwrap()],
             &t,
         );
         let mut w = World::new();

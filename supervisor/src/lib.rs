@@ -34,12 +34,16 @@ use tandem_runtime::Mode;
 pub use args::Args;
 use on_host::OnHost;
 use run_dir::default_run_dir;
-use supervise::{supervise, What};
+use supervise::{faults_of, supervise, What};
 
 /// `tandem launch`: runs the mission as processes, then removes the run's files.
 pub fn run(args: Args) -> Result<ExitCode> {
     let exe = std::env::current_exe().context("locating the tandem executable")?;
-    let mission = Mission::load(&args.config, &args.overrides)?;
+    let load = match args.mode {
+        Mode::Realtime => Mission::load_realtime,
+        Mode::Lockstep => Mission::load,
+    };
+    let mission = load(&args.config, &args.overrides)?;
     let config = std::fs::canonicalize(&args.config)
         .with_context(|| format!("{}", args.config.display()))?;
     let mut overrides = args.overrides.clone();
@@ -47,7 +51,9 @@ pub fn run(args: Args) -> Result<ExitCode> {
         // Real time integrates at the real-time rate.
         overrides.push(format!("mission.dt={}", 1.0 / mission.rate_hz));
     }
-    let mission = Mission::load(&config, &overrides)?;
+    let mission = load(&config, &overrides)?;
+    let on_host = OnHost::of(&args, &mission)?;
+    let faults = faults_of(&args, &mission, on_host.as_ref())?;
     let run_dir = args.run_dir.clone().unwrap_or_else(default_run_dir);
     std::fs::create_dir_all(&run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
     let run_dir = std::fs::canonicalize(&run_dir)?;
@@ -60,7 +66,6 @@ pub fn run(args: Args) -> Result<ExitCode> {
     // A short root: iceoryx2 puts unix sockets there, and their paths are limited to 108 bytes.
     let prefix = Run::fresh_prefix();
     let run = Run::new(prefix.clone(), roots.join(&prefix));
-    let on_host = OnHost::of(&args, &mission)?;
     let result = supervise(
         &args,
         &exe,
@@ -69,6 +74,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         What {
             mission: &mission,
             on_host: on_host.as_ref(),
+            faults: &faults,
         },
         &run,
         &run_dir,

@@ -2,9 +2,9 @@
 
 use std::path::PathBuf;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use tandem_deploy::Deploy;
-use tandem_missions::Mission;
+use tandem_missions::{ConfigError, Mission};
 use tandem_runtime::Topology;
 
 use crate::Args;
@@ -31,11 +31,18 @@ impl OnHost {
         deploy.check(&Topology::of(mission).start_order(true))?;
         if deploy.host(name).is_none() {
             let names: Vec<&str> = deploy.hosts.iter().map(|h| h.name.as_str()).collect();
-            bail!(
-                "{}: no host `{name}` (its hosts: {})",
-                path.display(),
-                names.join(", ")
-            );
+            return Err(ConfigError {
+                file: "--host".into(),
+                line: 0,
+                column: 0,
+                key: name.clone(),
+                message: format!(
+                    "no such host in {} (its hosts: {})",
+                    path.display(),
+                    names.join(", ")
+                ),
+            }
+            .into());
         }
         Ok(Some(Self {
             path,

@@ -265,7 +265,11 @@ mod tests {
     /// One kill of the left controller.
     fn injections(m: &Mission) -> Injections {
         let topology = Topology::of(m);
-        let fault = Fault::parse("kill:controller.left@1.0", &topology.start_order(true));
+        let fault = Fault::parse(
+            "kill:controller.left@1.0",
+            &topology.start_order(true),
+            12.0,
+        );
         Injections::new(vec![fault.unwrap()], &topology)
     }
 

@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result};
 use tandem_bus::{now_ns, Bus, Outbox, Run, Services, Wake, EVENTS, RESTORE};
 use tandem_messages::{EventKind, PlantState, ProcessEvent, Role};
-use tandem_missions::Mission;
+use tandem_missions::{ConfigError, Mission};
 use tandem_runfiles::{BridgeReport, ProcessReport, RunInfo};
 use tandem_runtime::rt::{stop_flag, stopping};
 use tandem_runtime::{RunArgs, Topology};
@@ -87,13 +87,42 @@ struct Supervisor<'a> {
     failure: Option<GaveUp>,
 }
 
-/// The mission of a launch and, deployed across hosts, this host.
+/// The mission of a launch, its faults to inject and, deployed across hosts, this host.
 #[derive(Clone, Copy)]
 pub struct What<'a> {
     /// The mission.
     pub mission: &'a Mission,
     /// Deployed across hosts: this host.
     pub on_host: Option<&'a OnHost>,
+    /// `--inject`, checked by [`faults_of`].
+    pub faults: &'a [Fault],
+}
+
+/// The processes of `mission` this host runs.
+fn topology_of(mission: &Mission, on_host: Option<&OnHost>) -> Topology {
+    let topology = Topology::of(mission);
+    match on_host {
+        Some(h) => {
+            let local = h.deploy.host(&h.name).map(|x| x.processes.clone());
+            topology.on_host(local.unwrap_or_default())
+        }
+        None => topology,
+    }
+}
+
+/// The faults of `--inject`, each checked against the processes this host runs and the
+/// mission's time, before anything of the run is made.
+pub fn faults_of(
+    args: &Args,
+    mission: &Mission,
+    on_host: Option<&OnHost>,
+) -> Result<Vec<Fault>, ConfigError> {
+    let topology = topology_of(mission, on_host);
+    let policy = Policy::new(&topology, !args.no_record, mission.faults);
+    let processes: Vec<Role> = policy.roles().cloned().collect();
+    let faults = args.inject.iter();
+    let parse = |i: &String| Fault::parse(i, &processes, mission.max_time_s);
+    Ok(faults.map(parse).collect::<Result<Vec<_>, _>>()?)
 }
 
 /// Runs the launch of `what` in `run`: writes `run.json`, creates the run's services, watches
@@ -107,13 +136,13 @@ pub fn supervise(
     run: &Run,
     run_dir: &Path,
 ) -> Result<ExitCode> {
-    let What { mission, on_host } = what;
+    let What {
+        mission,
+        on_host,
+        faults,
+    } = what;
     let stop = stop_flag()?;
-    let mut topology = Topology::of(mission);
-    if let Some(h) = on_host {
-        let local = h.deploy.host(&h.name).map(|x| x.processes.clone());
-        topology = topology.on_host(local.unwrap_or_default());
-    }
+    let topology = topology_of(mission, on_host);
     let run_info = RunInfo {
         prefix: run.prefix.clone(),
         root: run.root.clone(),
@@ -131,12 +160,6 @@ pub fn supervise(
     let bus = Bus::join(run, &Role::Supervisor)?;
     let services = bus.create_all(&topology.woken())?;
     let policy = Policy::new(&topology, !args.no_record, mission.faults);
-    let processes: Vec<Role> = policy.roles().cloned().collect();
-    let faults = args
-        .inject
-        .iter()
-        .map(|i| Fault::parse(i, &processes))
-        .collect::<Result<Vec<_>, _>>()?;
     let mut s = Supervisor {
         args,
         mission,
@@ -168,7 +191,7 @@ pub fn supervise(
             ..Latest::default()
         },
         policy,
-        injections: Injections::new(faults, &topology),
+        injections: Injections::new(faults.to_vec(), &topology),
         bar: status_bar(),
         stop,
         started: Instant::now(),

@@ -115,7 +115,7 @@ fn non_positive_dt() {
         "dt = 0.0",
         6,
         "mission.dt",
-        "expected a finite number > 0, found 0",
+        "expected 0.000001 to 1 s, found 0",
     );
     let text = replace_once(&base(), "dt = 0.005", "dt = -0.01");
     check(
@@ -186,7 +186,7 @@ fn a_fault_limit_of_zero_ticks() {
         "stale_ticks = 0",
         15,
         "faults.stale_ticks",
-        "expected an integer >= 1, found 0",
+        "expected an integer from 1 to 1000000, found 0",
     );
 }
 
@@ -199,7 +199,7 @@ fn a_negative_restart_window() {
         "restart_window_s = -1.0",
         20,
         "faults.restart_window_s",
-        "expected a finite number > 0, found -1",
+        "expected a number > 0 and at most 86400 s, found -1",
     );
 }
 
@@ -286,4 +286,51 @@ fn a_bell_band_of_zero() {
         &format!("tasks.{name}.band"),
         "expected a finite number > 0, found 0",
     );
+}
+
+/// Runs `tandem ARGS...` and returns (exit code, stderr).
+fn tandem(args: &[&str]) -> (Option<i32>, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// A value only the process layer used to meet (the plant's preallocation, the
+/// supervisor's timers, an injection that never fires) is a config error of the launch:
+/// exit 2, the file and line or the flag, the key and what is allowed, and no run made.
+#[test]
+fn launch_values_the_processes_cannot_honour_are_config_errors() {
+    let config = format!("{}/configs/cooperative.toml", env!("CARGO_MANIFEST_DIR"));
+    let dir = std::env::temp_dir().join(format!(
+        "tandem-config-errors-launch-{}",
+        std::process::id()
+    ));
+    let run = dir.to_str().unwrap();
+    let rate = line_of(&std::fs::read_to_string(&config).unwrap(), "rate_hz = ");
+    let cases: [(&[&str], String); 8] = [
+        (&["--mode", "realtime", "--set", "mission.rate_hz=1e9"], format!("cooperative.toml:{rate}:11: mission.rate_hz: expected 10 to 2000 Hz, found 1000000000")),
+        (&["--mode", "realtime", "--set", "mission.rate_hz=1e30"], "mission.rate_hz: expected 10 to 2000 Hz".into()),
+        (&["--mode", "realtime", "--set", "mission.rate_hz=100000"], "mission.rate_hz: expected 10 to 2000 Hz, found 100000".into()),
+        (&["--mode", "realtime", "--set", "mission.rate_hz=0.001"], "mission.rate_hz: expected 10 to 2000 Hz, found 0.001".into()),
+        (&["--set", "faults.hang_timeout_s=0.001"], "faults.hang_timeout_s: expected at least 0.2 s (twice the heartbeat interval".into()),
+        (&["--mode", "realtime", "--set", "mission.max_time_s=100000"], "mission.max_time_s: a real-time run of 100000000 ticks".into()),
+        (&["--inject", "kill:plant@-3"], "--inject: kill:plant@-3: the time is -3 s: expected 0 to 60 s".into()),
+        (&["--inject", "kill:plant@1e9"], "--inject: kill:plant@1e9: the time is 1000000000 s".into()),
+    ];
+    for (extra, says) in cases {
+        let mut args = vec!["launch", &config, "--run-dir", run];
+        args.extend_from_slice(extra);
+        let (code, err) = tandem(&args);
+        assert_eq!(code, Some(2), "{extra:?}: {err}");
+        assert!(
+            err.contains(&says),
+            "{extra:?}: expected `{says}` in:\n{err}"
+        );
+        assert!(!dir.exists(), "{extra:?}: made {}", dir.display());
+    }
 }

@@ -4,28 +4,57 @@
 use tandem_tpik::SolverParams;
 use toml::Spanned;
 
+use crate::compile::limits::{
+    check_fault_limits, check_realtime, count, positive_at_most, within, DT_S, MAX_FAULT_S,
+    MAX_TIME_S, RATE_HZ,
+};
 use crate::compile::numbers::{finite_positive, non_negative_or};
-use crate::compile::raw::{RawCoordination, RawFaults, RawMission, RawSolver};
+use crate::compile::raw::{RawConfig, RawCoordination, RawFaults, RawMission, RawSolver};
 use crate::error::{ConfigError, Source};
 use crate::model::{Coordination, FaultLimits, Mission, Robot, RobotModel, Scheme};
 
 /// The timing of `[mission]`: `(dt, max_time_s, transition_s, rate_hz)`, all in seconds
-/// but the rate (Hz, `1 / dt` unless given).
+/// but the rate (Hz, `1 / dt` unless given; a given rate is a real-time rate, checked
+/// against [`RATE_HZ`] in every mode).
 pub(super) fn compile_timing(
     m: &RawMission,
     src: Source,
 ) -> Result<(f64, f64, f64, f64), ConfigError> {
-    let dt = finite_positive(src, &m.dt, "mission.dt")?;
-    let max_time_s = finite_positive(src, &m.max_time_s, "mission.max_time_s")?;
+    let dt = within(src, &m.dt, "mission.dt", DT_S, "s")?;
+    let max_time_s = positive_at_most(src, &m.max_time_s, "mission.max_time_s", MAX_TIME_S)?;
     let transition_s = match &m.transition_s {
-        Some(t) => finite_positive(src, t, "mission.transition_s")?,
+        Some(t) => positive_at_most(src, t, "mission.transition_s", MAX_TIME_S)?,
         None => 2.0,
     };
     let rate_hz = match &m.rate_hz {
-        Some(r) => finite_positive(src, r, "mission.rate_hz")?,
+        Some(r) => within(src, r, "mission.rate_hz", RATE_HZ, "Hz")?,
         None => 1.0 / dt,
     };
     Ok((dt, max_time_s, transition_s, rate_hz))
+}
+
+/// Real time's own checks ([`check_realtime`]) on the compiled `mission`.
+pub(super) fn check_realtime_of(
+    raw: &RawConfig,
+    mission: &Mission,
+    src: Source,
+) -> Result<(), ConfigError> {
+    let m = &raw.mission;
+    let rate = match &m.rate_hz {
+        Some(r) => ("mission.rate_hz", r.span(), mission.rate_hz),
+        None => ("mission.dt", m.dt.span(), mission.rate_hz),
+    };
+    let hang = raw
+        .faults
+        .hang_timeout_s
+        .as_ref()
+        .map_or(0..0, |s| s.span());
+    check_realtime(
+        rate,
+        (m.max_time_s.span(), mission.max_time_s),
+        (hang, mission.faults.hang_timeout_s),
+        src,
+    )
 }
 
 /// `[mission.solver]`: every parameter `>= 0`, the solver's defaults where unset.
@@ -45,18 +74,14 @@ pub(super) fn compile_solver(s: &RawSolver, src: Source) -> Result<SolverParams,
 
 pub(super) fn compile_faults(f: &RawFaults, src: Source) -> Result<FaultLimits, ConfigError> {
     let d = FaultLimits::default();
-    let count = |v: &Option<Spanned<u64>>, key: &str, default: u64| match v {
-        None => Ok(default),
-        Some(s) if *s.get_ref() >= 1 => Ok(*s.get_ref()),
-        Some(s) => Err(src.error(s.span(), key, "expected an integer >= 1, found 0")),
-    };
     let seconds = |v: &Option<Spanned<f64>>, key: &str, default: f64| match v {
         None => Ok(default),
-        Some(s) => finite_positive(src, s, key),
+        Some(s) => positive_at_most(src, s, key, MAX_FAULT_S),
     };
     let limits = FaultLimits {
-        stale_ticks: count(&f.stale_ticks, "faults.stale_ticks", d.stale_ticks)?,
+        stale_ticks: count(src, &f.stale_ticks, "faults.stale_ticks", d.stale_ticks)?,
         coop_wait_ticks: count(
+            src,
             &f.coop_wait_ticks,
             "faults.coop_wait_ticks",
             d.coop_wait_ticks,
@@ -66,7 +91,7 @@ pub(super) fn compile_faults(f: &RawFaults, src: Source) -> Result<FaultLimits, 
             "faults.lockstep_watchdog_s",
             d.lockstep_watchdog_s,
         )?,
-        max_restarts: count(&f.max_restarts, "faults.max_restarts", d.max_restarts)?,
+        max_restarts: count(src, &f.max_restarts, "faults.max_restarts", d.max_restarts)?,
         restart_window_s: seconds(
             &f.restart_window_s,
             "faults.restart_window_s",
@@ -91,6 +116,9 @@ pub(super) fn compile_faults(f: &RawFaults, src: Source) -> Result<FaultLimits, 
             ),
         ));
     }
+    let span = |v: &Option<Spanned<f64>>| v.as_ref().map_or(0..0, |s| s.span());
+    let spans = (span(&f.hang_timeout_s), span(&f.restart_window_s));
+    check_fault_limits(&limits, spans, src)?;
     Ok(limits)
 }
 
