@@ -3,4 +3,5 @@
 //! coordinator steps, in the same order.
 
 pub mod sim;
+pub mod stack_file;
 pub mod study;
