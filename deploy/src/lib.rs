@@ -76,7 +76,8 @@ fn valid_name(s: &str) -> bool {
             .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
 }
 
-/// A Zenoh endpoint every build speaks: `tcp/HOST:PORT` or `tls/HOST:PORT`.
+/// A Zenoh endpoint every build speaks: `tcp/HOST:PORT` or `tls/HOST:PORT`, with a port
+/// another host can connect to (not 0, which lets the system pick one).
 fn valid_endpoint(s: &str) -> bool {
     let Some((proto, addr)) = s.split_once('/') else {
         return false;
@@ -84,7 +85,8 @@ fn valid_endpoint(s: &str) -> bool {
     let Some((host, port)) = addr.rsplit_once(':') else {
         return false;
     };
-    matches!(proto, "tcp" | "tls") && !host.is_empty() && port.parse::<u16>().is_ok()
+    let port = port.parse::<u16>().unwrap_or(0);
+    matches!(proto, "tcp" | "tls") && !host.is_empty() && port != 0
 }
 
 impl Deploy {
@@ -240,8 +242,22 @@ fn compile_host(
                 bad.span(),
                 key(field),
                 format!(
-                    "`{}` is no endpoint: expected `tcp/ADDRESS:PORT`",
+                    "`{}` is no endpoint: expected `tcp/ADDRESS:PORT` or `tls/ADDRESS:PORT` \
+                     with a PORT from 1 to 65535",
                     bad.get_ref()
+                ),
+            ));
+        }
+    }
+    for e in &h.listen {
+        if let Some(other) = before.iter().find(|o| o.listen.contains(e.get_ref())) {
+            return Err(src.error(
+                e.span(),
+                key("listen"),
+                format!(
+                    "`{}`: host `{}` listens there already",
+                    e.get_ref(),
+                    other.name
                 ),
             ));
         }
@@ -339,6 +355,22 @@ connect = ["tcp/127.0.0.1:7447"]
         assert_eq!(e.line, 13);
         let e = err(&GOOD.replace("\"plant\", ", ""));
         assert!(e.message.contains("no host runs the plant"), "{e}");
+        for port in ["0", "65536", "x"] {
+            let e =
+                err(&GOOD.replace("127.0.0.1:7447\"]\n\n", &format!("127.0.0.1:{port}\"]\n\n")));
+            assert_eq!((e.line, e.key.as_str()), (8, "hosts.base.listen"), "{port}");
+            assert!(e.message.contains("with a PORT from 1 to 65535"), "{e}");
+        }
+        let twice = GOOD.replace(
+            "connect = [",
+            "listen = [\"tcp/127.0.0.1:7447\"]\nconnect = [",
+        );
+        let e = err(&twice);
+        assert_eq!((e.line, e.key.as_str()), (13, "hosts.right.listen"));
+        assert!(
+            e.message.contains("host `base` listens there already"),
+            "{e}"
+        );
     }
 
     #[test]
