@@ -13,6 +13,7 @@
 //! through [`read`].
 #![warn(missing_docs)]
 
+pub mod chunks;
 mod filter;
 mod foxglove;
 pub mod read;

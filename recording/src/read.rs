@@ -37,15 +37,6 @@ pub enum ReadError {
         /// What it is not, and what was expected.
         expected: String,
     },
-    /// The MCAP reader refused the file.
-    #[error("reading {}", .path.display())]
-    Mcap {
-        /// The file.
-        path: PathBuf,
-        /// The reader's error.
-        #[source]
-        source: mcap::McapError,
-    },
     /// A recorded message is not the payload its topic carries.
     #[error("{}: a {topic} message at t = {t} s", .path.display())]
     Message {
@@ -212,24 +203,8 @@ fn read_file(file: &Path, seg: &mut Segments, on: &mut OnMessage<'_>) -> Result<
     if !bytes.starts_with(mcap::MAGIC) {
         return Err(not_a_recording(file, "not an MCAP file (bad magic)"));
     }
-    let records = mcap::read::ChunkFlattener::new_with_options(
-        &bytes,
-        mcap::read::Options::IgnoreEndMagic.into(),
-    )
-    .map_err(|source| ReadError::Mcap {
-        path: file.to_path_buf(),
-        source,
-    })?;
     let mut channels: BTreeMap<u16, String> = BTreeMap::new();
-    for record in records {
-        let record = match record {
-            Ok(r) => r,
-            // A killed logger leaves a file without its end: keep what came before.
-            Err(_) => {
-                seg.truncated.push(file.to_path_buf());
-                break;
-            }
-        };
+    let whole = crate::chunks::for_each_record(&bytes, |record| {
         match record {
             mcap::records::Record::Channel(c) => {
                 channels.insert(c.id, c.topic);
@@ -244,7 +219,7 @@ fn read_file(file: &Path, seg: &mut Segments, on: &mut OnMessage<'_>) -> Result<
             }
             mcap::records::Record::Message { header, data } => {
                 let Some(topic) = channels.get(&header.channel_id) else {
-                    continue;
+                    return Ok(());
                 };
                 let t = header.log_time as f64 * 1e-9;
                 on(topic, t, &data).map_err(|source| ReadError::Message {
@@ -256,6 +231,11 @@ fn read_file(file: &Path, seg: &mut Segments, on: &mut OnMessage<'_>) -> Result<
             }
             _ => {}
         }
+        Ok(())
+    })?;
+    // A killed logger leaves a file without its end: what came before is kept.
+    if !whole {
+        seg.truncated.push(file.to_path_buf());
     }
     seg.files.push(file.to_path_buf());
     Ok(())

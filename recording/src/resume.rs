@@ -12,10 +12,9 @@ use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use mcap::read::{ChunkReader, LinearReader, Options};
 use mcap::records::{ChunkHeader, Record};
 
-use crate::{RecordError, FLUSH_INTERVAL};
+use crate::{chunks, RecordError, FLUSH_INTERVAL};
 
 /// How far back from a segment's newest stamp its messages are read: ten flush intervals,
 /// so that the unflushed part of any predecessor is well inside.
@@ -110,10 +109,7 @@ impl Recorded {
 
 /// The chunks of an MCAP file, up to the first damaged record.
 fn chunks_of(bytes: &[u8]) -> Vec<(ChunkHeader, Vec<u8>)> {
-    let Ok(reader) = LinearReader::new_with_options(bytes, Options::IgnoreEndMagic.into()) else {
-        return Vec::new();
-    };
-    reader
+    chunks::top_level(bytes)
         .map_while(Result::ok)
         .filter_map(|r| match r {
             Record::Chunk { header, data } => Some((header, data.into_owned())),
@@ -124,10 +120,10 @@ fn chunks_of(bytes: &[u8]) -> Vec<(ChunkHeader, Vec<u8>)> {
 
 /// Calls `f` on the records of `chunk`, up to a damaged one.
 fn for_each_record(chunk: &(ChunkHeader, Vec<u8>), mut f: impl FnMut(&Record<'_>)) {
-    let Ok(reader) = ChunkReader::new(chunk.0.clone(), &chunk.1) else {
+    let Ok(opened) = chunks::open(&chunk.0, &chunk.1) else {
         return;
     };
-    for r in reader.map_while(Result::ok) {
+    for r in chunks::records(&opened) {
         f(&r);
     }
 }
