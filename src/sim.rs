@@ -13,7 +13,7 @@ use tandem_messages::{
 pub use tandem_missions::summary::{ActionRecord, Final, GraspStress, RobotFinal, Summary};
 use tandem_missions::{Mission, Outcome};
 use tandem_plant::{PlantNode, PlantOptions};
-use tandem_runtime::{ExecError, Executor, Mode, Topology};
+use tandem_runtime::{ExecError, Executor, Mode, Owned, Topology};
 
 /// A simulation that could not run.
 #[derive(Debug, thiserror::Error)]
@@ -75,6 +75,12 @@ impl Simulation {
         &self.mission
     }
 
+    /// Puts `f` on the wire between the processes (tests: garbage from a process of the
+    /// run); see [`Executor::tamper`].
+    pub fn tamper(&mut self, f: impl FnMut(&mut Owned) + 'static) {
+        self.executor.tamper(f);
+    }
+
     /// The executor's clock (ns): zero unless some process had to wait for a timeout,
     /// which a lockstep run without faults never does.
     pub fn waited_ns(&self) -> u64 {
@@ -83,20 +89,30 @@ impl Simulation {
 
     /// Runs until the mission completes or its time is up; `observe` sees every message
     /// of the run, in the order it was sent.
+    /// A message whose indexes do not fit the run (garbage a process dropped) is not part
+    /// of the summary.
     pub fn run_messages(&mut self, mut observe: impl FnMut(Msg<'_>)) -> Result<Summary, SimError> {
         let mut latest = Latest::new(&self.mission);
+        let sizes = Topology::of(&self.mission).sizes();
         self.executor.run(&mut |m| {
-            latest.see(m);
+            if m.fits(&sizes).is_ok() {
+                latest.see(m);
+            }
             observe(m);
         })?;
         Ok(latest.summary(&self.mission))
     }
 
     /// Runs until the mission completes or its time is up; `observe` sees every tick the
-    /// plant stepped with the controllers' commands.
+    /// plant stepped with the controllers' commands (of messages that fit the run).
     pub fn run(&mut self, mut observe: impl FnMut(&Tick)) -> Result<Summary, SimError> {
         let mut ticks = Ticks::new(&self.mission);
-        self.run_messages(|m| ticks.see(m, &mut observe))
+        let sizes = Topology::of(&self.mission).sizes();
+        self.run_messages(|m| {
+            if m.fits(&sizes).is_ok() {
+                ticks.see(m, &mut observe);
+            }
+        })
     }
 }
 

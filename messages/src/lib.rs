@@ -13,10 +13,12 @@
 //! service, type name and layout for third-party clients.
 #![warn(missing_docs)]
 
+pub mod fit;
 pub mod protocol;
 mod role;
 pub mod topics;
 
+pub use fit::{Fits, Misfit, Sizes};
 pub use iceoryx2_bb_derive_macros::ZeroCopySend;
 pub use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 pub use role::{ParseRoleError, Role};
@@ -521,9 +523,9 @@ pub struct LoggerProgress {
 }
 
 /// Every payload carries a [`Header`]. It serializes, and has a JSON Schema: the recorder
-/// writes any payload with its schema.
+/// writes any payload with its schema. Its indexes can be checked against a run ([`Fits`]).
 pub trait Payload:
-    ZeroCopySend + Copy + std::fmt::Debug + Serialize + JsonSchema + 'static
+    ZeroCopySend + Copy + std::fmt::Debug + Serialize + JsonSchema + Fits + 'static
 {
     /// The payload's header.
     fn header(&self) -> &Header;

@@ -229,6 +229,13 @@ macro_rules! topics {
                     $(Msg::$msg(m) => m.controller()),*
                 }
             }
+
+            /// Ok when its indexes fit a run of `sizes` (see [`crate::fit`]).
+            pub fn fits(&self, sizes: &crate::Sizes) -> Result<(), crate::Misfit> {
+                match self {
+                    $(Msg::$msg(m) => crate::Fits::fits(*m, sizes)),*
+                }
+            }
         }
 
         /// A message serializes as its payload.

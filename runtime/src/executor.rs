@@ -13,6 +13,7 @@ use tandem_messages::topics::{Owned, TopicId, EVENTS};
 use tandem_messages::{EventKind, ProcessEvent, Role};
 
 use crate::memory::MemoryIo;
+use crate::misfits::{Misfits, Verdict};
 use crate::node::{Io, IoError, Msg, Next, Process, Spec, Woken};
 use crate::topology::Topology;
 
@@ -97,6 +98,7 @@ struct Slot<'a> {
     woken_by: Vec<TopicId>,
     life: Life,
     queued: bool,
+    misfits: Misfits,
 }
 
 /// A run's processes, stepped in one thread (see the module).
@@ -110,7 +112,12 @@ pub struct Executor<'a> {
     /// The newest message of each topic: what a process that starts late finds.
     newest: Vec<Option<Owned>>,
     scratch: Vec<Owned>,
+    tamper: Option<Tamper<'a>>,
 }
+
+/// A hand on the wire: changes each message after it is sent and before anyone sees it
+/// (tests: garbage from a process of the run).
+pub type Tamper<'a> = Box<dyn FnMut(&mut Owned) + 'a>;
 
 impl<'a> Executor<'a> {
     /// An executor of `topology`'s run that ends when `end` stops.
@@ -123,7 +130,13 @@ impl<'a> Executor<'a> {
             clock_ns: 0,
             newest: vec![None; TopicId::ALL.len()],
             scratch: Vec::new(),
+            tamper: None,
         }
+    }
+
+    /// Puts `f` on the wire: every message sent from now on passes through it first.
+    pub fn tamper(&mut self, f: impl FnMut(&mut Owned) + 'a) {
+        self.tamper = Some(Box::new(f));
     }
 
     /// Adds `process`; processes start in the order they are added.
@@ -141,6 +154,7 @@ impl<'a> Executor<'a> {
             woken_by,
             life: Life::Idle,
             queued: false,
+            misfits: Misfits::new(self.topology.sizes()),
         });
     }
 
@@ -194,8 +208,10 @@ impl<'a> Executor<'a> {
     fn start(&mut self, i: usize, observe: &mut dyn FnMut(Msg<'_>)) -> Result<(), ExecError> {
         let slot = &mut self.slots[i];
         slot.io.now_ns = self.clock_ns;
+        let sizes = self.topology.sizes();
         slot.io.newest = (slot.spec.inputs.iter())
             .filter_map(|&t| self.newest[t as usize])
+            .filter(|m| m.as_msg().fits(&sizes).is_ok())
             .collect();
         let next = slot.process.start(&mut slot.io)?;
         let role = slot.spec.role.to_string();
@@ -261,6 +277,17 @@ impl<'a> Executor<'a> {
                 continue;
             }
             for m in self.scratch.iter().filter(|m| m.topic() == topic) {
+                match slot.misfits.judge(&slot.spec.role, m.as_msg()) {
+                    Verdict::Fits => {}
+                    Verdict::Drop => continue,
+                    Verdict::Report(fault) => {
+                        if !slot.spec.is_observer() {
+                            let sent = slot.io.send(EVENTS.msg(&fault));
+                            sent.map_err(|e| io_error(&slot.spec, e))?;
+                        }
+                        continue;
+                    }
+                }
                 slot.process.input(m.as_msg(), &mut slot.io)?;
                 n += 1;
             }
@@ -276,7 +303,11 @@ impl<'a> Executor<'a> {
         let mut sent = std::mem::take(&mut self.slots[from].io.sent);
         // Only a process yet to start asks for the newest message of a topic.
         let starting = self.slots.iter().any(|s| s.life == Life::Idle);
-        for m in &sent {
+        for m in &mut sent {
+            if let Some(t) = self.tamper.as_mut() {
+                t(m);
+            }
+            let m = &*m;
             let topic = m.topic();
             observe(m.as_msg());
             if starting {
@@ -348,7 +379,10 @@ mod tests {
         }
 
         fn state(&self) -> PlantState {
-            let mut s = PlantState::default();
+            let mut s = PlantState {
+                robot_count: 2,
+                ..PlantState::default()
+            };
             s.header.tick = self.tick;
             s
         }
@@ -483,5 +517,55 @@ mod tests {
         let e = ex.run(&mut |_| {}).unwrap_err();
         assert_eq!(e.role, Role::controller("central"));
         assert_eq!(e.source.to_string(), "toy failed: at tick 1");
+    }
+
+    #[test]
+    fn a_tampered_message_is_what_the_readers_and_the_observer_get() {
+        let mut plant = Plant::new(3);
+        let mut ex = Executor::new(topology(false), Role::Plant);
+        ex.add(Controller { fail_at: None });
+        ex.add(&mut plant);
+        // Every command says tick 0: the plant steps once, then waits in vain.
+        ex.tamper(|m| {
+            if m.topic() == TopicId::Command {
+                m.header_mut().tick = 0;
+            }
+        });
+        let mut commands = Vec::new();
+        ex.run(&mut |m| {
+            if let Some(c) = COMMAND.payload(m) {
+                commands.push(c.header.tick);
+            }
+        })
+        .unwrap();
+        assert_eq!(commands, [0, 0]);
+        assert_eq!(ex.now_ns(), 50_000_000, "the plant timed out on tick 1");
+    }
+
+    #[test]
+    fn a_message_that_does_not_fit_the_run_is_dropped_and_reported_once() {
+        let mut plant = Plant::new(3);
+        let mut ex = Executor::new(topology(false), Role::Plant);
+        ex.add(Controller { fail_at: None });
+        ex.add(&mut plant);
+        ex.tamper(|m| {
+            if let Owned::Command(c) = m {
+                c.robot = 9; // the run has 2
+            }
+        });
+        let mut faults = Vec::new();
+        ex.run(&mut |m| {
+            if let Some(e) = EVENTS.payload(m).filter(|e| e.is(EventKind::Fault)) {
+                faults.push(e.text().to_string());
+            }
+        })
+        .unwrap();
+        drop(ex);
+        assert_eq!(plant.tick, 0, "no command reached the plant");
+        assert_eq!(faults.len(), 1, "{faults:?}");
+        assert!(
+            faults[0].contains("robot is 9, the run has 2"),
+            "{faults:?}"
+        );
     }
 }

@@ -12,13 +12,14 @@
 mod args;
 mod executor;
 mod memory;
+mod misfits;
 mod node;
 pub mod rt;
 mod runner;
 mod topology;
 
 pub use args::{Mode, RunArgs};
-pub use executor::{ExecError, Executor};
+pub use executor::{ExecError, Executor, Tamper};
 pub use memory::{MemoryIo, Owned};
 pub use node::{Io, IoError, Msg, Next, Priority, Process, Spec, Woken};
 pub use runner::{run, RunError};

@@ -10,6 +10,7 @@ use tandem_messages::topics::{Owned, Topic, TopicId, Visit, EVENTS};
 use tandem_messages::{EventKind, Payload, ProcessEvent, Role};
 
 use crate::args::{Mode, RunArgs};
+use crate::misfits::{Misfits, Verdict};
 use crate::node::{Io, IoError, Msg, Next, Process, Spec, Woken};
 use crate::rt::{self, now_ns, stopping};
 use crate::topology::Topology;
@@ -180,6 +181,7 @@ struct BusIo {
     stop: Arc<AtomicBool>,
     heartbeat: ProcessEvent,
     last_beat: Instant,
+    misfits: Misfits,
 }
 
 impl BusIo {
@@ -207,6 +209,7 @@ impl BusIo {
             stop,
             heartbeat: ProcessEvent::new(EventKind::Heartbeat, &spec.role.to_string(), ""),
             last_beat: Instant::now(),
+            misfits: Misfits::new(topology.sizes()),
         })
     }
 
@@ -255,6 +258,21 @@ impl BusIo {
         }
     }
 
+    /// Whether `m` fits the run; a misfit is dropped, and reported the first time on its
+    /// topic (a failed report is the events outbox's to return at the next send).
+    fn admit(&mut self, m: Msg<'_>) -> bool {
+        match self.misfits.judge(&self.role, m) {
+            Verdict::Fits => true,
+            Verdict::Drop => false,
+            Verdict::Report(fault) => {
+                if let Some(events) = self.outs.get(TopicId::Events) {
+                    let _ = events.send(EVENTS.msg(&fault));
+                }
+                false
+            }
+        }
+    }
+
     /// Delivers every input that arrived, topic by topic in the spec's order.
     fn deliver<P: Process>(&mut self, process: &mut P) -> Result<usize, RunError<P::Error>> {
         let inboxes = std::mem::take(&mut self.inboxes);
@@ -262,7 +280,7 @@ impl BusIo {
         let mut failed = None;
         for inbox in &inboxes {
             let got = inbox.drain(&mut |m| {
-                if failed.is_none() {
+                if failed.is_none() && self.admit(m) {
                     failed = process.input(m, self).err();
                 }
                 // A long backlog (a restarted logger's history) is no hang. A failed beat
@@ -326,7 +344,12 @@ impl Io for BusIo {
         let started = Instant::now();
         loop {
             let mut newest = None;
-            inbox.drain(&mut |m| newest = Some(Owned::of(m)))?;
+            let misfits = &self.misfits;
+            inbox.drain(&mut |m| {
+                if misfits.fits(m) {
+                    newest = Some(Owned::of(m));
+                }
+            })?;
             if newest.is_some() {
                 return Ok(newest);
             }

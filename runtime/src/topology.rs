@@ -1,7 +1,7 @@
 //! The one registry of a run's processes: roles, order, phase owner, and who wakes whom.
 
 use tandem_messages::topics::{Party, TopicId};
-use tandem_messages::Role;
+use tandem_messages::{Role, Sizes};
 use tandem_missions::{Control, Mission};
 
 /// The processes of a distributed run of a mission.
@@ -14,6 +14,8 @@ pub struct Topology {
     /// Deployed across hosts: the processes of this host (its supervisor starts only
     /// these, and its bridge).
     host: Option<Vec<Role>>,
+    /// What the indexes of the run's messages must fit.
+    sizes: Sizes,
 }
 
 impl Topology {
@@ -27,7 +29,18 @@ impl Topology {
                 .collect(),
             coordinator: mission.control == Control::PerRobot,
             host: None,
+            sizes: Sizes {
+                robots: mission.robots.len(),
+                controllers: mission.controllers().len(),
+                actions: mission.actions.len(),
+                tasks: mission.tasks.len(),
+            },
         }
+    }
+
+    /// The sizes the indexes of the run's messages must fit.
+    pub fn sizes(&self) -> Sizes {
+        self.sizes
     }
 
     /// The same run seen from one host of a deployment that runs `local`: its supervisor
@@ -197,10 +210,17 @@ pub(crate) fn topology(coordinator: bool) -> Topology {
     } else {
         vec![(Role::controller("central"), vec![0, 1])]
     };
+    let sizes = Sizes {
+        robots: 2,
+        controllers: controllers.len(),
+        actions: 3,
+        tasks: 10,
+    };
     Topology {
         controllers,
         coordinator,
         host: None,
+        sizes,
     }
 }
 

@@ -7,8 +7,8 @@ use tandem_bus::{
     Bus, BusError, Inbox, EVENTS, LOGGER_PROGRESS, PHASE, PLANT_STATE, STATUS, TIMING,
 };
 use tandem_messages::{
-    ControllerStatus, EventKind, LoggerProgress, MissionPhase, PlantState, PlantTiming,
-    ProcessEvent, Role,
+    ControllerStatus, EventKind, Fits, LoggerProgress, MissionPhase, PlantState, PlantTiming,
+    ProcessEvent, Role, Sizes,
 };
 use tandem_runtime::Topology;
 
@@ -56,6 +56,9 @@ pub struct Inboxes {
     /// The controllers, by index, and the phase owner.
     controllers: Vec<Role>,
     phase_owner: Role,
+    /// A message whose indexes do not fit the run is not kept (the processes drop and
+    /// report it; see `tandem_messages::fit`).
+    sizes: Sizes,
 }
 
 impl Inboxes {
@@ -70,6 +73,7 @@ impl Inboxes {
             progress: bus.inbox(&LOGGER_PROGRESS)?,
             controllers: topology.controller_roles(),
             phase_owner: topology.phase_owner(),
+            sizes: topology.sizes(),
         })
     }
 
@@ -77,7 +81,11 @@ impl Inboxes {
     pub fn drain(&self, latest: &mut Latest, now_ns: u64) -> Result<(), BusError> {
         latest.new_states.clear();
         latest.new_faults.clear();
+        let fits = |m: &dyn Fits| m.fits(&self.sizes).is_ok();
         self.states.drain(|s| {
+            if !fits(s) {
+                return;
+            }
             latest.new_states.push(*s);
             if s.header.tick == 0 && latest.first_state_ns.is_none() {
                 latest.first_state_ns = Some(s.header.stamp_ns);
@@ -90,7 +98,7 @@ impl Inboxes {
             latest.hear(&Role::Plant, now_ns);
         }
         if self.phases.drain(|p| {
-            if latest.phase.is_none_or(|o| p.header.tick >= o.header.tick) {
+            if fits(p) && latest.phase.is_none_or(|o| p.header.tick >= o.header.tick) {
                 latest.phase = Some(*p);
             }
         })? > 0
@@ -128,6 +136,9 @@ impl Inboxes {
     fn drain_statuses(&self, latest: &mut Latest, now_ns: u64) -> Result<(), BusError> {
         let mut heard = [false; tandem_messages::MAX_ROBOTS];
         self.statuses.drain(|s| {
+            if s.fits(&self.sizes).is_err() {
+                return;
+            }
             if let Some(slot) = latest.statuses.get_mut(s.controller as usize) {
                 if slot.is_none_or(|o| s.header.tick >= o.header.tick) {
                     let mut s = *s;
