@@ -8,6 +8,7 @@ mod cli;
 mod config_errors;
 mod edges;
 mod faults;
+mod fuzz;
 mod golden;
 mod layout;
 mod link;
