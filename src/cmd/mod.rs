@@ -40,6 +40,18 @@ pub fn seconds(flag: &str, s: f64) -> Result<std::time::Duration, InputError> {
     )))
 }
 
+/// The arguments of an observer (`top`, `record`) of the run `info` names: no real-time
+/// priority in either mode.
+pub fn observer_args(info: &tandem_runfiles::RunInfo) -> tandem_runtime::RunArgs {
+    tandem_runtime::RunArgs {
+        config: info.config.clone(),
+        overrides: info.overrides.clone(),
+        run: info.prefix.clone(),
+        run_root: info.root.clone(),
+        mode: tandem_runtime::Mode::Lockstep,
+    }
+}
+
 /// Reads a file, or standard input for `-`.
 pub fn read_input(path: &str) -> anyhow::Result<String> {
     use anyhow::Context;

@@ -11,7 +11,7 @@ use tandem_logger::{Logger, Observe, RecordStatus};
 use tandem_missions::Mission;
 use tandem_recording::{Recorder, TopicFilter};
 use tandem_runfiles::RunInfo;
-use tandem_runtime::{Mode, RunArgs, Topology};
+use tandem_runtime::Topology;
 
 use super::{seconds, InputError};
 
@@ -116,13 +116,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         duration,
         status: Some(status),
     };
-    let run = RunArgs {
-        config: info.config.clone(),
-        overrides: info.overrides.clone(),
-        run: info.prefix.clone(),
-        run_root: info.root.clone(),
-        mode: Mode::Lockstep, // an observer has no real-time priority in either mode
-    };
+    let run = super::observer_args(&info);
     let result = tandem_runtime::run(
         Logger::observer(rec, path, opts),
         &run,

@@ -20,9 +20,7 @@ use tandem_messages::{
 };
 use tandem_missions::Mission;
 use tandem_runfiles::RunInfo;
-use tandem_runtime::{
-    Io, IoError, Mode, Msg, Next, Priority, Process, RunArgs, Spec, Topology, Woken,
-};
+use tandem_runtime::{Io, IoError, Msg, Next, Priority, Process, Spec, Topology, Woken};
 
 use super::seconds;
 
@@ -49,13 +47,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     }
     let mission = Mission::load(&info.config, &info.overrides)?;
     let topology = Topology::of(&mission);
-    let run = RunArgs {
-        config: info.config.clone(),
-        overrides: info.overrides.clone(),
-        run: info.prefix.clone(),
-        run_root: info.root.clone(),
-        mode: Mode::Lockstep, // an observer has no real-time priority in either mode
-    };
+    let run = super::observer_args(&info);
     let every = seconds("--every", args.every)?.max(Duration::from_millis(50));
     let screen = match args.once {
         Some(secs) => Screen::Once {
