@@ -5,8 +5,10 @@ use nalgebra::{DMatrix, DVector};
 use serde::Deserialize;
 use tandem_tpik::SolverParams;
 
-/// The most degrees of freedom of a stack: its projector is `dof x dof` (8 MB at 1,024).
-pub const MAX_DOF: usize = 1024;
+/// The most degrees of freedom of a stack. The solver's last step is cubic in them: a
+/// stack of 256 solves in about 30 ms, one of 1,024 took 2 s; the largest shipped stack
+/// has 14.
+pub const MAX_DOF: usize = 256;
 
 /// A stack file that cannot be solved: what is wrong and where, as one line.
 #[derive(Debug, thiserror::Error)]
@@ -147,10 +149,7 @@ mod tests {
         let inf = r#"{"dof":1,"levels":[{"activation":[1],"jacobian":[[1e999]],"reference":[0]}]}"#;
         assert!(err(inf).starts_with("t.json"));
         let huge = r#"{"dof":1000000000000,"levels":[]}"#;
-        assert_eq!(
-            err(huge),
-            "t.json: dof is 1000000000000: expected 1 to 1024"
-        );
+        assert_eq!(err(huge), "t.json: dof is 1000000000000: expected 1 to 256");
         let unknown = r#"{"dof":1,"levels":[],"extra":1}"#;
         assert!(err(unknown).contains("unknown field `extra`"));
     }

@@ -215,7 +215,7 @@ proptest! {
 
     #[test]
     fn no_stack_file_panics(
-        dof in prop_oneof![40 => 0..12usize, 1 => Just(1024usize), 1 => Just(1025usize), 1 => Just(usize::MAX)],
+        dof in prop_oneof![40 => 0..12usize, 1 => Just(256usize), 1 => Just(257usize), 1 => Just(usize::MAX)],
         levels in prop::collection::vec((0..5usize, 0..14usize, any::<u8>()), 0..5),
         numbers in prop::collection::vec(float(), 1..64),
     ) {

@@ -29,8 +29,9 @@ pub const MAX_COUNT: u64 = 1_000_000;
 
 /// The real-time rate (Hz). 10 Hz: a process sends its heartbeat between ticks, so a
 /// period longer than the heartbeat interval (100 ms) would make a working process look
-/// silent. 2 kHz: a period (500 us) must hold a state's round trip to the arms' commands,
-/// whose p99 is 240-310 us at 1 kHz on this stack (docs/BENCHMARKS.md).
+/// silent. 2 kHz: a period must hold a state's round trip to the arms' commands, whose p99
+/// is about 200-300 us on two cores; at 2 kHz (500 us) the cooperative mission ran with
+/// no deadline miss (docs/BENCHMARKS.md), at 4 kHz the period would be that round trip.
 pub const RATE_HZ: RangeInclusive<f64> = 10.0..=2000.0;
 
 /// A real-time run's most ticks: an hour at 1 kHz. The plant sets aside its timing samples
