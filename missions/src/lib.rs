@@ -12,8 +12,9 @@
 //!    (`tandem-deploy` reads its deployment files with them);
 //! 2. `overrides`: `--set key=value` applied to the text;
 //! 3. `model/` (`kinds`, `robot`, `task`, `mission`): the compiled mission as data;
-//! 4. `compile/` (`raw`, `limits`, `numbers`, `world`, `task`, `actions`, `settings`, `mod`): the
-//!    config compiled into the model ([`Mission::load`], [`Mission::parse`]);
+//! 4. `compile/` (`raw`, `limits`, `numbers`, `world`, `task`, `actions`, `settings`,
+//!    `mod`): the config compiled into the model ([`Mission::load`], [`Mission::parse`]),
+//!    every bound checked ([`Mission::load_realtime`] adds real time's);
 //! 5. `view`: what a controller knows of its robots at one tick;
 //! 6. `tasks/` (`level`, `pose`, `vehicle`, `arm`, `cooperation`, `projector`, `apply`):
 //!    the task library, evaluated on a view;
