@@ -8,7 +8,7 @@ use tandem_messages::topics::{
     Msg, COMMAND, COOP_REQUEST, COOP_VELOCITY, PHASE, PLANT_STATE, STATUS,
 };
 use tandem_messages::{
-    Command, ControllerStatus, CoopRequest, CoopVelocity, MissionPhase, PlantState, Role,
+    Command, ControllerStatus, CoopRequest, CoopVelocity, MissionPhase, PlantState, Role, Sizes,
 };
 pub use tandem_missions::summary::{ActionRecord, Final, GraspStress, RobotFinal, Summary};
 use tandem_missions::{Mission, Outcome};
@@ -48,6 +48,8 @@ pub struct Tick<'a> {
 pub struct Simulation {
     mission: Mission,
     executor: Executor<'static>,
+    /// What a message must fit to count (garbage a process dropped does not).
+    sizes: Sizes,
 }
 
 impl Simulation {
@@ -67,7 +69,11 @@ impl Simulation {
             paced_by_logger: false,
         };
         executor.add(PlantNode::new(mission.clone(), options));
-        Ok(Self { mission, executor })
+        Ok(Self {
+            mission,
+            executor,
+            sizes: topology.sizes(),
+        })
     }
 
     /// The mission.
@@ -93,7 +99,7 @@ impl Simulation {
     /// of the summary.
     pub fn run_messages(&mut self, mut observe: impl FnMut(Msg<'_>)) -> Result<Summary, SimError> {
         let mut latest = Latest::new(&self.mission);
-        let sizes = Topology::of(&self.mission).sizes();
+        let sizes = self.sizes;
         self.executor.run(&mut |m| {
             if m.fits(&sizes).is_ok() {
                 latest.see(m);
@@ -107,7 +113,7 @@ impl Simulation {
     /// plant stepped with the controllers' commands (of messages that fit the run).
     pub fn run(&mut self, mut observe: impl FnMut(&Tick)) -> Result<Summary, SimError> {
         let mut ticks = Ticks::new(&self.mission);
-        let sizes = Topology::of(&self.mission).sizes();
+        let sizes = self.sizes;
         self.run_messages(|m| {
             if m.fits(&sizes).is_ok() {
                 ticks.see(m, &mut observe);

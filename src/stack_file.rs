@@ -5,9 +5,9 @@ use nalgebra::{DMatrix, DVector};
 use serde::Deserialize;
 use tandem_tpik::SolverParams;
 
-/// The most degrees of freedom of a stack. The solver's last step is cubic in them: a
-/// stack of 256 solves in about 30 ms, one of 1,024 took 2 s; the largest shipped stack
-/// has 14.
+/// The most degrees of freedom of a stack. The solver's last step is cubic in them: with
+/// one level of three rows, `tandem solve` took 36 ms at 256 and 2 s at 1,024; the largest
+/// shipped stack has 14.
 pub const MAX_DOF: usize = 256;
 
 /// A stack file that cannot be solved: what is wrong and where, as one line.

@@ -8,7 +8,7 @@ use std::fmt;
 
 use crate::{
     Command, ControllerStatus, CoopRequest, CoopVelocity, LoggerProgress, MissionPhase, PlantState,
-    PlantTiming, ProcessEvent, MAX_ACTIONS, MAX_ROBOTS, MAX_TASKS,
+    PlantTiming, ProcessEvent, MAX_TASKS,
 };
 
 /// The sizes of a run that the indexes of its messages must fit.
@@ -22,18 +22,6 @@ pub struct Sizes {
     pub actions: usize,
     /// Tasks of the mission's unified list.
     pub tasks: usize,
-}
-
-impl Default for Sizes {
-    /// The largest run the payloads hold.
-    fn default() -> Self {
-        Self {
-            robots: MAX_ROBOTS,
-            controllers: MAX_ROBOTS,
-            actions: MAX_ACTIONS,
-            tasks: MAX_TASKS,
-        }
-    }
 }
 
 /// A field whose value does not fit the run.
@@ -114,8 +102,13 @@ impl Fits for ControllerStatus {
         index("controller", self.controller, s.controllers)?;
         index("action", self.action, s.actions)?;
         // A count: at most as many tasks as the status holds.
-        index("task_count", self.task_count, MAX_TASKS + 1)?;
-        let tasks = &self.tasks[..self.task_count as usize];
+        let Some(tasks) = self.tasks.get(..self.task_count as usize) else {
+            return Err(Misfit {
+                field: "task_count",
+                value: self.task_count.into(),
+                bound: MAX_TASKS,
+            });
+        };
         tasks
             .iter()
             .try_for_each(|t| index("tasks.task", t.task, s.tasks))

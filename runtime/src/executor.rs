@@ -208,10 +208,10 @@ impl<'a> Executor<'a> {
     fn start(&mut self, i: usize, observe: &mut dyn FnMut(Msg<'_>)) -> Result<(), ExecError> {
         let slot = &mut self.slots[i];
         slot.io.now_ns = self.clock_ns;
-        let sizes = self.topology.sizes();
+        let misfits = &slot.misfits;
         slot.io.newest = (slot.spec.inputs.iter())
             .filter_map(|&t| self.newest[t as usize])
-            .filter(|m| m.as_msg().fits(&sizes).is_ok())
+            .filter(|m| misfits.fits(m.as_msg()))
             .collect();
         let next = slot.process.start(&mut slot.io)?;
         let role = slot.spec.role.to_string();

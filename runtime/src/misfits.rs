@@ -71,7 +71,9 @@ mod tests {
     fn a_misfit_is_reported_once_per_topic_and_dropped_every_time() {
         let run = Sizes {
             robots: 2,
-            ..Sizes::default()
+            controllers: 2,
+            actions: 3,
+            tasks: 10,
         };
         let mut m = Misfits::new(run);
         let role = Role::Plant;
