@@ -146,15 +146,17 @@ struct Chain {
     r7: Matrix3<f64>,
 }
 
-/// One pass over the 7 joints (no allocation).
+/// One pass over the 7 joints (no allocation): `visit(i, x, y, z, o)` gets the axes and
+/// origin of DH frame `i + 1` in base axes.
 #[inline]
-fn chain(q: &SVector<f64, 7>) -> Chain {
+fn walk(
+    q: &SVector<f64, 7>,
+    mut visit: impl FnMut(usize, &Vector3<f64>, &Vector3<f64>, &Vector3<f64>, &Vector3<f64>),
+) {
     let mut x = Vector3::x();
     let mut y = Vector3::y();
     let mut z = Vector3::z();
     let mut o = Vector3::zeros();
-    let mut axes = [Vector3::zeros(); 7];
-    let mut origins = [Vector3::zeros(); 7];
     for (i, dh) in PANDA_DH.iter().enumerate() {
         // R_{i-1} Rx(alpha): x unchanged.
         let my = y * dh.cos_alpha + z * dh.sin_alpha;
@@ -167,14 +169,24 @@ fn chain(q: &SVector<f64, 7>) -> Chain {
         y = my * c - x * s;
         x = nx;
         z = mz;
-        axes[i] = z;
-        origins[i] = o;
+        visit(i, &x, &y, &z, &o);
     }
-    Chain {
-        axes,
-        origins,
-        r7: Matrix3::from_columns(&[x, y, z]),
-    }
+}
+
+/// All DH frames of one configuration, in base axes.
+#[inline]
+fn chain(q: &SVector<f64, 7>) -> Chain {
+    let mut axes = [Vector3::zeros(); 7];
+    let mut origins = [Vector3::zeros(); 7];
+    let mut r7 = Matrix3::identity();
+    walk(q, |i, x, y, z, o| {
+        axes[i] = *z;
+        origins[i] = *o;
+        if i == 6 {
+            r7 = Matrix3::from_columns(&[*x, *y, *z]);
+        }
+    });
+    Chain { axes, origins, r7 }
 }
 
 /// Rotation matrix and origin of `frame` in base axes, from a computed chain.
@@ -224,6 +236,16 @@ impl Panda {
         let ch = chain(q);
         let (r, p) = frame_from_chain(self, &ch, frame);
         isometry_from(&r, &p)
+    }
+
+    /// Poses of DH frames 1 to 7 in the arm base frame at joint angles `q`. DH frame `i`
+    /// is URDF `panda_link{i}` of franka_description (the base is `panda_link0`).
+    pub fn links_in_base(&self, q: &SVector<f64, 7>) -> [Isometry3<f64>; 7] {
+        let mut links = [Isometry3::identity(); 7];
+        walk(q, |i, x, y, z, o| {
+            links[i] = isometry_from(&Matrix3::from_columns(&[*x, *y, *z]), o);
+        });
+        links
     }
 
     /// Pose (`bTframe`) and geometric Jacobian of `frame` in base axes: rows `[w; v]`

@@ -77,38 +77,51 @@ pub(crate) struct RobustChain {
 }
 
 /// Product of exponentials, one pass, no allocation. `G = exp(xi_1 q_1) ... exp(xi_7 q_7)`
-/// kept as columns `(x, y, z)` of its rotation and its translation `t`.
+/// kept as columns `(x, y, z)` of its rotation and its translation `t`. `visit(i, axes, p,
+/// axis)` gets joint `i`'s frame after its rotation (origin `p` on its axis) and its axis.
 #[inline]
-pub(crate) fn robust_chain(q: &SVector<f64, 7>) -> RobustChain {
+fn robust_walk(
+    q: &SVector<f64, 7>,
+    mut visit: impl FnMut(usize, [&Vector3<f64>; 3], &Vector3<f64>, &Vector3<f64>),
+) -> ([Vector3<f64>; 3], Vector3<f64>) {
     let mut x = Vector3::x();
     let mut y = Vector3::y();
     let mut z = Vector3::z();
     let mut t = Vector3::zeros();
-    let mut axes = [Vector3::zeros(); 7];
-    let mut points = [Vector3::zeros(); 7];
     for (i, (axis, point)) in ROBUST_JOINTS.iter().enumerate() {
         let p0 = Vector3::from(*point);
         // Current axis and point: G_{i-1} applied to the home ones.
         let p = x * p0.x + y * p0.y + z * p0.z + t;
         let (s, c) = q[i].sin_cos();
-        match axis {
+        let turned = match axis {
             Axis::Z => {
-                axes[i] = z;
                 let nx = x * c + y * s;
                 y = y * c - x * s;
                 x = nx;
+                z
             }
             Axis::Y => {
-                axes[i] = y;
                 let nx = x * c - z * s;
                 z = x * s + z * c;
                 x = nx;
+                y
             }
-        }
-        points[i] = p;
-        // G_i = G_{i-1} exp(xi_i q_i): t_i = p - R_i p0 keeps p fixed.
+        };
+        visit(i, [&x, &y, &z], &p, &turned);
         t = p - (x * p0.x + y * p0.y + z * p0.z);
     }
+    ([x, y, z], t)
+}
+
+/// The chain's axes, points and end pose.
+#[inline]
+pub(crate) fn robust_chain(q: &SVector<f64, 7>) -> RobustChain {
+    let mut axes = [Vector3::zeros(); 7];
+    let mut points = [Vector3::zeros(); 7];
+    let ([x, y, z], t) = robust_walk(q, |i, _, p, axis| {
+        axes[i] = *axis;
+        points[i] = *p;
+    });
     let m = Vector3::from(ROBUST_HOME_POSITION);
     RobustChain {
         axes,
@@ -129,6 +142,16 @@ impl RobustArm {
     /// (angular velocity; linear velocity of the end-effector origin), columns the joint
     /// rates. Column `i` is `[w_i; w_i x (p - r_i)]` with `w_i`, `r_i` the current axis and
     /// a point on it.
+    /// The frame of each joint after its rotation, in the arm base frame (origin on the
+    /// joint's axis): the links the 3D view draws.
+    pub fn links(&self, q: &SVector<f64, 7>) -> [Isometry3<f64>; 7] {
+        let mut links = [Isometry3::identity(); 7];
+        robust_walk(q, |i, [x, y, z], p, _| {
+            links[i] = isometry_from(&Matrix3::from_columns(&[*x, *y, *z]), p);
+        });
+        links
+    }
+
     pub fn jacobian(&self, q: &SVector<f64, 7>) -> (Isometry3<f64>, Jacobian<7>) {
         let ch = robust_chain(q);
         (

@@ -3,4 +3,5 @@
 mod finite_differences;
 mod frames;
 mod reference;
+mod urdf;
 mod vehicle;
