@@ -2,8 +2,9 @@
 //! [`MISSION_METADATA`]), writing it ([`Recorder`]) and reading it back ([`read`]).
 //!
 //! One channel per topic (JSON Schema + JSON, so Foxglove can plot every field),
-//! `foxglove.FrameTransforms` for bases, vehicle, tools and object (its 3D panel), and
-//! `foxglove.Log` for process and fault events. Chunked, zstd-compressed, and flushed at
+//! `foxglove.FrameTransforms` for every link, tool and the object and a
+//! `foxglove.SceneUpdate` drawing them (its 3D panel), and `foxglove.Log` for process and
+//! fault events. Chunked, zstd-compressed, and flushed at
 //! least every 100 ms so that a killed writer loses at most that: after every flush the
 //! file on disk is a complete MCAP (every chunk closed, a footer), readable by any standard
 //! reader (the `sink` module). Log time is the simulated time of the message's tick.
@@ -15,10 +16,12 @@
 
 pub mod chunks;
 mod filter;
-mod foxglove;
+pub mod foxglove;
 pub mod read;
 pub mod resume;
+pub mod scene;
 mod sink;
+pub mod throttle;
 pub mod topics;
 mod write;
 

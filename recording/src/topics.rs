@@ -19,8 +19,13 @@ const fn one(topic: TopicId) -> &'static str {
 pub const STATE: &str = one(TopicId::State);
 /// Process and fault events, as `foxglove.Log`.
 pub const EVENTS: &str = one(TopicId::Events);
-/// Frame transforms, as `foxglove.FrameTransforms` (derived from each state).
+/// Frame transforms, as `foxglove.FrameTransforms` (derived from the states).
 pub const TF: &str = "/tf";
+/// The still parts of the 3D view, as one `foxglove.SceneUpdate` (see `scene`).
+pub const SCENE: &str = "/scene";
+/// The recording's `/tf` holds at most one transform set per this much simulated time
+/// (100 Hz): a 3D view needs no more, and every link at 1 kHz would double the file.
+pub const TF_PERIOD_NS: u64 = 10_000_000;
 
 /// The topic of a recorded `channel`, and the robot or controller it is of (`""` for a
 /// topic of one channel); None for a channel of no topic (`/tf`, an unknown one).

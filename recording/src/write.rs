@@ -10,12 +10,13 @@ use std::time::Instant;
 use mcap::records::MessageHeader;
 use mcap::{Compression, WriteOptions, Writer};
 use serde::Serialize;
-use tandem_messages::topics::{Msg, Topic, TopicId, Visit, EVENTS, PLANT_STATE};
-use tandem_messages::{Payload, PlantState};
-use tandem_missions::{Mission, RobotModel};
+use tandem_messages::topics::Msg;
+use tandem_messages::PlantState;
+use tandem_missions::Mission;
 
-use crate::foxglove::{self, FRAME_TRANSFORMS_SCHEMA, LOG_SCHEMA};
+use crate::foxglove::{self, Frames, Shown};
 use crate::sink::{self, CompleteAtFlush};
+use crate::throttle::Throttle;
 use crate::topics::{self, Names};
 use crate::{RecordError, Recorded, TopicFilter, FLUSH_INTERVAL, FLUSH_STATES, MISSION_METADATA};
 
@@ -31,9 +32,12 @@ pub struct Recorder {
     writer: Writer<CompleteAtFlush>,
     channels: BTreeMap<String, Channel>,
     dt: f64,
-    robots: Vec<(String, RobotModel)>,
+    frames: Frames,
+    /// The scene, until the file's first state is written.
+    scene: Option<serde_json::Value>,
+    /// Bounds `/tf` to [`topics::TF_PERIOD_NS`] of simulated time.
+    tf: Throttle,
     names: Arc<Names>,
-    has_object: bool,
     last_flush: Instant,
     messages: u64,
     last_state_tick: Option<u64>,
@@ -59,6 +63,8 @@ impl Recorder {
             path: path.to_path_buf(),
             source,
         })?;
+        let frames = Frames::of(mission);
+        let scene = crate::scene::scene(mission, &frames);
         let sink = CompleteAtFlush::new(file);
         let written = sink.written();
         let writer = WriteOptions::new()
@@ -71,13 +77,10 @@ impl Recorder {
             writer,
             channels: BTreeMap::new(),
             dt: mission.dt,
-            robots: mission
-                .robots
-                .iter()
-                .map(|r| (r.name.clone(), r.model))
-                .collect(),
+            frames,
+            scene: Some(scene),
+            tf: Throttle::every(topics::TF_PERIOD_NS),
             names: Arc::new(Names::of(mission)),
-            has_object: mission.world.object.is_some(),
             last_flush: Instant::now(),
             messages: 0,
             last_state_tick: None,
@@ -86,21 +89,9 @@ impl Recorder {
             recorded: Recorded::default(),
             written,
         };
-        let names = Arc::clone(&r.names);
-        for (topic, channel) in names.channels() {
-            if topic == TopicId::Events {
-                // Events are written as logs (see `record`).
-                r.raw_channel(channel, "foxglove.Log", LOG_SCHEMA)?;
-            } else {
-                let (name, schema) = topic.visit(SchemaOf);
-                r.raw_channel(channel, &name, &schema?)?;
-            }
+        for c in foxglove::channels(&r.names)? {
+            r.raw_channel(&c.topic, &c.schema_name, &c.schema)?;
         }
-        r.raw_channel(
-            topics::TF,
-            "foxglove.FrameTransforms",
-            FRAME_TRANSFORMS_SCHEMA,
-        )?;
         // Schemas and channels live in the first chunk: close it now so that even an early
         // death leaves a readable file.
         r.flush()?;
@@ -195,31 +186,38 @@ impl Recorder {
             return Ok(());
         };
         let h = *msg.header();
-        if let Some(s) = PLANT_STATE.payload(msg) {
-            self.state(channel, s)
-        } else if let Some(e) = EVENTS.payload(msg) {
-            let log = foxglove::log(self.tick_ns(h.tick), e);
-            self.write_json(channel, h.tick, h.stamp_ns, &log)?;
-            Ok(())
-        } else {
-            self.write_json(channel, h.tick, h.stamp_ns, &msg)?;
-            Ok(())
+        match foxglove::shown(msg) {
+            Shown::State(s) => self.state(channel, s),
+            Shown::Event(e) => {
+                let log = foxglove::log(self.tick_ns(h.tick), e);
+                self.write_json(channel, h.tick, h.stamp_ns, &log)?;
+                Ok(())
+            }
+            Shown::Plain => {
+                self.write_json(channel, h.tick, h.stamp_ns, &msg)?;
+                Ok(())
+            }
         }
     }
 
-    /// The plant state, and the frame transforms it implies.
+    /// The plant state, the frame transforms it implies (at most every
+    /// [`topics::TF_PERIOD_NS`] of simulated time), and before the first one of the file the
+    /// scene.
     fn state(&mut self, channel: &str, s: &PlantState) -> Result<()> {
-        if !self.write_json(channel, s.header.tick, s.header.stamp_ns, s)? {
+        let (tick, stamp) = (s.header.tick, s.header.stamp_ns);
+        if !self.write_json(channel, tick, stamp, s)? {
             return Ok(());
         }
-        self.last_state_tick = Some(s.header.tick);
+        self.last_state_tick = Some(tick);
         self.unflushed_states += 1;
-        if !self.channels.contains_key(topics::TF) {
-            return Ok(());
+        let ns = self.tick_ns(tick);
+        if let Some(scene) = self.scene.take() {
+            self.write_json(topics::SCENE, tick, stamp, &scene)?;
         }
-        let ns = self.tick_ns(s.header.tick);
-        let transforms = foxglove::frame_transforms(ns, &self.robots, self.has_object, s);
-        self.write_json(topics::TF, s.header.tick, s.header.stamp_ns, &transforms)?;
+        if self.channels.contains_key(topics::TF) && self.tf.admit(ns) {
+            let transforms = self.frames.transforms(ns, s);
+            self.write_json(topics::TF, tick, stamp, &transforms)?;
+        }
         Ok(())
     }
 
@@ -274,22 +272,6 @@ impl Recorder {
             .into_inner()
             .close()
             .map_err(|e| RecordError::Mcap(e.into()))
-    }
-}
-
-/// A payload's schema name (`tandem.PlantState`) and JSON Schema.
-struct SchemaOf;
-
-impl Visit for SchemaOf {
-    type Out = (String, serde_json::Result<String>);
-
-    fn visit<T: Payload>(self, _: Topic<T>) -> Self::Out {
-        let name = std::any::type_name::<T>()
-            .rsplit("::")
-            .next()
-            .unwrap_or("Payload");
-        let schema = schemars::schema_for!(T);
-        (format!("tandem.{name}"), serde_json::to_string(&schema))
     }
 }
 
@@ -374,6 +356,7 @@ mod tests {
             ("/mission/phase", "tandem.MissionPhase"),
             ("/plant/state", "tandem.PlantState"),
             ("/plant/timing", "tandem.PlantTiming"),
+            ("/scene", "foxglove.SceneUpdate"),
             ("/tf", "foxglove.FrameTransforms"),
         ];
         let want: BTreeMap<String, String> = want

@@ -133,8 +133,13 @@ fn a_killed_recorder_is_read_whole_up_to_its_last_flush() {
         (0..FLUSHED).collect::<Vec<_>>(),
         "every state up to the flush, none after"
     );
-    // Each state comes with its frame transforms.
-    assert_eq!(got.len() as u64, 2 * FLUSHED);
+    // The scene before the first state, and the frame transforms every 10 ms of the run.
+    let dt = tandem_testkit::mission("cooperative").dt;
+    let per_tf = (topics::TF_PERIOD_NS as f64 / (dt * 1e9)).round() as u64;
+    let count = |topic: &str| got.iter().filter(|(t, _)| t == topic).count() as u64;
+    assert_eq!(count(topics::SCENE), 1);
+    assert_eq!(count(topics::TF), FLUSHED.div_ceil(per_tf));
+    assert_eq!(got.len() as u64, FLUSHED + 1 + FLUSHED.div_ceil(per_tf));
     // The recording's channels and the LinearReader's view: complete records to the end.
     let last = mcap::read::LinearReader::new(&bytes)
         .unwrap()

@@ -138,10 +138,6 @@ impl RobustArm {
         isometry_from(&ch.rotation, &ch.position)
     }
 
-    /// End-effector pose (`bTe`) and geometric Jacobian in base axes: rows `[w; v]`
-    /// (angular velocity; linear velocity of the end-effector origin), columns the joint
-    /// rates. Column `i` is `[w_i; w_i x (p - r_i)]` with `w_i`, `r_i` the current axis and
-    /// a point on it.
     /// The frame of each joint after its rotation, in the arm base frame (origin on the
     /// joint's axis): the links the 3D view draws.
     pub fn links(&self, q: &SVector<f64, 7>) -> [Isometry3<f64>; 7] {
@@ -152,6 +148,10 @@ impl RobustArm {
         links
     }
 
+    /// End-effector pose (`bTe`) and geometric Jacobian in base axes: rows `[w; v]`
+    /// (angular velocity; linear velocity of the end-effector origin), columns the joint
+    /// rates. Column `i` is `[w_i; w_i x (p - r_i)]` with `w_i`, `r_i` the current axis and
+    /// a point on it.
     pub fn jacobian(&self, q: &SVector<f64, 7>) -> (Isometry3<f64>, Jacobian<7>) {
         let ch = robust_chain(q);
         (

@@ -46,7 +46,11 @@ fn dh_frames_are_the_urdf_links_and_the_flange_its_link8() {
         }
         let link8 = urdf * joint_origin("panda_joint8");
         let flange = panda.pose_in_base(&q, PandaFrame::Flange);
-        worst = worst.max((link8.to_homogeneous() - flange.to_homogeneous()).abs().max());
+        worst = worst.max(
+            (link8.to_homogeneous() - flange.to_homogeneous())
+                .abs()
+                .max(),
+        );
         let link7 = panda.pose_in_base(&q, PandaFrame::Link7);
         assert_eq!(link7, links[6], "links_in_base and pose_in_base walk alike");
     }
