@@ -47,6 +47,8 @@ enum Command {
     Soak(cmd::soak::Args),
     /// A live terminal view of a running stack (rates, latency, epochs, restarts, actions).
     Top(cmd::top::Args),
+    /// Serve a running stack live to Foxglove (WebSocket), the arms in 3D.
+    View(cmd::view::Args),
     /// Attach a recorder (MCAP) to a running stack, as an observer, until the run ends,
     /// Ctrl-C or --duration.
     Record(cmd::record::Args),
@@ -71,6 +73,7 @@ fn main() -> ExitCode {
         Command::Plot(args) => cmd::plot::run(args),
         Command::Soak(args) => cmd::soak::run(args),
         Command::Top(args) => cmd::top::run(args),
+        Command::View(args) => cmd::view::run(args),
         Command::Record(args) => cmd::record::run(args),
         Command::Replay(args) => cmd::replay::run(args),
     };

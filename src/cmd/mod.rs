@@ -11,6 +11,7 @@ pub mod sim;
 pub mod soak;
 pub mod solve;
 pub mod top;
+pub mod view;
 
 /// Bad input from the user (a malformed file or argument): exit code 2.
 #[derive(Debug, thiserror::Error)]

@@ -37,4 +37,9 @@ pub struct Args {
     /// bridge (the `bridge` process of --inject).
     #[arg(long, value_name = "NAME", requires = "deploy")]
     pub host: Option<String>,
+    /// Serve the run live to Foxglove: starts `tandem view` with the run, on ADDR:PORT
+    /// (default 127.0.0.1:8765). It only reads: a lockstep run is not slowed.
+    #[arg(long, value_name = "ADDR:PORT", num_args = 0..=1,
+          default_missing_value = tandem_view::DEFAULT_BIND, value_parser = tandem_view::bind_arg)]
+    pub view: Option<String>,
 }

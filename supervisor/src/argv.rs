@@ -117,6 +117,16 @@ pub fn logger_paces_plant(mode: Mode, record: bool) -> bool {
 }
 
 /// What a restart adds to a child's command line: a plant resumes from its checkpoint.
+/// The command line of the run's live view (`tandem launch --view`): `tandem view`.
+pub fn view(run_dir: &Path, bind: &str) -> Vec<String> {
+    vec![
+        "view".to_string(),
+        run_dir.display().to_string(),
+        "--bind".to_string(),
+        bind.to_string(),
+    ]
+}
+
 pub fn restart_words(resume: bool) -> Vec<String> {
     if resume {
         vec!["--resume".into()]

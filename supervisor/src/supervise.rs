@@ -17,7 +17,7 @@ use tandem_runfiles::{BridgeReport, ProcessReport, RunInfo};
 use tandem_runtime::rt::{stop_flag, stopping};
 use tandem_runtime::{RunArgs, Topology};
 
-use crate::argv::{logger_paces_plant, restart_words, Argv};
+use crate::argv::{self, logger_paces_plant, restart_words, Argv};
 use crate::child::Child;
 use crate::inject::{Fault, Injections, Seen, Signal};
 use crate::policy::{self, Action, Observed, Policy, StartFailure};
@@ -197,6 +197,18 @@ pub fn supervise(
         started: Instant::now(),
         wall: None,
         failure: None,
+    };
+    // An observer beside the run, not one of its processes: the policy does not watch
+    // it; it ends with the run, and is stopped (dropped) after the summary at the latest.
+    let _view = match &args.view {
+        Some(bind) => Some(Child::spawn(
+            &Role::observer("view"),
+            exe,
+            &argv::view(run_dir, bind),
+            s.bar.clone(),
+            run_dir,
+        )?),
+        None => None,
     };
     s.watch()?;
     s.finish(services, run_info)

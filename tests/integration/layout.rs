@@ -34,6 +34,10 @@ const DEPENDENCY_RULES: &[(&str, Allowed)] = &[
     ("tandem-replay", Allowed::Not(&["tandem-plot"])),
     ("tandem-bridge", Allowed::Not(&["tandem-supervisor"])),
     ("tandem-plot", Allowed::Not(&["tandem-logger"])),
+    (
+        "tandem-view",
+        Allowed::Only(&["tandem-messages", "tandem-missions", "tandem-recording"]),
+    ),
 ];
 
 /// The transport: only `TRANSPORT_OWNER` (and the root package, whose tests and benches

@@ -18,5 +18,6 @@ mod record;
 mod replay;
 mod stack;
 mod topology;
+mod view;
 mod xhost;
 mod xhost_tls;

@@ -524,6 +524,7 @@ fn the_foxglove_layout_parses_and_uses_recorded_topics() {
         "/command/",
         "/events",
         "/tf",
+        "/scene",
         "/plant/timing",
     ];
     let mut paths = 0;

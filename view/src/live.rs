@@ -1,0 +1,247 @@
+//! [`LiveView`]: a Foxglove WebSocket server with the recording's channels, fed one
+//! message at a time and bounded per channel by [`Rates`].
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+use foxglove::websocket::Capability;
+use foxglove::{ChannelBuilder, Context, PartialMetadata, RawChannel, Schema, WebSocketServer};
+use serde::Serialize;
+use tandem_messages::topics::{Msg, TopicId, PHASE};
+use tandem_messages::MissionPhase;
+use tandem_missions::Mission;
+use tandem_recording::foxglove::{self as fox, Frames, Shown};
+use tandem_recording::throttle::Throttle;
+use tandem_recording::topics::{self, Names};
+
+use crate::assets::Assets;
+use crate::rates::{Rate, Rates, REPEAT_HZ};
+
+/// Why the view could not start or send.
+#[derive(Debug, thiserror::Error)]
+pub enum ViewError {
+    /// The server did not start (the address is taken, or not one to bind).
+    #[error("serving on {addr}: {source}")]
+    Bind {
+        /// `host:port` asked for.
+        addr: String,
+        /// Foxglove's error.
+        #[source]
+        source: foxglove::FoxgloveError,
+    },
+    /// A channel could not be made.
+    #[error("advertising {topic}: {source}")]
+    Channel {
+        /// The channel.
+        topic: String,
+        /// Foxglove's error.
+        #[source]
+        source: foxglove::FoxgloveError,
+    },
+    /// A schema or a message did not encode.
+    #[error("encoding a message as JSON")]
+    Json(#[from] serde_json::Error),
+}
+
+/// One advertised channel and its bound.
+struct Channel {
+    raw: Arc<RawChannel>,
+    rate: Rate,
+    throttle: Throttle,
+}
+
+impl Channel {
+    /// Whether a message at wall time `now_ns` goes out: someone listens, and the bound
+    /// lets it through (held back ones are counted only while someone listens).
+    fn due(&mut self, now_ns: u64) -> bool {
+        self.raw.has_sinks() && self.throttle.admit(now_ns)
+    }
+
+    fn send(&self, log_ns: u64, value: &impl Serialize) -> Result<(), ViewError> {
+        let data = serde_json::to_vec(value)?;
+        self.raw
+            .log_with_meta(&data, PartialMetadata::with_log_time(log_ns));
+        Ok(())
+    }
+}
+
+/// The live view of one run.
+pub struct LiveView {
+    server: foxglove::WebSocketServerHandle,
+    /// The channels' and the server's context: kept, or the channels have no sink.
+    _context: Arc<Context>,
+    /// Shared so that a message's channel borrows it while the channels change.
+    names: Arc<Names>,
+    channels: BTreeMap<String, Channel>,
+    frames: Frames,
+    scene: serde_json::Value,
+    dt: f64,
+    /// The last phase sent, its header left out (sent again only when it changes).
+    phase: Option<MissionPhase>,
+    /// The simulated time of the last state (what a client's clock shows).
+    now_sim_ns: u64,
+}
+
+impl LiveView {
+    /// Serves `mission`'s run on `host:port` (port 0: any free one) at `rates`.
+    pub fn start(
+        mission: &Mission,
+        host: &str,
+        port: u16,
+        rates: Rates,
+    ) -> Result<Self, ViewError> {
+        let ctx = Context::new();
+        let names = Names::of(mission);
+        let mut channels = BTreeMap::new();
+        for c in fox::channels(&names)? {
+            let schema = Schema::new(c.schema_name.clone(), "jsonschema", c.schema.into_bytes());
+            let raw = ChannelBuilder::new(c.topic.clone())
+                .message_encoding("json")
+                .schema(schema)
+                .context(&ctx)
+                .build_raw()
+                .map_err(|source| ViewError::Channel {
+                    topic: c.topic.clone(),
+                    source,
+                })?;
+            let rate = match c.topic.as_str() {
+                topics::TF => Rate::AtMost(rates.tf()),
+                topics::SCENE => Rate::AtMost(REPEAT_HZ),
+                t => names.topic(t).map_or(Rate::Every, |t| rates.of(t)),
+            };
+            let throttle = Rates::throttle(rate);
+            channels.insert(
+                c.topic,
+                Channel {
+                    raw,
+                    rate,
+                    throttle,
+                },
+            );
+        }
+        let assets = Assets::of(mission);
+        let server = WebSocketServer::new()
+            .name(format!("tandem {}", mission.name))
+            .bind(host, port)
+            .context(&ctx)
+            .capabilities([Capability::Time])
+            .fetch_asset_handler_blocking_fn(move |_client, uri: String| assets.fetch(&uri))
+            .start_blocking()
+            .map_err(|source| ViewError::Bind {
+                addr: format!("{host}:{port}"),
+                source,
+            })?;
+        let frames = Frames::of(mission);
+        let scene = tandem_recording::scene::scene(mission, &frames);
+        Ok(Self {
+            server,
+            _context: ctx,
+            names: Arc::new(names),
+            channels,
+            frames,
+            scene,
+            dt: mission.dt,
+            phase: None,
+            now_sim_ns: 0,
+        })
+    }
+
+    /// The port it serves on.
+    pub fn port(&self) -> u16 {
+        self.server.port()
+    }
+
+    /// Sends what `msg` shows, as far as the bounds allow at wall time `now_ns`.
+    pub fn publish(&mut self, msg: Msg<'_>, now_ns: u64) -> Result<(), ViewError> {
+        let names = Arc::clone(&self.names);
+        let Some(channel) = names.channel(msg) else {
+            return Ok(());
+        };
+        let tick = msg.header().tick;
+        let log_ns = (tick as f64 * self.dt * 1e9).round() as u64;
+        if let Some(p) = PHASE.payload(msg) {
+            return self.phase(channel, p, log_ns, now_ns);
+        }
+        let ch = self
+            .channels
+            .get_mut(channel)
+            .expect("every channel is advertised");
+        match fox::shown(msg) {
+            Shown::State(s) => {
+                if ch.due(now_ns) {
+                    ch.send(log_ns, s)?;
+                }
+                self.now_sim_ns = log_ns;
+                let tf = self.channels.get_mut(topics::TF).expect("the /tf channel");
+                if tf.due(now_ns) {
+                    tf.send(log_ns, &self.frames.transforms(log_ns, s))?;
+                    self.server.broadcast_time(log_ns);
+                }
+                let scene = self
+                    .channels
+                    .get_mut(topics::SCENE)
+                    .expect("the /scene channel");
+                if scene.due(now_ns) {
+                    scene.send(log_ns, &self.scene)?;
+                }
+            }
+            Shown::Event(e) => {
+                if ch.due(now_ns) {
+                    ch.send(log_ns, &fox::log(log_ns, e))?;
+                }
+            }
+            Shown::Plain => {
+                if ch.due(now_ns) {
+                    ch.send(log_ns, &msg)?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The phase when it changed, and again at most once a second for late clients.
+    fn phase(
+        &mut self,
+        channel: &str,
+        p: &MissionPhase,
+        log_ns: u64,
+        now_ns: u64,
+    ) -> Result<(), ViewError> {
+        let plain = MissionPhase {
+            header: Default::default(),
+            ..*p
+        };
+        let ch = self.channels.get_mut(channel).expect("the phase channel");
+        let changed = self.phase != Some(plain);
+        let repeat = ch.due(now_ns);
+        if ch.raw.has_sinks() && (changed || repeat) {
+            ch.send(log_ns, &PHASE.msg(p))?;
+            self.phase = Some(plain);
+        }
+        Ok(())
+    }
+
+    /// What each bounded channel held back while someone listened, by channel.
+    pub fn dropped(&self) -> Vec<(&str, u64)> {
+        self.channels
+            .iter()
+            .filter(|(_, c)| !matches!(c.rate, Rate::Every))
+            .map(|(t, c)| (t.as_str(), c.throttle.dropped()))
+            .collect()
+    }
+
+    /// The simulated time of the last state seen (ns).
+    pub fn sim_time_ns(&self) -> u64 {
+        self.now_sim_ns
+    }
+
+    /// Stops serving: clients are disconnected.
+    pub fn stop(self) {
+        let _ = self.server.stop();
+    }
+
+    /// The topic of a channel of the run (`None`: `/tf`, `/scene`).
+    pub fn topic(&self, channel: &str) -> Option<TopicId> {
+        self.names.topic(channel)
+    }
+}
