@@ -176,15 +176,8 @@ fn watch(socket: &mut Socket, channels: &HashMap<String, u64>, window: Duration)
     seen
 }
 
-#[test]
-fn a_live_view_serves_the_run_to_a_foxglove_client() {
-    let _rt = realtime_slot();
-    let dir = run_dir("view", "live");
-    let stack = launch("cooperative", &dir, &["--mode", "realtime", "--no-record"])
-        .spawn()
-        .unwrap();
-    let (view, port) = view_of(&dir);
-
+/// The handshake of `foxglove.sdk.v1`: the server's info and every advertised channel.
+fn handshake(port: u16) -> (Socket, HashMap<String, u64>) {
     // The legacy subprotocol alone is refused; the SDK's is chosen.
     assert!(connect(port, "foxglove.websocket.v1").is_err());
     let (mut socket, chosen) = connect(port, "foxglove.sdk.v1").unwrap();
@@ -225,18 +218,11 @@ fn a_live_view_serves_the_run_to_a_foxglove_client() {
             "{topic} not advertised: {channels:?}"
         );
     }
+    (socket, channels)
+}
 
-    let seen = watch(&mut socket, &channels, Duration::from_secs(3));
-    // At most 30 /tf a second (plus the first), and the stream is live.
-    let bound = 30.0 * seen.wall.as_secs_f64() + 1.0;
-    assert!(
-        seen.tf.len() >= 10 && seen.tf.len() as f64 <= bound,
-        "{} /tf in {:?}",
-        seen.tf.len(),
-        seen.wall
-    );
-    assert!(seen.states.len() as f64 <= 100.0 * seen.wall.as_secs_f64() + 1.0);
-    // Link 7 of a /tf is where `tandem kin` puts it for the state of that time.
+/// Link 7 of the newest `/tf` is where `tandem kin` puts it for the state of its time.
+fn assert_link7_is_kins(seen: &Seen) {
     let (time, tf) = seen
         .tf
         .iter()
@@ -252,31 +238,48 @@ fn a_live_view_serves_the_run_to_a_foxglove_client() {
     let got = pose_in(tf, "left/panda_link0", "left/panda_link7");
     let want = kin_link7(&q);
     assert!((got - want).abs().max() < 1e-9, "{got} vs {want}");
+}
 
-    // An asset of the robot's model is served; a path out of the assets is refused.
-    let fetch = |socket: &mut Socket, id: u32, uri: &str| {
-        let req = json!({"op": "fetchAsset", "uri": uri, "requestId": id});
-        socket.send(Message::text(req.to_string())).unwrap();
-        loop {
-            if let Some((4, b)) = binary(socket) {
-                if u32_at(&b, 0) == id {
-                    let len = u32_at(&b, 5) as usize;
-                    return (
-                        b[4],
-                        String::from_utf8_lossy(&b[9..9 + len]).into_owned(),
-                        b.len() - 9 - len,
-                    );
-                }
+/// A fetch-asset request's answer: status, error text, bytes of data.
+fn fetch(socket: &mut Socket, id: u32, uri: &str) -> (u8, String, usize) {
+    let req = json!({"op": "fetchAsset", "uri": uri, "requestId": id});
+    socket.send(Message::text(req.to_string())).unwrap();
+    loop {
+        if let Some((4, b)) = binary(socket) {
+            if u32_at(&b, 0) == id {
+                let len = u32_at(&b, 5) as usize;
+                let error = String::from_utf8_lossy(&b[9..9 + len]).into_owned();
+                return (b[4], error, b.len() - 9 - len);
             }
         }
-    };
+    }
+}
+
+#[test]
+fn a_live_view_serves_the_run_to_a_foxglove_client() {
+    let _rt = realtime_slot();
+    let dir = run_dir("view", "live");
+    let args = ["--mode", "realtime", "--no-record"];
+    let stack = launch("cooperative", &dir, &args).spawn().unwrap();
+    let (view, port) = view_of(&dir);
+    let (mut socket, channels) = handshake(port);
+
+    let seen = watch(&mut socket, &channels, Duration::from_secs(3));
+    // At most 30 /tf and 100 states a second (plus the first), and the stream is live.
+    let wall = seen.wall.as_secs_f64();
+    let tf = seen.tf.len() as f64;
+    assert!(
+        tf >= 10.0 && tf <= 30.0 * wall + 1.0,
+        "{tf} /tf in {wall} s"
+    );
+    assert!(seen.states.len() as f64 <= 100.0 * wall + 1.0);
+    assert_link7_is_kins(&seen);
+
+    // An asset of the robot's model is served; a path out of the assets is refused.
     let (status, _, bytes) = fetch(&mut socket, 7, "package://tandem/robots/left.urdf");
     assert_eq!((status, bytes > 10_000), (0, true));
-    let (status, error, _) = fetch(
-        &mut socket,
-        8,
-        "package://tandem/panda_description/../../Cargo.toml",
-    );
+    let outside = "package://tandem/panda_description/../../Cargo.toml";
+    let (status, error, _) = fetch(&mut socket, 8, outside);
     assert_eq!(status, 1);
     assert!(error.contains("outside the view's assets"), "{error}");
     drop(socket);
