@@ -82,6 +82,22 @@ pub enum Content {
     Lines(Vec<Series>),
     /// One bar per `(label, value)` (summary statistics).
     Bars(Vec<(String, f64)>),
+    /// Stages one after the other on one time axis (a period's), one row each.
+    Timeline(Vec<StageSpan>),
+}
+
+/// One stage of a [`Content::Timeline`]: it starts where the stages before it end (their
+/// medians), and lasts its median, with its p99 as a whisker.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StageSpan {
+    /// The stage.
+    pub label: String,
+    /// Its start on the axis.
+    pub start: f64,
+    /// Its median duration.
+    pub p50: f64,
+    /// Its 99th percentile duration.
+    pub p99: f64,
 }
 
 /// One chart.
@@ -119,7 +135,7 @@ impl Panel {
     pub fn series(&self, label: &str) -> Option<&Series> {
         match &self.content {
             Content::Lines(s) => s.iter().find(|s| s.label == label),
-            Content::Bars(_) => None,
+            Content::Bars(_) | Content::Timeline(_) => None,
         }
     }
 }
@@ -194,6 +210,7 @@ impl Figure {
             match &panel.content {
                 Content::Lines(series) => self.draw_lines(area, panel, series)?,
                 Content::Bars(bars) => draw_bars(area, panel, bars)?,
+                Content::Timeline(spans) => crate::timeline::draw_timeline(area, panel, spans)?,
             }
         }
         Ok(())

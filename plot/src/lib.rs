@@ -7,6 +7,7 @@
 mod error;
 pub mod extract;
 pub mod figure;
+mod timeline;
 
 use std::path::{Path, PathBuf};
 

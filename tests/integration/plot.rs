@@ -371,14 +371,21 @@ fn a_real_time_runs_timing_is_drawn_from_its_summary_statistics() {
         panic!("bars")
     };
     assert_eq!(right[2].1, 950.0);
-    // The left arm's period, stage by stage: p50 and p99 side by side.
-    let Content::Bars(stages) = &t.panels[3].content else {
-        panic!("bars")
+    // The left arm's period as a timeline: each stage starts where the medians before it
+    // end; the command's wait (the slack) is in the title, not drawn.
+    let Content::Timeline(stages) = &t.panels[3].content else {
+        panic!("a timeline")
     };
-    assert!(t.panels[3].title.starts_with("left: the period"));
-    assert_eq!(stages.len(), 12);
-    assert_eq!((stages[2].1, stages[3].1), (60.0, 90.0), "first pass");
-    assert_eq!(stages[11].1, 980.0, "command p99");
+    assert!(t.panels[3].title.starts_with("left: period stages"));
+    assert!(
+        t.panels[3].title.contains("waits 870 us (p99 980)"),
+        "{}",
+        t.panels[3].title
+    );
+    let starts: Vec<f64> = stages.iter().map(|s| s.start).collect();
+    assert_eq!(starts, [0.0, 20.0, 80.0, 90.0, 95.0]);
+    assert_eq!((stages[1].p50, stages[1].p99), (60.0, 90.0), "first pass");
+    assert_eq!(stages[4].label, "second pass");
     assert_eq!(
         t.panels.len(),
         4,

@@ -6,7 +6,7 @@ use tandem_missions::Mission;
 use tandem_recording::Recording;
 
 use super::figure;
-use crate::figure::{Content, Figure, Panel};
+use crate::figure::{Content, Figure, Panel, StageSpan};
 
 /// Histogram buckets of the timing figure (us), finer where a 1 ms tick spends its time;
 /// the last bucket is open.
@@ -36,11 +36,10 @@ pub fn histogram(values: impl Iterator<Item = f64>) -> Vec<(String, f64)> {
         .collect()
 }
 
-/// Short names of the stages, for a dozen bars side by side.
-const STAGE_SHORT: [&str; STAGES] = ["pub", "1st", "req", "coord", "2nd", "cmd"];
-
-/// Per robot: the stages of its commands' periods (docs/PROTOCOL.md, "One period"),
-/// p50 and p99 side by side, from the plant's timing summary.
+/// Per robot: its commands' period as a timeline of its stages (docs/PROTOCOL.md, "One
+/// period"), each starting where the medians of the ones before end, from the plant's
+/// timing summary. The last stage, the command waiting for the plant's next step, is the
+/// period's slack: it is said in the title and not drawn, or it would dwarf the others.
 fn stage_panels(mission: &Mission, rec: &Recording) -> Vec<Panel> {
     let Some(t) = &rec.timing else {
         return Vec::new();
@@ -51,19 +50,30 @@ fn stage_panels(mission: &Mission, rec: &Recording) -> Vec<Panel> {
         if stages.iter().all(|s| s[2] == 0.0) {
             continue;
         }
-        let bars = Stage::ALL
+        let mut start = 0.0;
+        let spans = Stage::ALL[..STAGES - 1]
             .iter()
-            .zip(STAGE_SHORT)
-            .flat_map(|(st, short)| {
+            .map(|st| {
                 let [p50, p99, _] = stages[*st as usize];
-                [(format!("{short} 50"), p50), (format!("{short} 99"), p99)]
+                let span = StageSpan {
+                    label: st.name().replace('_', " "),
+                    start,
+                    p50,
+                    p99,
+                };
+                start += p50;
+                span
             })
             .collect();
+        let [slack50, slack99, _] = stages[Stage::Command as usize];
         panels.push(Panel {
-            title: format!("{}: the period, stage by stage (p50, p99)", robot.name),
-            x_label: "stage".into(),
-            y_label: "us".into(),
-            content: Content::Bars(bars),
+            title: format!(
+                "{}: period stages (bar p50, whisker p99); command waits {slack50:.0} us (p99 {slack99:.0})",
+                robot.name
+            ),
+            x_label: "us after the plant's deadline".into(),
+            y_label: "stage".into(),
+            content: Content::Timeline(spans),
             levels: Vec::new(),
         });
     }
