@@ -96,6 +96,11 @@ enum Stop {
 /// How often the view looks at the run's root.
 const LOOK: Duration = Duration::from_millis(100);
 
+/// How often it takes what came: an observer has no wake-up (the run's publishers wake only
+/// the run's processes), and the rate bounds count by arrival, so a poll every 5 ms keeps
+/// 100 Hz channels at 100 Hz and a message's wait under 5 ms.
+const POLL: Duration = Duration::from_millis(5);
+
 impl Process for View {
     type Error = Stop;
 
@@ -113,7 +118,7 @@ impl Process for View {
 
     fn start(&mut self, io: &mut dyn Io) -> Result<Next, Stop> {
         self.end.start(io.now_ns());
-        Ok(Next::Wait(LOOK))
+        Ok(Next::Wait(POLL))
     }
 
     fn input(&mut self, msg: Msg<'_>, io: &mut dyn Io) -> Result<(), Stop> {
@@ -140,7 +145,7 @@ impl Process for View {
                 eprintln!("tandem view: {reason}");
                 Ok(Next::Finish)
             }
-            None => Ok(Next::Wait(LOOK)),
+            None => Ok(Next::Wait(POLL)),
         }
     }
 
