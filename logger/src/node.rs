@@ -396,7 +396,7 @@ mod tests {
         let topics: Vec<String> = mcap::MessageStream::new(&bytes)
             .unwrap()
             .map(|m| m.unwrap().channel.topic.clone())
-            .filter(|t| t != tandem_recording::topics::TF)
+            .filter(|t| t != tandem_recording::topics::TF && t != tandem_recording::topics::SCENE)
             .collect();
         assert_eq!(topics, ["/plant/state", "/plant/state", "/events"]);
     }
@@ -417,7 +417,8 @@ mod tests {
             io.advance(Duration::from_millis(1));
         }
         assert!(io.sent.is_empty(), "{:?}", io.sent);
-        assert_eq!(l.rec().messages(), 80); // states and their transforms
+        // The states, the scene, and the transforms every 10 ms of the run (dt 5 ms).
+        assert_eq!(l.rec().messages(), 40 + 1 + 20);
         l.stop(&mut io).unwrap();
         assert!(io.sent.is_empty());
         // The run's logger reports on the same input.
@@ -507,7 +508,8 @@ mod tests {
         let last = seen.last().unwrap();
         assert_eq!(seen.len(), 4, "and once at the end");
         assert!(seen[..3].iter().all(|s| !s.done) && last.done);
-        assert_eq!((last.messages, last.topics, last.dropped), (500, 2, 0));
+        // The states, the scene, the transforms every other state; on three channels.
+        assert_eq!((last.messages, last.topics, last.dropped), (250 + 1 + 125, 3, 0));
         assert!(last.bytes > 0);
         assert!((last.seconds - 0.25).abs() < 1e-9);
     }

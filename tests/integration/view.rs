@@ -272,7 +272,10 @@ fn a_live_view_serves_the_run_to_a_foxglove_client() {
         .unwrap();
     assert_eq!(taken.status.code(), Some(2));
     let err = String::from_utf8_lossy(&taken.stderr);
-    assert!(err.contains(&format!("serving on 127.0.0.1:{port}")), "{err}");
+    assert!(
+        err.contains(&format!("serving on 127.0.0.1:{port}")),
+        "{err}"
+    );
 
     let seen = watch(&mut socket, &channels, Duration::from_secs(3));
     // At most 30 /tf and 100 states a second (plus the first), and the stream is live.
