@@ -509,7 +509,10 @@ mod tests {
         assert_eq!(seen.len(), 4, "and once at the end");
         assert!(seen[..3].iter().all(|s| !s.done) && last.done);
         // The states, the scene, the transforms every other state; on three channels.
-        assert_eq!((last.messages, last.topics, last.dropped), (250 + 1 + 125, 3, 0));
+        assert_eq!(
+            (last.messages, last.topics, last.dropped),
+            (250 + 1 + 125, 3, 0)
+        );
         assert!(last.bytes > 0);
         assert!((last.seconds - 0.25).abs() < 1e-9);
     }

@@ -191,6 +191,35 @@ pub fn for_each_message(
     Ok(seg)
 }
 
+/// The mission config stored in the first file of `path` (see [`files_of`]), read from its
+/// metadata records alone (they are outside the chunks): what a reader needs before the
+/// messages.
+pub fn stored_mission(path: &Path) -> Result<Option<MissionSource>> {
+    let Some(file) = files_of(path)?.into_iter().next() else {
+        return Ok(None);
+    };
+    let bytes = std::fs::read(&file).map_err(|source| ReadError::File {
+        what: "reading",
+        path: file.clone(),
+        source,
+    })?;
+    if !bytes.starts_with(mcap::MAGIC) {
+        return Err(not_a_recording(&file, "not an MCAP file (bad magic)"));
+    }
+    let found = crate::chunks::top_level(&bytes)
+        .map_while(std::result::Result::ok)
+        .find_map(|r| match r {
+            mcap::records::Record::Metadata(m) if m.name == MISSION_METADATA => {
+                Some(MissionSource {
+                    file: m.metadata.get("file")?.clone(),
+                    text: m.metadata.get("text")?.clone(),
+                })
+            }
+            _ => None,
+        });
+    Ok(found)
+}
+
 /// Takes one message: topic, log time (s), JSON data.
 type OnMessage<'a> = dyn FnMut(&str, f64, &[u8]) -> serde_json::Result<()> + 'a;
 

@@ -12,6 +12,7 @@ pub mod soak;
 pub mod solve;
 pub mod top;
 pub mod view;
+mod view_play;
 
 /// Bad input from the user (a malformed file or argument): exit code 2.
 #[derive(Debug, thiserror::Error)]

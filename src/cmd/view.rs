@@ -20,8 +20,9 @@ use super::InputError;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// A running `tandem launch`'s run directory (or its run.json).
-    #[arg(value_name = "RUN_DIR")]
+    /// A running `tandem launch`'s run directory (or its run.json); or a recording
+    /// (`.mcap`, with its segments if it is a run's `run.mcap`), played back in real time.
+    #[arg(value_name = "RUN_DIR|FILE.mcap")]
     pub run: PathBuf,
     /// Address to serve on (port 0: any free port, printed).
     #[arg(long, value_name = "ADDR:PORT", default_value = DEFAULT_BIND, value_parser = tandem_view::bind_arg)]
@@ -53,10 +54,14 @@ pub fn run(args: Args) -> Result<ExitCode> {
     if !(args.rate.is_finite() && (1.0..=1000.0).contains(&args.rate)) {
         return Err(InputError(format!("--rate {}: expected 1 to 1000 (Hz)", args.rate)).into());
     }
+    let rates = Rates { rate: args.rate };
+    if args.run.extension().is_some_and(|e| e == "mcap") {
+        return super::view_play::play(&args.run, &host, port, rates);
+    }
     let info = running(&args.run)?;
     let mission = Mission::load(&info.config, &info.overrides)?;
-    let live = LiveView::start(&mission, &host, port, Rates { rate: args.rate })
-        .map_err(|e| InputError(e.to_string()))?;
+    let live =
+        LiveView::start(&mission, &host, port, rates).map_err(|e| InputError(e.to_string()))?;
     // Tests and scripts read the address from this line.
     super::print_stdout(&format!(
         "tandem view: run {} on ws://{host}:{} (open it in Foxglove: Open connection, Foxglove WebSocket)",

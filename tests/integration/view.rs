@@ -22,9 +22,14 @@ fn view_of(dir: &std::path::Path) -> (Child, u16) {
     while !dir.join("run.json").exists() && Instant::now() < until {
         std::thread::sleep(Duration::from_millis(20));
     }
+    serve(dir)
+}
+
+/// `tandem view WHAT --bind 127.0.0.1:0`, and the port it printed.
+fn serve(what: &std::path::Path) -> (Child, u16) {
     let mut view = Command::new(env!("CARGO_BIN_EXE_tandem"))
         .arg("view")
-        .arg(dir)
+        .arg(what)
         .args(["--bind", "127.0.0.1:0"])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -313,7 +318,7 @@ fn a_live_view_serves_the_run_to_a_foxglove_client() {
 }
 
 #[test]
-fn a_lockstep_run_with_a_view_still_equals_tandem_sim() {
+fn a_lockstep_run_with_a_view_still_equals_tandem_sim_and_plays_back() {
     let dir = run_dir("view", "lockstep");
     let out = launch("cooperative", &dir, &["--view", "127.0.0.1:0"])
         .output()

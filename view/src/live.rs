@@ -221,6 +221,45 @@ impl LiveView {
         Ok(())
     }
 
+    /// Sends a recorded message (`data`, JSON as the recording holds it) on `channel`, as
+    /// far as the bounds allow at wall time `now_ns`: the playback of a finished run.
+    pub fn publish_recorded(
+        &mut self,
+        channel: &str,
+        log_ns: u64,
+        data: &[u8],
+        now_ns: u64,
+    ) -> Result<(), ViewError> {
+        if self.names.topic(channel) == Some(TopicId::Phase) {
+            let p: MissionPhase = serde_json::from_slice(data)?;
+            return self.phase(channel, &p, log_ns, now_ns);
+        }
+        let Some(ch) = self.channels.get_mut(channel) else {
+            return Ok(());
+        };
+        if ch.due(now_ns) {
+            ch.raw
+                .log_with_meta(data, PartialMetadata::with_log_time(log_ns));
+        }
+        if channel == topics::STATE {
+            self.server.broadcast_time(log_ns);
+            // The recording holds its scene once: a client that joins later gets it too.
+            let scene = self
+                .channels
+                .get_mut(topics::SCENE)
+                .expect("the /scene channel");
+            if scene.due(now_ns) {
+                scene.send(log_ns, &self.scene)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Clients connected now.
+    pub fn clients(&self) -> usize {
+        self.server.client_count()
+    }
+
     /// What each bounded channel held back while someone listened, by channel.
     pub fn dropped(&self) -> Vec<(&str, u64)> {
         self.channels
