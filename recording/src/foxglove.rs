@@ -13,9 +13,6 @@ use tandem_missions::{Mission, RobotModel};
 use tandem_robots::uvms::VehiclePose;
 use tandem_robots::PandaFrame;
 
-use crate::scene::SCENE_UPDATE_SCHEMA;
-use crate::topics::{self, Names};
-
 /// JSON Schema of `foxglove.FrameTransforms` (the 3D panel reads `/tf` by it).
 pub const FRAME_TRANSFORMS_SCHEMA: &str = r#"{
   "title": "foxglove.FrameTransforms",
@@ -238,62 +235,6 @@ pub fn shown<'a>(msg: Msg<'a>) -> Shown<'a> {
         Shown::Event(e)
     } else {
         Shown::Plain
-    }
-}
-
-/// A channel with its schema: what the recording and the live view advertise.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct ChannelSchema {
-    /// The channel (`/plant/state`).
-    pub topic: String,
-    /// The schema's name (`tandem.PlantState`, `foxglove.Log`).
-    pub schema_name: String,
-    /// Its JSON Schema.
-    pub schema: String,
-}
-
-/// Every channel of a run of `names`, in the table's order, then `/tf` and `/scene`.
-pub fn channels(names: &Names) -> serde_json::Result<Vec<ChannelSchema>> {
-    let schema = |topic: &str, name: &str, schema: &str| ChannelSchema {
-        topic: topic.to_string(),
-        schema_name: name.to_string(),
-        schema: schema.to_string(),
-    };
-    let mut out = Vec::new();
-    for (topic, channel) in names.channels() {
-        if topic == TopicId::Events {
-            out.push(schema(channel, "foxglove.Log", LOG_SCHEMA));
-        } else {
-            let (name, json) = topic.visit(SchemaOf);
-            out.push(schema(channel, &name, &json?));
-        }
-    }
-    out.push(schema(
-        topics::TF,
-        "foxglove.FrameTransforms",
-        FRAME_TRANSFORMS_SCHEMA,
-    ));
-    out.push(schema(
-        topics::SCENE,
-        "foxglove.SceneUpdate",
-        SCENE_UPDATE_SCHEMA,
-    ));
-    Ok(out)
-}
-
-/// A payload's schema name (`tandem.PlantState`) and JSON Schema.
-struct SchemaOf;
-
-impl Visit for SchemaOf {
-    type Out = (String, serde_json::Result<String>);
-
-    fn visit<T: Payload>(self, _: Topic<T>) -> Self::Out {
-        let name = std::any::type_name::<T>()
-            .rsplit("::")
-            .next()
-            .unwrap_or("Payload");
-        let schema = schemars::schema_for!(T);
-        (format!("tandem.{name}"), serde_json::to_string(&schema))
     }
 }
 

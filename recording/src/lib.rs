@@ -14,6 +14,7 @@
 //! through [`read`].
 #![warn(missing_docs)]
 
+pub mod channels;
 pub mod chunks;
 mod filter;
 pub mod foxglove;

@@ -89,7 +89,7 @@ impl Recorder {
             recorded: Recorded::default(),
             written,
         };
-        for c in foxglove::channels(&r.names)? {
+        for c in crate::channels::channels(&r.names)? {
             r.raw_channel(&c.topic, &c.schema_name, &c.schema)?;
         }
         // Schemas and channels live in the first chunk: close it now so that even an early

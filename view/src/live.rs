@@ -93,7 +93,7 @@ impl LiveView {
         let ctx = Context::new();
         let names = Names::of(mission);
         let mut channels = BTreeMap::new();
-        for c in fox::channels(&names)? {
+        for c in tandem_recording::channels::channels(&names)? {
             let schema = Schema::new(c.schema_name.clone(), "jsonschema", c.schema.into_bytes());
             let raw = ChannelBuilder::new(c.topic.clone())
                 .message_encoding("json")
