@@ -5,9 +5,9 @@
 use nalgebra::Vector3;
 use nalgebra::{Isometry3, SVector};
 use serde_json::json;
-use tandem_messages::topics::{Msg, Topic, TopicId, Visit, EVENTS, PLANT_STATE};
+use tandem_messages::topics::{Msg, EVENTS, PLANT_STATE};
 use tandem_messages::RobotState;
-use tandem_messages::{EventKind, Payload, PlantState, ProcessEvent};
+use tandem_messages::{EventKind, PlantState, ProcessEvent};
 use tandem_missions::view::{grasp_of, object_pose};
 use tandem_missions::{Mission, RobotModel};
 use tandem_robots::uvms::VehiclePose;
