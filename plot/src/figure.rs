@@ -10,6 +10,7 @@ use plotters::prelude::*;
 use plotters::style::FontStyle;
 
 use crate::error::BackendError;
+pub use crate::timeline::StageSpan;
 use crate::PlotError;
 
 /// A drawing step's result: the backend's error, boxed (its type is the backend's).
@@ -84,20 +85,6 @@ pub enum Content {
     Bars(Vec<(String, f64)>),
     /// Stages one after the other on one time axis (a period's), one row each.
     Timeline(Vec<StageSpan>),
-}
-
-/// One stage of a [`Content::Timeline`]: it starts where the stages before it end (their
-/// medians), and lasts its median, with its p99 as a whisker.
-#[derive(Clone, Debug, PartialEq)]
-pub struct StageSpan {
-    /// The stage.
-    pub label: String,
-    /// Its start on the axis.
-    pub start: f64,
-    /// Its median duration.
-    pub p50: f64,
-    /// Its 99th percentile duration.
-    pub p99: f64,
 }
 
 /// One chart.
@@ -210,7 +197,10 @@ impl Figure {
             match &panel.content {
                 Content::Lines(series) => self.draw_lines(area, panel, series)?,
                 Content::Bars(bars) => draw_bars(area, panel, bars)?,
-                Content::Timeline(spans) => crate::timeline::draw_timeline(area, panel, spans)?,
+                Content::Timeline(spans) => {
+                    let labels = [&panel.title, &panel.x_label, &panel.y_label];
+                    crate::timeline::draw_timeline(area, labels, spans)?;
+                }
             }
         }
         Ok(())

@@ -5,16 +5,29 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::error::BackendError;
-use crate::figure::{Panel, StageSpan};
+
+/// One stage of a timeline: it starts where the stages before it end (their
+/// medians), and lasts its median, with its p99 as a whisker.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StageSpan {
+    /// The stage.
+    pub label: String,
+    /// Its start on the axis.
+    pub start: f64,
+    /// Its median duration.
+    pub p50: f64,
+    /// Its 99th percentile duration.
+    pub p99: f64,
+}
 
 /// The bar's and the whisker's colours.
 const BAR: RGBColor = RGBColor(31, 119, 180);
 const WHISKER: RGBColor = RGBColor(214, 39, 40);
 
-/// Draws `spans` in `area`, the first at the top.
+/// Draws `spans` in `area`, the first at the top, under `[title, x label, y label]`.
 pub(crate) fn draw_timeline<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
-    panel: &Panel,
+    [title, x_label, y_label]: [&String; 3],
     spans: &[StageSpan],
 ) -> Result<(), BackendError>
 where
@@ -29,7 +42,7 @@ where
     let n = spans.len().max(1);
     let labels: Vec<String> = spans.iter().map(|s| s.label.clone()).collect();
     let mut chart = ChartBuilder::on(area)
-        .caption(&panel.title, ("sans-serif", 18))
+        .caption(title, ("sans-serif", 18))
         .margin(8)
         .x_label_area_size(40)
         .y_label_area_size(90)
@@ -48,8 +61,8 @@ where
                 String::new()
             }
         })
-        .x_desc(&panel.x_label)
-        .y_desc(&panel.y_label)
+        .x_desc(x_label)
+        .y_desc(y_label)
         .label_style(("sans-serif", 13))
         .axis_desc_style(("sans-serif", 15))
         .draw()
