@@ -10,8 +10,8 @@ use tandem_messages::RobotState;
 use tandem_messages::{EventKind, PlantState, ProcessEvent};
 use tandem_missions::view::{grasp_of, object_pose};
 use tandem_missions::{Mission, RobotModel};
+use tandem_robots::panda::PANDA_FLANGE_OFFSET;
 use tandem_robots::uvms::VehiclePose;
-use tandem_robots::PandaFrame;
 
 /// JSON Schema of `foxglove.FrameTransforms` (the 3D panel reads `/tf` by it).
 pub const FRAME_TRANSFORMS_SCHEMA: &str = r#"{
@@ -122,7 +122,7 @@ impl RobotFrames {
                 let links = p.links_in_base(&q);
                 let mut poses = vec![p.base, links[0]];
                 poses.extend(links.windows(2).map(|w| w[0].inverse() * w[1]));
-                let flange = links[6].inverse() * p.pose_in_base(&q, PandaFrame::Flange);
+                let flange = Isometry3::translation(0.0, 0.0, PANDA_FLANGE_OFFSET);
                 let hand = Isometry3::rotation(Vector3::z() * -std::f64::consts::FRAC_PI_4);
                 let tcp = hand.inverse() * tandem_robots::panda::franka_hand_tcp();
                 poses.extend([flange, hand, tcp]);
@@ -242,6 +242,7 @@ pub fn shown<'a>(msg: Msg<'a>) -> Shown<'a> {
 mod tests {
     use super::*;
     use std::collections::HashMap;
+    use tandem_robots::PandaFrame;
 
     /// Each frame's world pose, composed from `/tf`'s parent links.
     fn world_poses(tf: &serde_json::Value) -> HashMap<String, Isometry3<f64>> {

@@ -178,7 +178,7 @@ impl Recorder {
 
     /// Writes `msg` on its channel: the table's, of its robot or controller. Topics the
     /// run does not record are left out. A plant state also writes its frame transforms
-    /// on [`topics::TF`]; an event is written as a `foxglove.Log`.
+    /// on [`topics::TF`] (see [`Self::state`]); an event is written as a `foxglove.Log`.
     pub fn record(&mut self, msg: Msg<'_>) -> Result<()> {
         // The channel's name borrows the names while the writer changes.
         let names = Arc::clone(&self.names);

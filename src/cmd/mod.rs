@@ -54,6 +54,39 @@ pub fn observer_args(info: &tandem_runfiles::RunInfo) -> tandem_runtime::RunArgs
     }
 }
 
+/// The run of `run` (a run directory, or its run.json) if it is running, or an input
+/// error saying why not: no run.json there, a run.json that does not read, a run whose
+/// iceoryx2 root is gone. The observers (`record`, `view`) join only a running run.
+pub fn running(run: &std::path::Path) -> anyhow::Result<tandem_runfiles::RunInfo> {
+    use tandem_runfiles::RunInfo;
+    let file = if run.is_file() {
+        run.to_path_buf()
+    } else {
+        run.join(RunInfo::FILE)
+    };
+    if !file.is_file() {
+        return Err(InputError(format!(
+            "{}: no running run (not a run directory of tandem launch: no {})",
+            run.display(),
+            RunInfo::FILE
+        ))
+        .into());
+    }
+    let info = RunInfo::read(&file).map_err(|e| {
+        let cause = std::error::Error::source(&e).map_or(String::new(), |s| format!(": {s}"));
+        InputError(format!("{e}{cause}"))
+    })?;
+    if !info.root.is_dir() {
+        return Err(InputError(format!(
+            "{}: the run is not running (its root {} is gone)",
+            run.display(),
+            info.root.display()
+        ))
+        .into());
+    }
+    Ok(info)
+}
+
 /// Reads a file, or standard input for `-`.
 pub fn read_input(path: &str) -> anyhow::Result<String> {
     use anyhow::Context;

@@ -10,10 +10,9 @@ use tandem_logger::observe::StatusFn;
 use tandem_logger::{Logger, Observe, RecordStatus};
 use tandem_missions::Mission;
 use tandem_recording::{Recorder, TopicFilter};
-use tandem_runfiles::RunInfo;
 use tandem_runtime::Topology;
 
-use super::{seconds, InputError};
+use super::seconds;
 
 /// `tandem record`.
 #[derive(clap::Args)]
@@ -41,33 +40,6 @@ fn default_out(run_dir: &Path) -> PathBuf {
         .expect("some n is free")
 }
 
-/// The run of `run_dir`, if it is running.
-fn running(run_dir: &Path) -> Result<RunInfo> {
-    let file = run_dir.join(RunInfo::FILE);
-    if !file.is_file() {
-        return Err(InputError(format!(
-            "{}: not a run directory of tandem launch (no {})",
-            run_dir.display(),
-            RunInfo::FILE
-        ))
-        .into());
-    }
-    let info = RunInfo::read(&file).map_err(|e| {
-        let cause = std::error::Error::source(&e).map_or(String::new(), |s| format!(": {s}"));
-        InputError(format!("{e}{cause}"))
-    })?;
-    if !info.root.is_dir() {
-        return Err(InputError(format!(
-            "{}: the run is not running (its root {} is gone)",
-            run_dir.display(),
-            info.root.display()
-        ))
-        .into());
-    }
-    Ok(info)
-}
-
-/// The live status line on stderr (hidden when stderr is not a terminal).
 fn status_line() -> (ProgressBar, StatusFn) {
     let bar = ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr());
     bar.set_style(ProgressStyle::with_template("{spinner} {msg}").expect("a valid template"));
@@ -99,7 +71,7 @@ fn status_line() -> (ProgressBar, StatusFn) {
 
 /// Attaches to the run of `RUN_DIR` and records it.
 pub fn run(args: Args) -> Result<ExitCode> {
-    let info = running(&args.run_dir)?;
+    let info = super::running(&args.run_dir)?;
     let duration = args
         .duration
         .map(|s| seconds("--duration", s))

@@ -2,7 +2,7 @@
 //! observer (it never publishes and never paces a lockstep run), and serves what it reads
 //! on the Foxglove WebSocket protocol with the recording's channels (`tandem_view`).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
@@ -12,7 +12,6 @@ use tandem_messages::topics::TopicId;
 use tandem_messages::{EventKind, Role};
 use tandem_missions::Mission;
 use tandem_recording::topics::Names;
-use tandem_runfiles::RunInfo;
 use tandem_runtime::{Io, IoError, Msg, Next, Priority, Process, Spec, Topology, Woken};
 use tandem_view::{parse_bind, LiveView, Rates, ViewError, DEFAULT_BIND};
 
@@ -33,22 +32,6 @@ pub struct Args {
     pub rate: f64,
 }
 
-fn running(run: &Path) -> Result<RunInfo> {
-    let info = RunInfo::read(run).map_err(|e| {
-        let cause = std::error::Error::source(&e).map_or(String::new(), |s| format!(": {s}"));
-        InputError(format!("{}: no running run ({e}{cause})", run.display()))
-    })?;
-    if !info.root.is_dir() {
-        return Err(InputError(format!(
-            "{}: the run is not running (its root {} is gone)",
-            run.display(),
-            info.root.display()
-        ))
-        .into());
-    }
-    Ok(info)
-}
-
 pub fn run(args: Args) -> Result<ExitCode> {
     let (host, port) = parse_bind(&args.bind).map_err(|e| InputError(format!("--bind {e}")))?;
     if !(args.rate.is_finite() && (1.0..=1000.0).contains(&args.rate)) {
@@ -58,7 +41,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     if args.run.extension().is_some_and(|e| e == "mcap") {
         return super::view_play::play(&args.run, &host, port, rates);
     }
-    let info = running(&args.run)?;
+    let info = super::running(&args.run)?;
     let mission = Mission::load(&info.config, &info.overrides)?;
     let live =
         LiveView::start(&mission, &host, port, rates).map_err(|e| InputError(e.to_string()))?;

@@ -78,8 +78,6 @@ pub struct LiveView {
     dt: f64,
     /// The last phase sent, its header left out (sent again only when it changes).
     phase: Option<MissionPhase>,
-    /// The simulated time of the last state (what a client's clock shows).
-    now_sim_ns: u64,
 }
 
 impl LiveView {
@@ -142,7 +140,6 @@ impl LiveView {
             scene,
             dt: mission.dt,
             phase: None,
-            now_sim_ns: 0,
         })
     }
 
@@ -171,19 +168,12 @@ impl LiveView {
                 if ch.due(now_ns) {
                     ch.send(log_ns, s)?;
                 }
-                self.now_sim_ns = log_ns;
                 let tf = self.channels.get_mut(topics::TF).expect("the /tf channel");
                 if tf.due(now_ns) {
                     tf.send(log_ns, &self.frames.transforms(log_ns, s))?;
                     self.server.broadcast_time(log_ns);
                 }
-                let scene = self
-                    .channels
-                    .get_mut(topics::SCENE)
-                    .expect("the /scene channel");
-                if scene.due(now_ns) {
-                    scene.send(log_ns, &self.scene)?;
-                }
+                self.repeat_scene(log_ns, now_ns)?;
             }
             Shown::Event(e) => {
                 if ch.due(now_ns) {
@@ -244,13 +234,20 @@ impl LiveView {
         if channel == topics::STATE {
             self.server.broadcast_time(log_ns);
             // The recording holds its scene once: a client that joins later gets it too.
-            let scene = self
-                .channels
-                .get_mut(topics::SCENE)
-                .expect("the /scene channel");
-            if scene.due(now_ns) {
-                scene.send(log_ns, &self.scene)?;
-            }
+            self.repeat_scene(log_ns, now_ns)?;
+        }
+        Ok(())
+    }
+
+    /// The scene again, at most once a second while someone listens: a client that joins
+    /// late gets it.
+    fn repeat_scene(&mut self, log_ns: u64, now_ns: u64) -> Result<(), ViewError> {
+        let scene = self
+            .channels
+            .get_mut(topics::SCENE)
+            .expect("the /scene channel");
+        if scene.due(now_ns) {
+            scene.send(log_ns, &self.scene)?;
         }
         Ok(())
     }
@@ -269,18 +266,8 @@ impl LiveView {
             .collect()
     }
 
-    /// The simulated time of the last state seen (ns).
-    pub fn sim_time_ns(&self) -> u64 {
-        self.now_sim_ns
-    }
-
     /// Stops serving: clients are disconnected.
     pub fn stop(self) {
         let _ = self.server.stop();
-    }
-
-    /// The topic of a channel of the run (`None`: `/tf`, `/scene`).
-    pub fn topic(&self, channel: &str) -> Option<TopicId> {
-        self.names.topic(channel)
     }
 }
