@@ -7,7 +7,7 @@ Usage:
     python3 examples/print_state.py /tmp/pyrun            # run dir, or the path to its run.json
     python3 examples/print_state.py /tmp/pyrun --every 0.5 --count 10
 
-Subscribes to `tandem/plant/state` (payload `tandem.PlantState.v3`, layout in docs/ABI.md)
+Subscribes to `tandem/plant/state` (payload `tandem.PlantState.v4`, layout in docs/ABI.md)
 in the run's iceoryx2 prefix/root, read from run.json, and prints the newest state every
 `--every` seconds: tick, time, per-robot joint positions (and vehicle pose for a UVMS),
 object grasp stress. Stops on Ctrl-C, after `--count` lines, or when the plant's
@@ -67,6 +67,16 @@ class MissionPhase(ctypes.Structure):
                 ("action_start_ticks", ctypes.c_uint64 * 16)]
 
 
+class GraspForce(ctypes.Structure):
+    _fields_ = [("internal_n", F64), ("internal_nm", F64), ("max_internal_n", F64),
+                ("max_internal_nm", F64), ("histogram_n", ctypes.c_uint32 * 256),
+                ("histogram_nm", ctypes.c_uint32 * 256)]
+
+
+class PhysicsState(ctypes.Structure):
+    _fields_ = [("len", ctypes.c_uint32), ("spec", ctypes.c_uint32), ("values", F64 * 192)]
+
+
 class PlantState(ctypes.Structure):
     _fields_ = [("header", Header), ("time_s", F64), ("robot_count", ctypes.c_uint32),
                 ("_pad", ctypes.c_uint32),
@@ -76,18 +86,19 @@ class PlantState(ctypes.Structure):
                 ("phase", MissionPhase), ("lateness_us", F64),
                 ("command_latency_us", F64 * MAX_ROBOTS),
                 ("command_tick", ctypes.c_uint64 * MAX_ROBOTS),
-                ("stage_us", (F64 * 6) * MAX_ROBOTS)]
+                ("stage_us", (F64 * 6) * MAX_ROBOTS),
+                ("grasp_force", GraspForce), ("physics", PhysicsState)]
 
     # iceoryx2's Python binding (get_type_name) takes the payload type name from a
     # `type_name()` method; it must equal the Rust #[type_name] or open() fails with
     # IncompatibleTypes.
     @staticmethod
     def type_name() -> str:
-        return "tandem.PlantState.v3"
+        return "tandem.PlantState.v4"
 
 
 for t, size in ((Header, 32), (RobotState, 224), (ObjectState, 304), (MissionPhase, 184),
-                (PlantState, 1720)):
+                (GraspForce, 2080), (PhysicsState, 1544), (PlantState, 5344)):
     assert ctypes.sizeof(t) == size and ctypes.alignment(t) == 8, t.__name__
 
 

@@ -21,6 +21,9 @@ pub enum SimError {
     /// A controller of the mission cannot be built.
     #[error(transparent)]
     Controller(#[from] ControllerError),
+    /// The plant's world cannot be built (a MuJoCo model MuJoCo refuses).
+    #[error(transparent)]
+    Plant(#[from] tandem_plant::PlantError),
     /// A process failed during the run.
     #[error(transparent)]
     Process(#[from] ExecError),
@@ -68,7 +71,7 @@ impl Simulation {
             resume: false,
             paced_by_logger: false,
         };
-        executor.add(PlantNode::new(mission.clone(), options));
+        executor.add(PlantNode::new(&mission, options)?);
         Ok(Self {
             mission,
             executor,

@@ -14,11 +14,13 @@
 #![warn(missing_docs)]
 
 pub mod fit;
+pub mod force;
 pub mod protocol;
 mod role;
 pub mod topics;
 
 pub use fit::{Fits, Misfit, Sizes};
+pub use force::{ForceHistogram, GraspForce, PhysicsState};
 pub use iceoryx2_bb_derive_macros::ZeroCopySend;
 pub use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 pub use role::{ParseRoleError, Role};
@@ -110,7 +112,7 @@ pub struct ObjectState {
 #[derive(
     Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, JsonSchema,
 )]
-#[type_name("tandem.PlantState.v3")]
+#[type_name("tandem.PlantState.v4")]
 #[serde(default)]
 pub struct PlantState {
     /// Tick, sender sequence and epoch, send time (see [`Header`]).
@@ -148,6 +150,12 @@ pub struct PlantState {
     /// from the deadline of its state to the step that applied it; 0 when held or in
     /// lockstep.
     pub stage_us: [[f64; protocol::STAGES]; MAX_ROBOTS],
+    /// The internal force and torque on the held object: this tick's, the run's largest,
+    /// and their histograms (zero with the kinematic plant, which has no forces).
+    pub grasp_force: GraspForce,
+    /// A physics engine's own state (MuJoCo), so that the state stays a complete
+    /// checkpoint: a restarted plant resumes bit for bit. Empty for the kinematic plant.
+    pub physics: PhysicsState,
 }
 
 /// [`PlantState::command_tick`] of a robot held without a command.

@@ -35,11 +35,12 @@ pub mod summary;
 pub mod tasks;
 pub mod view;
 
-pub use compile::Clock;
+pub use compile::{Clock, MUJOCO_BUILT};
 pub use error::{read_config, ConfigError, Source};
 pub use model::{
-    Action, Condition, Control, ControllerSpec, Coordination, FaultLimits, Mission, ModelName,
-    ObjectSpec, Robot, RobotModel, SaturationNorm, Scheme, TaskKind, World,
+    Action, Condition, Control, ControllerSpec, Coordination, Engine, FaultLimits, Mission,
+    ModelName, ObjectSpec, PlantSettings, Robot, RobotModel, SaturationNorm, Scheme, TaskKind,
+    World,
 };
 pub use overrides::apply_overrides;
 pub use summary::Summary;

@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 use tandem_messages::{ControllerStatus, MissionPhase, PlantState};
 
-use crate::model::{Mission, Task, TaskKind};
+use crate::model::{Engine, Mission, Task, TaskKind};
 
 /// One action of the run, as it happened.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -46,13 +46,41 @@ pub struct GraspStress {
     pub max_angle_rad: f64,
 }
 
+/// The internal force and torque on the held object over the run (a physics plant only):
+/// the largest, and the 99th percentile of the ticks it was held (from the plant's
+/// histogram, within 2.5 %: messages::force).
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct GraspForceSummary {
+    /// Largest internal force of an arm on the object (N).
+    pub max_internal_n: f64,
+    /// Its 99th percentile over the held ticks (N).
+    pub p99_internal_n: f64,
+    /// Largest internal torque (N m).
+    pub max_internal_nm: f64,
+    /// Its 99th percentile (N m).
+    pub p99_internal_nm: f64,
+}
+
+impl GraspForceSummary {
+    /// From the plant's running figures (None before the object was ever held).
+    pub fn of(f: &tandem_messages::GraspForce) -> Option<Self> {
+        Some(Self {
+            max_internal_n: f.max_internal_n,
+            p99_internal_n: f.histogram_n.quantile(0.99)?,
+            max_internal_nm: f.max_internal_nm,
+            p99_internal_nm: f.histogram_nm.quantile(0.99)?,
+        })
+    }
+}
+
 /// The keys of a summary that a lockstep launch must reproduce from `tandem sim` exactly
 /// (the rest, such as timing, is the launch's own).
-pub const DETERMINISTIC_KEYS: [&str; 6] = [
+pub const DETERMINISTIC_KEYS: [&str; 7] = [
     "ticks",
     "actions",
     "final",
     "grasp_stress",
+    "grasp_force",
     "completed",
     "max_joint_limit_violation_rad",
 ];
@@ -78,6 +106,9 @@ pub struct Summary {
     /// Missions with a grasp: the largest grasp stress of the run.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub grasp_stress: Option<GraspStress>,
+    /// Missions with a grasp on a physics plant (MuJoCo): the internal force on the object.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub grasp_force: Option<GraspForceSummary>,
 }
 
 impl Summary {
@@ -152,6 +183,9 @@ impl Summary {
                 max_position_m: state.max_stress_position_m,
                 max_angle_rad: state.max_stress_angle_rad,
             }),
+            grasp_force: (m.plant.engine == Engine::Mujoco && m.actions.iter().any(|a| a.grasp))
+                .then(|| GraspForceSummary::of(&state.grasp_force))
+                .flatten(),
         }
     }
 }

@@ -1,18 +1,24 @@
 //! The plant: the simulated world. It integrates the robots' commands, carries the grasped
 //! object, measures grasp stress and vehicle altitude, and refuses bad commands.
 //!
-//! The in-process simulation and the plant process call [`Plant::step`] alike; the
-//! process is [`PlantNode`], its decisions the small types of [`choice`], [`epoch`],
-//! [`timing`] and [`report`].
+//! The in-process simulation and the plant process step a [`World`] alike: this kinematic
+//! [`Plant`], or the MuJoCo world of [`mujoco`] (feature `mujoco`). The process is
+//! [`PlantNode`], its decisions the small types of [`choice`], [`epoch`], [`timing`] and
+//! [`report`]; the grasp's internal wrench is [`force`]'s.
 
 pub mod choice;
 pub mod epoch;
+pub mod force;
+#[cfg(feature = "mujoco")]
+pub mod mujoco;
 pub mod node;
 pub mod process;
 pub mod report;
 pub mod timing;
+pub mod world;
 
 pub use node::{PlantError, PlantNode, PlantOptions};
+pub use world::{World, WorldError};
 
 // The unit tests count allocations (no allocation per tick).
 #[cfg(test)]
@@ -93,17 +99,7 @@ impl Plant {
 
     /// Keeps the run's largest joint-limit violation in the state.
     fn track_limits(&mut self) {
-        let s = &mut self.state;
-        for (i, model) in self.models.iter().enumerate() {
-            let (qmin, qmax) = model.joint_limits();
-            for j in 0..7 {
-                let q = s.robots[i].q[j];
-                s.max_joint_limit_violation_rad = s
-                    .max_joint_limit_violation_rad
-                    .max(qmin[j] - q)
-                    .max(q - qmax[j]);
-            }
-        }
+        track_limits(&self.models, &mut self.state);
     }
 
     /// The state of the current tick.
@@ -146,13 +142,16 @@ impl Plant {
     /// carries everything (joints, vehicles, the grasp, the running maxima).
     pub fn resume(mission: &Mission, state: &PlantState) -> Self {
         let mut plant = Self::new(mission);
-        plant.state = *state;
-        if state.object.attached != 0 {
-            for (i, slot) in plant.tool_to_object.iter_mut().enumerate() {
-                *slot = Some(grasp_of(&state.object, i));
-            }
-        }
+        plant.restore(state);
         plant
+    }
+
+    /// Continues from `state` (see [`Plant::resume`]).
+    pub fn restore(&mut self, state: &PlantState) {
+        self.state = *state;
+        for (i, slot) in self.tool_to_object.iter_mut().enumerate() {
+            *slot = (state.object.attached != 0).then(|| grasp_of(&state.object, i));
+        }
     }
 
     /// Integrates one tick. `commands[i]` is robot `i`'s command, or `None` to hold it.
@@ -161,71 +160,26 @@ impl Plant {
         self.faults.clear();
         let tick = self.state.header.tick;
         for (i, model) in self.models.iter().enumerate() {
-            let (mut qdot, mut vehicle) = match commands.get(i).copied().flatten() {
-                Some(c) => (
-                    SVector::<f64, 7>::from(c.qdot),
-                    SVector::<f64, 6>::from(c.vehicle),
-                ),
-                None => {
-                    self.faults.push(Fault {
-                        tick,
-                        robot: i,
-                        kind: FaultKind::Missing,
-                        scale: 0.0,
-                    });
-                    (SVector::zeros(), SVector::zeros())
-                }
-            };
-            self.state.command_tick[i] = commands
-                .get(i)
-                .copied()
-                .flatten()
-                .map_or(NO_COMMAND, |c| c.header.tick);
+            let a = vet(
+                model,
+                commands.get(i).copied().flatten(),
+                tick,
+                i,
+                &mut self.faults,
+            );
+            self.state.command_tick[i] = a.command_tick;
             let s = &mut self.state.robots[i];
-            s.held = 0;
-            if qdot.iter().chain(vehicle.iter()).any(|v| !v.is_finite()) {
-                self.faults.push(Fault {
-                    tick,
-                    robot: i,
-                    kind: FaultKind::NonFinite,
-                    scale: 0.0,
-                });
-                qdot.fill(0.0);
-                vehicle.fill(0.0);
-                s.held = 1;
-            }
-            if let Some(limit) = model.joint_velocity_limits() {
-                let worst = qdot
-                    .iter()
-                    .zip(limit.iter())
-                    .map(|(v, l)| v.abs() / l)
-                    .fold(0.0, f64::max);
-                if worst > 1.0 {
-                    let scale = 1.0 / worst;
-                    qdot *= scale;
-                    vehicle *= scale;
-                    self.faults.push(Fault {
-                        tick,
-                        robot: i,
-                        kind: FaultKind::Saturated,
-                        scale,
-                    });
-                }
-            }
-            match commands.get(i).copied().flatten() {
-                Some(c) => s.held |= u8::from(c.hold != 0),
-                None => s.held = 1,
-            }
-            let q = SVector::<f64, 7>::from(s.q) + qdot * self.dt;
+            s.held = u8::from(a.held);
+            let q = SVector::<f64, 7>::from(s.q) + a.qdot * self.dt;
             s.q = q.into();
-            s.qdot = qdot.into();
+            s.qdot = a.qdot.into();
             if s.has_vehicle != 0 {
                 let pose = VehiclePose::from_eta(s.vehicle);
-                let v = Vector3::new(vehicle[0], vehicle[1], vehicle[2]);
-                let w = Vector3::new(vehicle[3], vehicle[4], vehicle[5]);
+                let v = Vector3::new(a.vehicle[0], a.vehicle[1], a.vehicle[2]);
+                let w = Vector3::new(a.vehicle[3], a.vehicle[4], a.vehicle[5]);
                 let next = integrate_vehicle(&pose, &v, &w, self.dt);
                 s.vehicle = next.eta();
-                s.vehicle_velocity = vehicle.into();
+                s.vehicle_velocity = a.vehicle.into();
                 s.altitude = next.position.z - self.seabed_z;
             }
         }
@@ -241,28 +195,11 @@ impl Plant {
         if self.state.object.attached == 0 {
             return;
         }
-        let mut first: Option<Isometry3<f64>> = None;
-        let (mut dist, mut angle) = (0.0f64, 0.0f64);
-        for (i, model) in self.models.iter().enumerate() {
-            let Some(t_to) = self.tool_to_object[i] else {
-                continue;
-            };
-            let implied = robot_kinematics::<13>(model, &self.state.robots[i], 0).tool * t_to;
-            match &first {
-                None => first = Some(implied),
-                Some(f) => {
-                    dist = dist.max((implied.translation.vector - f.translation.vector).norm());
-                    angle = angle.max(implied.rotation.angle_to(&f.rotation));
-                }
-            }
-        }
+        let (first, dist, angle) = implied(&self.models, &self.state, &self.tool_to_object);
         if let Some(f) = first {
             set_object_pose(&mut self.state.object, &f);
         }
-        self.state.object.stress_position_m = dist;
-        self.state.object.stress_angle_rad = angle;
-        self.state.max_stress_position_m = self.state.max_stress_position_m.max(dist);
-        self.state.max_stress_angle_rad = self.state.max_stress_angle_rad.max(angle);
+        record_stress(&mut self.state, dist, angle);
     }
 
     /// Real time: writes the timing of the last step into the state (see [`PlantState`]).
@@ -280,5 +217,122 @@ impl Plant {
     /// Robot `i`'s state.
     pub fn robot(&self, i: usize) -> &RobotState {
         &self.state.robots[i]
+    }
+}
+
+/// One robot's command as the plant applies it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Applied {
+    /// Joint velocities (rad/s).
+    pub qdot: SVector<f64, 7>,
+    /// Vehicle velocity `[v; w]` (UVMS).
+    pub vehicle: SVector<f64, 6>,
+    /// Whether the robot is held (no command, a non-finite one, or a hold).
+    pub held: bool,
+    /// The tick of the command ([`NO_COMMAND`] without one).
+    pub command_tick: u64,
+}
+
+/// What every engine applies of robot `robot`'s `command` at `tick`: nothing (held) when
+/// it is missing or not finite, scaled to the joint velocity limits when too fast; each
+/// change a fault pushed on `faults`.
+pub fn vet(
+    model: &RobotModel,
+    command: Option<Command>,
+    tick: u64,
+    robot: usize,
+    faults: &mut Vec<Fault>,
+) -> Applied {
+    let fault = |kind, scale| Fault {
+        tick,
+        robot,
+        kind,
+        scale,
+    };
+    let Some(c) = command else {
+        faults.push(fault(FaultKind::Missing, 0.0));
+        return Applied {
+            qdot: SVector::zeros(),
+            vehicle: SVector::zeros(),
+            held: true,
+            command_tick: NO_COMMAND,
+        };
+    };
+    let (mut qdot, mut vehicle) = (
+        SVector::<f64, 7>::from(c.qdot),
+        SVector::<f64, 6>::from(c.vehicle),
+    );
+    let mut held = c.hold != 0;
+    if qdot.iter().chain(vehicle.iter()).any(|v| !v.is_finite()) {
+        faults.push(fault(FaultKind::NonFinite, 0.0));
+        qdot.fill(0.0);
+        vehicle.fill(0.0);
+        held = true;
+    }
+    if let Some(limit) = model.joint_velocity_limits() {
+        let worst = qdot
+            .iter()
+            .zip(limit.iter())
+            .map(|(v, l)| v.abs() / l)
+            .fold(0.0, f64::max);
+        if worst > 1.0 {
+            let scale = 1.0 / worst;
+            qdot *= scale;
+            vehicle *= scale;
+            faults.push(fault(FaultKind::Saturated, scale));
+        }
+    }
+    Applied {
+        qdot,
+        vehicle,
+        held,
+        command_tick: c.header.tick,
+    }
+}
+
+/// The object poses the grasping robots imply (tool pose times grasp): the first one, and
+/// the largest distance (m) and angle (rad) of any other from it (the grasp stress).
+pub fn implied(
+    models: &[RobotModel],
+    state: &PlantState,
+    grasps: &[Option<Isometry3<f64>>],
+) -> (Option<Isometry3<f64>>, f64, f64) {
+    let mut first: Option<Isometry3<f64>> = None;
+    let (mut dist, mut angle) = (0.0f64, 0.0f64);
+    for (i, model) in models.iter().enumerate() {
+        let Some(t_to) = grasps[i] else {
+            continue;
+        };
+        let pose = robot_kinematics::<13>(model, &state.robots[i], 0).tool * t_to;
+        match &first {
+            None => first = Some(pose),
+            Some(f) => {
+                dist = dist.max((pose.translation.vector - f.translation.vector).norm());
+                angle = angle.max(pose.rotation.angle_to(&f.rotation));
+            }
+        }
+    }
+    (first, dist, angle)
+}
+
+/// This tick's grasp stress, and the run's largest, into the state.
+pub fn record_stress(state: &mut PlantState, dist: f64, angle: f64) {
+    state.object.stress_position_m = dist;
+    state.object.stress_angle_rad = angle;
+    state.max_stress_position_m = state.max_stress_position_m.max(dist);
+    state.max_stress_angle_rad = state.max_stress_angle_rad.max(angle);
+}
+
+/// The run's largest joint-limit violation, kept in the state.
+pub fn track_limits(models: &[RobotModel], state: &mut PlantState) {
+    for (i, model) in models.iter().enumerate() {
+        let (qmin, qmax) = model.joint_limits();
+        for j in 0..7 {
+            let q = state.robots[i].q[j];
+            state.max_joint_limit_violation_rad = state
+                .max_joint_limit_violation_rad
+                .max(qmin[j] - q)
+                .max(q - qmax[j]);
+        }
     }
 }

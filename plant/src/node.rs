@@ -21,7 +21,7 @@ use crate::choice::{RecentCommands, Together};
 use crate::epoch::EpochGate;
 use crate::report::fault_event;
 use crate::timing::{Deadlines, PublishRing, TimingStats};
-use crate::Plant;
+use crate::world::{World, WorldError};
 
 /// How long a resumed plant waits for its checkpoint.
 pub const CHECKPOINT_PATIENCE: Duration = Duration::from_secs(5);
@@ -39,6 +39,9 @@ pub enum PlantError {
     /// `--resume`, but the supervisor published no checkpoint in time.
     #[error("--resume: no checkpoint on {} within {} s", TopicId::Restore.name(), CHECKPOINT_PATIENCE.as_secs())]
     NoCheckpoint,
+    /// The world could not be built or restored.
+    #[error(transparent)]
+    World(#[from] WorldError),
 }
 
 /// How the plant runs.
@@ -88,12 +91,11 @@ struct Realtime {
     applied: [Option<u64>; MAX_ROBOTS],
 }
 
-/// The plant process: a [`Plant`] stepped on the run's commands.
-#[derive(Clone, Debug)]
+/// The plant process: a [`World`] stepped on the run's commands.
+#[derive(Debug)]
 pub struct PlantNode {
-    mission: Mission,
     options: PlantOptions,
-    plant: Plant,
+    world: Box<dyn World>,
     robots: usize,
     max_ticks: u64,
     epochs: EpochGate,
@@ -108,8 +110,8 @@ pub struct PlantNode {
 impl PlantNode {
     /// The plant of `mission`, at its initial state until [`Process::start`] (which
     /// resumes from the checkpoint with [`PlantOptions::resume`]). Every buffer of the run
-    /// is allocated here.
-    pub fn new(mission: Mission, options: PlantOptions) -> Self {
+    /// is allocated here. The mission's engine that cannot be built is an error.
+    pub fn new(mission: &Mission, options: PlantOptions) -> Result<Self, PlantError> {
         let max_ticks = mission.max_ticks();
         let period_ns = (1e9 / mission.rate_hz).round() as u64;
         let robots = mission.robots.len();
@@ -117,8 +119,8 @@ impl PlantNode {
             Mode::Realtime => max_ticks as usize + 1,
             Mode::Lockstep => 0,
         };
-        Self {
-            plant: Plant::new(&mission),
+        Ok(Self {
+            world: crate::world::build(mission)?,
             robots,
             max_ticks,
             epochs: EpochGate::default(),
@@ -140,10 +142,9 @@ impl PlantNode {
                 stats: TimingStats::new(period_ns, robots, room),
                 applied: [None; MAX_ROBOTS],
             },
-            mission,
             options,
             quiet: false,
-        }
+        })
     }
 
     /// Says nothing on stderr when it resumes (`tandem replay` resumes one at every step).
@@ -153,20 +154,20 @@ impl PlantNode {
     }
 
     /// The world.
-    pub fn plant(&self) -> &Plant {
-        &self.plant
+    pub fn world(&self) -> &dyn World {
+        self.world.as_ref()
     }
 
     fn tick(&self) -> u64 {
-        self.plant.state().header.tick
+        self.world.state().header.tick
     }
 
     fn publish(&self, io: &mut dyn Io) -> Result<(), IoError> {
-        io.send(Msg::State(self.plant.state()))
+        io.send(Msg::State(self.world.state()))
     }
 
     fn report_faults(&self, io: &mut dyn Io) -> Result<(), IoError> {
-        for f in self.plant.faults() {
+        for f in self.world.faults() {
             io.send(Msg::Event(&fault_event(f)))?;
         }
         Ok(())
@@ -260,9 +261,9 @@ impl PlantNode {
             return Ok(Next::Wait(GATHER_WAIT));
         }
         if let Some(ph) = &self.lock.phase_now {
-            self.plant.follow(ph);
+            self.world.follow(ph);
         }
-        self.plant.step(&self.commands[..self.robots]);
+        self.world.step(&self.commands[..self.robots]);
         self.report_faults(io)?;
         self.commands = [None; MAX_ROBOTS];
         self.lock.phase_now = self.lock.phase_next.take();
@@ -305,10 +306,10 @@ impl PlantNode {
         self.rt.stats.tick(late);
         self.choose_realtime();
         if let Some(ph) = &self.rt.phase {
-            self.plant.follow(ph);
+            self.world.follow(ph);
         }
         let n = self.robots;
-        self.plant.step(&self.commands[..n]);
+        self.world.step(&self.commands[..n]);
         self.stamp_stages(late, woken.at_ns);
         self.report_faults(io)?;
         let next = self.tick();
@@ -327,7 +328,7 @@ impl PlantNode {
     fn choose_realtime(&mut self) {
         let (k, n, stale) = (self.tick(), self.robots, self.rt.stale_ticks);
         let out = &mut self.commands[..n];
-        if self.plant.state().object.attached == 0 {
+        if self.world.state().object.attached == 0 {
             self.rt.recent.choose(k, stale, out);
         } else if self.rt.recent.choose_together(k, stale, out) == Together::Hold {
             (0..n).for_each(|r| self.rt.stats.held(r));
@@ -352,7 +353,7 @@ impl PlantNode {
                 rt.stats.stages(r, &stages[r]);
             }
         }
-        self.plant
+        self.world
             .stamp_timing(late_ns as f64 / 1e3, latency, stages);
     }
 }
@@ -387,7 +388,7 @@ impl Process for PlantNode {
                     state.header.tick, state.time_s
                 );
             }
-            self.plant = Plant::resume(&self.mission, &state);
+            self.world.restore(&state)?;
             // A resumed plant takes the logger to be where its predecessor left it.
             self.lock.logged = Some(state.header.tick);
         }
@@ -436,7 +437,7 @@ impl Process for PlantNode {
     /// nothing more. The timing (zeros in lockstep), then the shutdown event with the
     /// plant's last tick.
     fn stop(&mut self, io: &mut dyn Io) -> Result<(), PlantError> {
-        self.plant.rest();
+        self.world.rest();
         self.publish(io)?;
         let timing = match self.options.mode {
             Mode::Lockstep => PlantTiming::default(),
@@ -466,13 +467,14 @@ mod tests {
 
     fn node(mode: Mode, resume: bool, paced_by_logger: bool) -> PlantNode {
         PlantNode::new(
-            tandem_testkit::mission("cooperative"),
+            &tandem_testkit::mission("cooperative"),
             PlantOptions {
                 mode,
                 resume,
                 paced_by_logger,
             },
         )
+        .unwrap()
     }
 
     /// A command of the controllers' first epoch.
@@ -538,7 +540,10 @@ mod tests {
         let s = states(&io);
         assert_eq!(s.len(), 2);
         assert_eq!(s[1].header.tick, 1);
-        assert_eq!(s[1].robots[0].q[0], q0[0] + 0.1 * p.mission.dt);
+        assert_eq!(
+            s[1].robots[0].q[0],
+            q0[0] + 0.1 * tandem_testkit::mission("cooperative").dt
+        );
         // Commands of another tick do not count for this one.
         feed(
             &mut p,
@@ -653,11 +658,11 @@ mod tests {
         // Not held yet at tick 0: robot 0 moves alone.
         feed(&mut p, &mut io, &[command(0, 0, 0.1)], &[grasp]);
         assert_eq!(on_time(&mut p, &mut io), Next::Until(2 * period));
-        assert_eq!(p.plant().state().object.attached, 1);
-        assert_eq!(p.plant().state().robots[0].held, 0);
-        let q = p.plant().state().robots.map(|r| r.q);
+        assert_eq!(p.world().state().object.attached, 1);
+        assert_eq!(p.world().state().robots[0].held, 0);
+        let q = p.world().state().robots.map(|r| r.q);
         let held = |p: &PlantNode| {
-            p.plant().state().robots[..2]
+            p.world().state().robots[..2]
                 .iter()
                 .map(|r| r.held)
                 .collect::<Vec<_>>()
@@ -666,16 +671,16 @@ mod tests {
         feed(&mut p, &mut io, &[command(0, 1, 0.1)], &[]);
         on_time(&mut p, &mut io);
         assert_eq!(held(&p), [1, 1]);
-        assert_eq!(p.plant().state().robots.map(|r| r.q), q);
-        assert_eq!(p.plant().state().command_tick[..2], [NO_COMMAND; 2]);
+        assert_eq!(p.world().state().robots.map(|r| r.q), q);
+        assert_eq!(p.world().state().command_tick[..2], [NO_COMMAND; 2]);
         // Robot 1's command of tick 0 only: both move on tick 0, the newest they share.
         feed(&mut p, &mut io, &[command(1, 0, 0.1)], &[]);
         on_time(&mut p, &mut io);
         assert_eq!(held(&p), [0, 0]);
-        assert_eq!(p.plant().state().command_tick[..2], [0, 0]);
+        assert_eq!(p.world().state().command_tick[..2], [0, 0]);
         // A tick apart, with only these two fresh: never paired, every arm held.
         p.rt.stale_ticks = 1;
-        let q = p.plant().state().robots.map(|r| r.q);
+        let q = p.world().state().robots.map(|r| r.q);
         feed(
             &mut p,
             &mut io,
@@ -684,11 +689,11 @@ mod tests {
         );
         on_time(&mut p, &mut io);
         assert_eq!(held(&p), [1, 1]);
-        assert_eq!(p.plant().state().robots.map(|r| r.q), q);
+        assert_eq!(p.world().state().robots.map(|r| r.q), q);
         // The same tick: they move together, and the state says which tick they moved on.
         feed(&mut p, &mut io, &[command(1, 3, 0.1)], &[]);
         on_time(&mut p, &mut io);
-        let s = p.plant().state();
+        let s = p.world().state();
         assert_eq!(held(&p), [0, 0]);
         assert_eq!(s.command_tick[..2], [3, 3]);
         assert_ne!(s.robots[0].q, q[0]);
@@ -748,7 +753,7 @@ mod tests {
             let mut p = node(mode, false, false);
             let mut io = MemoryIo::at(0);
             p.start(&mut io).unwrap();
-            let q = p.plant().state().robots[1].q;
+            let q = p.world().state().robots[1].q;
             let mut bad = command(1, 0, 0.1);
             bad.qdot[2] = f64::NAN;
             feed(&mut p, &mut io, &[command(0, 0, 0.1), bad], &[phase(0)]);
@@ -793,7 +798,7 @@ mod tests {
             );
             assert_eq!(p.tick(), 1, "{mode:?}: no step once completed");
             io.take();
-            let q = p.plant().state().robots.map(|r| r.q);
+            let q = p.world().state().robots.map(|r| r.q);
             p.stop(&mut io).unwrap();
             let sent = io.take();
             assert_eq!(sent.len(), 3);
@@ -824,7 +829,7 @@ mod tests {
         assert!(p.spec().inputs.contains(&TopicId::Restore));
         let mut io = MemoryIo::at(0);
         assert!(matches!(p.start(&mut io), Err(PlantError::NoCheckpoint)));
-        let mut checkpoint = *p.plant().state();
+        let mut checkpoint = *p.world().state();
         checkpoint.header.tick = p.max_ticks - 1;
         checkpoint.robots[0].q[3] += 0.25;
         io.offer(tandem_bus::RESTORE, checkpoint);

@@ -29,13 +29,13 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let mission = Mission::load(&args.run.config, &args.run.overrides)?;
     let topology = Topology::of(&mission);
     let node = PlantNode::new(
-        mission,
+        &mission,
         PlantOptions {
             mode: args.run.mode,
             resume: args.resume,
             paced_by_logger: args.paced_by_logger,
         },
-    );
+    )?;
     tandem_runtime::run(node, &args.run, &topology)?;
     Ok(ExitCode::SUCCESS)
 }

@@ -74,7 +74,7 @@ impl Stepper {
         if let Some(s) = from {
             io.offer(tandem_bus::RESTORE, *s);
         }
-        let mut node = PlantNode::new(self.mission.clone(), options).quiet();
+        let mut node = PlantNode::new(&self.mission, options)?.quiet();
         node.start(&mut io)?;
         Ok((node, io))
     }

@@ -32,6 +32,10 @@ pub struct FaultReport {
     pub restart_ms: Option<f64>,
     /// Largest grasp stress during the outage and a second of recovery (m).
     pub max_grasp_stress_m: f64,
+    /// Largest internal force on the object in the same window (N): a physics plant
+    /// only (absent for the kinematic one, which has no forces).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_internal_force_n: Option<f64>,
     /// Whether the mission completed.
     pub mission_completed: bool,
 }

@@ -192,6 +192,7 @@ pub fn deterministic_differences(a: &Summary, b: &Summary) -> Vec<&'static str> 
         a.actions == b.actions,
         a.final_ == b.final_,
         a.grasp_stress == b.grasp_stress,
+        a.grasp_force == b.grasp_force,
         a.completed == b.completed,
         a.max_joint_limit_violation_rad.to_bits() == b.max_joint_limit_violation_rad.to_bits(),
     ];
@@ -226,6 +227,7 @@ mod tests {
                 },
                 max_joint_limit_violation_rad: 0.0,
                 grasp_stress: Some(GraspStress::default()),
+                grasp_force: None,
             },
             mode: if realtime {
                 Mode::Realtime
@@ -273,6 +275,7 @@ mod tests {
                 ticks_until_held: None,
                 restart_ms: Some(12.5),
                 max_grasp_stress_m: 0.0,
+                max_internal_force_n: None,
                 mission_completed: true,
             }],
             bridge: None,

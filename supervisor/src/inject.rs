@@ -165,6 +165,10 @@ struct Tracked {
     restart_ms: Option<f64>,
     ticks_until_held: Option<u64>,
     max_stress_m: f64,
+    /// The largest internal force on the object meanwhile (N), and whether the plant
+    /// measures forces at all (a physics engine's state in its states).
+    max_force_n: f64,
+    forces: bool,
 }
 
 /// The faults of a run, fired and followed.
@@ -174,8 +178,10 @@ pub struct Injections {
     topology: Topology,
 }
 
+/// Held by the plant, or not moving: a physics plant's held arm still has a measured
+/// velocity (its servo settling), the kinematic plant's is exactly zero.
 fn at_rest(r: &RobotState) -> bool {
-    r.qdot.iter().chain(&r.vehicle_velocity).all(|v| *v == 0.0)
+    r.held != 0 || r.qdot.iter().chain(&r.vehicle_velocity).all(|v| *v == 0.0)
 }
 
 impl Injections {
@@ -195,6 +201,8 @@ impl Injections {
                     restart_ms: None,
                     ticks_until_held: None,
                     max_stress_m: 0.0,
+                    max_force_n: 0.0,
+                    forces: false,
                 })
                 .collect(),
             topology: topology.clone(),
@@ -260,6 +268,7 @@ impl Injections {
                 ticks_until_held: f.ticks_until_held,
                 restart_ms: f.restart_ms,
                 max_grasp_stress_m: f.max_stress_m,
+                max_internal_force_n: f.forces.then_some(f.max_force_n),
                 mission_completed,
             })
             .collect()
@@ -327,6 +336,8 @@ impl Tracked {
             .is_none_or(|ms| elapsed.as_secs_f64() < ms / 1e3 + 1.0)
         {
             self.max_stress_m = self.max_stress_m.max(state.object.stress_position_m);
+            self.max_force_n = self.max_force_n.max(state.grasp_force.internal_n);
+            self.forces |= state.physics.len > 0;
         }
         cont
     }

@@ -334,3 +334,72 @@ fn launch_values_the_processes_cannot_honour_are_config_errors() {
         assert!(!dir.exists(), "{extra:?}: made {}", dir.display());
     }
 }
+
+#[test]
+fn the_mujoco_engine_in_a_build_without_it_is_a_config_error_at_its_line() {
+    let text = std::fs::read_to_string(format!(
+        "{}/configs/cooperative_mujoco.toml",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap();
+    if cfg!(feature = "mujoco") {
+        // Built with it: a UVMS is what MuJoCo does not model.
+        let uvms = std::fs::read_to_string(format!(
+            "{}/configs/uvms_nodule.toml",
+            env!("CARGO_MANIFEST_DIR")
+        ))
+        .unwrap();
+        let text = replace_once(
+            &uvms,
+            "[world]\n",
+            "[plant]\nengine = \"mujoco\"\n\n[world]\n",
+        );
+        check(
+            "mujoco_uvms",
+            &text,
+            "engine = \"mujoco\"",
+            10,
+            "plant.engine",
+            "expected Pandas only",
+        );
+    } else {
+        check(
+            "mujoco_not_built",
+            &text,
+            "engine = \"mujoco\"",
+            10,
+            "plant.engine",
+            "expected \"kinematic\": this build has no MuJoCo engine (run tools/mujoco/fetch.sh, then build with --features mujoco)",
+        );
+    }
+}
+
+#[test]
+fn an_unknown_engine_or_a_bad_object_mass_is_a_config_error() {
+    let text = replace_once(
+        &base(),
+        "[world]\n",
+        "[plant]\nengine = \"bullet\"\n\n[world]\n",
+    );
+    check(
+        "engine",
+        &text,
+        "engine = \"bullet\"",
+        10,
+        "plant.engine",
+        "unknown variant `bullet`",
+    );
+    let text = replace_once(
+        &base(),
+        "[world]\n",
+        "[plant]\nobject_mass_kg = -1.0\n\n[world]\n",
+    );
+    check(
+        "mass",
+        &text,
+        "object_mass_kg",
+        18,
+        "plant.object_mass_kg",
+        "expected a mass > 0 and at most 100 kg, found -1",
+    );
+}

@@ -13,6 +13,8 @@ mod golden;
 mod layout;
 mod link;
 mod missions;
+#[cfg(feature = "mujoco")]
+mod mujoco;
 mod plot;
 mod record;
 mod replay;

@@ -47,7 +47,7 @@ fn specs(mission: &Mission, mode: Mode, dir: &std::path::Path) -> Vec<Spec> {
         resume: true,
         paced_by_logger: true,
     };
-    let mut v = vec![PlantNode::new(mission.clone(), options).spec()];
+    let mut v = vec![PlantNode::new(mission, options).unwrap().spec()];
     for c in mission.controllers() {
         v.push(ControllerNode::new(mission, &c.name, mode).unwrap().spec());
     }

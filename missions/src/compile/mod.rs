@@ -2,12 +2,13 @@
 //! by section, every error pointing at its file, line, column and key.
 //!
 //! Files in dependency order: `raw` (the file as written), `limits` (the bounds of times,
-//! rates and counts), `numbers`, `world`, `task`, `actions`, `settings`, then this one,
+//! rates and counts), `numbers`, `world`, `task`, `actions`, `settings`, `plant`, then this one,
 //! which runs them.
 
 mod actions;
 mod limits;
 mod numbers;
+mod plant;
 mod raw;
 mod settings;
 mod task;
@@ -16,6 +17,8 @@ mod world;
 use std::path::Path;
 
 use crate::compile::actions::compile_actions;
+use crate::compile::plant::compile_plant;
+pub use crate::compile::plant::MUJOCO_BUILT;
 use crate::compile::raw::RawConfig;
 use crate::compile::settings::{
     check_controllers, check_course_robots, check_realtime_of, compile_coordination,
@@ -93,6 +96,8 @@ fn compile(raw: &RawConfig, src: Source) -> Result<Mission, ConfigError> {
     let actions = compile_actions(raw, src, &tasks, &world)?;
     let coordination = compile_coordination(&raw.coordination, src)?;
     check_course_robots(&raw.coordination, &robots, src)?;
+    let faults = compile_faults(&raw.faults, src)?;
+    let plant = compile_plant(&raw.plant, &robots, &world, src)?;
     let mission = Mission {
         name: m.name.clone(),
         file: src.name.to_string(),
@@ -107,7 +112,8 @@ fn compile(raw: &RawConfig, src: Source) -> Result<Mission, ConfigError> {
         tasks,
         actions,
         coordination,
-        faults: compile_faults(&raw.faults, src)?,
+        faults,
+        plant,
     };
     check_controllers(&mission, src)?;
     Ok(mission)

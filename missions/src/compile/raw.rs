@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use serde::Deserialize;
 use toml::Spanned;
 
-use crate::model::{Control, ModelName, SaturationNorm, Scheme, TaskKind};
+use crate::model::{Control, Engine, ModelName, SaturationNorm, Scheme, TaskKind};
 
 /// Transition shape into an action.
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
@@ -33,6 +33,15 @@ pub struct RawConfig {
     pub coordination: RawCoordination,
     #[serde(default)]
     pub faults: RawFaults,
+    #[serde(default)]
+    pub plant: RawPlant,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawPlant {
+    pub engine: Option<Spanned<Engine>>,
+    pub object_mass_kg: Option<Spanned<f64>>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -183,3 +183,14 @@ impl TaskKind {
         )
     }
 }
+
+/// The plant's engine (`[plant] engine`).
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Engine {
+    /// Integrates every commanded velocity exactly (no dynamics, no forces).
+    #[default]
+    Kinematic,
+    /// MuJoCo 3.17.0 dynamics (built with `--features mujoco`, docs/PHYSICS.md).
+    Mujoco,
+}

@@ -4,6 +4,7 @@
 use tandem_tpik::{SolverParams, TaskSet, TransitionShape};
 
 use crate::model::kinds::{Control, Scheme};
+use crate::model::plant::PlantSettings;
 use crate::model::robot::{Robot, World};
 use crate::model::task::Task;
 
@@ -148,6 +149,8 @@ pub struct Mission {
     pub coordination: Coordination,
     /// How the stack reacts to faults.
     pub faults: FaultLimits,
+    /// The plant's engine and its physical parameters.
+    pub plant: PlantSettings,
 }
 
 impl Mission {

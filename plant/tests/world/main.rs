@@ -5,5 +5,7 @@ use tandem_testkit::CountingAlloc;
 #[global_allocator]
 static GLOBAL: CountingAlloc = CountingAlloc;
 
+#[cfg(feature = "mujoco")]
+mod mujoco;
 mod no_alloc;
 mod plant;

@@ -4,11 +4,12 @@
 //!
 //! One file per kind of figure: `uvms` (a UVMS's vehicle and tool), `arm` (a Panda
 //! arm's velocity, goals and joints), `cooperation` (the object: grasp stress, the
-//! cooperative velocities), `timing` (a real-time run's timing); `probe` evaluates the
+//! cooperative velocities), `force` (a physics plant's internal force on the object), `timing` (a real-time run's timing); `probe` evaluates the
 //! tasks. This file: the figures of a recording, and what they share.
 
 mod arm;
 mod cooperation;
+mod force;
 mod probe;
 mod timing;
 mod uvms;
@@ -62,6 +63,7 @@ pub fn figures(mission: &Mission, rec: &Recording) -> Vec<Figure> {
     if mission.world.object.is_some() {
         figs.push(cooperation::grasp_figure(mission, rec));
     }
+    figs.extend(force::force_figure(mission, rec));
     if let Some(f) = cooperation::cooperation_figure(mission, rec) {
         figs.push(f);
     }

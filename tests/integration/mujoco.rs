@@ -1,0 +1,122 @@
+//! The MuJoCo plant (feature `mujoco`, docs/PHYSICS.md): a lockstep launch equals `tandem
+//! sim` bit for bit, also through a plant kill (the checkpoint holds MuJoCo's state) and
+//! replays identical; the physics is live (an arm held still strains the grasp); a
+//! controller killed in real time is survived with the force reported.
+
+use std::process::Command;
+
+use tandem::sim::Simulation;
+use tandem_messages::topics::Owned;
+use tandem_missions::Mission;
+use tandem_runfiles::LaunchSummary;
+
+use crate::common::{self, config, launch, realtime_slot, summary};
+
+const CONFIG: &str = "cooperative_mujoco";
+
+fn run_dir(name: &str) -> std::path::PathBuf {
+    common::run_dir("mujoco", name)
+}
+
+/// Launches CONFIG with `extra`, expects success, returns the summary.
+fn launched(dir: &std::path::Path, extra: &[&str]) -> LaunchSummary {
+    let out = launch(CONFIG, dir, extra).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    summary(dir)
+}
+
+#[test]
+fn a_lockstep_launch_equals_tandem_sim_and_replays_identical() {
+    let dir = run_dir("lockstep");
+    let s = launched(&dir, &[]);
+    assert!(s.summary.completed, "{:?}", s.summary);
+    common::assert_same_as_sim(CONFIG, &s);
+    let force = s
+        .summary
+        .grasp_force
+        .expect("a physics plant reports forces");
+    assert!(force.max_internal_n > 0.0 && force.p99_internal_n <= force.max_internal_n * 1.03);
+    let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .args(["replay"])
+        .arg(&dir)
+        .args(["--process", "plant"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "replay: {}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn a_killed_plant_resumes_from_its_checkpoint_bit_for_bit() {
+    let dir = run_dir("plant-kill");
+    let s = launched(&dir, &["--no-record", "--inject", "kill:plant@8.0"]);
+    let plant = s
+        .processes
+        .iter()
+        .find(|p| p.name.to_string() == "plant")
+        .unwrap();
+    assert_eq!(plant.restarts, 1, "{plant:?}");
+    // Exact resume: MuJoCo's whole state was in the checkpoint.
+    common::assert_same_as_sim(CONFIG, &s);
+}
+
+/// The in-process run, with robot `held`'s commands zeroed from `from_s` for `for_s`.
+fn held_run(held: Option<(u32, f64, f64)>) -> tandem_missions::summary::GraspForceSummary {
+    let mission = Mission::load(config(CONFIG), &[]).unwrap();
+    let dt = mission.dt;
+    let mut sim = Simulation::new(mission).unwrap();
+    if let Some((robot, from_s, for_s)) = held {
+        let (a, b) = ((from_s / dt) as u64, ((from_s + for_s) / dt) as u64);
+        sim.tamper(move |m| {
+            if let Owned::Command(c) = m {
+                if c.robot == robot && (a..b).contains(&c.header.tick) {
+                    c.qdot = [0.0; 7];
+                }
+            }
+        });
+    }
+    let s = sim.run(|_| {}).unwrap();
+    s.grasp_force.expect("forces")
+}
+
+#[test]
+fn an_arm_held_still_mid_transport_strains_the_grasp_many_times_over() {
+    let free = held_run(None);
+    let held = held_run(Some((1, 8.0, 0.5)));
+    assert!(
+        held.max_internal_n > 5.0 * free.max_internal_n,
+        "held {held:?}, free {free:?}"
+    );
+}
+
+#[test]
+fn a_controller_killed_in_real_time_is_survived_with_its_force_reported() {
+    let _rt = realtime_slot();
+    let dir = run_dir("realtime-kill");
+    let s = launched(
+        &dir,
+        &[
+            "--mode",
+            "realtime",
+            "--no-record",
+            "--inject",
+            "kill:controller.right@8.0",
+        ],
+    );
+    assert!(s.summary.completed, "{:?}", s.summary);
+    let f = &s.faults[0];
+    assert!(f.mission_completed && f.restart_ms.is_some(), "{f:?}");
+    let force = f
+        .max_internal_force_n
+        .expect("the force while the arms were held");
+    assert!(force.is_finite() && force > 0.0, "{f:?}");
+    assert!(s.summary.grasp_force.unwrap().max_internal_n >= force);
+}
