@@ -68,13 +68,18 @@ fn a_killed_plant_resumes_from_its_checkpoint_bit_for_bit() {
     common::assert_same_as_sim(CONFIG, &s);
 }
 
-/// The in-process run, with robot `held`'s commands zeroed from `from_s` for `for_s`.
-fn held_run(held: Option<(u32, f64, f64)>) -> tandem_missions::summary::GraspForceSummary {
+/// The in-process run, with robot `held`'s commands zeroed from `from_s` for `for_s`:
+/// the run's forces, and the largest internal force from `from_s` for a second.
+fn held_run(
+    held: Option<u32>,
+    from_s: f64,
+    for_s: f64,
+) -> (tandem_missions::summary::GraspForceSummary, f64) {
     let mission = Mission::load(config(CONFIG), &[]).unwrap();
     let dt = mission.dt;
     let mut sim = Simulation::new(mission).unwrap();
-    if let Some((robot, from_s, for_s)) = held {
-        let (a, b) = ((from_s / dt) as u64, ((from_s + for_s) / dt) as u64);
+    let (a, b) = ((from_s / dt) as u64, ((from_s + for_s) / dt) as u64);
+    if let Some(robot) = held {
         sim.tamper(move |m| {
             if let Owned::Command(c) = m {
                 if c.robot == robot && (a..b).contains(&c.header.tick) {
@@ -83,17 +88,31 @@ fn held_run(held: Option<(u32, f64, f64)>) -> tandem_missions::summary::GraspFor
             }
         });
     }
-    let s = sim.run(|_| {}).unwrap();
-    s.grasp_force.expect("forces")
+    let mut window = 0.0f64;
+    let s = sim
+        .run(|t| {
+            if (from_s..from_s + 1.0).contains(&t.state.time_s) {
+                window = window.max(t.state.grasp_force.internal_n);
+            }
+        })
+        .unwrap();
+    assert!(s.completed, "{s:?}");
+    (s.grasp_force.expect("forces"), window)
 }
 
 #[test]
 fn an_arm_held_still_mid_transport_strains_the_grasp_many_times_over() {
-    let free = held_run(None);
-    let held = held_run(Some((1, 8.0, 0.5)));
+    // Mid-transport (the grasping action runs from about 3.2 s to 6.8 s): the right arm
+    // commanded still for 0.5 s while the left one carries on.
+    let (free, free_window) = held_run(None, 5.0, 0.5);
+    let (held, held_window) = held_run(Some(1), 5.0, 0.5);
     assert!(
-        held.max_internal_n > 5.0 * free.max_internal_n,
-        "held {held:?}, free {free:?}"
+        held_window > 10.0 * free_window,
+        "{held_window} N held, {free_window} N fault-free"
+    );
+    assert!(
+        held.max_internal_n > free.max_internal_n,
+        "{held:?} {free:?}"
     );
 }
 
@@ -108,7 +127,7 @@ fn a_controller_killed_in_real_time_is_survived_with_its_force_reported() {
             "realtime",
             "--no-record",
             "--inject",
-            "kill:controller.right@8.0",
+            "kill:controller.right@5.0",
         ],
     );
     assert!(s.summary.completed, "{:?}", s.summary);

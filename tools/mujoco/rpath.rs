@@ -21,6 +21,16 @@ fn main() {
                 .to_path_buf();
             root.join("tools/mujoco/dist/lib")
         });
+    // The packages with the feature say what to do when the library is not there (mujoco-rs's
+    // own build script fails too, naming its environment variable).
+    if std::env::var_os("CARGO_FEATURE_MUJOCO").is_some()
+        && !dir.join("libmujoco.so.3.17.0").is_file()
+    {
+        panic!(
+            "--features mujoco: MuJoCo 3.17.0 is not in {}: run tools/mujoco/fetch.sh first",
+            dir.display()
+        );
+    }
     if std::env::var("CARGO_CFG_TARGET_OS").as_deref() == Ok("linux") {
         println!("cargo::rustc-link-arg=-Wl,-rpath,{}", dir.display());
     }
