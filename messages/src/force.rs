@@ -108,6 +108,11 @@ pub struct GraspForce {
 }
 
 impl GraspForce {
+    /// Nothing measured (the kinematic plant).
+    pub fn is_zero(&self) -> bool {
+        *self == Self::default()
+    }
+
     /// This tick's internal force and torque, counted.
     pub fn record(&mut self, force_n: f64, torque_nm: f64) {
         self.internal_n = force_n;
@@ -145,6 +150,11 @@ pub struct PhysicsState {
 }
 
 impl PhysicsState {
+    /// No engine state (the kinematic plant).
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
     /// The values in use, as one slice.
     pub fn as_slice(&self) -> &[f64] {
         let len = (self.len as usize).min(PHYSICS_VALUES);

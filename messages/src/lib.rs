@@ -151,10 +151,14 @@ pub struct PlantState {
     /// lockstep.
     pub stage_us: [[f64; protocol::STAGES]; MAX_ROBOTS],
     /// The internal force and torque on the held object: this tick's, the run's largest,
-    /// and their histograms (zero with the kinematic plant, which has no forces).
+    /// and their histograms (zero with the kinematic plant, which has no forces; then left
+    /// out of the recording's JSON, which stays the size it was).
+    #[serde(skip_serializing_if = "GraspForce::is_zero")]
     pub grasp_force: GraspForce,
     /// A physics engine's own state (MuJoCo), so that the state stays a complete
-    /// checkpoint: a restarted plant resumes bit for bit. Empty for the kinematic plant.
+    /// checkpoint: a restarted plant resumes bit for bit. Empty for the kinematic plant
+    /// (and then left out of the JSON).
+    #[serde(skip_serializing_if = "PhysicsState::is_empty")]
     pub physics: PhysicsState,
 }
 

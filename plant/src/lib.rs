@@ -7,6 +7,7 @@
 //! [`report`]; the grasp's internal wrench is [`force`]'s.
 
 pub mod choice;
+pub mod engine;
 pub mod epoch;
 pub mod force;
 #[cfg(feature = "mujoco")]

@@ -120,7 +120,7 @@ impl PlantNode {
             Mode::Lockstep => 0,
         };
         Ok(Self {
-            world: crate::world::build(mission)?,
+            world: crate::engine::build(mission)?,
             robots,
             max_ticks,
             epochs: EpochGate::default(),

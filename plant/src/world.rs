@@ -4,7 +4,7 @@
 
 use tandem_messages::protocol::STAGES;
 use tandem_messages::{Command, MissionPhase, PlantState, MAX_ROBOTS};
-use tandem_missions::{Engine, Mission};
+use tandem_missions::Engine;
 
 use crate::{Fault, Plant};
 
@@ -46,18 +46,6 @@ pub enum WorldError {
     /// The mission asks for an engine this build does not have.
     #[error("this build has no {0:?} engine (build with --features mujoco)")]
     NotBuilt(Engine),
-}
-
-/// The world of `mission`, on its `[plant] engine`.
-pub fn build(mission: &Mission) -> Result<Box<dyn World>, WorldError> {
-    match mission.plant.engine {
-        Engine::Kinematic => Ok(Box::new(Plant::new(mission))),
-        #[cfg(feature = "mujoco")]
-        Engine::Mujoco => Ok(Box::new(crate::mujoco::MujocoWorld::new(mission)?)),
-        #[cfg(not(feature = "mujoco"))]
-        // The mission compiler refuses it first (a spanned config error).
-        Engine::Mujoco => Err(WorldError::NotBuilt(Engine::Mujoco)),
-    }
 }
 
 impl World for Plant {

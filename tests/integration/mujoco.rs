@@ -106,6 +106,8 @@ fn an_arm_held_still_mid_transport_strains_the_grasp_many_times_over() {
     // commanded still for 0.5 s while the left one carries on.
     let (free, free_window) = held_run(None, 5.0, 0.5);
     let (held, held_window) = held_run(Some(1), 5.0, 0.5);
+    // The numbers docs/PHYSICS.md quotes (`-- --nocapture`).
+    eprintln!("5-6 s: {held_window} N held, {free_window} N fault-free; run {held:?}");
     assert!(
         held_window > 10.0 * free_window,
         "{held_window} N held, {free_window} N fault-free"

@@ -15,7 +15,7 @@ row() {
 import json, sys
 s = json.load(open(sys.argv[2] + "/summary.json"))
 t, f = s["timing"], s.get("grasp_force") or {}
-lat = "/".join(f"{x['latency']['p99']:.0f}" for x in t["latency_us"])
+lat = "/".join(f"{x['p99']:.0f}" for x in t["latency_us"])
 held = [x.get("max_internal_force_n") for x in s["faults"]]
 held = f"{held[0]:.2f}" if held and held[0] is not None else "-"
 print(f"| {sys.argv[1]} | {s['completed']} | {t['deadline_misses']} / {s['ticks']}"
