@@ -125,7 +125,7 @@ impl GraspForce {
 }
 
 /// Values of a physics engine's state a checkpoint holds (MuJoCo: two Pandas and the
-/// object take 94; four Pandas 166).
+/// object take 93; four Pandas 165).
 pub const PHYSICS_VALUES: usize = PHYSICS_ROWS * 32;
 /// Rows of [`PhysicsState::values`].
 pub const PHYSICS_ROWS: usize = 6;
