@@ -27,6 +27,7 @@
 #![warn(missing_docs)]
 
 pub mod frames;
+pub mod model;
 pub mod panda;
 pub mod robust;
 pub mod uvms;

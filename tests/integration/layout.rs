@@ -36,7 +36,12 @@ const DEPENDENCY_RULES: &[(&str, Allowed)] = &[
     ("tandem-plot", Allowed::Not(&["tandem-logger"])),
     (
         "tandem-view",
-        Allowed::Only(&["tandem-messages", "tandem-missions", "tandem-recording"]),
+        Allowed::Only(&[
+            "tandem-messages",
+            "tandem-missions",
+            "tandem-recording",
+            "tandem-robots",
+        ]),
     ),
 ];
 

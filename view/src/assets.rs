@@ -3,6 +3,7 @@
 //! so the view serves them from anywhere and nothing else: a URI outside them is refused.
 
 use tandem_missions::{Mission, RobotModel};
+use tandem_robots::model::{PANDA_MESHES as MESHES, PANDA_URDF};
 
 /// The URI prefix of the Panda's model files (`.../meshes/collision/link3.stl`).
 pub const PANDA_URDF_DIR: &str = "package://tandem/panda_description/";
@@ -10,34 +11,8 @@ pub const PANDA_URDF_DIR: &str = "package://tandem/panda_description/";
 /// The URI prefix of a run's robot models: `package://tandem/robots/left.urdf`.
 pub const ROBOTS_DIR: &str = "package://tandem/robots/";
 
-/// The vendored URDF (robots/models/panda_description, example-robot-data 6.0.0).
-const PANDA_URDF: &str = include_str!("../../robots/models/panda_description/urdf/panda.urdf");
-
 /// Where the vendored URDF points its meshes.
 const UPSTREAM: &str = "package://example-robot-data/robots/panda_description/";
-
-macro_rules! meshes {
-    ($($name:literal),*) => {
-        &[$(($name, include_bytes!(concat!(
-            "../../robots/models/panda_description/meshes/collision/", $name
-        )))),*]
-    };
-}
-
-/// The collision meshes, by file name (the view draws them as the visuals too: the visual
-/// meshes are 10.5 MB and not vendored).
-const MESHES: &[(&str, &[u8])] = meshes!(
-    "finger.stl",
-    "hand.stl",
-    "link0.stl",
-    "link1.stl",
-    "link2.stl",
-    "link3.stl",
-    "link4.stl",
-    "link5.stl",
-    "link6.stl",
-    "link7.stl"
-);
 
 /// Why an asset was not served.
 #[derive(Debug, thiserror::Error, PartialEq, Eq)]

@@ -12,10 +12,10 @@ use tandem_missions::{Mission, RobotModel};
 use crate::mujoco::urdf::{JointKind, Origin, Urdf};
 
 /// The vendored URDF's package prefix (`package://` + this).
-pub const PACKAGE: &str = "example-robot-data/robots/panda_description";
-/// The vendored Panda: URDF, collision meshes, licence (plant/models/panda/README.md).
+pub const PACKAGE: &str = tandem_robots::model::PANDA_URDF_PACKAGE;
+/// The vendored Panda: URDF, collision meshes, licence (robots/models/panda_description).
 pub fn panda_dir() -> &'static Path {
-    Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/models/panda"))
+    Path::new(tandem_robots::model::PANDA_MODEL_DIR)
 }
 
 /// Position gains of the joint servos (N m / rad): MuJoCo Menagerie's Panda.

@@ -233,11 +233,11 @@ mod tests {
 
     #[test]
     fn the_vendored_panda_reads_with_its_chain_and_meshes() {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/panda");
+        let dir = super::super::mjcf::panda_dir();
         let u = Urdf::load(
             &dir.join("urdf/panda.urdf"),
             super::super::mjcf::PACKAGE,
-            &dir,
+            dir,
         )
         .unwrap();
         let j4 = u.joints.iter().find(|j| j.name == "panda_joint4").unwrap();

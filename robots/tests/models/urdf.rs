@@ -5,7 +5,7 @@ use nalgebra::{Isometry3, SVector, Translation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use tandem_robots::panda::{Panda, PandaFrame};
 
-const URDF: &str = include_str!("../../models/panda_description/urdf/panda.urdf");
+const URDF: &str = tandem_robots::model::PANDA_URDF;
 
 /// The three numbers of attribute `name` in `tag`.
 fn triple(tag: &str, name: &str) -> Vector3<f64> {
