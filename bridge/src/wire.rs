@@ -41,8 +41,24 @@ pub fn topic_of(deploy: &str, host: &str, key: &str) -> Option<TopicId> {
         .find(|t| t.name().strip_prefix("tandem/") == Some(rest))
 }
 
-/// The bytes of `value` as they are in shared memory.
+/// The bytes of `value` on the wire: its bytes in shared memory up to the last non-zero
+/// one. A payload's unused capacity (robots past the mission's, a physics block the
+/// kinematic plant leaves empty) is zeros at its end, and the link need not carry it.
 pub fn encode<T: Payload>(value: &T) -> &[u8] {
+    let all = bytes_of(value);
+    let mut end = all.len();
+    // Eight bytes at a time, then one: the zeros of a state's tail are thousands of bytes.
+    while end >= 8 && all[end - 8..end] == [0; 8] {
+        end -= 8;
+    }
+    while end > 0 && all[end - 1] == 0 {
+        end -= 1;
+    }
+    &all[..end]
+}
+
+/// All `size_of::<T>()` bytes of `value`, as in shared memory.
+fn bytes_of<T: Payload>(value: &T) -> &[u8] {
     // SAFETY: every payload is `#[repr(C)]` plain data whose padding is spelled out as
     // zeroed `_pad` fields (docs/ABI.md), so all `size_of::<T>()` bytes are initialized;
     // the slice borrows `value` and lives no longer.
@@ -54,15 +70,20 @@ pub fn encode<T: Payload>(value: &T) -> &[u8] {
     }
 }
 
-/// A payload from the bytes of [`encode`]; None when the length is not the type's.
+/// A payload from the bytes of [`encode`], its trailing zeros restored; None when there
+/// are more bytes than the type has.
 pub fn decode<T: Payload>(bytes: &[u8]) -> Option<T> {
-    if bytes.len() != std::mem::size_of::<T>() {
+    if bytes.len() > std::mem::size_of::<T>() {
         return None;
     }
-    // SAFETY: the length is checked; every payload is plain data (integers, floats and
-    // arrays of them, no references, no enums, no bools), for which every bit pattern is
-    // a value; `read_unaligned` copes with the buffer's alignment.
-    Some(unsafe { std::ptr::read_unaligned(bytes.as_ptr().cast::<T>()) })
+    let mut value = std::mem::MaybeUninit::<T>::zeroed();
+    // SAFETY: the length is checked, so the copy stays inside `value`; every payload is
+    // plain data (integers, floats and arrays of them, no references, no enums, no
+    // bools), for which every bit pattern, all zeros included, is a value.
+    unsafe {
+        std::ptr::copy_nonoverlapping(bytes.as_ptr(), value.as_mut_ptr().cast::<u8>(), bytes.len());
+        Some(value.assume_init())
+    }
 }
 
 /// Whether an event crosses the boundary: all but heartbeats, which only the sender's own
@@ -93,7 +114,7 @@ mod tests {
     }
 
     #[test]
-    fn a_sample_crosses_bit_for_bit_and_a_wrong_length_is_refused() {
+    fn a_sample_crosses_bit_for_bit_without_its_trailing_zeros_and_a_longer_one_is_refused() {
         let mut s = PlantState::default();
         s.header.tick = 7;
         s.header.epoch = 99;
@@ -104,9 +125,20 @@ mod tests {
         assert_eq!(encode(&back), &bytes[..]);
         assert_eq!(back, s);
         assert!(decode::<Command>(&bytes).is_none());
+        // The empty physics block at the state's end does not cross, and is zeros again.
+        assert!(
+            bytes.len() <= std::mem::size_of::<PlantState>() - std::mem::size_of_val(&s.physics)
+        );
+        s.physics.store(1, &[2.5]).unwrap();
+        let full = encode(&s).to_vec();
+        assert!(full.len() > bytes.len());
+        assert_eq!(decode::<PlantState>(&full), Some(s));
+        // Nothing at all is the state of all zeros.
+        let zeros: PlantState = decode(&[]).unwrap();
+        assert!(encode(&zeros).is_empty());
         // An odd offset: the buffer need not be aligned.
         let mut shifted = vec![0u8];
-        shifted.extend_from_slice(&bytes);
+        shifted.extend_from_slice(&full);
         assert_eq!(decode::<PlantState>(&shifted[1..]), Some(s));
     }
 

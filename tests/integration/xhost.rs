@@ -321,8 +321,9 @@ fn a_killed_bridge_holds_the_arms_restarts_and_the_mission_completes() {
 
 /// Bytes the link carries from `base` to `right` per tick, about (the state, the phase and,
 /// in cooperative ticks, the cooperative velocity, with Zenoh's framing; 5.66 MB in the
-/// 2,552 ticks of a lockstep run with PlantState.v3, whose v4 is 3,624 B longer).
-const DOWN_PER_TICK: f64 = 2_200.0 + 3_624.0;
+/// 2,552 ticks of a lockstep run; the kinematic plant's empty force and physics blocks
+/// do not cross: `wire::encode`).
+const DOWN_PER_TICK: f64 = 2_200.0;
 
 /// The bytes down by mission time `s` at `ticks_per_s` ticks a mission second (lockstep:
 /// 1 / dt, real time: rate_hz): a point of the mission whatever the load. At 6 s the
