@@ -5,6 +5,7 @@
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{self, TryRecvError};
 use std::sync::{Arc, Mutex};
+use std::time::Duration;
 
 use anyhow::anyhow;
 use tandem_bus::Run;
@@ -18,7 +19,7 @@ use zenoh::{Session, Wait};
 use crate::threads::{
     declare_publishers, inbound, join_threads, lane, open_session, resender, Measured, Outgoing,
 };
-use crate::{wire, Plan, Recent};
+use crate::{wire, Plan, Recent, Stall, Verdict, Writing};
 
 /// Real time: the bridge's SCHED_FIFO priority, between the controllers' (70) and the
 /// plant's (80): it carries their messages, and a bridge preempted by them delays both.
@@ -36,6 +37,20 @@ pub enum BridgeError {
     /// The session, its publishers or a thread could not start.
     #[error("{0:#}")]
     Start(anyhow::Error),
+    /// A write to the wire has been blocked past the limit ([`Stall`]): the bridge ends
+    /// so that its supervisor restarts it with a new session.
+    #[error(
+        "a write to the wire has been blocked for {:.1} s, past {:.1} s (twice Zenoh's lease): \
+         the link is wedged (docs/DEPLOY.md); ending so that the bridge restarts",
+        blocked.as_secs_f64(),
+        limit.as_secs_f64()
+    )]
+    Wedged {
+        /// How long the write has been blocked.
+        blocked: Duration,
+        /// The limit.
+        limit: Duration,
+    },
     /// A thread failed.
     #[error("bridge thread {name}: {error:#}")]
     Thread {
@@ -57,6 +72,8 @@ pub struct Bridge {
     /// The threads' stop flag, set at the stop.
     stop: Arc<AtomicBool>,
     done: Option<mpsc::Receiver<Done>>,
+    /// The outgoing side, watched for a wedged write with `stall` (set at the start).
+    out: Option<(Arc<Outgoing>, Stall)>,
     /// Held while the bridge runs: the peers send their recent samples when it appears.
     _alive: Option<(Session, LivelinessToken)>,
 }
@@ -73,6 +90,7 @@ impl Bridge {
             measured: Some(m),
             stop: Arc::new(AtomicBool::new(false)),
             done: None,
+            out: None,
             _alive: None,
         }
     }
@@ -120,11 +138,12 @@ impl Bridge {
     }
 
     fn start_all(&mut self) -> anyhow::Result<()> {
-        let session = open_session(&self.host)?;
+        let (session, lease) = open_session(&self.host)?;
         let publishers = declare_publishers(&session, &self.plan, &self.deploy.name)?;
         let out = Arc::new(Outgoing {
             wire: Mutex::new((publishers, Recent::default())),
             resent: AtomicU64::new(0),
+            writing: Writing::default(),
         });
         let (done_tx, done_rx) = mpsc::channel::<Done>();
         self.start_threads(&session, &out, &done_tx)?;
@@ -144,8 +163,25 @@ impl Bridge {
             resender(s, d, p, o, st)
         })?;
         self.done = Some(done_rx);
+        self.out = Some((out, Stall::after_lease(lease)));
         self._alive = Some((session, token));
         Ok(())
+    }
+
+    /// Fails if a write is wedged. The session is then left as it is: dropping it would
+    /// undeclare the token over the wedged link and block the bridge's end.
+    fn check_writing(&mut self) -> Result<(), BridgeError> {
+        let Some((out, stall)) = &self.out else {
+            return Ok(());
+        };
+        match stall.step(tandem_bus::now_ns(), out.writing.since()) {
+            Verdict::Flowing => Ok(()),
+            Verdict::Wedged { blocked } => {
+                let limit = stall.limit();
+                std::mem::forget(self._alive.take());
+                Err(BridgeError::Wedged { blocked, limit })
+            }
+        }
     }
 }
 
@@ -200,8 +236,10 @@ impl Process for Bridge {
         Ok(())
     }
 
-    /// A thread that failed fails the bridge; when every thread has ended, it finishes.
+    /// A wedged write or a thread that failed fails the bridge; when every thread has
+    /// ended, it finishes.
     fn wake(&mut self, _woken: Woken, _io: &mut dyn Io) -> Result<Next, BridgeError> {
+        self.check_writing()?;
         let Some(done) = &self.done else {
             return Ok(Next::Finish);
         };

@@ -2,6 +2,8 @@
 //! endpoints, its optional Zenoh file for TLS and access control) plus the settings the
 //! bridge's latency depends on, which are always set.
 
+use std::time::Duration;
+
 use tandem_deploy::Host;
 use thiserror::Error;
 
@@ -109,6 +111,19 @@ pub fn config_of(host: &Host) -> Result<zenoh::Config, SessionError> {
     Ok(config)
 }
 
+/// Zenoh's lease of `config` (`transport/link/tx/lease`, in ms): how long a silent peer's
+/// session lives. Zenoh's default (10 s) if the setting cannot be read.
+pub fn lease_of(config: &zenoh::Config) -> Duration {
+    let ms = config
+        .get_json("transport/link/tx/lease")
+        .ok()
+        .and_then(|v| v.parse::<u64>().ok());
+    Duration::from_millis(ms.unwrap_or(DEFAULT_LEASE_MS))
+}
+
+/// Zenoh 1.10's default lease.
+const DEFAULT_LEASE_MS: u64 = 10_000;
+
 fn json_list(v: &[String]) -> String {
     let quoted: Vec<String> = v.iter().map(|s| format!("\"{s}\"")).collect();
     format!("[{}]", quoted.join(","))
@@ -165,6 +180,10 @@ mod tests {
         std::fs::write(&file, text).unwrap();
         let c = config_of(&host(Some(file.clone()))).unwrap();
         assert_eq!(get(&c, "transport/unicast/open_timeout"), "2345");
+        assert_eq!(lease_of(&c), Duration::from_millis(DEFAULT_LEASE_MS));
+        std::fs::write(&file, "{ transport: { link: { tx: { lease: 1500 } } } }").unwrap();
+        let c = config_of(&host(Some(file.clone()))).unwrap();
+        assert_eq!(lease_of(&c), Duration::from_millis(1500));
         assert_eq!(get(&c, "transport/unicast/lowlatency"), "true");
         std::fs::write(&file, "{ transport: ").unwrap();
         let e = config_of(&host(Some(file.clone()))).unwrap_err();

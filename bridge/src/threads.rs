@@ -29,7 +29,7 @@ use zenoh::qos::CongestionControl;
 use zenoh::sample::{Locality, SampleKind};
 use zenoh::{Session, Wait};
 
-use crate::{wire, Dedup, Hops, Lane, Plan, Recent};
+use crate::{wire, Dedup, Hops, Lane, Plan, Recent, Writing};
 
 /// How long a blocked thread waits before it looks at the stop flag.
 pub(crate) const STOP_CHECK: Duration = Duration::from_millis(100);
@@ -60,6 +60,8 @@ pub(crate) struct Outgoing {
     pub(crate) wire: Mutex<(Vec<(TopicId, Publisher<'static>)>, Recent)>,
     /// Samples sent again to peers that (re)appeared.
     pub(crate) resent: AtomicU64,
+    /// The put in progress, watched for a wedge ([`crate::Stall`]).
+    pub(crate) writing: Writing,
 }
 
 impl Outgoing {
@@ -70,10 +72,18 @@ impl Outgoing {
             .map_err(|_| anyhow!("a bridge thread died"))?;
         let (publishers, recent) = &mut *g;
         if let Some((_, p)) = publishers.iter().find(|(t, _)| *t == topic) {
-            p.put(bytes).wait().map_err(|e| anyhow!("zenoh put: {e}"))?;
+            self.put(p, bytes)?;
         }
         recent.keep(topic, bytes);
         Ok(())
+    }
+
+    /// One put, watched while it is in progress.
+    fn put(&self, p: &Publisher<'static>, bytes: &[u8]) -> Result<()> {
+        self.writing.begin(tandem_bus::now_ns());
+        let r = p.put(bytes).wait();
+        self.writing.end();
+        r.map_err(|e| anyhow!("zenoh put: {e}"))
     }
 
     fn resend(&self) -> Result<usize> {
@@ -86,7 +96,7 @@ impl Outgoing {
         let mut failed = None;
         recent.each(|topic, bytes| {
             if let Some((_, p)) = publishers.iter().find(|(t, _)| *t == topic) {
-                match p.put(bytes).wait() {
+                match self.put(p, bytes) {
                     Ok(()) => n += 1,
                     Err(e) => failed = Some(e),
                 }
@@ -94,17 +104,20 @@ impl Outgoing {
         });
         self.resent.fetch_add(n as u64, Ordering::Relaxed);
         match failed {
-            Some(e) => Err(anyhow!("zenoh put: {e}")),
+            Some(e) => Err(e),
             None => Ok(n),
         }
     }
 }
 
-/// The Zenoh session of `host` ([`crate::session::config_of`]).
-pub(crate) fn open_session(host: &Host) -> Result<Session> {
-    zenoh::open(crate::session::config_of(host)?)
+/// The Zenoh session of `host` ([`crate::session::config_of`]) and its lease.
+pub(crate) fn open_session(host: &Host) -> Result<(Session, Duration)> {
+    let config = crate::session::config_of(host)?;
+    let lease = crate::session::lease_of(&config);
+    let session = zenoh::open(config)
         .wait()
-        .map_err(|e| anyhow!("opening the zenoh session of host {}: {e}", host.name))
+        .map_err(|e| anyhow!("opening the zenoh session of host {}: {e}", host.name))?;
+    Ok((session, lease))
 }
 
 /// Draining an inbox into the wire.

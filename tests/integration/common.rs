@@ -1,7 +1,8 @@
 //! Helpers shared by the tests that run the stack as processes.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::Duration;
 
 use serde_json::Value;
 use tandem_missions::Summary;
@@ -49,6 +50,38 @@ pub fn behind_real_time(cmd: &mut Command, args: &[&str]) {
             Ok(())
         });
     }
+}
+
+/// A hang guard, not a measure: what `child` wrote once it ended, or a failure naming
+/// `what` if it is still running after `limit` (it is then stopped, its output kept), so
+/// that a run that never ends fails its test rather than the whole suite.
+pub fn output_within(child: Child, limit: Duration, what: &str) -> Output {
+    let pid = child.id();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(child.wait_with_output());
+    });
+    if let Ok(out) = rx.recv_timeout(limit) {
+        return out.unwrap();
+    }
+    let pid = libc::pid_t::try_from(pid).unwrap();
+    for (signal, grace) in [(libc::SIGTERM, 20), (libc::SIGKILL, 5)] {
+        // SAFETY: kill(2) has no memory effects; `pid` is our child, reaped only by the
+        // thread above, which has not returned.
+        unsafe { libc::kill(pid, signal) };
+        if let Ok(out) = rx.recv_timeout(Duration::from_secs(grace)) {
+            let out = out.unwrap();
+            panic!(
+                "{what} was still running after {} s (stopped):\n{}",
+                limit.as_secs(),
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+    }
+    panic!(
+        "{what} was still running after {} s, even after SIGKILL",
+        limit.as_secs()
+    );
 }
 
 /// The run's summary.json.

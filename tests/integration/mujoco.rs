@@ -4,6 +4,7 @@
 //! controller killed in real time is survived with the force reported.
 
 use std::process::Command;
+use std::time::Duration;
 
 use tandem::sim::Simulation;
 use tandem_messages::topics::Owned;
@@ -11,6 +12,8 @@ use tandem_missions::Mission;
 use tandem_runfiles::LaunchSummary;
 
 use crate::common::{self, config, launch, realtime_slot, summary};
+use crate::link::Cut;
+use crate::xhost;
 
 const CONFIG: &str = "cooperative_mujoco";
 
@@ -140,4 +143,38 @@ fn a_controller_killed_in_real_time_is_survived_with_its_force_reported() {
         .expect("the force while the arms were held");
     assert!(force.is_finite() && force > 0.0, "{f:?}");
     assert!(s.summary.grasp_force.unwrap().max_internal_n >= force);
+}
+
+/// Bytes the link carries from `base` to `right` per tick with this plant, about: its
+/// physics block is not empty, so the state crosses whole (5,344 B) with the phase and the
+/// cooperative velocity (35.4 MB by 6 s of a real-time run).
+const DOWN_PER_TICK: f64 = 5_900.0;
+
+/// A lease (3 s) longer than the whole state takes to fill the sockets of a blackholed
+/// link (about 2 s here), so that a write blocks before the session expires: the wedge
+/// of docs/DEPLOY.md.
+const LEASE_AFTER_THE_SOCKETS_FILL: &str =
+    "{ transport: { link: { tx: { lease: 3000, keep_alive: 4 } } } }";
+
+#[test]
+fn across_hosts_a_cut_that_wedges_a_bridge_is_survived() {
+    crate::xhost::needs_unshare!();
+    let _rt = realtime_slot();
+    // Without the bridge's watch on its writes, the hosts never met again and the run
+    // stopped at its limit; with it, the wedged bridge ends and comes back.
+    let at = (6.0 * 1000.0 * DOWN_PER_TICK) as u64;
+    let zenoh = Some(LEASE_AFTER_THE_SOCKETS_FILL);
+    let (dir, link) =
+        xhost::mission_across_a_link(CONFIG, ("mujoco-wedge", 7), (xhost::REALTIME, zenoh), |l| {
+            l.cut_after(at, Cut::Blackhole, Duration::from_secs(8));
+        });
+    xhost::assert_held_through_the_cut(&dir, &link);
+    assert!(link.connections >= 2, "no reconnection: {link:?}");
+    let restarts: Vec<(String, u32)> = xhost::summary(&dir)
+        .processes
+        .iter()
+        .map(|p| (p.name.to_string(), p.restarts))
+        .collect();
+    // Whether a write blocked past the limit depends on the machine's socket buffers.
+    eprintln!("restarts on base: {restarts:?}");
 }

@@ -10,7 +10,7 @@ use std::time::Duration;
 use tandem_messages::Role;
 use tandem_runfiles::{BridgeReport, HostSummary, LaunchSummary};
 
-use crate::common::{assert_same_as_sim, config, realtime_slot};
+use crate::common::{assert_same_as_sim, config, output_within, realtime_slot};
 use crate::link::{Cut, Link, Report};
 
 /// Whether this user may make a mount namespace with its own /dev/shm.
@@ -37,6 +37,10 @@ macro_rules! needs_unshare {
     };
 }
 pub(crate) use needs_unshare;
+
+/// Far beyond any of these runs (each ends within a minute on a loaded machine): a host
+/// still running then is hung, and its test fails instead of holding the suite.
+pub(crate) const HANG: Duration = Duration::from_secs(240);
 
 fn run_dir(name: &str) -> PathBuf {
     crate::common::run_dir("xhost", name)
@@ -71,6 +75,11 @@ fn deployment(dir: &Path, slot: u16) -> PathBuf {
 /// `tandem launch` of `host` in its own mount namespace: private /dev/shm and iceoryx2
 /// root (where every run's root is made: `$TMPDIR/tandem`).
 pub(crate) fn host(name: &str, deploy: &Path, dir: &Path, extra: &[&str]) -> Child {
+    host_of("cooperative", name, deploy, dir, extra)
+}
+
+/// [`host`] of the mission `config_name`.
+fn host_of(config_name: &str, name: &str, deploy: &Path, dir: &Path, extra: &[&str]) -> Child {
     let roots = std::env::temp_dir().join("tandem");
     std::fs::create_dir_all(&roots).unwrap();
     let mut cmd = Command::new("unshare");
@@ -79,7 +88,7 @@ pub(crate) fn host(name: &str, deploy: &Path, dir: &Path, extra: &[&str]) -> Chi
         .arg(&roots)
         .arg(env!("CARGO_BIN_EXE_tandem"))
         .arg("launch")
-        .arg(config("cooperative"))
+        .arg(config(config_name))
         .arg("--deploy")
         .arg(deploy)
         .args(["--host", name, "--run-dir"])
@@ -96,15 +105,25 @@ pub(crate) fn host(name: &str, deploy: &Path, dir: &Path, extra: &[&str]) -> Chi
 fn two_hosts(name: &str, slot: u16, both: &[&str], base_extra: &[&str]) -> (PathBuf, Output) {
     let dir = run_dir(name);
     let deploy = deployment(&dir, slot);
-    ends_of_two_hosts(&dir, &deploy, both, base_extra)
+    ends_of_two_hosts(&dir, &deploy, ("cooperative", both), base_extra)
 }
 
-/// Both hosts of a run, `right` connecting to `base` through a [`Link`] that `cut`
-/// schedules its cut on (before either host starts), each host's Zenoh configured by
-/// `zenoh` (json5) if given; what the link did.
+/// Both hosts of a run of the cooperative mission, `right` connecting to `base` through a
+/// [`Link`] that `cut` schedules its cut on (before either host starts), each host's Zenoh
+/// configured by `zenoh` (json5) if given; what the link did.
 fn two_hosts_through_a_link(
     name: &str,
     slot: u16,
+    (mode, zenoh): (&[&str], Option<&str>),
+    cut: impl FnOnce(&Link),
+) -> (PathBuf, Report) {
+    mission_across_a_link("cooperative", (name, slot), (mode, zenoh), cut)
+}
+
+/// [`two_hosts_through_a_link`] of the mission `config_name`.
+pub(crate) fn mission_across_a_link(
+    config_name: &str,
+    (name, slot): (&str, u16),
     (mode, zenoh): (&[&str], Option<&str>),
     cut: impl FnOnce(&Link),
 ) -> (PathBuf, Report) {
@@ -126,7 +145,7 @@ fn two_hosts_through_a_link(
     }
     std::fs::write(&deploy, text).unwrap();
     cut(&link);
-    ends_of_two_hosts(&dir, &deploy, mode, &[]);
+    ends_of_two_hosts(&dir, &deploy, (config_name, mode), &[]);
     (dir, link.report())
 }
 
@@ -135,15 +154,14 @@ fn two_hosts_through_a_link(
 fn ends_of_two_hosts(
     dir: &Path,
     deploy: &Path,
-    both: &[&str],
+    (config_name, both): (&str, &[&str]),
     base_extra: &[&str],
 ) -> (PathBuf, Output) {
-    let right = host("right", deploy, dir, both);
+    let right = host_of(config_name, "right", deploy, dir, both);
     let extra: Vec<&str> = both.iter().chain(base_extra).copied().collect();
-    let base = host("base", deploy, dir, &extra)
-        .wait_with_output()
-        .unwrap();
-    let right = right.wait_with_output().unwrap();
+    let base = host_of(config_name, "base", deploy, dir, &extra);
+    let base = output_within(base, HANG, "base");
+    let right = output_within(right, HANG, "right");
     let text = |o: &Output| String::from_utf8_lossy(&o.stderr).into_owned();
     assert!(
         base.status.success(),
@@ -328,7 +346,7 @@ const DOWN_PER_TICK: f64 = 2_200.0;
 /// The bytes down by mission time `s` at `ticks_per_s` ticks a mission second (lockstep:
 /// 1 / dt, real time: rate_hz): a point of the mission whatever the load. At 6 s the
 /// object is carried (grasping from 3.4 s to the end at 12.8 s).
-fn down_at(s: f64, ticks_per_s: f64) -> u64 {
+pub(crate) fn down_at(s: f64, ticks_per_s: f64) -> u64 {
     (s * ticks_per_s * DOWN_PER_TICK) as u64
 }
 
@@ -349,7 +367,7 @@ fn bridges(dir: &Path) -> [BridgeReport; 2] {
 /// Each bridge sent its peer the recent samples again on reconnection (a full ring of
 /// each data topic: in an uncut run both count 0), and dropped some of its peer's that had
 /// arrived before the cut.
-fn assert_reconnected(dir: &Path, link: &Report) {
+pub(crate) fn assert_reconnected(dir: &Path, link: &Report) {
     assert!(link.cut_at.is_some(), "the link was never cut: {link:?}");
     assert!(link.connections >= 2, "no reconnection: {link:?}");
     for b in bridges(dir) {
@@ -361,7 +379,7 @@ fn assert_reconnected(dir: &Path, link: &Report) {
 /// Real time: the mission completed, grasp stress at most 1 mm (the goal for a bridge
 /// kill), and both arms held through the cut (`cut_ticks`, at least half of them;
 /// an uncut run holds them a few ticks at most).
-fn assert_held_through_the_cut(dir: &Path, link: &Report) {
+pub(crate) fn assert_held_through_the_cut(dir: &Path, link: &Report) {
     assert!(link.cut_at.is_some(), "the link was never cut: {link:?}");
     let s = summary(dir);
     assert!(s.summary.completed);
@@ -417,7 +435,8 @@ fn realtime_across_a_blackholed_link_holds_every_arm_and_completes() {
 }
 
 /// Zenoh's lease shortened to 1 s (its default is 10 s): a longer cut closes the sessions.
-const SHORT_LEASE: &str = "{ transport: { link: { tx: { lease: 1000, keep_alive: 4 } } } }";
+pub(crate) const SHORT_LEASE: &str =
+    "{ transport: { link: { tx: { lease: 1000, keep_alive: 4 } } } }";
 
 #[test]
 fn realtime_across_a_link_blackholed_beyond_the_lease_reconnects_and_completes() {
@@ -431,7 +450,7 @@ fn realtime_across_a_link_blackholed_beyond_the_lease_reconnects_and_completes()
 }
 
 /// Real time without recording (as the other real-time tests across hosts).
-const REALTIME: &[&str] = &["--mode", "realtime", "--no-record"];
+pub(crate) const REALTIME: &[&str] = &["--mode", "realtime", "--no-record"];
 
 #[test]
 fn lockstep_across_a_link_cut_from_the_start_equals_tandem_sim() {

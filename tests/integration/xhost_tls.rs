@@ -18,8 +18,8 @@ use tandem_messages::{Command, PlantState, ARM_JOINTS};
 use tandem_runfiles::HostSummary;
 use zenoh::Wait;
 
-use crate::common::{assert_same_as_sim, realtime_slot};
-use crate::xhost::{host, needs_unshare, summary};
+use crate::common::{assert_same_as_sim, output_within, realtime_slot};
+use crate::xhost::{host, needs_unshare, summary, HANG};
 
 /// The forged joint velocity (rad/s, within every joint's limit): a state that carries it
 /// for the right arm was moved by an intruder.
@@ -278,8 +278,8 @@ fn stderr(o: &Output) -> String {
 /// Both hosts of `deploy`, the right one first, to their ends.
 fn run_both(deploy: &Path, dir: &Path) -> (Output, Output) {
     let right = host("right", deploy, dir, &[]);
-    let base = host("base", deploy, dir, &[]).wait_with_output().unwrap();
-    (base, right.wait_with_output().unwrap())
+    let base = output_within(host("base", deploy, dir, &[]), HANG, "base");
+    (base, output_within(right, HANG, "right"))
 }
 
 #[test]
