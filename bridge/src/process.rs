@@ -46,6 +46,8 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let measured = Measured {
         streams: streams(&plan, &topology, &deploy, &mission),
         duplicates: 0,
+        misfits: 0,
+        sizes: topology.sizes(),
         file: args.stats.clone(),
         host: host.name.clone(),
     };

@@ -19,7 +19,7 @@ use std::time::Duration;
 use anyhow::{anyhow, Result};
 use tandem_bus::{Bus, Inbox, Outbox, Run, Topic, TopicId, Visit};
 use tandem_deploy::{Deploy, Host};
-use tandem_messages::{Payload, ProcessEvent, Role};
+use tandem_messages::{payload_fits, Misfit, Payload, ProcessEvent, Role, Sizes};
 use tandem_missions::Mission;
 use tandem_runfiles::BridgeReport;
 use tandem_runtime::rt::stopping;
@@ -183,32 +183,54 @@ pub(crate) fn lane(
     Ok(())
 }
 
-/// A sample republished: its sender's stamp and its robot, if any (None: a duplicate).
-type Forwarded = Option<(u64, Option<u32>)>;
+/// What became of a sample that came in.
+enum Republished {
+    /// Republished: its sender's stamp and its robot, if any.
+    Forwarded(u64, Option<u32>),
+    /// Delivered before.
+    Duplicate,
+    /// Dropped: it cannot be of this run ([`tandem_messages::fit`]).
+    Misfit(Misfit),
+}
 
 /// One incoming topic's publisher, any type.
 trait Republish {
-    fn republish(&mut self, bytes: &[u8], dedup: &mut Dedup, topic: TopicId) -> Result<Forwarded>;
+    /// Republishes a sample of `topic` that fits `sizes` at `now_ns` of the wall clock.
+    fn republish(
+        &mut self,
+        bytes: &[u8],
+        checks: (&mut Dedup, &Sizes),
+        topic: TopicId,
+    ) -> Result<Republished>;
     /// Gives the history to local subscribers that joined since the last republish.
     fn refresh(&self) -> Result<()>;
 }
 
 impl<T: Payload> Republish for Outbox<T> {
-    fn republish(&mut self, bytes: &[u8], dedup: &mut Dedup, topic: TopicId) -> Result<Forwarded> {
+    fn republish(
+        &mut self,
+        bytes: &[u8],
+        (dedup, sizes): (&mut Dedup, &Sizes),
+        topic: TopicId,
+    ) -> Result<Republished> {
         let Some(v) = wire::decode::<T>(bytes) else {
             eprintln!(
                 "dropped a sample of {} of {} bytes",
                 topic.name(),
                 bytes.len()
             );
-            return Ok(None);
+            return Ok(Republished::Duplicate);
         };
+        // Before the dedup: a forged epoch must not take a sender's place there either.
+        if let Err(m) = payload_fits(&v, sizes, tandem_bus::wall_ns()) {
+            return Ok(Republished::Misfit(m));
+        }
         let h = v.header();
         if !dedup.fresh(topic, h.epoch, h.seq) {
-            return Ok(None);
+            return Ok(Republished::Duplicate);
         }
         self.forward(&v)?;
-        Ok(Some((h.stamp_ns, v.robot())))
+        Ok(Republished::Forwarded(h.stamp_ns, v.robot()))
     }
 
     fn refresh(&self) -> Result<()> {
@@ -220,15 +242,29 @@ impl<T: Payload> Republish for Outbox<T> {
 pub(crate) struct Measured {
     pub(crate) streams: Vec<Hops>,
     pub(crate) duplicates: u64,
+    /// Samples dropped because they cannot be of this run (a forged epoch or tick).
+    pub(crate) misfits: u64,
+    /// The run's sizes, that every sample must fit.
+    pub(crate) sizes: Sizes,
     pub(crate) file: Option<PathBuf>,
     pub(crate) host: String,
 }
 
 impl Measured {
-    fn record(&mut self, topic: TopicId, forwarded: Forwarded) {
-        let Some((sent, robot)) = forwarded else {
-            self.duplicates += 1;
-            return;
+    fn record(&mut self, topic: TopicId, what: Republished) {
+        let (sent, robot) = match what {
+            Republished::Forwarded(sent, robot) => (sent, robot),
+            Republished::Duplicate => {
+                self.duplicates += 1;
+                return;
+            }
+            Republished::Misfit(m) => {
+                if self.misfits == 0 {
+                    eprintln!("dropped a sample of {} that cannot be of this run ({m}), and every such one after it (counted in bridge.json)", topic.name());
+                }
+                self.misfits += 1;
+                return;
+            }
         };
         let now = tandem_bus::now_ns();
         if let Some(h) = self
@@ -248,6 +284,7 @@ impl Measured {
             host: self.host.clone(),
             streams: self.streams.iter().map(Hops::report).collect(),
             duplicates_dropped: self.duplicates,
+            misfits_dropped: self.misfits,
             resent: out.resent.load(Ordering::Relaxed),
         };
         tandem_runfiles::write(path, &report)?;
@@ -345,8 +382,8 @@ pub(crate) fn inbound(
             };
             let bytes = sample.payload().to_bytes();
             if let Some((_, o)) = outs.iter_mut().find(|(t, _)| *t == topic) {
-                let forwarded = o.republish(&bytes, &mut dedup, topic)?;
-                measured.record(topic, forwarded);
+                let what = o.republish(&bytes, (&mut dedup, &measured.sizes), topic)?;
+                measured.record(topic, what);
             }
         }
     }

@@ -56,6 +56,14 @@ pub fn wake_service(role: &Role) -> String {
     format!("tandem/wake/{role}")
 }
 
+/// The wall clock (ns since 1970), the clock of every epoch (a process's start); 0 if the
+/// clock is before 1970.
+pub fn wall_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
 /// Monotonic clock (ns), the stamp of every header.
 pub fn now_ns() -> u64 {
     let mut ts = libc::timespec {

@@ -109,12 +109,9 @@ impl Bus {
                 role: process.clone(),
                 source,
             })?;
-        let epoch = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.as_nanos() as u64);
         Ok(Self {
             node,
-            epoch,
+            epoch: crate::wall_ns(),
             role: role.clone(),
             admission: admission_of(role),
         })

@@ -7,8 +7,8 @@
 use std::fmt;
 
 use crate::{
-    Command, ControllerStatus, CoopRequest, CoopVelocity, LoggerProgress, MissionPhase, PlantState,
-    PlantTiming, ProcessEvent, MAX_TASKS,
+    Command, ControllerStatus, CoopRequest, CoopVelocity, Header, LoggerProgress, MissionPhase,
+    Payload, PlantState, PlantTiming, ProcessEvent, MAX_TASKS,
 };
 
 /// The sizes of a run that the indexes of its messages must fit.
@@ -22,6 +22,8 @@ pub struct Sizes {
     pub actions: usize,
     /// Tasks of the mission's unified list.
     pub tasks: usize,
+    /// The mission's last tick (its `max_ticks`: the plant ends there).
+    pub ticks: u64,
 }
 
 /// A field whose value does not fit the run.
@@ -31,18 +33,72 @@ pub struct Misfit {
     pub field: &'static str,
     /// Its value.
     pub value: u64,
-    /// The run's size it must stay below (or, for a count, at most).
-    pub bound: usize,
+    /// What it must stay within.
+    pub limit: Limit,
+}
+
+/// What a field must stay within.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Limit {
+    /// An index below the run's size, or a count at most a payload's capacity.
+    Size(usize),
+    /// A tick at most the run's last.
+    LastTick(u64),
+    /// A sender's epoch (its start, in ns of the wall clock) at most
+    /// [`EPOCH_AHEAD`] after the receiver's clock, then `now_ns`.
+    Clock {
+        /// The receiver's wall clock (ns since 1970).
+        now_ns: u64,
+    },
 }
 
 impl fmt::Display for Misfit {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "{} is {}, the run has {}",
-            self.field, self.value, self.bound
-        )
+        let (field, value) = (self.field, self.value);
+        match self.limit {
+            Limit::Size(n) => write!(f, "{field} is {value}, the run has {n}"),
+            Limit::LastTick(t) => write!(f, "{field} is {value}, the run's last tick is {t}"),
+            Limit::Clock { now_ns } => write!(
+                f,
+                "{field} is {value} ns, more than {} s after this host's clock ({now_ns} ns): \
+                 no process of the run started then",
+                EPOCH_AHEAD.as_secs()
+            ),
+        }
     }
+}
+
+/// How far a sender's epoch may be ahead of the receiver's wall clock: the clocks of the
+/// hosts of a deployment may differ by this much. A later epoch cannot be a real start,
+/// and, being the newest, it would lock the real sender out (`NewestEpoch`).
+pub const EPOCH_AHEAD: std::time::Duration = std::time::Duration::from_secs(60);
+
+/// Ok when a message's header can be right in a run of `sizes` received at `now_ns` of
+/// the wall clock: its tick at most the run's last, its epoch not beyond [`EPOCH_AHEAD`].
+pub fn header_fits(h: &Header, sizes: &Sizes, now_ns: u64) -> Result<(), Misfit> {
+    if h.tick > sizes.ticks {
+        return Err(Misfit {
+            field: "tick",
+            value: h.tick,
+            limit: Limit::LastTick(sizes.ticks),
+        });
+    }
+    let ahead = EPOCH_AHEAD.as_nanos() as u64;
+    if h.epoch > now_ns.saturating_add(ahead) {
+        return Err(Misfit {
+            field: "epoch",
+            value: h.epoch,
+            limit: Limit::Clock { now_ns },
+        });
+    }
+    Ok(())
+}
+
+/// Ok when payload `v` (its indexes and its header) can be of a run of `sizes`, received
+/// at `now_ns` of the wall clock.
+pub fn payload_fits<T: Payload>(v: &T, sizes: &Sizes, now_ns: u64) -> Result<(), Misfit> {
+    v.fits(sizes)?;
+    header_fits(v.header(), sizes, now_ns)
 }
 
 /// `value` is an index below `bound`.
@@ -53,7 +109,7 @@ fn index(field: &'static str, value: u32, bound: usize) -> Result<(), Misfit> {
     Err(Misfit {
         field,
         value: value.into(),
-        bound,
+        limit: Limit::Size(bound),
     })
 }
 
@@ -90,7 +146,7 @@ impl Fits for PlantState {
             return Err(Misfit {
                 field: "robot_count",
                 value: self.robot_count.into(),
-                bound: s.robots,
+                limit: Limit::Size(s.robots),
             });
         }
         self.phase.fits(s)
@@ -106,7 +162,7 @@ impl Fits for ControllerStatus {
             return Err(Misfit {
                 field: "task_count",
                 value: self.task_count.into(),
-                bound: MAX_TASKS,
+                limit: Limit::Size(MAX_TASKS),
             });
         };
         tasks
@@ -129,6 +185,7 @@ mod tests {
         controllers: 2,
         actions: 3,
         tasks: 10,
+        ticks: 12_750,
     };
 
     #[test]
@@ -173,5 +230,38 @@ mod tests {
         st.task_count = 0;
         st.controller = 2;
         assert_eq!(st.fits(&RUN).unwrap_err().field, "controller");
+    }
+
+    #[test]
+    fn a_tick_past_the_runs_last_or_an_epoch_from_the_future_cannot_be_right() {
+        let now = 1_766_000_000 * 1_000_000_000_u64;
+        let mut h = Header {
+            tick: 12_750,
+            epoch: now - 5_000_000_000,
+            ..Header::default()
+        };
+        assert_eq!(header_fits(&h, &RUN, now), Ok(()));
+        h.epoch = now + EPOCH_AHEAD.as_nanos() as u64;
+        assert_eq!(
+            header_fits(&h, &RUN, now),
+            Ok(()),
+            "a clock behind by the limit"
+        );
+        h.epoch = 1;
+        assert_eq!(
+            header_fits(&h, &RUN, now),
+            Ok(()),
+            "the in-process run's epoch"
+        );
+        h.epoch = u64::MAX;
+        let e = header_fits(&h, &RUN, now).unwrap_err();
+        assert_eq!(e.field, "epoch");
+        assert!(e.to_string().contains("more than 60 s after"), "{e}");
+        h.epoch = now;
+        h.tick = 12_751;
+        let e = header_fits(&h, &RUN, now).unwrap_err();
+        assert_eq!(e.to_string(), "tick is 12751, the run's last tick is 12750");
+        h.tick = u64::MAX;
+        assert_eq!(header_fits(&h, &RUN, u64::MAX).unwrap_err().field, "tick");
     }
 }

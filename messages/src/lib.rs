@@ -19,7 +19,7 @@ pub mod protocol;
 mod role;
 pub mod topics;
 
-pub use fit::{Fits, Misfit, Sizes};
+pub use fit::{header_fits, payload_fits, Fits, Limit, Misfit, Sizes, EPOCH_AHEAD};
 pub use force::{ForceHistogram, GraspForce, PhysicsState};
 pub use iceoryx2_bb_derive_macros::ZeroCopySend;
 pub use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;

@@ -14,6 +14,10 @@ pub struct BridgeReport {
     pub duplicates_dropped: u64,
     /// Samples this bridge sent again to a peer that (re)appeared.
     pub resent: u64,
+    /// Samples that came in and cannot be of this run (an index outside it, a tick past
+    /// its end, an epoch from the future: forged or broken), dropped.
+    #[serde(default)]
+    pub misfits_dropped: u64,
 }
 
 impl BridgeReport {

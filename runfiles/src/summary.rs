@@ -296,6 +296,7 @@ mod tests {
             }],
             duplicates_dropped: 2,
             resent: 6,
+            misfits_dropped: 1,
         });
         let v = serde_json::to_value(&s).unwrap();
         assert_eq!(v["bridge"]["streams"][0]["stream"], "command.right");

@@ -211,7 +211,7 @@ impl<'a> Executor<'a> {
         let misfits = &slot.misfits;
         slot.io.newest = (slot.spec.inputs.iter())
             .filter_map(|&t| self.newest[t as usize])
-            .filter(|m| misfits.fits(m.as_msg()))
+            .filter(|m| misfits.fits(m.as_msg(), tandem_bus::wall_ns()))
             .collect();
         let next = slot.process.start(&mut slot.io)?;
         let role = slot.spec.role.to_string();
@@ -277,7 +277,7 @@ impl<'a> Executor<'a> {
                 continue;
             }
             for m in self.scratch.iter().filter(|m| m.topic() == topic) {
-                match slot.misfits.judge(&slot.spec.role, m.as_msg()) {
+                match (slot.misfits).judge(&slot.spec.role, m.as_msg(), tandem_bus::wall_ns()) {
                     Verdict::Fits => {}
                     Verdict::Drop => continue,
                     Verdict::Report(fault) => {

@@ -1,9 +1,10 @@
-//! Messages whose indexes do not fit the run ([`tandem_messages::fit`]): dropped before
-//! the process sees them, and reported once per topic as a fault event of the process
-//! that got them, so that garbage on every tick costs no allocation and floods no log.
+//! Messages whose indexes do not fit the run, or whose tick or epoch cannot be right
+//! ([`tandem_messages::fit`]): dropped before the process sees them, and reported once per
+//! topic as a fault event of the process that got them, so that garbage on every tick
+//! costs no allocation and floods no log.
 
 use tandem_messages::topics::{Msg, TopicId};
-use tandem_messages::{ProcessEvent, Role, Sizes};
+use tandem_messages::{header_fits, Misfit, ProcessEvent, Role, Sizes};
 
 /// What becomes of one message.
 #[derive(Debug, PartialEq)]
@@ -33,14 +34,19 @@ impl Misfits {
         }
     }
 
-    /// Whether `msg` fits (nothing is reported).
-    pub fn fits(&self, msg: Msg<'_>) -> bool {
-        msg.fits(&self.sizes).is_ok()
+    /// Whether `msg`, received at `now_ns` of the wall clock, fits (nothing is reported).
+    pub fn fits(&self, msg: Msg<'_>, now_ns: u64) -> bool {
+        self.check(msg, now_ns).is_ok()
     }
 
-    /// What becomes of `msg`, received by `role`.
-    pub fn judge(&mut self, role: &Role, msg: Msg<'_>) -> Verdict {
-        let Err(misfit) = msg.fits(&self.sizes) else {
+    fn check(&self, msg: Msg<'_>, now_ns: u64) -> Result<(), Misfit> {
+        msg.fits(&self.sizes)?;
+        header_fits(msg.header(), &self.sizes, now_ns)
+    }
+
+    /// What becomes of `msg`, received by `role` at `now_ns` of the wall clock.
+    pub fn judge(&mut self, role: &Role, msg: Msg<'_>, now_ns: u64) -> Verdict {
+        let Err(misfit) = self.check(msg, now_ns) else {
             return Verdict::Fits;
         };
         let topic = msg.topic();
@@ -74,6 +80,7 @@ mod tests {
             controllers: 2,
             actions: 3,
             tasks: 10,
+            ticks: 100,
         };
         let mut m = Misfits::new(run);
         let role = Role::Plant;
@@ -82,8 +89,9 @@ mod tests {
             robot: 2,
             ..Command::default()
         };
-        assert_eq!(m.judge(&role, COMMAND.msg(&good)), Verdict::Fits);
-        let Verdict::Report(e) = m.judge(&role, COMMAND.msg(&bad)) else {
+        let now = tandem_bus::wall_ns();
+        assert_eq!(m.judge(&role, COMMAND.msg(&good), now), Verdict::Fits);
+        let Verdict::Report(e) = m.judge(&role, COMMAND.msg(&bad), now) else {
             panic!("the first misfit is reported");
         };
         assert!(
@@ -91,7 +99,42 @@ mod tests {
             "{}",
             e.text()
         );
-        assert_eq!(m.judge(&role, COMMAND.msg(&bad)), Verdict::Drop);
-        assert_eq!(m.judge(&role, COMMAND.msg(&good)), Verdict::Fits);
+        assert_eq!(m.judge(&role, COMMAND.msg(&bad), now), Verdict::Drop);
+        assert_eq!(m.judge(&role, COMMAND.msg(&good), now), Verdict::Fits);
+    }
+
+    #[test]
+    fn a_forged_epoch_or_tick_is_dropped_and_a_restarted_senders_is_not() {
+        let run = Sizes {
+            robots: 2,
+            controllers: 2,
+            actions: 3,
+            tasks: 10,
+            ticks: 100,
+        };
+        let mut m = Misfits::new(run);
+        let now = tandem_bus::wall_ns();
+        let mut c = Command::default();
+        c.header.epoch = now;
+        assert_eq!(m.judge(&Role::Plant, COMMAND.msg(&c), now), Verdict::Fits);
+        // A controller started again, a few seconds later: its epoch is newer.
+        c.header.epoch = now + 3_000_000_000;
+        assert_eq!(
+            m.judge(&Role::Plant, COMMAND.msg(&c), now + 3_000_000_100),
+            Verdict::Fits
+        );
+        c.header.epoch = u64::MAX;
+        let Verdict::Report(e) = m.judge(&Role::Plant, COMMAND.msg(&c), now) else {
+            panic!("a forged epoch is reported");
+        };
+        assert!(
+            e.text().contains("epoch is 18446744073709551615"),
+            "{}",
+            e.text()
+        );
+        c.header.epoch = now;
+        c.header.tick = 101;
+        assert_eq!(m.judge(&Role::Plant, COMMAND.msg(&c), now), Verdict::Drop);
+        assert!(!m.fits(COMMAND.msg(&c), now));
     }
 }

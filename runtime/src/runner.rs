@@ -261,7 +261,7 @@ impl BusIo {
     /// Whether `m` fits the run; a misfit is dropped, and reported the first time on its
     /// topic (a failed report is the events outbox's to return at the next send).
     fn admit(&mut self, m: Msg<'_>) -> bool {
-        match self.misfits.judge(&self.role, m) {
+        match self.misfits.judge(&self.role, m, tandem_bus::wall_ns()) {
             Verdict::Fits => true,
             Verdict::Drop => false,
             Verdict::Report(fault) => {
@@ -346,7 +346,7 @@ impl Io for BusIo {
             let mut newest = None;
             let misfits = &self.misfits;
             inbox.drain(&mut |m| {
-                if misfits.fits(m) {
+                if misfits.fits(m, tandem_bus::wall_ns()) {
                     newest = Some(Owned::of(m));
                 }
             })?;

@@ -34,6 +34,7 @@ impl Topology {
                 controllers: mission.controllers().len(),
                 actions: mission.actions.len(),
                 tasks: mission.tasks.len(),
+                ticks: mission.max_ticks(),
             },
         }
     }
@@ -215,6 +216,7 @@ pub(crate) fn topology(coordinator: bool) -> Topology {
         controllers: controllers.len(),
         actions: 3,
         tasks: 10,
+        ticks: 10_000,
     };
     Topology {
         controllers,

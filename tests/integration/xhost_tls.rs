@@ -156,7 +156,7 @@ fn intruder_config(endpoint: &str, credentials: Credentials) -> zenoh::Config {
 
 /// A command for the right arm at `tick`, from the newest epoch there can be (the plant's
 /// epoch gate would then refuse the real controller's), at the forged velocity.
-fn forged(tick: u64, seq: u64) -> Vec<u8> {
+fn forged(tick: u64, seq: u64, epoch: Epoch) -> Vec<u8> {
     let mut c = Command {
         robot: RIGHT,
         qdot: [FORGED_QDOT; ARM_JOINTS],
@@ -164,7 +164,11 @@ fn forged(tick: u64, seq: u64) -> Vec<u8> {
     };
     c.header.tick = tick;
     c.header.seq = seq;
-    c.header.epoch = u64::MAX;
+    c.header.epoch = match epoch {
+        // Newer than the real controller's start: the plant takes it for a restart.
+        Epoch::Plausible => tandem_bus::wall_ns(),
+        Epoch::Max => u64::MAX,
+    };
     wire::encode(&c).to_vec()
 }
 
@@ -195,12 +199,14 @@ fn intrude(
         .unwrap();
     let commands = wire::key(&deploy.name, "right", TopicId::Command);
     let put = |tick: u64, loot: &mut Loot| {
-        if !forges {
+        let Some(epoch) = forges else {
             return;
-        }
+        };
         loot.forged += 1;
         // A put refused locally (the session closing) is no harm done.
-        let _ = session.put(&commands, forged(tick, loot.forged)).wait();
+        let _ = session
+            .put(&commands, forged(tick, loot.forged, epoch))
+            .wait();
     };
     let mut sweep = 0;
     while !stop.load(Ordering::Relaxed) {
@@ -228,8 +234,18 @@ fn intrude(
     loot
 }
 
-/// An intruder: how it presents itself, and whether it also forges commands (or only reads).
-type Intruder = (Credentials, bool);
+/// The epoch a forged command claims.
+#[derive(Clone, Copy, Debug)]
+enum Epoch {
+    /// The wall clock when it is forged: as a restarted controller's would be.
+    Plausible,
+    /// `u64::MAX`, which no process can have (refused by every receiver).
+    Max,
+}
+
+/// An intruder: how it presents itself, and the epoch of the commands it forges (None: it
+/// only reads).
+type Intruder = (Credentials, Option<Epoch>);
 
 /// Intruders attacking `deploy` from threads of this process until [`Intruders::stop`].
 struct Intruders {
@@ -295,10 +311,13 @@ fn lockstep_over_mtls_and_acl_equals_tandem_sim_and_intruders_get_and_move_nothi
         &[
             // The hosts' CA, a name their access control does not allow: only reading
             // (its forgeries do get in: the ignored test below).
-            (Credentials::Certificate("intruder"), false),
+            (Credentials::Certificate("intruder"), None),
             // The name of a host, signed by another CA.
-            (Credentials::Certificate("impostor-right"), true),
-            (Credentials::NoCertificate, true),
+            (
+                Credentials::Certificate("impostor-right"),
+                Some(Epoch::Plausible),
+            ),
+            (Credentials::NoCertificate, Some(Epoch::Plausible)),
         ],
     );
     let (base, right) = run_both(&deploy.file, &dir);
@@ -348,7 +367,7 @@ fn without_tls_the_same_intruder_reads_the_states_and_takes_the_right_arm_over()
     let dir = crate::common::run_dir("xhost_tls", "plain");
     let deploy = Arc::new(Deployment::write(&dir, "two_hosts.toml", 1));
     assert_eq!(deploy.proto, "tcp");
-    let intruders = Intruders::start(&deploy, &[(Credentials::None, true)]);
+    let intruders = Intruders::start(&deploy, &[(Credentials::None, Some(Epoch::Plausible))]);
     let right = host("right", &deploy.file, &dir, &[]);
     let mut base = host("base", &deploy.file, &dir, &[]);
     // Until the intruder has moved the arm, or the run ended without that.
@@ -376,19 +395,48 @@ fn without_tls_the_same_intruder_reads_the_states_and_takes_the_right_arm_over()
 }
 
 #[test]
-#[ignore = "fails: zenoh 1.10.2's access control lets this intruder's puts through (docs/DEPLOY.md)"]
 fn an_intruder_with_a_certificate_of_the_trusted_ca_and_another_name_moves_nothing() {
     needs_unshare!();
     let _rt = realtime_slot();
     let dir = crate::common::run_dir("xhost_tls", "trusted_intruder");
     let deploy = Arc::new(Deployment::write(&dir, "two_hosts_tls.toml", 2));
-    let intruders = Intruders::start(&deploy, &[(Credentials::Certificate("intruder"), true)]);
-    // Today the run crawls at the lockstep watchdog's pace: the forged commands reach the
-    // plant (a command of the newest epoch locks the real controller out).
+    let intruders = Intruders::start(
+        &deploy,
+        &[(Credentials::Certificate("intruder"), Some(Epoch::Plausible))],
+    );
+    // Its commands claim a newer epoch than the real controller's: one let in would take
+    // the arm over, and lockstep would no longer equal `tandem sim`.
     let (base, right) = run_both(&deploy.file, &dir);
     let loot = intruders.stop();
     assert!(base.status.success(), "base failed:\n{}", stderr(&base));
     assert!(right.status.success(), "right failed:\n{}", stderr(&right));
     assert_same_as_sim("cooperative", &summary(&dir));
     assert_eq!(loot[0].1.states, 0, "{loot:?}");
+}
+
+#[test]
+fn without_tls_forged_commands_of_an_impossible_epoch_are_dropped_by_the_bridge() {
+    needs_unshare!();
+    let _rt = realtime_slot();
+    let dir = crate::common::run_dir("xhost_tls", "epoch");
+    let deploy = Arc::new(Deployment::write(&dir, "two_hosts.toml", 3));
+    // The same intruder as above, its commands of epoch u64::MAX: once admitted, such a
+    // command would lock the real controller out for the whole run.
+    let intruders = Intruders::start(&deploy, &[(Credentials::None, Some(Epoch::Max))]);
+    let (base, right) = run_both(&deploy.file, &dir);
+    let loot = intruders.stop();
+    assert!(base.status.success(), "base failed:\n{}", stderr(&base));
+    assert!(right.status.success(), "right failed:\n{}", stderr(&right));
+    let (_, l) = &loot[0];
+    assert!(l.connected && l.forged > 0, "{l:?}");
+    assert!(!l.moved_the_arm, "{l:?}");
+    let s = summary(&dir);
+    assert_same_as_sim("cooperative", &s);
+    let bridge = s.bridge.expect("the base bridge's report");
+    assert!(bridge.misfits_dropped > 0, "{bridge:?}");
+    assert!(
+        stderr(&base).contains("cannot be of this run (epoch is 18446744073709551615"),
+        "{}",
+        stderr(&base)
+    );
 }
