@@ -17,7 +17,8 @@ use zenoh::liveliness::LivelinessToken;
 use zenoh::{Session, Wait};
 
 use crate::threads::{
-    declare_publishers, inbound, join_threads, lane, open_session, resender, Measured, Outgoing,
+    declare_publishers, inbound, join_threads, lane, open_session, resender, Checks, Measured,
+    Outgoing,
 };
 use crate::{wire, Plan, Recent, Stall, Verdict, Writing};
 
@@ -68,7 +69,7 @@ pub struct Bridge {
     deploy: Deploy,
     host: Host,
     /// Given to the inbound thread at the start.
-    measured: Option<Measured>,
+    measured: Option<(Measured, Checks)>,
     /// The threads' stop flag, set at the stop.
     stop: Arc<AtomicBool>,
     done: Option<mpsc::Receiver<Done>>,
@@ -79,9 +80,14 @@ pub struct Bridge {
 }
 
 impl Bridge {
-    /// The bridge of `host` in `run`, forwarding as `plan` says; `measured` is where its
-    /// hop latencies go.
-    pub(crate) fn new(run: Run, plan: Plan, (deploy, host): (Deploy, Host), m: Measured) -> Self {
+    /// The bridge of `host` in `run`, forwarding as `plan` says what passes `checks`;
+    /// `measured` is where its hop latencies go.
+    pub(crate) fn new(
+        run: Run,
+        plan: Plan,
+        (deploy, host): (Deploy, Host),
+        m: (Measured, Checks),
+    ) -> Self {
         Self {
             run,
             plan,
@@ -111,11 +117,11 @@ impl Bridge {
         done: &mpsc::Sender<Done>,
     ) -> anyhow::Result<()> {
         let (ready_tx, ready_rx) = mpsc::channel();
-        let measured = self.measured.take().ok_or(anyhow!("started twice"))?;
+        let (measured, checks) = self.measured.take().ok_or(anyhow!("started twice"))?;
         let (run, plan, stop) = (self.run.clone(), self.plan.clone(), &self.stop);
         let zenoh = (self.deploy.name.clone(), session.clone());
         let (m, st, r) = (
-            (measured, Arc::clone(out)),
+            (measured, checks, Arc::clone(out)),
             Arc::clone(stop),
             ready_tx.clone(),
         );

@@ -11,8 +11,8 @@ use tandem_missions::Mission;
 use tandem_runtime::{RunArgs, Topology};
 
 use crate::node::Bridge;
-use crate::threads::{streams, Measured};
-use crate::Plan;
+use crate::threads::{streams, Checks, Measured};
+use crate::{Origin, Plan};
 
 /// `tandem bridge`.
 #[derive(clap::Args)]
@@ -47,11 +47,18 @@ pub fn run(args: Args) -> Result<ExitCode> {
         streams: streams(&plan, &topology, &deploy, &mission),
         duplicates: 0,
         misfits: 0,
-        sizes: topology.sizes(),
+        not_theirs: 0,
         file: args.stats.clone(),
         host: host.name.clone(),
     };
-    let bridge = Bridge::new(args.run.run(), plan, (deploy, host), measured);
+    let origins = (plan.peers.iter())
+        .map(|p| Origin::of(&topology, &deploy, p))
+        .collect::<Result<_, _>>()?;
+    let checks = Checks {
+        sizes: topology.sizes(),
+        origins,
+    };
+    let bridge = Bridge::new(args.run.run(), plan, (deploy, host), (measured, checks));
     tandem_runtime::run(bridge, &args.run, &topology)?;
     Ok(ExitCode::SUCCESS)
 }

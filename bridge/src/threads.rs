@@ -29,7 +29,7 @@ use zenoh::qos::CongestionControl;
 use zenoh::sample::{Locality, SampleKind};
 use zenoh::{Session, Wait};
 
-use crate::{wire, Dedup, Hops, Lane, Plan, Recent, Writing};
+use crate::{wire, Dedup, Hops, Lane, Origin, Plan, Recent, Writing};
 
 /// How long a blocked thread waits before it looks at the stop flag.
 pub(crate) const STOP_CHECK: Duration = Duration::from_millis(100);
@@ -191,15 +191,24 @@ enum Republished {
     Duplicate,
     /// Dropped: it cannot be of this run ([`tandem_messages::fit`]).
     Misfit(Misfit),
+    /// Dropped: its sender's host does not run what it is about ([`Origin`]).
+    NotTheirs,
+}
+
+/// What a sample that came in must pass: the run's sizes, and what each peer host may send.
+pub(crate) struct Checks {
+    pub(crate) sizes: Sizes,
+    pub(crate) origins: Vec<Origin>,
 }
 
 /// One incoming topic's publisher, any type.
 trait Republish {
-    /// Republishes a sample of `topic` that fits `sizes` at `now_ns` of the wall clock.
+    /// Republishes a sample of `topic` that fits `sizes` (at the wall clock's now) and
+    /// that its sender's host may send (`origin`).
     fn republish(
         &mut self,
         bytes: &[u8],
-        checks: (&mut Dedup, &Sizes),
+        checks: (&mut Dedup, &Sizes, &Origin),
         topic: TopicId,
     ) -> Result<Republished>;
     /// Gives the history to local subscribers that joined since the last republish.
@@ -210,7 +219,7 @@ impl<T: Payload> Republish for Outbox<T> {
     fn republish(
         &mut self,
         bytes: &[u8],
-        (dedup, sizes): (&mut Dedup, &Sizes),
+        (dedup, sizes, origin): (&mut Dedup, &Sizes, &Origin),
         topic: TopicId,
     ) -> Result<Republished> {
         let Some(v) = wire::decode::<T>(bytes) else {
@@ -224,6 +233,9 @@ impl<T: Payload> Republish for Outbox<T> {
         // Before the dedup: a forged epoch must not take a sender's place there either.
         if let Err(m) = payload_fits(&v, sizes, tandem_bus::wall_ns()) {
             return Ok(Republished::Misfit(m));
+        }
+        if !origin.admits(topic, v.robot(), v.controller()) {
+            return Ok(Republished::NotTheirs);
         }
         let h = v.header();
         if !dedup.fresh(topic, h.epoch, h.seq) {
@@ -244,8 +256,8 @@ pub(crate) struct Measured {
     pub(crate) duplicates: u64,
     /// Samples dropped because they cannot be of this run (a forged epoch or tick).
     pub(crate) misfits: u64,
-    /// The run's sizes, that every sample must fit.
-    pub(crate) sizes: Sizes,
+    /// Samples dropped because their sender's host does not run what they are about.
+    pub(crate) not_theirs: u64,
     pub(crate) file: Option<PathBuf>,
     pub(crate) host: String,
 }
@@ -263,6 +275,13 @@ impl Measured {
                     eprintln!("dropped a sample of {} that cannot be of this run ({m}), and every such one after it (counted in bridge.json)", topic.name());
                 }
                 self.misfits += 1;
+                return;
+            }
+            Republished::NotTheirs => {
+                if self.not_theirs == 0 {
+                    eprintln!("dropped a sample of {} about an arm or a controller its sender's host does not run, and every such one after it (counted in bridge.json)", topic.name());
+                }
+                self.not_theirs += 1;
                 return;
             }
         };
@@ -285,6 +304,7 @@ impl Measured {
             streams: self.streams.iter().map(Hops::report).collect(),
             duplicates_dropped: self.duplicates,
             misfits_dropped: self.misfits,
+            not_theirs_dropped: self.not_theirs,
             resent: out.resent.load(Ordering::Relaxed),
         };
         tandem_runfiles::write(path, &report)?;
@@ -325,7 +345,7 @@ pub(crate) fn inbound(
     run: Run,
     plan: Plan,
     (deploy, session): (String, Session),
-    (mut measured, out): (Measured, Arc<Outgoing>),
+    (mut measured, checks, out): (Measured, Checks, Arc<Outgoing>),
     stop: Arc<AtomicBool>,
     ready: mpsc::Sender<Result<()>>,
 ) -> Result<()> {
@@ -382,7 +402,10 @@ pub(crate) fn inbound(
             };
             let bytes = sample.payload().to_bytes();
             if let Some((_, o)) = outs.iter_mut().find(|(t, _)| *t == topic) {
-                let what = o.republish(&bytes, (&mut dedup, &measured.sizes), topic)?;
+                let Some(origin) = checks.origins.iter().find(|o| o.host == *peer) else {
+                    continue;
+                };
+                let what = o.republish(&bytes, (&mut dedup, &checks.sizes, origin), topic)?;
                 measured.record(topic, what);
             }
         }

@@ -18,6 +18,10 @@ pub struct BridgeReport {
     /// its end, an epoch from the future: forged or broken), dropped.
     #[serde(default)]
     pub misfits_dropped: u64,
+    /// Samples a peer sent about an arm or a controller its host does not run (another
+    /// host's), dropped.
+    #[serde(default)]
+    pub not_theirs_dropped: u64,
 }
 
 impl BridgeReport {

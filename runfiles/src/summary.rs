@@ -297,6 +297,7 @@ mod tests {
             duplicates_dropped: 2,
             resent: 6,
             misfits_dropped: 1,
+            not_theirs_dropped: 0,
         });
         let v = serde_json::to_value(&s).unwrap();
         assert_eq!(v["bridge"]["streams"][0]["stream"], "command.right");

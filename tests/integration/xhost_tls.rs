@@ -27,6 +27,8 @@ const FORGED_QDOT: f64 = 0.012_345;
 
 /// The right arm, the one the intruders try to take over (robot 1 of the mission).
 const RIGHT: u32 = 1;
+/// The left arm's robot index (driven from `base`).
+const LEFT: u32 = 0;
 
 /// Blind forgeries per wait for a state: an intruder that reads nothing guesses the tick,
 /// sweeping the ticks of a run faster than the plant steps, so that a sweep would meet the
@@ -156,9 +158,9 @@ fn intruder_config(endpoint: &str, credentials: Credentials) -> zenoh::Config {
 
 /// A command for the right arm at `tick`, from the newest epoch there can be (the plant's
 /// epoch gate would then refuse the real controller's), at the forged velocity.
-fn forged(tick: u64, seq: u64, epoch: Epoch) -> Vec<u8> {
+fn forged(tick: u64, seq: u64, (epoch, robot): Forge) -> Vec<u8> {
     let mut c = Command {
-        robot: RIGHT,
+        robot,
         qdot: [FORGED_QDOT; ARM_JOINTS],
         ..Command::default()
     };
@@ -199,13 +201,13 @@ fn intrude(
         .unwrap();
     let commands = wire::key(&deploy.name, "right", TopicId::Command);
     let put = |tick: u64, loot: &mut Loot| {
-        let Some(epoch) = forges else {
+        let Some(forge) = forges else {
             return;
         };
         loot.forged += 1;
         // A put refused locally (the session closing) is no harm done.
         let _ = session
-            .put(&commands, forged(tick, loot.forged, epoch))
+            .put(&commands, forged(tick, loot.forged, forge))
             .wait();
     };
     let mut sweep = 0;
@@ -215,7 +217,8 @@ fn intrude(
                 loot.states += 1;
                 let bytes = sample.payload().to_bytes();
                 if let Some(s) = wire::decode::<PlantState>(&bytes) {
-                    let arm = &s.robots[RIGHT as usize];
+                    let robot = forges.map_or(RIGHT, |(_, r)| r);
+                    let arm = &s.robots[robot as usize];
                     if arm.qdot == [FORGED_QDOT; ARM_JOINTS] {
                         loot.moved_the_arm = true;
                         moved.store(true, Ordering::Relaxed);
@@ -243,9 +246,11 @@ enum Epoch {
     Max,
 }
 
-/// An intruder: how it presents itself, and the epoch of the commands it forges (None: it
-/// only reads).
-type Intruder = (Credentials, Option<Epoch>);
+/// What forged commands claim: their epoch and their robot.
+type Forge = (Epoch, u32);
+
+/// An intruder: how it presents itself, and the commands it forges (None: it only reads).
+type Intruder = (Credentials, Option<Forge>);
 
 /// Intruders attacking `deploy` from threads of this process until [`Intruders::stop`].
 struct Intruders {
@@ -315,9 +320,9 @@ fn lockstep_over_mtls_and_acl_equals_tandem_sim_and_intruders_get_and_move_nothi
             // The name of a host, signed by another CA.
             (
                 Credentials::Certificate("impostor-right"),
-                Some(Epoch::Plausible),
+                Some((Epoch::Plausible, RIGHT)),
             ),
-            (Credentials::NoCertificate, Some(Epoch::Plausible)),
+            (Credentials::NoCertificate, Some((Epoch::Plausible, RIGHT))),
         ],
     );
     let (base, right) = run_both(&deploy.file, &dir);
@@ -367,7 +372,10 @@ fn without_tls_the_same_intruder_reads_the_states_and_takes_the_right_arm_over()
     let dir = crate::common::run_dir("xhost_tls", "plain");
     let deploy = Arc::new(Deployment::write(&dir, "two_hosts.toml", 1));
     assert_eq!(deploy.proto, "tcp");
-    let intruders = Intruders::start(&deploy, &[(Credentials::None, Some(Epoch::Plausible))]);
+    let intruders = Intruders::start(
+        &deploy,
+        &[(Credentials::None, Some((Epoch::Plausible, RIGHT)))],
+    );
     let right = host("right", &deploy.file, &dir, &[]);
     let mut base = host("base", &deploy.file, &dir, &[]);
     // Until the intruder has moved the arm, or the run ended without that.
@@ -402,7 +410,10 @@ fn an_intruder_with_a_certificate_of_the_trusted_ca_and_another_name_moves_nothi
     let deploy = Arc::new(Deployment::write(&dir, "two_hosts_tls.toml", 2));
     let intruders = Intruders::start(
         &deploy,
-        &[(Credentials::Certificate("intruder"), Some(Epoch::Plausible))],
+        &[(
+            Credentials::Certificate("intruder"),
+            Some((Epoch::Plausible, RIGHT)),
+        )],
     );
     // Its commands claim a newer epoch than the real controller's: one let in would take
     // the arm over, and lockstep would no longer equal `tandem sim`.
@@ -422,7 +433,7 @@ fn without_tls_forged_commands_of_an_impossible_epoch_are_dropped_by_the_bridge(
     let deploy = Arc::new(Deployment::write(&dir, "two_hosts.toml", 3));
     // The same intruder as above, its commands of epoch u64::MAX: once admitted, such a
     // command would lock the real controller out for the whole run.
-    let intruders = Intruders::start(&deploy, &[(Credentials::None, Some(Epoch::Max))]);
+    let intruders = Intruders::start(&deploy, &[(Credentials::None, Some((Epoch::Max, RIGHT)))]);
     let (base, right) = run_both(&deploy.file, &dir);
     let loot = intruders.stop();
     assert!(base.status.success(), "base failed:\n{}", stderr(&base));
@@ -439,4 +450,29 @@ fn without_tls_forged_commands_of_an_impossible_epoch_are_dropped_by_the_bridge(
         "{}",
         stderr(&base)
     );
+}
+
+#[test]
+fn without_tls_a_host_forging_commands_for_another_hosts_arm_moves_nothing() {
+    needs_unshare!();
+    let _rt = realtime_slot();
+    let dir = crate::common::run_dir("xhost_tls", "not_theirs");
+    let deploy = Arc::new(Deployment::write(&dir, "two_hosts.toml", 4));
+    // As a compromised `right` could: on right's own command key (the only one the access
+    // control would let it put on), plausible commands for the left arm, base's.
+    let intruders = Intruders::start(
+        &deploy,
+        &[(Credentials::None, Some((Epoch::Plausible, LEFT)))],
+    );
+    let (base, right) = run_both(&deploy.file, &dir);
+    let loot = intruders.stop();
+    assert!(base.status.success(), "base failed:\n{}", stderr(&base));
+    assert!(right.status.success(), "right failed:\n{}", stderr(&right));
+    let (_, l) = &loot[0];
+    assert!(l.connected && l.forged > 0, "{l:?}");
+    assert!(!l.moved_the_arm, "{l:?}");
+    let s = summary(&dir);
+    assert_same_as_sim("cooperative", &s);
+    let bridge = s.bridge.expect("the base bridge's report");
+    assert!(bridge.not_theirs_dropped > 0, "{bridge:?}");
 }
