@@ -15,7 +15,7 @@ use std::time::Duration;
 use tandem_bridge::wire;
 use tandem_bus::TopicId;
 use tandem_messages::{Command, PlantState, ARM_JOINTS};
-use tandem_runfiles::HostSummary;
+use tandem_runfiles::{BridgeReport, HostSummary};
 use zenoh::Wait;
 
 use crate::common::{assert_same_as_sim, output_within, realtime_slot};
@@ -425,15 +425,13 @@ fn an_intruder_with_a_certificate_of_the_trusted_ca_and_another_name_moves_nothi
     assert_eq!(loot[0].1.states, 0, "{loot:?}");
 }
 
-#[test]
-fn without_tls_forged_commands_of_an_impossible_epoch_are_dropped_by_the_bridge() {
-    needs_unshare!();
-    let _rt = realtime_slot();
-    let dir = crate::common::run_dir("xhost_tls", "epoch");
-    let deploy = Arc::new(Deployment::write(&dir, "two_hosts.toml", 3));
-    // The same intruder as above, its commands of epoch u64::MAX: once admitted, such a
-    // command would lock the real controller out for the whole run.
-    let intruders = Intruders::start(&deploy, &[(Credentials::None, Some((Epoch::Max, RIGHT)))]);
+/// A lockstep run of the plain TCP deployment in test `slot` while one intruder forges
+/// `forge`: both hosts succeed, the intruder put commands and moved nothing, the run
+/// equals `tandem sim`; base's bridge report and stderr.
+fn forged_at_the_bridge(name: &str, slot: u16, forge: Forge) -> (BridgeReport, String) {
+    let dir = crate::common::run_dir("xhost_tls", name);
+    let deploy = Arc::new(Deployment::write(&dir, "two_hosts.toml", slot));
+    let intruders = Intruders::start(&deploy, &[(Credentials::None, Some(forge))]);
     let (base, right) = run_both(&deploy.file, &dir);
     let loot = intruders.stop();
     assert!(base.status.success(), "base failed:\n{}", stderr(&base));
@@ -443,36 +441,27 @@ fn without_tls_forged_commands_of_an_impossible_epoch_are_dropped_by_the_bridge(
     assert!(!l.moved_the_arm, "{l:?}");
     let s = summary(&dir);
     assert_same_as_sim("cooperative", &s);
-    let bridge = s.bridge.expect("the base bridge's report");
+    (s.bridge.expect("the base bridge's report"), stderr(&base))
+}
+
+#[test]
+fn without_tls_forged_commands_of_an_impossible_epoch_are_dropped_by_the_bridge() {
+    needs_unshare!();
+    let _rt = realtime_slot();
+    // The same intruder as above, its commands of epoch u64::MAX: once admitted, such a
+    // command would lock the real controller out for the whole run.
+    let (bridge, base) = forged_at_the_bridge("epoch", 3, (Epoch::Max, RIGHT));
     assert!(bridge.misfits_dropped > 0, "{bridge:?}");
-    assert!(
-        stderr(&base).contains("cannot be of this run (epoch is 18446744073709551615"),
-        "{}",
-        stderr(&base)
-    );
+    let told = "cannot be of this run (epoch is 18446744073709551615";
+    assert!(base.contains(told), "{base}");
 }
 
 #[test]
 fn without_tls_a_host_forging_commands_for_another_hosts_arm_moves_nothing() {
     needs_unshare!();
     let _rt = realtime_slot();
-    let dir = crate::common::run_dir("xhost_tls", "not_theirs");
-    let deploy = Arc::new(Deployment::write(&dir, "two_hosts.toml", 4));
     // As a compromised `right` could: on right's own command key (the only one the access
     // control would let it put on), plausible commands for the left arm, base's.
-    let intruders = Intruders::start(
-        &deploy,
-        &[(Credentials::None, Some((Epoch::Plausible, LEFT)))],
-    );
-    let (base, right) = run_both(&deploy.file, &dir);
-    let loot = intruders.stop();
-    assert!(base.status.success(), "base failed:\n{}", stderr(&base));
-    assert!(right.status.success(), "right failed:\n{}", stderr(&right));
-    let (_, l) = &loot[0];
-    assert!(l.connected && l.forged > 0, "{l:?}");
-    assert!(!l.moved_the_arm, "{l:?}");
-    let s = summary(&dir);
-    assert_same_as_sim("cooperative", &s);
-    let bridge = s.bridge.expect("the base bridge's report");
+    let (bridge, _) = forged_at_the_bridge("not_theirs", 4, (Epoch::Plausible, LEFT));
     assert!(bridge.not_theirs_dropped > 0, "{bridge:?}");
 }
