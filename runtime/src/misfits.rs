@@ -73,16 +73,17 @@ mod tests {
 
     use super::*;
 
+    const RUN: Sizes = Sizes {
+        robots: 2,
+        controllers: 2,
+        actions: 3,
+        tasks: 10,
+        ticks: 100,
+    };
+
     #[test]
     fn a_misfit_is_reported_once_per_topic_and_dropped_every_time() {
-        let run = Sizes {
-            robots: 2,
-            controllers: 2,
-            actions: 3,
-            tasks: 10,
-            ticks: 100,
-        };
-        let mut m = Misfits::new(run);
+        let mut m = Misfits::new(RUN);
         let role = Role::Plant;
         let good = Command::default();
         let bad = Command {
@@ -105,14 +106,7 @@ mod tests {
 
     #[test]
     fn a_forged_epoch_or_tick_is_dropped_and_a_restarted_senders_is_not() {
-        let run = Sizes {
-            robots: 2,
-            controllers: 2,
-            actions: 3,
-            tasks: 10,
-            ticks: 100,
-        };
-        let mut m = Misfits::new(run);
+        let mut m = Misfits::new(RUN);
         let now = tandem_bus::wall_ns();
         let mut c = Command::default();
         c.header.epoch = now;
