@@ -4,8 +4,12 @@
 Usage:
     pip install 'iceoryx2==0.10.*'          # must match the Rust side's iceoryx2 0.10
     ./target/release/tandem launch configs/cooperative.toml --mode realtime --run-dir /tmp/pyrun &
-    python3 examples/print_state.py /tmp/pyrun            # run dir, or the path to its run.json
-    python3 examples/print_state.py /tmp/pyrun --every 0.5 --count 10
+    ./target/release/tandem join /tmp/pyrun -- python3 examples/print_state.py /tmp/pyrun
+    ./target/release/tandem join /tmp/pyrun -- python3 examples/print_state.py /tmp/pyrun --every 0.5 --count 10
+
+`tandem join` runs the reader in the run's namespace, where its shared memory is (a run
+has its own /dev/shm unless launched with `--bus shared`; docs/ABI.md). The argument is
+the run dir, or the path to its run.json.
 
 Subscribes to `tandem/plant/state` (payload `tandem.PlantState.v4`, layout in docs/ABI.md)
 in the run's iceoryx2 prefix/root, read from run.json, and prints the newest state every

@@ -49,6 +49,9 @@ enum Command {
     Top(cmd::top::Args),
     /// Serve a running stack live to Foxglove (WebSocket), the arms in 3D.
     View(cmd::view::Args),
+    /// Run a command (a third-party client) inside a running run's namespace, where its
+    /// shared memory is (docs/ABI.md).
+    Join(cmd::join::Args),
     /// Attach a recorder (MCAP) to a running stack, as an observer, until the run ends,
     /// Ctrl-C or --duration.
     Record(cmd::record::Args),
@@ -74,6 +77,7 @@ fn main() -> ExitCode {
         Command::Soak(args) => cmd::soak::run(args),
         Command::Top(args) => cmd::top::run(args),
         Command::View(args) => cmd::view::run(args),
+        Command::Join(args) => cmd::join::run(args),
         Command::Record(args) => cmd::record::run(args),
         Command::Replay(args) => cmd::replay::run(args),
     };

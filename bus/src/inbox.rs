@@ -8,6 +8,7 @@ use tandem_messages::topics::Topic;
 use tandem_messages::Payload;
 
 use crate::admit::Gate;
+use crate::holders::Holders;
 use crate::limits::Depth;
 use crate::node::{Bus, OpenError};
 
@@ -18,10 +19,12 @@ pub enum InboxError {
     #[error(transparent)]
     Open(#[from] OpenError),
     /// The subscriber could not be created.
-    #[error("subscriber on {service}")]
+    #[error("subscriber on {service}{holders}")]
     Subscriber {
         /// The topic's service name.
         service: &'static str,
+        /// Who holds every slot, when that was the refusal.
+        holders: Holders,
         /// iceoryx2's error.
         #[source]
         source: SubscriberCreateError,
@@ -99,14 +102,15 @@ impl Bus {
     /// A subscriber on `topic`.
     pub fn inbox<T: Payload>(&self, topic: &Topic<T>) -> Result<Inbox<T>, InboxError> {
         let depth = Depth::of(&self.role);
-        let subscriber = self
-            .pubsub(topic)?
+        let service = self.pubsub(topic)?;
+        let subscriber = service
             .subscriber_builder()
             .buffer_size(depth.buffer)
             .history_request(depth.history)
             .create()
             .map_err(|source| InboxError::Subscriber {
                 service: topic.name,
+                holders: Holders::of_subscribers(&service, &source, self.admission),
                 source,
             })?;
         Ok(Inbox {

@@ -9,20 +9,25 @@
 //!
 //! Files: `limits` (the limits, depths), `run` (the run's prefix and root, what runs
 //! leave in `/dev/shm`), `node` (joining, opening services), `outbox`, `inbox`, `wake`
-//! (the ports), `admit` (whose samples an inbox takes).
+//! (the ports), `admit` (whose samples an inbox takes), `namespace` (the run's own
+//! shared memory, invisible outside it).
 #![warn(missing_docs)]
 
 mod admit;
+mod holders;
 mod inbox;
 pub mod limits;
+mod namespace;
 mod node;
 mod outbox;
 mod run;
 mod wake;
 
 pub use admit::{parent_of, Admission, Standing};
+pub use holders::Holders;
 pub use inbox::{Inbox, InboxError};
 pub use limits::{preallocated, Depth};
+pub use namespace::{Namespace, NamespaceError};
 pub use node::{Bus, JoinError, OpenError, Services};
 pub use outbox::{Outbox, OutboxError};
 pub use run::{remove_stale_runs, run_prefix_of, shm_files_with_prefix, NameError, Run};

@@ -9,6 +9,7 @@ use iceoryx2::prelude::*;
 use tandem_messages::topics::Topic;
 use tandem_messages::{Payload, Role};
 
+use crate::holders::Holders;
 use crate::limits::preallocated;
 use crate::node::{Bus, OpenError};
 use crate::{now_ns, wake_service};
@@ -20,10 +21,12 @@ pub enum OutboxError {
     #[error(transparent)]
     Open(#[from] OpenError),
     /// The publisher could not be created.
-    #[error("publisher on {service}")]
+    #[error("publisher on {service}{holders}")]
     Publisher {
         /// The topic's service name.
         service: &'static str,
+        /// Who holds every slot, when that was the refusal.
+        holders: Holders,
         /// iceoryx2's error.
         #[source]
         source: PublisherCreateError,
@@ -91,13 +94,14 @@ impl Bus {
         topic: &Topic<T>,
         wake: &[Role],
     ) -> Result<Outbox<T>, OutboxError> {
-        let publisher = self
-            .pubsub(topic)?
+        let service = self.pubsub(topic)?;
+        let publisher = service
             .publisher_builder()
             .override_sample_preallocation(preallocated)
             .create()
             .map_err(|source| OutboxError::Publisher {
                 service: topic.name,
+                holders: Holders::of_publishers(&service, &source, self.admission),
                 source,
             })?;
         let notifiers = wake

@@ -19,6 +19,10 @@ pub struct RunInfo {
     pub config: PathBuf,
     /// The `--set` overrides every process got.
     pub overrides: Vec<String>,
+    /// The run's own namespace, which observers join (`tandem join`); none when the run
+    /// shares the host's /dev/shm (`--bus shared`, or where a namespace is not permitted).
+    #[serde(default)]
+    pub namespace: Option<tandem_bus::Namespace>,
 }
 
 impl RunInfo {

@@ -266,6 +266,7 @@ mod tests {
                 mission: "m".into(),
                 config: "/c.toml".into(),
                 overrides: vec!["mission.dt=0.001".into()],
+                namespace: None,
             },
             faults: vec![FaultReport {
                 kind: FaultKind::Kill,

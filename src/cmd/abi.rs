@@ -39,14 +39,21 @@ pub fn document() -> String {
          its predecessor missed). Payloads are `#[repr(C)]`, little-endian, f64 = IEEE 754 binary64.\n\
          A process also has a wake-up event service `tandem/wake/<process>`; publishers notify\n\
          it after each sample (a third-party subscriber may simply poll).\n\n\
-         Who may publish: anyone of the same OS user may open these services and subscribe\n\
-         (the files are the user's own: 0600 in /dev/shm, 0400 and 0750 under the root), but the processes of a run take samples\n\
-         only from the run's own processes: its supervisor and the supervisor's children, told\n\
-         by the pid iceoryx2 writes into every publisher id. A third-party publisher's samples\n\
-         are dropped by every consumer, which reports it once as a fault event naming its pid.\n\
-         To drive a robot from your own code, make it a process of the run (docs/RELIABILITY.md,\n\
-         \"Who may publish\"). The OS user is the security boundary: a process of the same user\n\
-         can still write the shared memory itself.\n",
+         Who may open them: a run has its own /dev/shm and iceoryx2 root, a private tmpfs in a\n\
+         mount namespace its processes share (`tandem launch --bus private`, the default where\n\
+         the user may make one), so other processes find none of its services. A third-party\n\
+         client joins the run with `tandem join RUN_DIR -- COMMAND...` (`tandem top`, `record`\n\
+         and `view` join by themselves); a Rust client with threads may join one thread with\n\
+         `tandem_bus::Namespace::join_this_thread`. With `--bus shared` (or where a namespace\n\
+         is not permitted) the services are in the host's /dev/shm, open to the user's processes.\n\
+         \n\
+         Who may publish: the processes of a run take samples only from the run's own processes:\n\
+         its supervisor and the supervisor's children, told by the pid iceoryx2 writes into\n\
+         every publisher id. A third-party publisher's samples are dropped by every consumer,\n\
+         which reports it once as a fault event naming its pid. To drive a robot from your own\n\
+         code, make it a process of the run (docs/RELIABILITY.md, \"Who may publish\"). The OS\n\
+         user is the security boundary: a process of the same user that joins the run can still\n\
+         take its slots or write the shared memory itself.\n",
         limits::MAX_PUBLISHERS,
         limits::MAX_SUBSCRIBERS,
         limits::MAX_NODES,

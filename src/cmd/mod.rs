@@ -3,6 +3,7 @@
 use std::process::ExitCode;
 
 pub mod abi;
+pub mod join;
 pub mod kin;
 pub mod plot;
 pub mod record;
@@ -56,7 +57,8 @@ pub fn observer_args(info: &tandem_runfiles::RunInfo) -> tandem_runtime::RunArgs
 
 /// The run of `run` (a run directory, or its run.json) if it is running, or an input
 /// error saying why not: no run.json there, a run.json that does not read, a run whose
-/// iceoryx2 root is gone. The observers (`record`, `view`) join only a running run.
+/// iceoryx2 root is gone. The observers (`top`, `record`, `view`, `join`) join only a
+/// running run, and come into its namespace when it has one.
 pub fn running(run: &std::path::Path) -> anyhow::Result<tandem_runfiles::RunInfo> {
     use tandem_runfiles::RunInfo;
     let file = if run.is_file() {
@@ -76,6 +78,16 @@ pub fn running(run: &std::path::Path) -> anyhow::Result<tandem_runfiles::RunInfo
         let cause = std::error::Error::source(&e).map_or(String::new(), |s| format!(": {s}"));
         InputError(format!("{e}{cause}"))
     })?;
+    // A run with its own /dev/shm: into its namespace first (before any thread starts).
+    if let Some(namespace) = info.namespace {
+        namespace.join().map_err(|e| {
+            let cause = std::error::Error::source(&e).map_or(String::new(), |s| format!(": {s}"));
+            InputError(format!(
+                "{}: the run is not running: {e}{cause}",
+                run.display()
+            ))
+        })?;
+    }
     if !info.root.is_dir() {
         return Err(InputError(format!(
             "{}: the run is not running (its root {} is gone)",

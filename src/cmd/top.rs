@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use ratatui::layout::{Constraint, Layout};
 use ratatui::style::{Modifier, Style};
 use ratatui::widgets::{Block, Paragraph, Row, Table};
@@ -19,7 +19,6 @@ use tandem_messages::{
     Command, ControllerStatus, EventKind, MissionPhase, PlantState, ProcessEvent, MAX_ROBOTS,
 };
 use tandem_missions::Mission;
-use tandem_runfiles::RunInfo;
 use tandem_runtime::{Io, IoError, Msg, Next, Priority, Process, Spec, Topology, Woken};
 
 use super::seconds;
@@ -37,14 +36,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<ExitCode> {
-    let info = RunInfo::read(&args.run)?;
-    if !info.root.is_dir() {
-        bail!(
-            "run {} is not running ({} is gone)",
-            info.prefix,
-            info.root.display()
-        );
-    }
+    let info = super::running(&args.run)?;
     let mission = Mission::load(&info.config, &info.overrides)?;
     let topology = Topology::of(&mission);
     let run = super::observer_args(&info);

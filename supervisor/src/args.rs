@@ -42,4 +42,21 @@ pub struct Args {
     #[arg(long, value_name = "ADDR:PORT", num_args = 0..=1,
           default_missing_value = tandem_view::DEFAULT_BIND, value_parser = tandem_view::bind_arg)]
     pub view: Option<String>,
+    /// Who sees the run's shared memory: `private` gives the run its own /dev/shm in a
+    /// mount namespace (no other process can open its services or take their slots;
+    /// observers join it); `shared` puts it in the host's /dev/shm; `auto` is private
+    /// where this user may make the namespace, shared (with a warning) elsewhere.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub bus: BusScope,
+}
+
+/// Who sees the run's shared memory (`--bus`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum BusScope {
+    /// Private where permitted, shared elsewhere.
+    Auto,
+    /// The run's own /dev/shm, or an error.
+    Private,
+    /// The host's /dev/shm.
+    Shared,
 }

@@ -19,6 +19,7 @@ pub mod inject;
 mod on_host;
 pub mod policy;
 mod run_dir;
+mod scope;
 mod status;
 mod summary;
 mod supervise;
@@ -31,7 +32,7 @@ use tandem_bus::{remove_stale_runs, Run};
 use tandem_missions::Mission;
 use tandem_runtime::Mode;
 
-pub use args::Args;
+pub use args::{Args, BusScope};
 use on_host::OnHost;
 use run_dir::default_run_dir;
 use supervise::{faults_of, supervise, What};
@@ -63,6 +64,8 @@ pub fn run(args: Args) -> Result<ExitCode> {
     if stale > 0 {
         eprintln!("[supervisor] removed {stale} files of earlier runs whose supervisor is gone");
     }
+    std::fs::create_dir_all(&roots).with_context(|| format!("creating {}", roots.display()))?;
+    let namespace = scope::enter(args.bus, &roots, &run_dir)?;
     // A short root: iceoryx2 puts unix sockets there, and their paths are limited to 108 bytes.
     let prefix = Run::fresh_prefix();
     let run = Run::new(prefix.clone(), roots.join(&prefix));
@@ -75,6 +78,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
             mission: &mission,
             on_host: on_host.as_ref(),
             faults: &faults,
+            namespace,
         },
         &run,
         &run_dir,

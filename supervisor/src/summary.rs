@@ -323,6 +323,7 @@ mod tests {
                 mission: m.name.clone(),
                 config: "/c.toml".into(),
                 overrides: Vec::new(),
+                namespace: None,
             },
             bridge: None,
             wall: Duration::from_millis(2500),

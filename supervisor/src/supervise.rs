@@ -96,6 +96,8 @@ pub struct What<'a> {
     pub on_host: Option<&'a OnHost>,
     /// `--inject`, checked by [`faults_of`].
     pub faults: &'a [Fault],
+    /// The run's own namespace (`--bus`), if it has one.
+    pub namespace: Option<tandem_bus::Namespace>,
 }
 
 /// The processes of `mission` this host runs.
@@ -140,6 +142,7 @@ pub fn supervise(
         mission,
         on_host,
         faults,
+        namespace,
     } = what;
     let stop = stop_flag()?;
     let topology = topology_of(mission, on_host);
@@ -149,13 +152,18 @@ pub fn supervise(
         mission: mission.name.clone(),
         config: config.to_path_buf(),
         overrides: overrides.to_vec(),
+        namespace,
     };
     tandem_runfiles::write(&run_dir.join(RunInfo::FILE), &run_info)?;
     eprintln!(
-        "[supervisor] run {} (iceoryx2 prefix `{}`, root {})",
+        "[supervisor] run {} (iceoryx2 prefix `{}`, root {}, {})",
         run_dir.display(),
         run.prefix,
-        run.root.display()
+        run.root.display(),
+        match namespace {
+            Some(_) => "its own /dev/shm: observers join with `tandem join`",
+            None => "in the host's /dev/shm",
+        }
     );
     let bus = Bus::join(run, &Role::Supervisor)?;
     let services = bus.create_all(&topology.woken())?;

@@ -292,7 +292,7 @@ fn a_logger_fault_in_real_time_loses_no_recorded_tick() {
     a_logger_fault_loses_no_recorded_tick("realtime");
 }
 
-/// A same-user client outside the run publishes robot 0's commands during transport, as
+/// A same-user client that joined the run (`tandem join`) publishes robot 0's commands during transport, as
 /// the adversary did: stamped with the real controller's tick, seq and epoch,
 /// 0.8 rad/s on every joint, every millisecond for 2 s. Not a velocity of it reaches the
 /// robot: the mission completes on time with the grasp stress of a quiet run.
@@ -307,6 +307,11 @@ fn a_foreign_publisher_moves_nothing_and_is_reported() {
         .unwrap();
     // Grasped at 3.38 s: intrude from 4 s on.
     let info = wait_for_tick(&mut sup, &dir, 4000);
+    // Into the run's own /dev/shm, as `tandem join` puts a client (docs/ABI.md): the
+    // publisher is then on the run's services, and the admission check is what stops it.
+    if let Some(ns) = info.namespace {
+        ns.join_this_thread().unwrap();
+    }
     let bus = Bus::join(
         &Run::new(info.prefix.as_str(), info.root.as_path()),
         &Role::observer("intruder"),

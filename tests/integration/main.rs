@@ -18,6 +18,7 @@ mod mujoco;
 mod plot;
 mod record;
 mod replay;
+mod slots;
 mod stack;
 mod topology;
 mod view;

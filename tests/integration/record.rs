@@ -165,6 +165,7 @@ fn a_run_that_is_not_running_is_an_input_error_and_nothing_is_written() {
         mission: "cooperative".into(),
         config: common::config("cooperative").into(),
         overrides: vec![],
+        namespace: None,
     };
     std::fs::write(
         dir.join(RunInfo::FILE),

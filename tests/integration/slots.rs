@@ -1,0 +1,220 @@
+//! A same-user client that takes every publisher and subscriber slot it can get on the
+//! run's services and keeps taking each slot that frees up (issue 27's adversary). With
+//! the run's own /dev/shm (`--bus private`, the default where permitted) it finds none of
+//! the run's services: a killed controller comes back, the mission completes and an
+//! observer joins. On a shared bus (the control) the same client stops the restart, and
+//! the run names it by pid and command.
+
+use std::any::Any;
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::rc::Rc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use tandem_bus::{Run, Topic, TopicId, Visit};
+use tandem_messages::{Payload, PlantState, Role};
+use tandem_runfiles::RunInfo;
+
+use crate::common::{self, realtime_slot};
+
+fn run_dir(name: &str) -> std::path::PathBuf {
+    common::run_dir("slots", name)
+}
+
+/// The client: the ports it holds, and how many plant states it read.
+struct Hog {
+    stop: Arc<AtomicBool>,
+    states: Arc<AtomicUsize>,
+    thread: JoinHandle<usize>,
+}
+
+/// A topic's service, opened once it exists (it takes a publisher and a subscriber on
+/// each call): iceoryx2 directly, as a client written from docs/ABI.md would.
+type Taker = Box<dyn FnMut(&mut Vec<Box<dyn Any>>)>;
+
+struct Open(Rc<Node<ipc::Service>>);
+
+impl Visit for Open {
+    type Out = Taker;
+    fn visit<T: Payload>(self, topic: Topic<T>) -> Taker {
+        let node = self.0;
+        let name = ServiceName::new(topic.name).unwrap();
+        let mut service = None;
+        Box::new(move |held| {
+            if service.is_none() {
+                service = node
+                    .service_builder(&name)
+                    .publish_subscribe::<T>()
+                    .open()
+                    .ok();
+            }
+            let Some(s) = &service else { return };
+            if let Ok(p) = s.publisher_builder().create() {
+                held.push(Box::new(p));
+            }
+            if let Ok(p) = s.subscriber_builder().create() {
+                held.push(Box::new(p));
+            }
+        })
+    }
+}
+
+impl Hog {
+    /// Starts taking the slots of the run `info` names, from outside the run (this
+    /// process is not a child of its supervisor and has not joined its namespace).
+    fn start(info: &RunInfo) -> Self {
+        let config = Run::new(info.prefix.as_str(), info.root.as_path())
+            .config()
+            .unwrap();
+        let stop = Arc::new(AtomicBool::new(false));
+        let states = Arc::new(AtomicUsize::new(0));
+        let (s, n) = (stop.clone(), states.clone());
+        let thread = std::thread::spawn(move || {
+            let node = Rc::new(
+                NodeBuilder::new()
+                    .config(&config)
+                    .create::<ipc::Service>()
+                    .unwrap(),
+            );
+            let mut takers: Vec<Taker> = TopicId::ALL
+                .iter()
+                .map(|id| id.visit(Open(node.clone())))
+                .collect();
+            let mut held: Vec<Box<dyn Any>> = Vec::new();
+            while !s.load(Ordering::Relaxed) {
+                for take in &mut takers {
+                    take(&mut held);
+                }
+                n.fetch_add(states_read(&held), Ordering::Relaxed);
+                std::thread::sleep(Duration::from_micros(500));
+            }
+            held.len()
+        });
+        Self {
+            stop,
+            states,
+            thread,
+        }
+    }
+
+    /// Stops; the number of ports it held and of plant states it read.
+    fn stop(self) -> (usize, usize) {
+        self.stop.store(true, Ordering::Relaxed);
+        let held = self.thread.join().unwrap();
+        (held, self.states.load(Ordering::Relaxed))
+    }
+}
+
+/// Plant states received by the subscribers in `held`.
+fn states_read(held: &[Box<dyn Any>]) -> usize {
+    held.iter()
+        .filter_map(|h| h.downcast_ref::<Subscriber<ipc::Service, PlantState, ()>>())
+        .map(|s| std::iter::from_fn(|| s.receive().ok().flatten()).count())
+        .sum()
+}
+
+/// Waits for the run in `dir` to write its run.json; it then has its services.
+fn run_info(dir: &Path) -> RunInfo {
+    let until = Instant::now() + Duration::from_secs(30);
+    loop {
+        if let Ok(info) = RunInfo::read(dir) {
+            return info;
+        }
+        assert!(Instant::now() < until, "no run.json in {}", dir.display());
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// `tandem top DIR --once 1`: whether an observer joined (and saw the plant at 1 kHz).
+fn top_joins(dir: &Path) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .arg("top")
+        .arg(dir)
+        .args(["--once", "1"])
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "top: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+#[test]
+fn a_client_hogging_slots_outside_the_run_stops_no_restart_and_no_observer() {
+    let _rt = realtime_slot();
+    let dir = run_dir("private");
+    let inject = ["--mode", "realtime", "--inject", "kill:controller.left@5.0"];
+    let sup = common::launch(
+        "cooperative",
+        &dir,
+        &[&inject[..], &["--bus", "private"]].concat(),
+    )
+    .spawn()
+    .unwrap();
+    let info = run_info(&dir);
+    assert!(info.namespace.is_some(), "{info:?}");
+    let hog = Hog::start(&info);
+    std::thread::sleep(Duration::from_secs(2));
+    let top = top_joins(&dir);
+    let out = common::output_within(sup, Duration::from_secs(120), "the launch");
+    let (held, states) = hog.stop();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    // It found none of the run's services: no slot taken, nothing read.
+    assert_eq!((held, states), (0, 0), "ports held, states read");
+    assert!(top.lines().any(|l| l.starts_with("plant")), "{top}");
+    let s = common::summary(&dir);
+    assert!(s.summary.completed);
+    let left = s
+        .faults
+        .iter()
+        .find(|f| f.target == Role::controller("left"))
+        .unwrap();
+    assert!(left.restart_ms.is_some(), "came back: {left:?}");
+    assert!(left.max_grasp_stress_m <= 1e-3, "{left:?}");
+}
+
+#[test]
+fn on_a_shared_bus_a_client_hogging_slots_is_named_by_pid_and_command() {
+    let _rt = realtime_slot();
+    let dir = run_dir("shared");
+    let inject = ["--mode", "realtime", "--inject", "kill:controller.left@5.0"];
+    let sup = common::launch(
+        "cooperative",
+        &dir,
+        &[&inject[..], &["--bus", "shared"]].concat(),
+    )
+    .spawn()
+    .unwrap();
+    let info = run_info(&dir);
+    assert_eq!(info.namespace, None);
+    // The stack is up (its processes hold their slots) before the client starts.
+    std::thread::sleep(Duration::from_secs(3));
+    let hog = Hog::start(&info);
+    let out = common::output_within(sup, Duration::from_secs(120), "the launch");
+    let (held, states) = hog.stop();
+    let err = String::from_utf8_lossy(&out.stderr);
+    // The control: the same client on the host's /dev/shm reads the run and takes the
+    // slot the killed controller left, so its restart fails...
+    assert!(
+        held > 0 && states > 1000,
+        "{held} ports held, {states} states read"
+    );
+    assert!(!out.status.success(), "{err}");
+    // ...and the refusal names it.
+    let me = std::process::id();
+    assert!(
+        err.contains(&format!(
+            "by the run's processes; the others by processes outside the run: pid {me} `"
+        )),
+        "{err}"
+    );
+}
