@@ -465,3 +465,58 @@ fn without_tls_a_host_forging_commands_for_another_hosts_arm_moves_nothing() {
     let (bridge, _) = forged_at_the_bridge("not_theirs", 4, (Epoch::Plausible, LEFT));
     assert!(bridge.not_theirs_dropped > 0, "{bridge:?}");
 }
+
+/// The access control alone, without root and without the stack: `base`'s and `right`'s
+/// Zenoh sessions opened from the shipped TLS files (the bridges' own configuration), and a
+/// client with a certificate of the same CA and another name. Puts on right's command key
+/// reach base's subscriber from right (the control) and never from the intruder.
+#[test]
+fn the_access_control_passes_the_peers_puts_and_denies_a_trusted_ca_intruders() {
+    use tandem_bridge::session::config_of;
+    let dir = crate::common::run_dir("xtls", "acl");
+    let deploy = Deployment::write(&dir, "two_hosts_tls.toml", 5);
+    let hosts = tandem_deploy::Deploy::load(&deploy.file).unwrap();
+    let open = |name: &str| {
+        let config = config_of(hosts.host(name).unwrap()).unwrap();
+        zenoh::open(config).wait().unwrap()
+    };
+    let base = open("base");
+    let key = wire::key(&deploy.name, "right", TopicId::Command);
+    let heard = base.declare_subscriber(&key).wait().unwrap();
+    let right = open("right");
+    let intruder = zenoh::open(intruder_config(
+        &deploy.base_endpoint(),
+        Credentials::Certificate("intruder"),
+    ))
+    .wait()
+    .unwrap();
+    let (mut from_right, mut from_intruder) = (0, 0);
+    // Both send for 3 s after the peer's first put arrived (the sessions meet first).
+    let mut until = None;
+    let deadline = std::time::Instant::now() + Duration::from_secs(60);
+    while until.is_none_or(|u| std::time::Instant::now() < u) {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "right's puts never arrived"
+        );
+        right.put(&key, "right").wait().unwrap();
+        intruder.put(&key, "intruder").wait().unwrap();
+        while let Ok(Some(sample)) = heard.try_recv() {
+            match &*sample.payload().to_bytes() {
+                b"right" => from_right += 1,
+                _ => from_intruder += 1,
+            }
+            until.get_or_insert(std::time::Instant::now() + Duration::from_secs(3));
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    // The intruder was in session with base all along (its puts were refused there).
+    let info = intruder.info();
+    let met = info.peers_zid().wait().chain(info.routers_zid().wait());
+    assert!(
+        met.into_iter().any(|z| z == base.zid()),
+        "no session with base"
+    );
+    assert!(from_right >= 50, "{from_right} of right's puts arrived");
+    assert_eq!(from_intruder, 0, "the intruder's puts arrived");
+}
