@@ -82,21 +82,25 @@ pub fn running(run: &std::path::Path) -> anyhow::Result<tandem_runfiles::RunInfo
     if let Some(namespace) = info.namespace {
         namespace.join().map_err(|e| {
             let cause = std::error::Error::source(&e).map_or(String::new(), |s| format!(": {s}"));
-            InputError(format!(
-                "{}: the run is not running: {e}{cause}",
-                run.display()
-            ))
+            InputError(format!("{}: {e}{cause}", run.display()))
         })?;
     }
-    if !info.root.is_dir() {
-        return Err(InputError(format!(
+    match std::fs::metadata(&info.root) {
+        Ok(m) if m.is_dir() => Ok(info),
+        Err(e) if e.kind() == std::io::ErrorKind::PermissionDenied => Err(InputError(format!(
+            "{}: the run's root {} is not this user's to open ({e}): the run belongs to \
+             another OS user",
+            run.display(),
+            info.root.display()
+        ))
+        .into()),
+        _ => Err(InputError(format!(
             "{}: the run is not running (its root {} is gone)",
             run.display(),
             info.root.display()
         ))
-        .into());
+        .into()),
     }
-    Ok(info)
 }
 
 /// Reads a file, or standard input for `-`.

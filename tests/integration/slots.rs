@@ -218,3 +218,59 @@ fn on_a_shared_bus_a_client_hogging_slots_is_named_by_pid_and_command() {
         "{err}"
     );
 }
+
+/// Whether this process may run a command as another user (root, as CI).
+fn may_switch_user() -> bool {
+    // SAFETY: geteuid cannot fail.
+    unsafe { libc::geteuid() == 0 }
+}
+
+/// `tandem ARGS` as user `nobody` (65534): its output.
+fn as_nobody(args: &[&std::ffi::OsStr]) -> std::process::Output {
+    Command::new("setpriv")
+        .args(["--reuid=65534", "--regid=65534", "--clear-groups", "--"])
+        .arg(env!("CARGO_BIN_EXE_tandem"))
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .unwrap()
+}
+
+/// Another OS user, even with the run in the host's /dev/shm (`--bus shared`): its
+/// observers cannot open the run's services (the files are root's own, 0600 / 0400 /
+/// 0750), and the run completes as if nobody had tried.
+#[test]
+fn another_user_can_open_none_of_a_shared_runs_services() {
+    if !may_switch_user() {
+        eprintln!("skipped: running a client as another user needs root (as CI has)");
+        return;
+    }
+    let _rt = realtime_slot();
+    let dir = run_dir("other-user");
+    let sup = common::launch(
+        "cooperative",
+        &dir,
+        &["--mode", "realtime", "--bus", "shared"],
+    )
+    .spawn()
+    .unwrap();
+    run_info(&dir);
+    std::thread::sleep(Duration::from_secs(2));
+    let d = dir.as_os_str();
+    let top = as_nobody(&["top".as_ref(), d, "--once".as_ref(), "1".as_ref()]);
+    let record = as_nobody(&["record".as_ref(), d, "--duration".as_ref(), "1".as_ref()]);
+    let out = common::output_within(sup, Duration::from_secs(120), "the launch");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for (what, o) in [("top", &top), ("record", &record)] {
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{what} as nobody joined: {err}");
+        assert!(err.contains("ermission denied"), "{what}: {err}");
+    }
+    let s = common::summary(&dir);
+    assert!(s.summary.completed);
+    assert!(s.summary.grasp_stress.unwrap().max_position_m < 1e-4);
+}
