@@ -11,7 +11,7 @@ Usage:
 has its own /dev/shm unless launched with `--bus shared`; docs/ABI.md). The argument is
 the run dir, or the path to its run.json.
 
-Subscribes to `tandem/plant/state` (payload `tandem.PlantState.v4`, layout in docs/ABI.md)
+Subscribes to `tandem/plant/state` (payload `tandem.PlantState.v5`, layout in docs/ABI.md)
 in the run's iceoryx2 prefix/root, read from run.json, and prints the newest state every
 `--every` seconds: tick, time, per-robot joint positions (and vehicle pose for a UVMS),
 object grasp stress. Stops on Ctrl-C, after `--count` lines, or when the plant's
@@ -90,7 +90,7 @@ class PlantState(ctypes.Structure):
                 ("phase", MissionPhase), ("lateness_us", F64),
                 ("command_latency_us", F64 * MAX_ROBOTS),
                 ("command_tick", ctypes.c_uint64 * MAX_ROBOTS),
-                ("stage_us", (F64 * 6) * MAX_ROBOTS),
+                ("stage_us", (F64 * 7) * MAX_ROBOTS),
                 ("grasp_force", GraspForce), ("physics", PhysicsState)]
 
     # iceoryx2's Python binding (get_type_name) takes the payload type name from a
@@ -98,11 +98,11 @@ class PlantState(ctypes.Structure):
     # IncompatibleTypes.
     @staticmethod
     def type_name() -> str:
-        return "tandem.PlantState.v4"
+        return "tandem.PlantState.v5"
 
 
 for t, size in ((Header, 32), (RobotState, 224), (ObjectState, 304), (MissionPhase, 184),
-                (GraspForce, 2080), (PhysicsState, 1544), (PlantState, 5344)):
+                (GraspForce, 2080), (PhysicsState, 1544), (PlantState, 5376)):
     assert ctypes.sizeof(t) == size and ctypes.alignment(t) == 8, t.__name__
 
 

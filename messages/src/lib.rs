@@ -112,7 +112,7 @@ pub struct ObjectState {
 #[derive(
     Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, JsonSchema,
 )]
-#[type_name("tandem.PlantState.v4")]
+#[type_name("tandem.PlantState.v5")]
 #[serde(default)]
 pub struct PlantState {
     /// Tick, sender sequence and epoch, send time (see [`Header`]).
@@ -499,7 +499,7 @@ fn as_text<S: serde::Serializer, const N: usize>(bytes: &[u8; N], s: S) -> Resul
 #[derive(
     Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, JsonSchema,
 )]
-#[type_name("tandem.PlantTiming.v2")]
+#[type_name("tandem.PlantTiming.v3")]
 #[serde(default)]
 pub struct PlantTiming {
     /// Tick, sender sequence and epoch, send time (see [`Header`]).

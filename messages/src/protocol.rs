@@ -18,8 +18,11 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Stage {
-    /// The plant's deadline to its publish of the state (lateness and the step).
-    Publish,
+    /// The plant's deadline to its wake-up (its lateness: the scheduler's part).
+    Wake,
+    /// The plant's wake-up to its publish of the state: its step of the world (with
+    /// MuJoCo, `mj_step`) and the publish.
+    Step,
     /// The state's publish to the controller's request (its wake-up and first pass); for a
     /// tick without cooperation, to its command (the whole pass).
     FirstPass,
@@ -34,12 +37,13 @@ pub enum Stage {
 }
 
 /// The number of [`Stage`]s.
-pub const STAGES: usize = 6;
+pub const STAGES: usize = 7;
 
 impl Stage {
     /// Every stage, in order.
     pub const ALL: [Stage; STAGES] = [
-        Stage::Publish,
+        Stage::Wake,
+        Stage::Step,
         Stage::FirstPass,
         Stage::Request,
         Stage::Coordinator,
@@ -50,7 +54,8 @@ impl Stage {
     /// The stage's name (as in summaries and figures).
     pub const fn name(self) -> &'static str {
         match self {
-            Stage::Publish => "publish",
+            Stage::Wake => "wake",
+            Stage::Step => "step",
             Stage::FirstPass => "first_pass",
             Stage::Request => "request",
             Stage::Coordinator => "coordinator",
@@ -112,7 +117,7 @@ mod tests {
     fn stages_are_in_order_and_named_once() {
         let names: Vec<_> = Stage::ALL.iter().map(|s| s.name()).collect();
         assert_eq!(names.len(), STAGES);
-        assert_eq!(names[0], "publish");
+        assert_eq!(names[..2], ["wake", "step"]);
         assert_eq!(names[STAGES - 1], "command");
         let unique: std::collections::BTreeSet<_> = names.iter().collect();
         assert_eq!(unique.len(), STAGES, "{names:?}");

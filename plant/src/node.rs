@@ -314,7 +314,9 @@ impl PlantNode {
         self.report_faults(io)?;
         let next = self.tick();
         let due = self.rt.deadlines.next();
-        self.rt.published.record(next, due, io.now_ns());
+        self.rt
+            .published
+            .record(next, due, woken.at_ns, io.now_ns());
         self.publish(io)?;
         if next >= self.max_ticks {
             return Ok(Next::Finish);
@@ -402,7 +404,7 @@ impl Process for PlantNode {
             }
             Mode::Realtime => {
                 let now = io.now_ns();
-                self.rt.published.record(self.tick(), now, now);
+                self.rt.published.record(self.tick(), now, now, now);
                 self.publish(io)?;
                 self.rt.deadlines = Deadlines::start(io.now_ns(), self.rt.period_ns);
                 Ok(Next::Until(self.rt.deadlines.next()))

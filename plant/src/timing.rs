@@ -138,6 +138,7 @@ pub const RING: usize = 256;
 pub struct PublishRing {
     ns: [u64; RING],
     due: [u64; RING],
+    woke: [u64; RING],
 }
 
 impl Default for PublishRing {
@@ -145,16 +146,19 @@ impl Default for PublishRing {
         Self {
             ns: [0; RING],
             due: [0; RING],
+            woke: [0; RING],
         }
     }
 }
 
 impl PublishRing {
-    /// State `tick`, due at `due_ns` (its step's deadline), was published at `ns`.
-    pub fn record(&mut self, tick: u64, due_ns: u64, ns: u64) {
+    /// State `tick`, due at `due_ns` (its step's deadline), stepped from the wake-up at
+    /// `woke_ns`, was published at `ns`.
+    pub fn record(&mut self, tick: u64, due_ns: u64, woke_ns: u64, ns: u64) {
         let i = (tick % RING as u64) as usize;
         self.ns[i] = ns;
         self.due[i] = due_ns;
+        self.woke[i] = woke_ns;
     }
 
     /// `stamp_ns` minus the publish stamp kept at `tick`'s slot (0 if earlier).
@@ -170,7 +174,8 @@ impl PublishRing {
         let sent = c.header.stamp_ns;
         let us = |from: u64, to: u64| to.saturating_sub(from) as f64 / 1e3;
         let mut out = [0.0; STAGES];
-        out[Stage::Publish as usize] = us(self.due[i], self.ns[i]);
+        out[Stage::Wake as usize] = us(self.due[i], self.woke[i]);
+        out[Stage::Step as usize] = us(self.woke[i], self.ns[i]);
         if c.request_ns == 0 {
             out[Stage::FirstPass as usize] = us(self.ns[i], sent);
         } else {
@@ -288,8 +293,8 @@ mod tests {
     #[test]
     fn latency_is_measured_from_the_publish_of_the_state_answered() {
         let mut ring = PublishRing::default();
-        ring.record(300, 4_900, 5_000);
-        ring.record(301, 5_900, 6_000);
+        ring.record(300, 4_900, 4_950, 5_000);
+        ring.record(301, 5_900, 5_950, 6_000);
         assert_eq!(ring.latency(300, 5_700, 301), Some(700));
         assert_eq!(ring.latency(302, 9_000, 301), None, "not published yet");
         assert_eq!(
@@ -303,7 +308,7 @@ mod tests {
     #[test]
     fn the_stages_of_a_period_follow_the_stamps_and_add_up_to_deadline_to_apply() {
         let mut ring = PublishRing::default();
-        ring.record(7, 10_000, 10_030);
+        ring.record(7, 10_000, 10_012, 10_030);
         let mut c = Command {
             request_ns: 10_080,
             paired_ns: 10_100,
@@ -314,7 +319,8 @@ mod tests {
         c.header.stamp_ns = 10_170;
         let s = ring.stages_us(&c, 11_005);
         let ns: Vec<f64> = s.iter().map(|us| us * 1e3).collect();
-        assert_eq!(ns, [30.0, 50.0, 20.0, 20.0, 50.0, 835.0]);
+        // Woken 12 ns late, stepped and published in 18.
+        assert_eq!(ns, [12.0, 18.0, 50.0, 20.0, 20.0, 50.0, 835.0]);
         assert!((s.iter().sum::<f64>() * 1e3 - 1_005.0).abs() < 1e-9);
         // No cooperation: the whole pass is the first.
         let plain = Command { request_ns: 0, ..c };

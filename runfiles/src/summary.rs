@@ -58,8 +58,10 @@ pub struct RobotLatency {
 /// The stages of one real-time period ([`Stage`]), each over the commands applied (us).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StageBudget {
-    /// The plant's deadline to the state's publish.
-    pub publish: Percentiles,
+    /// The plant's deadline to its wake-up (the scheduler's lateness).
+    pub wake: Percentiles,
+    /// The plant's wake-up to the state's publish (its step of the world).
+    pub step: Percentiles,
     /// The state's publish to the controller's request (or command, alone).
     pub first_pass: Percentiles,
     /// The request to the coordinator having the tick's pair.
@@ -76,7 +78,8 @@ impl From<&[[f64; 3]; STAGES]> for StageBudget {
     fn from(s: &[[f64; 3]; STAGES]) -> Self {
         let at = |stage: Stage| s[stage as usize].into();
         Self {
-            publish: at(Stage::Publish),
+            wake: at(Stage::Wake),
+            step: at(Stage::Step),
             first_pass: at(Stage::FirstPass),
             request: at(Stage::Request),
             coordinator: at(Stage::Coordinator),

@@ -208,7 +208,7 @@ impl Latency {
         }
     }
 
-    /// The stages' means as `pub/1st/req/coord/2nd/cmd`, or `-` in lockstep.
+    /// The stages' means as `wake/step/1st/req/coord/2nd/cmd`, or `-` in lockstep.
     fn stages_text(&self) -> String {
         self.shown_stages
             .map_or("-".into(), |s| s.map(|v| format!("{v:.0}")).join("/"))
@@ -525,7 +525,7 @@ impl Watch {
 }
 
 /// The stages column: each stage's mean over the last tally (docs/PROTOCOL.md, "One period").
-const STAGES_HEADER: &str = "pub/1st/req/coord/2nd/cmd (us)";
+const STAGES_HEADER: &str = "wake/step/1st/req/coord/2nd/cmd (us)";
 
 /// An epoch (the process's start, ns since 1970) as a UTC time of day and its age.
 fn started(epoch: u64) -> String {

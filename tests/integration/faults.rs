@@ -493,11 +493,11 @@ fn tandem_top_shows_every_process_and_a_restart_live() {
         "1",
         "restarts of controller.left in\n{text}"
     );
-    // Each arm's period, stage by stage: six numbers.
+    // Each arm's period, stage by stage: seven numbers.
     for arm in ["left", "right"] {
         let stages = row(arm)
             .into_iter()
-            .filter(|w| w.split('/').count() == 6)
+            .filter(|w| w.split('/').count() == 7)
             .find(|w| w.split('/').all(|n| n.parse::<f64>().is_ok()));
         assert!(stages.is_some(), "no stages for {arm} in\n{text}");
     }

@@ -146,7 +146,7 @@ fn a_controller_killed_in_real_time_is_survived_with_its_force_reported() {
 }
 
 /// Bytes the link carries from `base` to `right` per tick with this plant, about: its
-/// physics block is not empty, so the state crosses whole (5,344 B) with the phase and the
+/// physics block is not empty, so the state crosses whole (5,376 B) with the phase and the
 /// cooperative velocity (35.4 MB by 6 s of a real-time run).
 const DOWN_PER_TICK: f64 = 5_900.0;
 

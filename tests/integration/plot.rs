@@ -332,16 +332,17 @@ fn a_real_time_runs_timing_is_drawn_from_its_summary_statistics() {
         ],
         stages_us: [
             [
-                [20.0, 30.0, 40.0],
+                [8.0, 12.0, 16.0],
+                [12.0, 18.0, 24.0],
                 [60.0, 90.0, 120.0],
                 [10.0, 40.0, 50.0],
                 [5.0, 9.0, 12.0],
                 [40.0, 70.0, 90.0],
                 [870.0, 980.0, 1500.0],
             ],
-            [[0.0; 3]; 6],
-            [[0.0; 3]; 6],
-            [[0.0; 3]; 6],
+            [[0.0; 3]; 7],
+            [[0.0; 3]; 7],
+            [[0.0; 3]; 7],
         ],
         ..PlantTiming::default()
     };
@@ -383,9 +384,10 @@ fn a_real_time_runs_timing_is_drawn_from_its_summary_statistics() {
         t.panels[3].title
     );
     let starts: Vec<f64> = stages.iter().map(|s| s.start).collect();
-    assert_eq!(starts, [0.0, 20.0, 80.0, 90.0, 95.0]);
-    assert_eq!((stages[1].p50, stages[1].p99), (60.0, 90.0), "first pass");
-    assert_eq!(stages[4].label, "second pass");
+    assert_eq!(starts, [0.0, 8.0, 20.0, 80.0, 90.0, 95.0]);
+    assert_eq!((stages[1].label.as_str(), stages[1].p50), ("step", 12.0));
+    assert_eq!((stages[2].p50, stages[2].p99), (60.0, 90.0), "first pass");
+    assert_eq!(stages[5].label, "second pass");
     assert_eq!(
         t.panels.len(),
         4,

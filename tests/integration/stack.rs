@@ -162,7 +162,7 @@ fn assert_one_tick_protocol(dir: &Path) {
         }
         // Every stage of a cooperative period was measured.
         let b = &l.stages_us;
-        for stage in [&b.publish, &b.first_pass, &b.command] {
+        for stage in [&b.step, &b.first_pass, &b.command] {
             assert!(stage.p50 > 0.0, "{b:?}");
         }
         for stage in [&b.request, &b.coordinator, &b.second_pass] {
