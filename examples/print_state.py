@@ -121,6 +121,9 @@ def main() -> int:
     run = json.loads(run_json.read_text())
     root = run["root"] if run["root"].endswith("/") else run["root"] + "/"
     if not pathlib.Path(root).is_dir():  # the stack removes it at the end of the run
+        if run.get("namespace"):  # the run has its own /dev/shm: outside it, nothing is seen
+            sys.exit(f"run {run['prefix']} has its own /dev/shm: start this reader with "
+                     f"`tandem join {args.run} -- python3 {sys.argv[0]} ...`")
         sys.exit(f"run {run['prefix']} is not running ({root} is gone)")
 
     # Same config as the Rust side (messages/src/bus.rs, Run::config).
