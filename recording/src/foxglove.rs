@@ -51,22 +51,89 @@ pub const LOG_SCHEMA: &str = r#"{
   }
 }"#;
 
+/// A Foxglove `time`.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Time {
+    /// Whole seconds.
+    pub sec: u64,
+    /// The rest, in nanoseconds.
+    pub nsec: u64,
+}
+
 /// A Foxglove `time` of `ns` nanoseconds.
-fn time_of(ns: u64) -> serde_json::Value {
-    json!({ "sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000 })
+fn time_of(ns: u64) -> Time {
+    Time {
+        sec: ns / 1_000_000_000,
+        nsec: ns % 1_000_000_000,
+    }
+}
+
+/// A `foxglove.Vector3`.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Vector {
+    x: f64,
+    y: f64,
+    z: f64,
+}
+
+/// A `foxglove.Quaternion`.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Quaternion {
+    x: f64,
+    y: f64,
+    z: f64,
+    w: f64,
+}
+
+/// A `foxglove.FrameTransform`, its frame names borrowed from [`Frames`]: typed, so that
+/// a state's transforms are encoded without building a JSON tree (the view and the logger
+/// make one 30 to 100 times a second).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct FrameTransform<'a> {
+    /// When.
+    pub timestamp: Time,
+    /// The parent frame.
+    pub parent_frame_id: &'a str,
+    /// The child frame.
+    pub child_frame_id: &'a str,
+    /// The child's origin in the parent.
+    pub translation: Vector,
+    /// The child's orientation in the parent.
+    pub rotation: Quaternion,
+}
+
+/// A `foxglove.FrameTransforms`.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct FrameTransforms<'a> {
+    /// Every transform of the state.
+    pub transforms: Vec<FrameTransform<'a>>,
 }
 
 /// A `foxglove.FrameTransform` of `child` in `parent` at `ns`.
-fn transform(ns: u64, parent: &str, child: &str, pose: &Isometry3<f64>) -> serde_json::Value {
+fn transform<'a>(
+    ns: u64,
+    parent: &'a str,
+    child: &'a str,
+    pose: &Isometry3<f64>,
+) -> FrameTransform<'a> {
     let t = pose.translation.vector;
     let q = pose.rotation.coords;
-    json!({
-        "timestamp": time_of(ns),
-        "parent_frame_id": parent,
-        "child_frame_id": child,
-        "translation": { "x": t.x, "y": t.y, "z": t.z },
-        "rotation": { "x": q[0], "y": q[1], "z": q[2], "w": q[3] },
-    })
+    FrameTransform {
+        timestamp: time_of(ns),
+        parent_frame_id: parent,
+        child_frame_id: child,
+        translation: Vector {
+            x: t.x,
+            y: t.y,
+            z: t.z,
+        },
+        rotation: Quaternion {
+            x: q[0],
+            y: q[1],
+            z: q[2],
+            w: q[3],
+        },
+    }
 }
 
 /// The frame names of one robot, made once so that a state's transforms name them without
@@ -172,7 +239,7 @@ impl Frames {
 
     /// The `foxglove.FrameTransforms` of `s` at `ns`: every robot's links from the world
     /// down to its tool, the object, and each robot's grasp frame in it once grasped.
-    pub fn transforms(&self, ns: u64, s: &PlantState) -> serde_json::Value {
+    pub fn transforms(&self, ns: u64, s: &PlantState) -> FrameTransforms<'_> {
         let mut transforms = Vec::with_capacity(14 * self.robots.len() + 3);
         for (i, robot) in self.robots.iter().enumerate() {
             let (poses, tool) = robot.chain(&s.robots[i]);
@@ -192,7 +259,7 @@ impl Frames {
                 }
             }
         }
-        json!({ "transforms": transforms })
+        FrameTransforms { transforms }
     }
 }
 
@@ -245,7 +312,8 @@ mod tests {
     use tandem_robots::PandaFrame;
 
     /// Each frame's world pose, composed from `/tf`'s parent links.
-    fn world_poses(tf: &serde_json::Value) -> HashMap<String, Isometry3<f64>> {
+    fn world_poses(tf: &FrameTransforms<'_>) -> HashMap<String, Isometry3<f64>> {
+        let tf = serde_json::to_value(tf).unwrap();
         let mut parents = HashMap::new();
         for t in tf["transforms"].as_array().unwrap() {
             let v = |k: &str| t["translation"][k].as_f64().unwrap();

@@ -32,7 +32,8 @@ pub struct Recorder {
     writer: Writer<CompleteAtFlush>,
     channels: BTreeMap<String, Channel>,
     dt: f64,
-    frames: Frames,
+    /// Shared so that a state's transforms borrow it while the writer writes them.
+    frames: std::sync::Arc<Frames>,
     /// The scene, until the file's first state is written.
     scene: Option<serde_json::Value>,
     /// Bounds `/tf` to [`topics::TF_PERIOD_NS`] of simulated time.
@@ -77,7 +78,7 @@ impl Recorder {
             writer,
             channels: BTreeMap::new(),
             dt: mission.dt,
-            frames,
+            frames: std::sync::Arc::new(frames),
             scene: Some(scene),
             tf: Throttle::every(topics::TF_PERIOD_NS),
             names: Arc::new(Names::of(mission)),
@@ -215,7 +216,8 @@ impl Recorder {
             self.write_json(topics::SCENE, tick, stamp, &scene)?;
         }
         if self.channels.contains_key(topics::TF) && self.tf.admit(ns) {
-            let transforms = self.frames.transforms(ns, s);
+            let frames = std::sync::Arc::clone(&self.frames);
+            let transforms = frames.transforms(ns, s);
             self.write_json(topics::TF, tick, stamp, &transforms)?;
         }
         Ok(())

@@ -48,6 +48,8 @@ struct Channel {
     raw: Arc<RawChannel>,
     rate: Rate,
     throttle: Throttle,
+    /// The last message's JSON: its allocation is reused by the next.
+    buf: Vec<u8>,
 }
 
 impl Channel {
@@ -57,10 +59,11 @@ impl Channel {
         self.raw.has_sinks() && self.throttle.admit(now_ns)
     }
 
-    fn send(&self, log_ns: u64, value: &impl Serialize) -> Result<(), ViewError> {
-        let data = serde_json::to_vec(value)?;
+    fn send(&mut self, log_ns: u64, value: &impl Serialize) -> Result<(), ViewError> {
+        self.buf.clear();
+        serde_json::to_writer(&mut self.buf, value)?;
         self.raw
-            .log_with_meta(&data, PartialMetadata::with_log_time(log_ns));
+            .log_with_meta(&self.buf, PartialMetadata::with_log_time(log_ns));
         Ok(())
     }
 }
@@ -114,6 +117,7 @@ impl LiveView {
                     raw,
                     rate,
                     throttle,
+                    buf: Vec::new(),
                 },
             );
         }
