@@ -14,7 +14,7 @@ use tungstenite::{Message, WebSocket};
 
 use crate::common::{assert_same_as_sim, launch, realtime_slot, run_dir, summary};
 
-type Socket = WebSocket<MaybeTlsStream<TcpStream>>;
+pub(crate) type Socket = WebSocket<MaybeTlsStream<TcpStream>>;
 
 /// Starts `tandem view DIR --bind 127.0.0.1:0` once the run is up; its port.
 fn view_of(dir: &std::path::Path) -> (Child, u16) {
@@ -146,13 +146,17 @@ fn kin_link7(q: &[f64]) -> nalgebra::Matrix4<f64> {
 }
 
 /// What one client saw of `/tf` and `/plant/state` in `window` of wall time.
-struct Seen {
+pub(crate) struct Seen {
     tf: Vec<(u64, Value)>,
-    states: HashMap<u64, Value>,
+    pub(crate) states: HashMap<u64, Value>,
     wall: Duration,
 }
 
-fn watch(socket: &mut Socket, channels: &HashMap<String, u64>, window: Duration) -> Seen {
+pub(crate) fn watch(
+    socket: &mut Socket,
+    channels: &HashMap<String, u64>,
+    window: Duration,
+) -> Seen {
     let sub = json!({"op": "subscribe", "subscriptions": [
         {"id": 1, "channelId": channels["/tf"]},
         {"id": 2, "channelId": channels["/plant/state"]},
@@ -179,6 +183,16 @@ fn watch(socket: &mut Socket, channels: &HashMap<String, u64>, window: Duration)
     }
     seen.wall = start.elapsed();
     seen
+}
+
+/// [`handshake`] once a view listens on `port` (it starts with its run).
+pub(crate) fn handshake_when_up(port: u16) -> (Socket, HashMap<String, u64>) {
+    let until = Instant::now() + Duration::from_secs(30);
+    while TcpStream::connect(("127.0.0.1", port)).is_err() {
+        assert!(Instant::now() < until, "no view on port {port}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    handshake(port)
 }
 
 /// The handshake of `foxglove.sdk.v1`: the server's info and every advertised channel.
@@ -227,7 +241,7 @@ fn handshake(port: u16) -> (Socket, HashMap<String, u64>) {
 }
 
 /// Link 7 of the newest `/tf` is where `tandem kin` puts it for the state of its time.
-fn assert_link7_is_kins(seen: &Seen) {
+pub(crate) fn assert_link7_is_kins(seen: &Seen) {
     let (time, tf) = seen
         .tf
         .iter()

@@ -452,6 +452,36 @@ fn realtime_across_a_link_blackholed_beyond_the_lease_reconnects_and_completes()
 /// Real time without recording (as the other real-time tests across hosts).
 pub(crate) const REALTIME: &[&str] = &["--mode", "realtime", "--no-record"];
 
+/// `launch --view` on the host without the plant: its view joins that host's run and
+/// serves the states that cross from base, the arms in 3D where `tandem kin` puts them.
+#[test]
+fn a_view_on_the_host_without_the_plant_serves_the_run() {
+    needs_unshare!();
+    let _rt = realtime_slot();
+    let dir = run_dir("view");
+    let deploy = deployment(&dir, 2);
+    let port = 30_000 + (std::process::id() % 2_000) as u16 * 2;
+    let bind = format!("127.0.0.1:{port}");
+    let with_view: Vec<&str> = REALTIME.iter().copied().chain(["--view", &bind]).collect();
+    let right = host("right", &deploy, &dir, &with_view);
+    let base = host("base", &deploy, &dir, REALTIME);
+    let (mut socket, channels) = crate::view::handshake_when_up(port);
+    let seen = crate::view::watch(&mut socket, &channels, Duration::from_secs(3));
+    drop(socket);
+    let base = output_within(base, HANG, "base");
+    let right = output_within(right, HANG, "right");
+    let err = |o: &Output| String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(base.status.success(), "{}", err(&base));
+    assert!(right.status.success(), "{}", err(&right));
+    assert!(
+        seen.states.len() > 30,
+        "{} states in 3 s",
+        seen.states.len()
+    );
+    crate::view::assert_link7_is_kins(&seen);
+    assert!(summary(&dir).summary.completed);
+}
+
 #[test]
 fn lockstep_across_a_link_cut_from_the_start_equals_tandem_sim() {
     needs_unshare!();
