@@ -403,3 +403,28 @@ fn an_unknown_engine_or_a_bad_object_mass_is_a_config_error() {
         "expected a mass > 0 and at most 100 kg, found -1",
     );
 }
+
+#[test]
+fn a_held_object_moved_without_cooperation_is_refused_unless_the_naive_baseline_asks() {
+    let text = replace_once(
+        &base(),
+        "grasp = true\ncooperative = true",
+        "grasp = true\ncooperative = false",
+    );
+    check(
+        "uncooperative_grasp",
+        &text,
+        "name = \"transport\"",
+        8,
+        "actions.transport",
+        "must be `cooperative = true` (never non-cooperative motion while grasping, unless `mission.naive_baseline = true`)",
+    );
+    // The naive baseline (docs/PHYSICS.md) asks for it, and runs.
+    let naive = replace_once(
+        &text,
+        "control = \"per_robot\"",
+        "control = \"per_robot\"\nnaive_baseline = true",
+    );
+    let (code, err, _) = sim("naive_baseline", &naive);
+    assert_eq!(code, Some(0), "{err}");
+}

@@ -70,12 +70,13 @@ pub(super) fn compile_actions(
             ));
         }
         let holding = a.grasp || actions.iter().any(|x| x.grasp);
-        if holding && control == Control::PerRobot && !a.cooperative {
+        let naive = raw.mission.naive_baseline;
+        if holding && control == Control::PerRobot && !a.cooperative && !naive {
             return Err(src.error(
                 a.name.span(),
                 &key,
                 "the arms hold the object in this action: with per-robot control it must be `cooperative = true` \
-                 (never non-cooperative motion while grasping)",
+                 (never non-cooperative motion while grasping, unless `mission.naive_baseline = true`)",
             ));
         }
         if (a.cooperative || a.grasp) && world.object.is_none() {

@@ -57,6 +57,10 @@ pub struct RawMission {
     pub rate_hz: Option<Spanned<f64>>,
     #[serde(default)]
     pub solver: RawSolver,
+    /// Lets actions that hold the object be non-cooperative: the naive baseline, each
+    /// arm on its own, to compare the cooperation with (docs/PHYSICS.md).
+    #[serde(default)]
+    pub naive_baseline: bool,
 }
 
 #[derive(Debug, Default, Deserialize)]
