@@ -82,6 +82,23 @@ pub fn parent_of(pid: u32) -> Option<u32> {
     rest.split_whitespace().nth(1)?.parse().ok()
 }
 
+/// The command line of `pid` (at most 80 characters), or `?` when it is gone.
+pub fn command_of(pid: u32) -> String {
+    let Ok(raw) = std::fs::read(format!("/proc/{pid}/cmdline")) else {
+        return "?".into();
+    };
+    let words: Vec<String> = raw
+        .split(|b| *b == 0)
+        .filter(|w| !w.is_empty())
+        .map(|w| String::from_utf8_lossy(w).into_owned())
+        .collect();
+    let line = words.join(" ");
+    match line.char_indices().nth(80) {
+        Some((at, _)) => format!("{}...", &line[..at]),
+        None => line,
+    }
+}
+
 /// The pid that created the publisher of raw id `publisher_id`.
 pub fn pid_of(publisher_id: u128) -> u32 {
     UniqueSystemId::from(publisher_id).pid().value() as u32

@@ -8,7 +8,7 @@ use iceoryx2::port::subscriber::SubscriberCreateError;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSub;
 
-use crate::admit::{parent_of, pid_of, Admission, Standing};
+use crate::admit::{command_of, parent_of, pid_of, Admission, Standing};
 
 /// The processes holding a service's slots, told apart by whether they belong to the
 /// run; empty when the refusal was not for slots.
@@ -85,23 +85,6 @@ impl fmt::Display for Holders {
             write!(f, "{lead}pid {pid} `{command}`")?;
         }
         write!(f, ")")
-    }
-}
-
-/// The command line of `pid` (at most 80 characters), or `?` when it is gone.
-fn command_of(pid: u32) -> String {
-    let Ok(raw) = std::fs::read(format!("/proc/{pid}/cmdline")) else {
-        return "?".into();
-    };
-    let words: Vec<String> = raw
-        .split(|b| *b == 0)
-        .filter(|w| !w.is_empty())
-        .map(|w| String::from_utf8_lossy(w).into_owned())
-        .collect();
-    let line = words.join(" ");
-    match line.char_indices().nth(80) {
-        Some((at, _)) => format!("{}...", &line[..at]),
-        None => line,
     }
 }
 

@@ -23,7 +23,7 @@ mod outbox;
 mod run;
 mod wake;
 
-pub use admit::{parent_of, Admission, Standing};
+pub use admit::{command_of, parent_of, Admission, Standing};
 pub use holders::Holders;
 pub use inbox::{Inbox, InboxError};
 pub use limits::{preallocated, Depth};

@@ -100,7 +100,14 @@ impl Namespace {
             return Err(step("fork")(io::Error::last_os_error()));
         }
         if pid == 0 {
-            let code = i32::from(Self::enter(mounts).is_err());
+            // The exit status carries the failing step's errno (1 to 255).
+            let code = match Self::enter(mounts) {
+                Ok(_) => 0,
+                Err(NamespaceError::Enter { source, .. }) => {
+                    source.raw_os_error().unwrap_or(255).clamp(1, 255)
+                }
+                Err(_) => 255,
+            };
             // SAFETY: _exit ends the forked child without running the parent's destructors.
             unsafe { libc::_exit(code) };
         }
@@ -109,13 +116,15 @@ impl Namespace {
         if unsafe { libc::waitpid(pid, &mut status, 0) } != pid {
             return Err(step("waitpid")(io::Error::last_os_error()));
         }
-        if libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 0 {
-            Ok(())
-        } else {
-            // The child's error, once more in this process, would leave it half-moved.
-            Err(step("a trial in a child process")(io::Error::from(
-                io::ErrorKind::PermissionDenied,
-            )))
+        // The child's error, once more in this process, would leave it half-moved.
+        match (libc::WIFEXITED(status), libc::WEXITSTATUS(status)) {
+            (true, 0) => Ok(()),
+            (true, errno) => Err(step("a trial in a child process")(
+                io::Error::from_raw_os_error(errno),
+            )),
+            _ => Err(step("a trial in a child process")(io::Error::other(
+                "the trial died",
+            ))),
         }
     }
 
@@ -158,10 +167,13 @@ impl Namespace {
 
     fn open(&self, kind: &str) -> Result<File, NamespaceError> {
         let path = PathBuf::from(format!("/proc/{}/ns/{kind}", self.pid));
-        File::open(&path).map_err(|source| NamespaceError::Gone {
-            pid: self.pid,
-            path,
-            source,
+        File::open(&path).map_err(|source| match source.kind() {
+            io::ErrorKind::NotFound => NamespaceError::Gone {
+                pid: self.pid,
+                path,
+                source,
+            },
+            _ => self.join_step("opening its namespace")(source),
         })
     }
 

@@ -245,10 +245,10 @@ impl BusIo {
     /// A fault event: `service` had samples of process `pid`, which is not of this run;
     /// they were dropped (once per publisher: no allocation per tick).
     fn foreign(&mut self, pid: u32, service: &str) -> Result<(), BusError> {
-        let comm = std::fs::read_to_string(format!("/proc/{pid}/comm")).unwrap_or_default();
+        // The command line last: an event's text is bounded, and cuts only that.
         let text = format!(
-            "dropped samples on {service} from pid {pid} ({}): not a process of this run",
-            comm.trim()
+            "dropped samples on {service} from pid {pid}: not a process of this run (`{}`)",
+            tandem_bus::command_of(pid)
         );
         eprintln!("{text}");
         let fault = ProcessEvent::fault(&self.role.to_string(), 0, &text);

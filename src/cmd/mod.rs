@@ -74,16 +74,12 @@ pub fn running(run: &std::path::Path) -> anyhow::Result<tandem_runfiles::RunInfo
         ))
         .into());
     }
-    let info = RunInfo::read(&file).map_err(|e| {
-        let cause = std::error::Error::source(&e).map_or(String::new(), |s| format!(": {s}"));
-        InputError(format!("{e}{cause}"))
-    })?;
+    let info = RunInfo::read(&file).map_err(|e| InputError(with_cause(&e)))?;
     // A run with its own /dev/shm: into its namespace first (before any thread starts).
     if let Some(namespace) = info.namespace {
-        namespace.join().map_err(|e| {
-            let cause = std::error::Error::source(&e).map_or(String::new(), |s| format!(": {s}"));
-            InputError(format!("{}: {e}{cause}", run.display()))
-        })?;
+        namespace
+            .join()
+            .map_err(|e| InputError(format!("{}: {}", run.display(), with_cause(&e))))?;
     }
     match std::fs::metadata(&info.root) {
         Ok(m) if m.is_dir() => Ok(info),
@@ -100,6 +96,14 @@ pub fn running(run: &std::path::Path) -> anyhow::Result<tandem_runfiles::RunInfo
             info.root.display()
         ))
         .into()),
+    }
+}
+
+/// `e` and its source, on one line.
+fn with_cause(e: &dyn std::error::Error) -> String {
+    match e.source() {
+        Some(s) => format!("{e}: {s}"),
+        None => e.to_string(),
     }
 }
 

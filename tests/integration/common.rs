@@ -52,6 +52,22 @@ pub fn behind_real_time(cmd: &mut Command, args: &[&str]) {
     }
 }
 
+/// The run info of the launch in `dir`, once it wrote it (it then has its services).
+pub fn run_info(dir: &Path) -> tandem_runfiles::RunInfo {
+    let until = std::time::Instant::now() + Duration::from_secs(30);
+    loop {
+        if let Ok(info) = tandem_runfiles::RunInfo::read(dir) {
+            return info;
+        }
+        assert!(
+            std::time::Instant::now() < until,
+            "no run.json in {}",
+            dir.display()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
 /// A hang guard, not a measure: what `child` wrote once it ended, or a failure naming
 /// `what` if it is still running after `limit` (it is then stopped, its output kept), so
 /// that a run that never ends fails its test rather than the whole suite.

@@ -450,10 +450,7 @@ fn tandem_top_shows_every_process_and_a_restart_live() {
     )
     .spawn()
     .unwrap();
-    let until = Instant::now() + Duration::from_secs(20);
-    while !dir.join("run.json").exists() && Instant::now() < until {
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    crate::common::run_info(&dir);
     std::thread::sleep(Duration::from_millis(1500)); // the loop is running
     let top = Command::new(env!("CARGO_BIN_EXE_tandem"))
         .arg("top")

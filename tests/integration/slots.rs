@@ -12,7 +12,7 @@ use std::rc::Rc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::thread::JoinHandle;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
@@ -118,19 +118,22 @@ fn states_read(held: &[Box<dyn Any>]) -> usize {
         .sum()
 }
 
-/// Waits for the run in `dir` to write its run.json; it then has its services.
-fn run_info(dir: &Path) -> RunInfo {
-    let until = Instant::now() + Duration::from_secs(30);
-    loop {
-        if let Ok(info) = RunInfo::read(dir) {
-            return info;
-        }
-        assert!(Instant::now() < until, "no run.json in {}", dir.display());
-        std::thread::sleep(Duration::from_millis(20));
-    }
+/// A real-time cooperative launch in `dir` on `--bus bus` whose left controller is killed
+/// at 5 s, and its run info once it has its services.
+fn killed_controller_run(dir: &Path, bus: &str) -> (std::process::Child, RunInfo) {
+    let args = [
+        "--mode",
+        "realtime",
+        "--inject",
+        "kill:controller.left@5.0",
+        "--bus",
+        bus,
+    ];
+    let sup = common::launch("cooperative", dir, &args).spawn().unwrap();
+    (sup, common::run_info(dir))
 }
 
-/// `tandem top DIR --once 1`: whether an observer joined (and saw the plant at 1 kHz).
+/// `tandem top DIR --once 1`'s screen; the observer must have joined.
 fn top_joins(dir: &Path) -> String {
     let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
         .arg("top")
@@ -151,15 +154,7 @@ fn top_joins(dir: &Path) -> String {
 fn a_client_hogging_slots_outside_the_run_stops_no_restart_and_no_observer() {
     let _rt = realtime_slot();
     let dir = run_dir("private");
-    let inject = ["--mode", "realtime", "--inject", "kill:controller.left@5.0"];
-    let sup = common::launch(
-        "cooperative",
-        &dir,
-        &[&inject[..], &["--bus", "private"]].concat(),
-    )
-    .spawn()
-    .unwrap();
-    let info = run_info(&dir);
+    let (sup, info) = killed_controller_run(&dir, "private");
     assert!(info.namespace.is_some(), "{info:?}");
     let hog = Hog::start(&info);
     std::thread::sleep(Duration::from_secs(2));
@@ -186,15 +181,7 @@ fn a_client_hogging_slots_outside_the_run_stops_no_restart_and_no_observer() {
 fn on_a_shared_bus_a_client_hogging_slots_is_named_by_pid_and_command() {
     let _rt = realtime_slot();
     let dir = run_dir("shared");
-    let inject = ["--mode", "realtime", "--inject", "kill:controller.left@5.0"];
-    let sup = common::launch(
-        "cooperative",
-        &dir,
-        &[&inject[..], &["--bus", "shared"]].concat(),
-    )
-    .spawn()
-    .unwrap();
-    let info = run_info(&dir);
+    let (sup, info) = killed_controller_run(&dir, "shared");
     assert_eq!(info.namespace, None);
     // The stack is up (its processes hold their slots) before the client starts.
     std::thread::sleep(Duration::from_secs(3));
@@ -209,14 +196,13 @@ fn on_a_shared_bus_a_client_hogging_slots_is_named_by_pid_and_command() {
         "{held} ports held, {states} states read"
     );
     assert!(!out.status.success(), "{err}");
-    // ...and the refusal names it.
+    // ...and the refusal names it (shown with --nocapture: docs/RELIABILITY.md quotes it).
     let me = std::process::id();
-    assert!(
-        err.contains(&format!(
-            "by the run's processes; the others by processes outside the run: pid {me} `"
-        )),
-        "{err}"
-    );
+    let named =
+        format!("by the run's processes; the others by processes outside the run: pid {me} `");
+    let refusal = err.lines().find(|l| l.contains(&named));
+    assert!(refusal.is_some(), "{err}");
+    eprintln!("{}", refusal.unwrap_or_default());
 }
 
 /// Whether this process may run a command as another user (root, as CI).
@@ -254,7 +240,7 @@ fn another_user_can_open_none_of_a_shared_runs_services() {
     )
     .spawn()
     .unwrap();
-    run_info(&dir);
+    common::run_info(&dir);
     std::thread::sleep(Duration::from_secs(2));
     let d = dir.as_os_str();
     let top = as_nobody(&["top".as_ref(), d, "--once".as_ref(), "1".as_ref()]);

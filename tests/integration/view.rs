@@ -18,10 +18,7 @@ pub(crate) type Socket = WebSocket<MaybeTlsStream<TcpStream>>;
 
 /// Starts `tandem view DIR --bind 127.0.0.1:0` once the run is up; its port.
 fn view_of(dir: &std::path::Path) -> (Child, u16) {
-    let until = Instant::now() + Duration::from_secs(20);
-    while !dir.join("run.json").exists() && Instant::now() < until {
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    crate::common::run_info(dir);
     serve(dir)
 }
 
