@@ -27,7 +27,7 @@ import time
 
 import iceoryx2 as iox2
 
-MAX_ROBOTS = 4
+MAX_ROBOTS = 16
 ARM_JOINTS = 7
 F64 = ctypes.c_double
 
@@ -101,8 +101,8 @@ class PlantState(ctypes.Structure):
         return "tandem.PlantState.v5"
 
 
-for t, size in ((Header, 32), (RobotState, 224), (ObjectState, 304), (MissionPhase, 184),
-                (GraspForce, 2080), (PhysicsState, 1544), (PlantState, 5376)):
+for t, size in ((Header, 32), (RobotState, 224), (ObjectState, 976), (MissionPhase, 184),
+                (GraspForce, 2080), (PhysicsState, 1544), (PlantState, 9600)):
     assert ctypes.sizeof(t) == size and ctypes.alignment(t) == 8, t.__name__
 
 

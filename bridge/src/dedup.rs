@@ -5,8 +5,9 @@
 
 use tandem_bus::TopicId;
 
-/// Senders remembered (each process of a run publishes once per life and topic).
-const SENDERS: usize = 64;
+/// Senders remembered (each process of a run publishes once per life and topic): every
+/// topic of every controller of the largest run, with room for restarts.
+const SENDERS: usize = 8 * tandem_messages::MAX_ROBOTS;
 
 /// The newest sequence number delivered per (topic, sender epoch).
 #[derive(Clone, Debug)]

@@ -5,9 +5,9 @@
 
 use tandem_bus::TopicId;
 
-/// Samples kept per topic: the newest two per sender, as the bus's own history, for up to
-/// two senders.
-pub const KEPT: usize = 4;
+/// Samples kept per topic: the newest two per sender, as the bus's own history, for as
+/// many senders as a host may have on one topic (a controller per robot).
+pub const KEPT: usize = 2 * tandem_messages::MAX_ROBOTS;
 
 /// One topic's ring of recent samples.
 #[derive(Clone, Debug, Default)]
@@ -83,7 +83,8 @@ mod tests {
                 (TopicId::Status, 9)
             ]
         );
-        for b in 3..=7 {
+        let last = KEPT as u8 + 3;
+        for b in 3..=last {
             r.keep(TopicId::Command, &[b]);
         }
         let commands: Vec<u8> = all(&r)
@@ -91,6 +92,7 @@ mod tests {
             .filter(|(t, _)| *t == TopicId::Command)
             .map(|(_, b)| b)
             .collect();
-        assert_eq!(commands, [4, 5, 6, 7]);
+        let newest: Vec<u8> = (last + 1 - KEPT as u8..=last).collect();
+        assert_eq!(commands, newest);
     }
 }

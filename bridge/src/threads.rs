@@ -19,7 +19,7 @@ use std::time::Duration;
 use anyhow::{anyhow, Result};
 use tandem_bus::{Bus, Inbox, Outbox, Run, Topic, TopicId, Visit};
 use tandem_deploy::{Deploy, Host};
-use tandem_messages::{payload_fits, Misfit, Payload, ProcessEvent, Role, Sizes};
+use tandem_messages::{payload_fits, Misfit, Payload, Role, Sizes};
 use tandem_missions::Mission;
 use tandem_runfiles::BridgeReport;
 use tandem_runtime::rt::stopping;
@@ -120,17 +120,18 @@ pub(crate) fn open_session(host: &Host) -> Result<(Session, Duration)> {
     Ok((session, lease))
 }
 
-/// Draining an inbox into the wire.
+/// Draining an inbox into the wire, each sample encoded in `buf` (reused).
 trait Drain {
-    fn drain_into(&self, topic: TopicId, out: &Outgoing) -> Result<()>;
+    fn drain_into(&self, topic: TopicId, out: &Outgoing, buf: &mut Vec<u8>) -> Result<()>;
 }
 
 impl<T: Payload> Drain for Inbox<T> {
-    fn drain_into(&self, topic: TopicId, out: &Outgoing) -> Result<()> {
+    fn drain_into(&self, topic: TopicId, out: &Outgoing, buf: &mut Vec<u8>) -> Result<()> {
         let mut result = Ok(());
         self.drain(|v| {
             if result.is_ok() && crosses(topic, v) {
-                result = out.send(topic, wire::encode(v));
+                wire::encode_into(v, buf);
+                result = out.send(topic, buf);
             }
         })?;
         result
@@ -139,11 +140,7 @@ impl<T: Payload> Drain for Inbox<T> {
 
 /// Whether a sample of `topic` crosses (heartbeats stay).
 fn crosses<T: Payload>(topic: TopicId, v: &T) -> bool {
-    if topic != TopicId::Events {
-        return true;
-    }
-    let bytes = wire::encode(v);
-    wire::decode::<ProcessEvent>(bytes).is_none_or(|e| wire::crosses(&e))
+    topic != TopicId::Events || wire::as_event(v).is_none_or(|e| wire::crosses(&e))
 }
 
 /// A lane: woken with `lane.listen`, drains its topics onto the wire.
@@ -174,9 +171,10 @@ pub(crate) fn lane(
             return Err(e);
         }
     };
+    let mut buf = Vec::new();
     while !stopping(&stop) {
         for (t, i) in &inboxes {
-            i.drain_into(*t, &out)?;
+            i.drain_into(*t, &out, &mut buf)?;
         }
         wake.wait(STOP_CHECK)?;
     }
@@ -340,7 +338,13 @@ pub(crate) fn streams(
     v
 }
 
-/// The inbound side: every sample of the peers, republished here.
+/// Samples of the peers waiting for the inbound thread: a tick's worth of every topic of
+/// 16 arms, many times over. When full, Zenoh's thread waits (no sample is dropped).
+const INBOUND_QUEUE: usize = 1024;
+
+/// The inbound side: every sample of the peers, republished here. A subscriber per peer
+/// (the access control lets a host subscribe to its peers' keys only) feeds one queue, so
+/// that no peer's silence delays another's samples.
 pub(crate) fn inbound(
     run: Run,
     plan: Plan,
@@ -355,21 +359,25 @@ pub(crate) fn inbound(
         for (t, wakes) in &plan.incoming {
             outs.push((*t, t.visit(OpenRepublish(&bus, wakes))?));
         }
+        let (tx, rx) = mpsc::sync_channel(INBOUND_QUEUE);
         let subs = plan
             .peers
             .iter()
             .map(|p| {
+                let tx = tx.clone();
                 session
                     .declare_subscriber(wire::from_host(&deploy, p))
                     .allowed_origin(Locality::Remote)
+                    .callback(move |s| {
+                        let _ = tx.send(s);
+                    })
                     .wait()
-                    .map(|s| (p.clone(), s))
                     .map_err(|e| anyhow!("zenoh subscriber: {e}"))
             })
             .collect::<Result<Vec<_>>>()?;
-        Ok((bus, outs, subs))
+        Ok((bus, outs, (subs, rx)))
     };
-    let (_bus, mut outs, subs) = match setup() {
+    let (_bus, mut outs, (_subs, sub)) = match setup() {
         Ok(v) => {
             let _ = ready.send(Ok(()));
             v
@@ -380,34 +388,27 @@ pub(crate) fn inbound(
         }
     };
     let mut dedup = Dedup::default();
-    // One subscriber per peer; with one peer (the usual case) this blocks on it alone.
-    let wait = STOP_CHECK / u32::try_from(subs.len().max(1)).unwrap_or(1);
     while !stopping(&stop) {
-        for (peer, sub) in &subs {
-            let Some(sample) = sub
-                .recv_timeout(wait)
-                .map_err(|e| anyhow!("zenoh receive: {e}"))?
-            else {
-                // Idle: a consumer that subscribed since (one that started after the
-                // plant's first state crossed) gets what it missed, as every process's
-                // loop gives it.
-                for (_, o) in &outs {
-                    o.refresh()?;
-                }
-                continue;
-            };
-            let key = sample.key_expr().as_str();
-            let Some(topic) = wire::topic_of(&deploy, peer, key) else {
-                continue;
-            };
-            let bytes = sample.payload().to_bytes();
-            if let Some((_, o)) = outs.iter_mut().find(|(t, _)| *t == topic) {
-                let Some(origin) = checks.origins.iter().find(|o| o.host == *peer) else {
-                    continue;
-                };
-                let what = o.republish(&bytes, (&mut dedup, &checks.sizes, origin), topic)?;
-                measured.record(topic, what);
+        let Ok(sample) = sub.recv_timeout(STOP_CHECK) else {
+            // Idle: a consumer that subscribed since (one that started after the plant's
+            // first state crossed) gets what it missed, as every process's loop gives it.
+            for (_, o) in &outs {
+                o.refresh()?;
             }
+            continue;
+        };
+        // The key names its sender (the access control lets a host put only on its
+        // own keys); a host that is not a peer has no say here.
+        let Some((peer, topic)) = wire::host_and_topic(&deploy, sample.key_expr().as_str()) else {
+            continue;
+        };
+        let Some(origin) = checks.origins.iter().find(|o| o.host == peer) else {
+            continue;
+        };
+        if let Some((_, o)) = outs.iter_mut().find(|(t, _)| *t == topic) {
+            let bytes = sample.payload().to_bytes();
+            let what = o.republish(&bytes, (&mut dedup, &checks.sizes, origin), topic)?;
+            measured.record(topic, what);
         }
     }
     measured.write(&out)

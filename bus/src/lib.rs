@@ -26,7 +26,7 @@ mod wake;
 pub use admit::{command_of, parent_of, Admission, Standing};
 pub use holders::Holders;
 pub use inbox::{Inbox, InboxError};
-pub use limits::{preallocated, Depth};
+pub use limits::{preallocated, Depth, Limits};
 pub use namespace::{Namespace, NamespaceError};
 pub use node::{Bus, JoinError, OpenError, Services};
 pub use outbox::{Outbox, OutboxError};

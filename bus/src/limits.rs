@@ -3,13 +3,57 @@
 
 use tandem_messages::Role;
 
-/// Publishers per topic (several controllers publish commands; a restarted process
-/// briefly overlaps with its dead predecessor until cleanup).
-pub const MAX_PUBLISHERS: usize = 8;
-/// Subscribers per topic (the state has the most: controllers, logger, supervisor).
-pub const MAX_SUBSCRIBERS: usize = 8;
-/// Nodes in a run: every process, with room for restarted ones and observers.
-pub const MAX_NODES: usize = 32;
+/// How many ports and nodes the run's services are created with. iceoryx2 takes a value
+/// given at opening as a minimum: every process and every client opens with [`Limits::FLOOR`]
+/// (docs/ABI.md) and the supervisor creates the services with the run's own, which are
+/// never below it, so that one set is the largest, as iceoryx2 needs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Limits {
+    /// Publishers per topic.
+    pub publishers: usize,
+    /// Subscribers per topic.
+    pub subscribers: usize,
+    /// Nodes in a run.
+    pub nodes: usize,
+    /// Notifiers per wake service.
+    pub notifiers: usize,
+}
+
+/// Ports and nodes a restart needs beside the ones it replaces: a restarted process
+/// briefly overlaps with its dead predecessor until cleanup, and faults may restart
+/// several processes at once.
+pub const RESTART_ROOM: usize = 4;
+/// Observers (`tandem top`, `record`, `view`, third-party readers) a run makes room for
+/// unless told otherwise (`tandem launch --observers`).
+pub const OBSERVERS: usize = 8;
+
+impl Limits {
+    /// What every opener asks for, and the least any run is created with: enough for
+    /// the two-arm missions with two observers.
+    pub const FLOOR: Limits = Limits {
+        publishers: 8,
+        subscribers: 8,
+        nodes: 32,
+        notifiers: 32,
+    };
+
+    /// The limits of a run whose busiest topic has `publishers` publishers and `readers`
+    /// readers (its supervisor and bridge included), of `processes` processes in all,
+    /// with room for `observers` observers and for restarts.
+    pub fn of(publishers: usize, readers: usize, processes: usize, observers: usize) -> Self {
+        let f = Self::FLOOR;
+        Self {
+            publishers: f.publishers.max(publishers + RESTART_ROOM),
+            subscribers: f.subscribers.max(readers + observers + RESTART_ROOM),
+            nodes: f.nodes.max(processes + observers + RESTART_ROOM),
+            // A wake service's notifiers: at most one per process of the run.
+            notifiers: f.notifiers.max(processes + RESTART_ROOM),
+        }
+    }
+}
+
+/// Listeners per wake service: its one process (and a predecessor not yet cleaned up).
+pub const MAX_LISTENERS: usize = 4;
 /// Samples a subscriber may hold unread: 128 ticks at 1 kHz.
 pub const BUFFER: usize = 128;
 /// A late or restarted subscriber gets the last two samples of each publisher: a
@@ -28,12 +72,6 @@ pub const DEEP_SUBSCRIBERS: usize = 2;
 /// shorter): a stopped logger's loss is covered by [`RECORD_DEPTH`] only while the
 /// stop, the restart and the unflushed part fit in it.
 pub const LOGGER_HANG: std::time::Duration = std::time::Duration::from_millis(250);
-/// Notifiers per wake service: every publisher that wakes the process, with room for
-/// restarts.
-pub const MAX_NOTIFIERS: usize = 32;
-/// Listeners per wake service: its one process (and a predecessor not yet cleaned up).
-pub const MAX_LISTENERS: usize = 4;
-
 /// A subscriber's buffer and the history it asks for when it connects.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Depth {
@@ -61,11 +99,11 @@ impl Depth {
     }
 }
 
-/// Samples a publisher preallocates, given iceoryx2's worst case (every subscriber with the
-/// deepest buffer): only [`DEEP_SUBSCRIBERS`] buffers are deep, the others hold at
-/// most [`BUFFER`]. A quarter of the worst case's shared memory.
-pub fn preallocated(worst_case: usize) -> usize {
-    let shallow = MAX_SUBSCRIBERS - DEEP_SUBSCRIBERS;
+/// Samples a publisher preallocates, given iceoryx2's worst case (each of the service's
+/// `subscribers` with the deepest buffer): only [`DEEP_SUBSCRIBERS`] buffers are deep, the
+/// others hold at most [`BUFFER`]. A quarter of the worst case's shared memory with 8.
+pub fn preallocated(worst_case: usize, subscribers: usize) -> usize {
+    let shallow = subscribers.saturating_sub(DEEP_SUBSCRIBERS);
     worst_case.saturating_sub(shallow * (RECORD_DEPTH - BUFFER))
 }
 
@@ -94,16 +132,37 @@ mod tests {
         // iceoryx2's worst case: every subscriber's buffer and borrowed samples, the
         // history, the publisher's loans.
         let (borrowed, loans) = (2, 2);
-        let worst = MAX_SUBSCRIBERS * (RECORD_DEPTH + borrowed) + RECORD_DEPTH + loans;
-        let shallow = MAX_SUBSCRIBERS - DEEP_SUBSCRIBERS;
+        let subscribers = Limits::FLOOR.subscribers;
+        let worst = subscribers * (RECORD_DEPTH + borrowed) + RECORD_DEPTH + loans;
+        let shallow = subscribers - DEEP_SUBSCRIBERS;
         assert_eq!(
-            preallocated(worst),
+            preallocated(worst, subscribers),
             shallow * (BUFFER + borrowed)
                 + DEEP_SUBSCRIBERS * (RECORD_DEPTH + borrowed)
                 + RECORD_DEPTH
                 + loans
         );
-        assert!(preallocated(worst) * 2 < worst);
+        assert!(preallocated(worst, subscribers) * 2 < worst);
+    }
+
+    #[test]
+    fn a_run_gets_its_own_counts_and_never_less_than_the_floor() {
+        // Two arms: the floor. Sixteen arms: commands from 16 controllers, the state read
+        // by 16 controllers, the logger, the supervisor and the bridge, 20 processes.
+        assert_eq!(
+            Limits::of(3, 6, 6, OBSERVERS),
+            Limits {
+                subscribers: 18,
+                ..Limits::FLOOR
+            }
+        );
+        let big = Limits::of(21, 20, 21, OBSERVERS);
+        assert_eq!(big.publishers, 21 + RESTART_ROOM);
+        assert_eq!(big.subscribers, 20 + OBSERVERS + RESTART_ROOM);
+        assert_eq!(big.nodes, 21 + OBSERVERS + RESTART_ROOM);
+        assert_eq!(big.notifiers, Limits::FLOOR.notifiers);
+        let f = Limits::of(0, 0, 0, 0);
+        assert_eq!(f, Limits::FLOOR);
     }
 
     #[test]

@@ -13,7 +13,7 @@ use tandem_messages::topics::{Topic, TopicId, Visit};
 use tandem_messages::{Payload, Role};
 
 use crate::admit::Admission;
-use crate::limits;
+use crate::limits::{self, Limits};
 use crate::run::{NameError, Run};
 use crate::wake_service;
 
@@ -84,6 +84,8 @@ pub struct Bus {
     pub(crate) epoch: u64,
     pub(crate) role: Role,
     pub(crate) admission: Admission,
+    /// What its services are opened (or created) with: the run's.
+    limits: Limits,
 }
 
 impl Bus {
@@ -114,6 +116,7 @@ impl Bus {
             epoch: crate::wall_ns(),
             role: role.clone(),
             admission: admission_of(role),
+            limits: run.limits,
         })
     }
 
@@ -138,9 +141,9 @@ impl Bus {
         self.node
             .service_builder(&name)
             .publish_subscribe::<T>()
-            .max_publishers(limits::MAX_PUBLISHERS)
-            .max_subscribers(limits::MAX_SUBSCRIBERS)
-            .max_nodes(limits::MAX_NODES)
+            .max_publishers(self.limits.publishers)
+            .max_subscribers(self.limits.subscribers)
+            .max_nodes(self.limits.nodes)
             .subscriber_max_buffer_size(limits::RECORD_DEPTH)
             .history_size(limits::RECORD_DEPTH)
             .enable_safe_overflow(true)
@@ -162,9 +165,9 @@ impl Bus {
         self.node
             .service_builder(&service)
             .event()
-            .max_notifiers(limits::MAX_NOTIFIERS)
+            .max_notifiers(self.limits.notifiers)
             .max_listeners(limits::MAX_LISTENERS)
-            .max_nodes(limits::MAX_NODES)
+            .max_nodes(self.limits.nodes)
             .open_or_create()
             .map_err(|source| OpenError::Event {
                 service: name.to_string(),

@@ -95,9 +95,10 @@ impl Bus {
         wake: &[Role],
     ) -> Result<Outbox<T>, OutboxError> {
         let service = self.pubsub(topic)?;
+        let subscribers = service.static_config().max_subscribers();
         let publisher = service
             .publisher_builder()
-            .override_sample_preallocation(preallocated)
+            .override_sample_preallocation(move |worst| preallocated(worst, subscribers))
             .create()
             .map_err(|source| OutboxError::Publisher {
                 service: topic.name,

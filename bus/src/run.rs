@@ -6,6 +6,8 @@ use std::path::{Path as StdPath, PathBuf};
 use iceoryx2::config::Config;
 use iceoryx2::prelude::*;
 
+use crate::limits::Limits;
+
 /// A run prefix, root or node name that iceoryx2 does not accept.
 #[derive(Debug, thiserror::Error)]
 #[error("`{name}` is not a valid iceoryx2 {what}")]
@@ -26,6 +28,9 @@ pub struct Run {
     pub prefix: String,
     /// iceoryx2 root for this run's service and node files.
     pub root: PathBuf,
+    /// The ports and nodes its services have room for: the supervisor creates them with
+    /// the run's own ([`Run::with_limits`]), everyone else opens with the floor.
+    pub limits: Limits,
 }
 
 impl Run {
@@ -38,7 +43,14 @@ impl Run {
         Self {
             prefix: prefix.into(),
             root,
+            limits: Limits::FLOOR,
         }
+    }
+
+    /// This run with services created for `limits`.
+    pub fn with_limits(mut self, limits: Limits) -> Self {
+        self.limits = limits;
+        self
     }
 
     /// A fresh prefix for a run started by this process.

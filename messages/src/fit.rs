@@ -8,7 +8,7 @@ use std::fmt;
 
 use crate::{
     Command, ControllerStatus, CoopRequest, CoopVelocity, Header, LoggerProgress, MissionPhase,
-    Payload, PlantState, PlantTiming, ProcessEvent, MAX_TASKS,
+    PlantState, PlantTiming, ProcessEvent, MAX_TASKS,
 };
 
 /// The sizes of a run that the indexes of its messages must fit.
@@ -92,13 +92,6 @@ pub fn header_fits(h: &Header, sizes: &Sizes, now_ns: u64) -> Result<(), Misfit>
         });
     }
     Ok(())
-}
-
-/// Ok when payload `v` (its indexes and its header) can be of a run of `sizes`, received
-/// at `now_ns` of the wall clock.
-pub fn payload_fits<T: Payload>(v: &T, sizes: &Sizes, now_ns: u64) -> Result<(), Misfit> {
-    v.fits(sizes)?;
-    header_fits(v.header(), sizes, now_ns)
 }
 
 /// `value` is an index below `bound`.

@@ -15,11 +15,14 @@
 
 pub mod fit;
 pub mod force;
+mod payload;
 pub mod protocol;
 mod role;
 pub mod topics;
+mod trim;
+pub use payload::{payload_fits, Payload};
 
-pub use fit::{header_fits, payload_fits, Fits, Limit, Misfit, Sizes, EPOCH_AHEAD};
+pub use fit::{header_fits, Fits, Limit, Misfit, Sizes, EPOCH_AHEAD};
 pub use force::{ForceHistogram, GraspForce, PhysicsState};
 pub use iceoryx2_bb_derive_macros::ZeroCopySend;
 pub use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
@@ -28,7 +31,7 @@ use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 /// Robots a mission may have.
-pub const MAX_ROBOTS: usize = 4;
+pub const MAX_ROBOTS: usize = 16;
 /// Tasks one controller may report in its status.
 pub const MAX_TASKS: usize = 32;
 /// Joints of every arm (Panda and Robust arm).
@@ -86,7 +89,7 @@ pub struct RobotState {
 #[derive(
     Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, JsonSchema,
 )]
-#[type_name("tandem.ObjectState.v2")]
+#[type_name("tandem.ObjectState.v3")]
 #[serde(default)]
 pub struct ObjectState {
     /// 1 once grasped.
@@ -104,6 +107,8 @@ pub struct ObjectState {
     pub stress_angle_rad: f64,
     /// Once grasped, each robot's tool-to-object transform `[x, y, z, qx, qy, qz, qw]`,
     /// fixed at the grasp: with it the state is a complete checkpoint of the world.
+    #[serde(with = "trim")]
+    #[schemars(with = "Vec<[f64; 7]>")]
     pub grasp: [[f64; 7]; MAX_ROBOTS],
 }
 
@@ -112,7 +117,7 @@ pub struct ObjectState {
 #[derive(
     Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, JsonSchema,
 )]
-#[type_name("tandem.PlantState.v5")]
+#[type_name("tandem.PlantState.v6")]
 #[serde(default)]
 pub struct PlantState {
     /// Tick, sender sequence and epoch, send time (see [`Header`]).
@@ -125,6 +130,8 @@ pub struct PlantState {
     #[serde(skip)]
     pub _pad: u32,
     /// Each robot, by mission index (entries past `robot_count` unused).
+    #[serde(with = "trim")]
+    #[schemars(with = "Vec<RobotState>")]
     pub robots: [RobotState; MAX_ROBOTS],
     /// The carried object (meaningful only when the mission has one).
     pub object: ObjectState,
@@ -142,13 +149,19 @@ pub struct PlantState {
     /// Real time: state-to-command latency of the command each robot got in that step
     /// (us): from the plant's publish of the command's state to the controller's send; 0
     /// when the robot was held or in lockstep.
+    #[serde(with = "trim")]
+    #[schemars(with = "Vec<f64>")]
     pub command_latency_us: [f64; MAX_ROBOTS],
     /// The tick of the command each robot moved on in that step ([`NO_COMMAND`]: held
     /// without one). While the object is held the arms' ticks are equal on every tick.
+    #[serde(with = "trim")]
+    #[schemars(with = "Vec<u64>")]
     pub command_tick: [u64; MAX_ROBOTS],
     /// Real time: the stages of that command's period (us, [`protocol::Stage`] order),
     /// from the deadline of its state to the step that applied it; 0 when held or in
     /// lockstep.
+    #[serde(with = "trim")]
+    #[schemars(with = "Vec<[f64; protocol::STAGES]>")]
     pub stage_us: [[f64; protocol::STAGES]; MAX_ROBOTS],
     /// The internal force and torque on the held object: this tick's, the run's largest,
     /// and their histograms (zero with the kinematic plant, which has no forces; then left
@@ -226,14 +239,18 @@ pub struct CoopRequest {
 #[derive(
     Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, JsonSchema,
 )]
-#[type_name("tandem.CoopVelocity.v2")]
+#[type_name("tandem.CoopVelocity.v3")]
 #[serde(default)]
 pub struct CoopVelocity {
     /// Tick, sender sequence and epoch, send time (see [`Header`]).
     pub header: Header,
     /// Feasible cooperative object twist per robot index.
+    #[serde(with = "trim")]
+    #[schemars(with = "Vec<[f64; 6]>")]
     pub xtilde: [[f64; 6]; MAX_ROBOTS],
     /// Cooperation weight `mu` per robot index.
+    #[serde(with = "trim")]
+    #[schemars(with = "Vec<f64>")]
     pub weights: [f64; MAX_ROBOTS],
     /// The weighted mean twist `xhat`.
     pub xhat: [f64; 6],
@@ -499,7 +516,7 @@ fn as_text<S: serde::Serializer, const N: usize>(bytes: &[u8; N], s: S) -> Resul
 #[derive(
     Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, JsonSchema,
 )]
-#[type_name("tandem.PlantTiming.v3")]
+#[type_name("tandem.PlantTiming.v4")]
 #[serde(default)]
 pub struct PlantTiming {
     /// Tick, sender sequence and epoch, send time (see [`Header`]).
@@ -513,14 +530,22 @@ pub struct PlantTiming {
     /// Longest run of consecutive misses.
     pub longest_miss_run: u64,
     /// Per robot: state publish to command receipt (us): p50, p99, max.
+    #[serde(with = "trim")]
+    #[schemars(with = "Vec<[f64; 3]>")]
     pub latency_us: [[f64; 3]; MAX_ROBOTS],
     /// Per robot: commands that arrived after the plant had stepped on (stale).
+    #[serde(with = "trim")]
+    #[schemars(with = "Vec<u64>")]
     pub late_commands: [u64; MAX_ROBOTS],
     /// Per robot, per stage of the period ([`protocol::Stage`] order): p50, p99, max (us)
     /// over the commands applied.
+    #[serde(with = "trim")]
+    #[schemars(with = "Vec<[[f64; 3]; protocol::STAGES]>")]
     pub stages_us: [[[f64; 3]; protocol::STAGES]; MAX_ROBOTS],
     /// Per robot: steps in which it was held while the object was held (no complete
     /// tick of every arm's commands, or a hold among them).
+    #[serde(with = "trim")]
+    #[schemars(with = "Vec<u64>")]
     pub held_ticks: [u64; MAX_ROBOTS],
 }
 
@@ -533,59 +558,3 @@ pub struct LoggerProgress {
     /// Tick, sender sequence and epoch, send time (see [`Header`]).
     pub header: Header,
 }
-
-/// Every payload carries a [`Header`]. It serializes, and has a JSON Schema: the recorder
-/// writes any payload with its schema. Its indexes can be checked against a run ([`Fits`]).
-pub trait Payload:
-    ZeroCopySend + Copy + std::fmt::Debug + Serialize + JsonSchema + Fits + 'static
-{
-    /// The payload's header.
-    fn header(&self) -> &Header;
-    /// The payload's header, to stamp before sending.
-    fn header_mut(&mut self) -> &mut Header;
-    /// The robot it is about, for payloads of one robot (a command, a request).
-    fn robot(&self) -> Option<u32> {
-        None
-    }
-    /// The controller it is about, for payloads of one controller (a status).
-    fn controller(&self) -> Option<u32> {
-        None
-    }
-}
-
-macro_rules! payloads {
-    ($($t:ty),*; robot: $($r:ty),*; controller: $($c:ty),*) => {
-        $(
-            impl Payload for $t {
-                fn header(&self) -> &Header { &self.header }
-                fn header_mut(&mut self) -> &mut Header { &mut self.header }
-            }
-        )*
-        $(
-            impl Payload for $r {
-                fn header(&self) -> &Header { &self.header }
-                fn header_mut(&mut self) -> &mut Header { &mut self.header }
-                fn robot(&self) -> Option<u32> { Some(self.robot) }
-            }
-        )*
-        $(
-            impl Payload for $c {
-                fn header(&self) -> &Header { &self.header }
-                fn header_mut(&mut self) -> &mut Header { &mut self.header }
-                fn controller(&self) -> Option<u32> { Some(self.controller) }
-            }
-        )*
-    };
-}
-
-payloads!(
-    PlantState,
-    CoopVelocity,
-    MissionPhase,
-    ProcessEvent,
-    PlantTiming,
-    LoggerProgress;
-    robot: Command,
-    CoopRequest;
-    controller: ControllerStatus
-);

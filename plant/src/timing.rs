@@ -271,7 +271,7 @@ mod tests {
         assert_eq!(t.latency_us[0], [2.0; 3]);
         assert_eq!(t.latency_us[1], [60.0, 60.0, 60.0]);
         assert_eq!(t.latency_us[2], [0.0; 3]);
-        assert_eq!(t.late_commands, [0, 1, 0, 0]);
+        assert_eq!(t.late_commands[..4], [0, 1, 0, 0]);
     }
 
     #[test]
@@ -343,7 +343,7 @@ mod tests {
         let t = s.finish();
         assert_eq!(t.stages_us[1][Stage::Coordinator as usize], [2.0, 3.0, 3.0]);
         assert_eq!(t.stages_us[0][Stage::Coordinator as usize], [0.0; 3]);
-        assert_eq!(t.held_ticks, [2, 0, 0, 0]);
+        assert_eq!(t.held_ticks[..4], [2, 0, 0, 0]);
     }
 
     #[test]

@@ -102,13 +102,33 @@ fn first_leaf(a: &Value, b: &Value, path: String) -> Option<(String, Value, Valu
                 None => Some((p, va.clone(), Value::Null)),
             }
         }),
-        (Value::Array(x), Value::Array(y)) if x.len() == y.len() => x
-            .iter()
-            .zip(y)
-            .enumerate()
-            .find_map(|(i, (va, vb))| first_leaf(va, vb, format!("{path}[{i}]"))),
+        // Per-robot arrays leave out their unused tail, which is zeros.
+        (Value::Array(x), Value::Array(y)) => (0..x.len().max(y.len())).find_map(|i| {
+            let p = format!("{path}[{i}]");
+            match (x.get(i), y.get(i)) {
+                (Some(va), Some(vb)) => first_leaf(va, vb, p),
+                (Some(va), None) => first_leaf(va, &zero_like(va), p),
+                (None, Some(vb)) => first_leaf(&zero_like(vb), vb, p),
+                (None, None) => None,
+            }
+        }),
         _ if a == b => None,
         _ => Some((path, a.clone(), b.clone())),
+    }
+}
+
+/// The unused entry of the shape of `v`: zeros where `v` has numbers.
+fn zero_like(v: &Value) -> Value {
+    match v {
+        Value::Number(n) if n.is_f64() => Value::from(0.0),
+        Value::Number(_) => Value::from(0),
+        Value::Array(a) => Value::Array(a.iter().map(zero_like).collect()),
+        Value::Object(o) => {
+            Value::Object(o.iter().map(|(k, x)| (k.clone(), zero_like(x))).collect())
+        }
+        Value::Bool(_) => Value::Bool(false),
+        Value::String(_) => Value::String(String::new()),
+        Value::Null => Value::Null,
     }
 }
 

@@ -213,9 +213,9 @@ impl Recorded {
         match m {
             Parsed::State(x) => push(seen, &mut self.states, file, topic, *x),
             Parsed::Phase(x) => push(seen, &mut self.phases, file, topic, x),
-            Parsed::Velocity(x) => push(seen, &mut self.velocities, file, topic, x),
+            Parsed::Velocity(x) => push(seen, &mut self.velocities, file, topic, *x),
             Parsed::Command(x) => push(seen, &mut self.commands, file, topic, x),
-            Parsed::Request(x) => push(seen, &mut self.requests, file, topic, x),
+            Parsed::Request(x) => push(seen, &mut self.requests, file, topic, *x),
             Parsed::Status(x) => push(seen, &mut self.statuses, file, topic, *x),
         }
     }
@@ -281,9 +281,9 @@ fn topic_of(channel: &str) -> Option<TopicId> {
 enum Parsed {
     State(Box<PlantState>),
     Phase(MissionPhase),
-    Velocity(CoopVelocity),
+    Velocity(Box<CoopVelocity>),
     Command(Command),
-    Request(CoopRequest),
+    Request(Box<CoopRequest>),
     Status(Box<ControllerStatus>),
 }
 

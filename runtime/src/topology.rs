@@ -1,5 +1,6 @@
 //! The one registry of a run's processes: roles, order, phase owner, and who wakes whom.
 
+use tandem_bus::Limits;
 use tandem_messages::topics::{Party, TopicId};
 use tandem_messages::{Role, Sizes};
 use tandem_missions::{Control, Mission};
@@ -191,6 +192,17 @@ impl Topology {
         let woken: Vec<Role> = TopicId::ALL.iter().flat_map(|&t| self.wakes(t)).collect();
         all.retain(|r| woken.contains(r));
         all
+    }
+
+    /// The ports and nodes the run's services need room for, with `observers` observers:
+    /// the busiest topic's publishers and readers (the supervisor and a bridge read
+    /// beside the table's consumers), every process with its supervisor and a bridge.
+    pub fn limits(&self, observers: usize) -> Limits {
+        let most = |f: &dyn Fn(TopicId) -> usize| TopicId::ALL.iter().map(|&t| f(t)).max();
+        let publishers = most(&|t| self.publishers(t).len()).unwrap_or(0);
+        let readers = most(&|t| self.consumers(t).len()).unwrap_or(0) + 2;
+        let processes = self.start_order_all(true).len() + 2;
+        Limits::of(publishers, readers, processes, observers)
     }
 
     /// Whom a publisher on `topic` wakes after each sample (the table's `wakes`).

@@ -48,6 +48,12 @@ pub struct Args {
     /// where this user may make the namespace, shared (with a warning) elsewhere.
     #[arg(long, value_enum, default_value = "auto")]
     pub bus: BusScope,
+    /// Observers the run makes room for at once (`tandem top`, `record`, `view`,
+    /// third-party readers): each costs a subscriber slot, and shared memory in every
+    /// publisher's pool (docs/BENCHMARKS.md).
+    #[arg(long, value_name = "N", default_value_t = tandem_bus::limits::OBSERVERS as u16,
+          value_parser = clap::value_parser!(u16).range(0..=64))]
+    pub observers: u16,
 }
 
 /// Who sees the run's shared memory (`--bus`).

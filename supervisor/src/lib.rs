@@ -30,7 +30,7 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use tandem_bus::{remove_stale_runs, Run};
 use tandem_missions::Mission;
-use tandem_runtime::Mode;
+use tandem_runtime::{Mode, Topology};
 
 pub use args::{Args, BusScope};
 use on_host::OnHost;
@@ -68,7 +68,8 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let namespace = scope::enter(args.bus, &roots, &run_dir)?;
     // A short root: iceoryx2 puts unix sockets there, and their paths are limited to 108 bytes.
     let prefix = Run::fresh_prefix();
-    let run = Run::new(prefix.clone(), roots.join(&prefix));
+    let limits = Topology::of(&mission).limits(usize::from(args.observers));
+    let run = Run::new(prefix.clone(), roots.join(&prefix)).with_limits(limits);
     let result = supervise(
         &args,
         &exe,

@@ -10,6 +10,7 @@ mod edges;
 mod faults;
 mod fuzz;
 mod golden;
+mod hosts;
 mod layout;
 mod link;
 mod missions;

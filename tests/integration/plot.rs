@@ -319,33 +319,23 @@ fn a_real_time_runs_timing_is_drawn_from_its_summary_statistics() {
     let mission = Mission::load(common::config("cooperative_course"), &[]).unwrap();
     let mut rec = tandem_recording::Recorder::create(&file, &mission).unwrap();
     rec.record(Msg::State(&PlantState::default())).unwrap();
-    let timing = PlantTiming {
+    let mut timing = PlantTiming {
         ticks: 1000,
         lateness_us: [12.0, 48.0, 310.0],
         deadline_misses: 2,
         longest_miss_run: 1,
-        latency_us: [
-            [80.0, 150.0, 900.0],
-            [85.0, 160.0, 950.0],
-            [0.0; 3],
-            [0.0; 3],
-        ],
-        stages_us: [
-            [
-                [8.0, 12.0, 16.0],
-                [12.0, 18.0, 24.0],
-                [60.0, 90.0, 120.0],
-                [10.0, 40.0, 50.0],
-                [5.0, 9.0, 12.0],
-                [40.0, 70.0, 90.0],
-                [870.0, 980.0, 1500.0],
-            ],
-            [[0.0; 3]; 7],
-            [[0.0; 3]; 7],
-            [[0.0; 3]; 7],
-        ],
         ..PlantTiming::default()
     };
+    timing.latency_us[..2].copy_from_slice(&[[80.0, 150.0, 900.0], [85.0, 160.0, 950.0]]);
+    timing.stages_us[0] = [
+        [8.0, 12.0, 16.0],
+        [12.0, 18.0, 24.0],
+        [60.0, 90.0, 120.0],
+        [10.0, 40.0, 50.0],
+        [5.0, 9.0, 12.0],
+        [40.0, 70.0, 90.0],
+        [870.0, 980.0, 1500.0],
+    ];
     rec.record(Msg::Timing(&timing)).unwrap();
     rec.finish().unwrap();
     let rec = Recording::read(&file).unwrap();
@@ -560,7 +550,7 @@ fn a_real_time_runs_per_tick_timing_is_drawn_as_histograms() {
         let mut s = PlantState::default();
         s.header.tick = k as u64;
         s.lateness_us = *late;
-        s.command_latency_us = [if k == 4 { 0.0 } else { 120.0 }, 450.0, 0.0, 0.0];
+        s.command_latency_us[..2].copy_from_slice(&[if k == 4 { 0.0 } else { 120.0 }, 450.0]);
         rec.record(Msg::State(&s)).unwrap();
     }
     rec.finish().unwrap();

@@ -79,7 +79,13 @@ pub(crate) fn host(name: &str, deploy: &Path, dir: &Path, extra: &[&str]) -> Chi
 }
 
 /// [`host`] of the mission `config_name`.
-fn host_of(config_name: &str, name: &str, deploy: &Path, dir: &Path, extra: &[&str]) -> Child {
+pub(crate) fn host_of(
+    config_name: &str,
+    name: &str,
+    deploy: &Path,
+    dir: &Path,
+    extra: &[&str],
+) -> Child {
     let roots = std::env::temp_dir().join("tandem");
     std::fs::create_dir_all(&roots).unwrap();
     let mut cmd = Command::new("unshare");
@@ -338,10 +344,10 @@ fn a_killed_bridge_holds_the_arms_restarts_and_the_mission_completes() {
 }
 
 /// Bytes the link carries from `base` to `right` per tick, about (the state, the phase and,
-/// in cooperative ticks, the cooperative velocity, with Zenoh's framing; 5.66 MB in the
-/// 2,552 ticks of a lockstep run; the kinematic plant's empty force and physics blocks
-/// do not cross: `wire::encode`).
-const DOWN_PER_TICK: f64 = 2_200.0;
+/// in cooperative ticks, the cooperative velocity, with Zenoh's framing; measured through
+/// a link: 1,060 in lockstep, 1,195 in real time; the unused robots' entries and the
+/// kinematic plant's empty force and physics blocks do not cross: `wire::encode_into`).
+const DOWN_PER_TICK: f64 = 1_100.0;
 
 /// The bytes down by mission time `s` at `ticks_per_s` ticks a mission second (lockstep:
 /// 1 / dt, real time: rate_hz): a point of the mission whatever the load. At 6 s the
@@ -350,7 +356,8 @@ pub(crate) fn down_at(s: f64, ticks_per_s: f64) -> u64 {
     (s * ticks_per_s * DOWN_PER_TICK) as u64
 }
 
-/// Samples a bridge sends again per topic when its peer reappears (`tandem_bridge::KEPT`).
+/// Samples a bridge sends again per topic when its peer reappears, at least: the newest two
+/// of each of two senders (`tandem_bridge::Recent` keeps two per sender of 16).
 const KEPT: u64 = 4;
 
 /// The topics each bridge sends that every tick carries (from `base`: the state, the phase,

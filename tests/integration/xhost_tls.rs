@@ -171,7 +171,9 @@ fn forged(tick: u64, seq: u64, (epoch, robot): Forge) -> Vec<u8> {
         Epoch::Plausible => tandem_bus::wall_ns(),
         Epoch::Max => u64::MAX,
     };
-    wire::encode(&c).to_vec()
+    let mut bytes = Vec::new();
+    wire::encode_into(&c, &mut bytes);
+    bytes
 }
 
 /// Until `stop`: connects to `base`'s bridge, subscribes to the plant's states and puts

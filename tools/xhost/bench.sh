@@ -11,7 +11,7 @@ rate() { python3 -c "import json,sys; print(round(json.load(open(sys.argv[1]))['
 echo "lockstep ticks/s, cooperative, --no-record"
 for i in $(seq "$runs"); do
     "$tandem" launch "$root/configs/cooperative.toml" --no-record --run-dir "$out/one$i" 2>/dev/null
-    "$root/tools/xhost/two_hosts.sh" "$out/two$i" --no-record
+    "$root/tools/xhost/hosts.sh" "$out/two$i" --no-record
     echo "run $i: one host $(rate "$out/one$i/summary.json"), two hosts $(rate "$out/two$i/base/summary.json")"
 done
 echo "real time, two hosts, recorded: bridge hop p50/p99 (us) per stream, arm latency p50/p99 (us)"
@@ -24,7 +24,7 @@ bridge_ticks() {
     done | sort
 }
 for i in $(seq "$runs"); do
-    "$root/tools/xhost/two_hosts.sh" "$out/rt$i" --mode realtime &
+    "$root/tools/xhost/hosts.sh" "$out/rt$i" --mode realtime &
     sleep 4
     bridge_ticks >"$out/cpu0"
     sleep 4

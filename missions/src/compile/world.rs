@@ -67,9 +67,9 @@ pub(super) fn compile_robots(
         }
         robots.push(compile_robot(r, src)?);
     }
-    if robots.len() > tandem_messages::MAX_ROBOTS {
+    if let Some(extra) = raw.get(tandem_messages::MAX_ROBOTS) {
         return Err(src.error(
-            0..0,
+            extra.span(),
             "robots",
             format!("at most {} robots", tandem_messages::MAX_ROBOTS),
         ));

@@ -1,0 +1,192 @@
+//! More than two hosts: one host per arm of the ring missions (configs/ring*.toml), every
+//! host in its own mount namespace as in `xhost`, all connecting to the plant's host.
+
+use std::path::{Path, PathBuf};
+
+use tandem_messages::Role;
+use tandem_runfiles::{HostSummary, LaunchSummary};
+
+use crate::common::{assert_same_as_sim, output_within, realtime_slot};
+use crate::xhost::{host_of, needs_unshare, HANG};
+
+/// The first port of test `slot`'s deployment (each takes five).
+fn first_port(slot: u16) -> u16 {
+    56_000 + (std::process::id() % 500) as u16 * 16 + slot * 5
+}
+
+/// A deployment of the ring mission of `arms` arms on `hosts` hosts: `base` runs the plant,
+/// the coordinator and the logger, and arm0's controller unless every arm has a host of
+/// its own (`hosts` = `arms` + 1); each other host `host<i>` one arm or more, in turn.
+fn deployment(dir: &Path, slot: u16, arms: usize, hosts: usize) -> PathBuf {
+    let port = first_port(slot);
+    let own = hosts > arms;
+    let mut text = format!("[deploy]\nname = \"hosts{}_{slot}\"\n", std::process::id());
+    let mut on: Vec<Vec<String>> = vec![vec![]; hosts];
+    on[0] = ["plant", "coordinator", "logger"]
+        .map(String::from)
+        .to_vec();
+    for a in 0..arms {
+        let h = if own { a + 1 } else { a % hosts };
+        on[h].push(format!("controller.arm{a}"));
+    }
+    for (i, processes) in on.iter().enumerate() {
+        let name = if i == 0 {
+            "base".into()
+        } else {
+            format!("host{i}")
+        };
+        let quoted: Vec<String> = processes.iter().map(|p| format!("\"{p}\"")).collect();
+        text += &format!(
+            "\n[[hosts]]\nname = \"{name}\"\nprocesses = [{}]\nlisten = [\"tcp/127.0.0.1:{}\"]\n",
+            quoted.join(", "),
+            port + i as u16
+        );
+        if i > 0 {
+            text += &format!("connect = [\"tcp/127.0.0.1:{port}\"]\n");
+        }
+    }
+    std::fs::create_dir_all(dir).unwrap();
+    let path = dir.join("deploy.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// Every host of a run of `ring<arms>` (`base_extra` for the plant's host, `arm_extra`
+/// for the last one), to their ends; checks that each succeeded and heard the plant's end.
+fn run_on_hosts(
+    (name, slot): (&str, u16),
+    (arms, hosts): (usize, usize),
+    both: &[&str],
+    (base_extra, last_extra): (&[&str], &[&str]),
+) -> (PathBuf, LaunchSummary) {
+    let dir = crate::common::run_dir("hosts", name);
+    let deploy = deployment(&dir, slot, arms, hosts);
+    let config = format!("ring{arms}");
+    let others: Vec<_> = (1..hosts)
+        .map(|i| {
+            let mut extra: Vec<&str> = both.to_vec();
+            if i == hosts - 1 {
+                extra.extend(last_extra);
+            }
+            (
+                i,
+                host_of(&config, &format!("host{i}"), &deploy, &dir, &extra),
+            )
+        })
+        .collect();
+    let extra: Vec<&str> = both.iter().chain(base_extra).copied().collect();
+    let base = output_within(
+        host_of(&config, "base", &deploy, &dir, &extra),
+        HANG,
+        "base",
+    );
+    let text = |o: &std::process::Output| String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(base.status.success(), "base failed:\n{}", text(&base));
+    for (i, child) in others {
+        let out = output_within(child, HANG, "an arm's host");
+        assert!(out.status.success(), "host{i} failed:\n{}", text(&out));
+        let host = HostSummary::read(&dir.join(format!("host{i}"))).unwrap();
+        assert!(host.plant_finished, "the plant's end reached host{i}");
+    }
+    let s = LaunchSummary::read(&dir.join("base")).unwrap();
+    (dir, s)
+}
+
+#[test]
+fn lockstep_across_three_and_five_hosts_equals_tandem_sim() {
+    needs_unshare!();
+    let _rt = realtime_slot();
+    // Three arms on three hosts (base has one); four arms on five (base has none).
+    for (slot, arms, hosts) in [(0, 3, 3), (1, 4, 5)] {
+        let name = format!("lockstep{hosts}");
+        let (dir, s) = run_on_hosts((&name, slot), (arms, hosts), &[], (&[], &[]));
+        assert_same_as_sim(&format!("ring{arms}"), &s);
+        let base_bridge = s.bridge.expect("the base bridge's report");
+        let streams: Vec<&str> = base_bridge
+            .streams
+            .iter()
+            .map(|h| h.stream.as_str())
+            .collect();
+        for a in usize::from(hosts == arms)..arms {
+            assert!(
+                streams.contains(&format!("command.arm{a}").as_str()),
+                "{streams:?}"
+            );
+        }
+        assert!(dir
+            .join(format!("host{}", hosts - 1))
+            .join("host.json")
+            .exists());
+    }
+}
+
+#[test]
+fn realtime_across_three_hosts_completes_with_the_grasp_stress_under_a_tenth_of_a_mm() {
+    needs_unshare!();
+    let _rt = realtime_slot();
+    let both = ["--mode", "realtime", "--no-record"];
+    // Three stacks, three bridges and three supervisors share the two cores with whatever
+    // other test runs beside: a run starved of its cores holds its arms and may stress the
+    // grasp more. Launched again, at most three times; each must complete.
+    for attempt in 0.. {
+        let (_, s) = run_on_hosts(("realtime3", 2), (3, 3), &both, (&[], &[]));
+        assert!(s.summary.completed);
+        let stress = s.summary.grasp_stress.expect("an object").max_position_m;
+        let rt = s.timing.realtime.as_ref().expect("real-time timing");
+        let arms: Vec<(&str, f64, u64)> = (rt.latency_us.iter())
+            .map(|r| (r.robot.as_str(), r.latency.p99, r.held_ticks))
+            .collect();
+        eprintln!("launch {attempt}: grasp stress {stress} m; per arm (p99 state-to-command us, held ticks) {arms:?}");
+        let names: Vec<&str> = arms.iter().map(|(r, _, _)| *r).collect();
+        assert_eq!(
+            names,
+            ["arm0", "arm1", "arm2"],
+            "each arm's latency, two across"
+        );
+        if stress <= 1e-4 {
+            return;
+        }
+        assert!(attempt < 2, "grasp stress {stress} m in three launches");
+    }
+}
+
+#[test]
+fn a_killed_bridge_on_an_arm_host_holds_every_arm_and_the_mission_completes() {
+    needs_unshare!();
+    let _rt = realtime_slot();
+    // While the object is lifted (3.2 s to 5.7 s): arm2's commands stop reaching the plant,
+    // which must hold the other two arms with it until arm2's bridge is back.
+    let both = ["--mode", "realtime", "--no-record"];
+    let kill = ["--inject", "kill:bridge@4.0"];
+    let (dir, s) = run_on_hosts(("kill3", 2), (3, 3), &both, (&[], &kill));
+    assert!(s.summary.completed);
+    let host = HostSummary::read(&dir.join("host2")).unwrap();
+    let bridge = host
+        .processes
+        .iter()
+        .find(|p| p.name == Role::Bridge)
+        .unwrap();
+    assert_eq!(bridge.restarts, 1, "{:?}", host.processes);
+    let f = host.faults.first().expect("the injected fault's report");
+    assert!(f.restart_ms.is_some(), "the bridge came back: {f:?}");
+    let rt = s.timing.realtime.as_ref().expect("real-time timing");
+    let held: Vec<(&str, u64)> = rt
+        .latency_us
+        .iter()
+        .map(|r| (r.robot.as_str(), r.held_ticks))
+        .collect();
+    let stress = s.summary.grasp_stress.expect("an object").max_position_m;
+    eprintln!("held {held:?}, grasp stress {stress} m, fault {f:?}");
+    // Every arm held through the bridge's absence (tens of ticks at least), together.
+    let least = held.iter().map(|(_, t)| *t).min().unwrap();
+    let most = held.iter().map(|(_, t)| *t).max().unwrap();
+    assert!(least >= 20, "{held:?}");
+    assert_eq!(
+        least, most,
+        "the arms were held on the same ticks: {held:?}"
+    );
+    assert!(
+        stress <= 1e-3,
+        "grasp stress {stress} m after a bridge kill"
+    );
+}
