@@ -61,7 +61,7 @@ class ObjectState(ctypes.Structure):
 
     @staticmethod
     def type_name() -> str:
-        return "tandem.ObjectState.v2"
+        return "tandem.ObjectState.v3"
 
 
 class MissionPhase(ctypes.Structure):
@@ -98,7 +98,7 @@ class PlantState(ctypes.Structure):
     # IncompatibleTypes.
     @staticmethod
     def type_name() -> str:
-        return "tandem.PlantState.v5"
+        return "tandem.PlantState.v6"
 
 
 for t, size in ((Header, 32), (RobotState, 224), (ObjectState, 976), (MissionPhase, 184),

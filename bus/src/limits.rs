@@ -22,10 +22,13 @@ pub struct Limits {
 /// Ports and nodes a restart needs beside the ones it replaces: a restarted process
 /// briefly overlaps with its dead predecessor until cleanup, and faults may restart
 /// several processes at once.
-pub const RESTART_ROOM: usize = 4;
+pub const RESTART_ROOM: usize = 2;
 /// Observers (`tandem top`, `record`, `view`, third-party readers) a run makes room for
-/// unless told otherwise (`tandem launch --observers`).
-pub const OBSERVERS: usize = 8;
+/// unless told otherwise (`tandem launch --observers`): two recorders and a `top`, as
+/// before the limits came from the run. Each one more costs about 1.3 MB of shared memory
+/// per plant-state publisher (130 samples of 9,600 B), locked into every real-time
+/// process that maps it (docs/BENCHMARKS.md).
+pub const OBSERVERS: usize = 3;
 
 impl Limits {
     /// What every opener asks for, and the least any run is created with: enough for
@@ -147,22 +150,23 @@ mod tests {
 
     #[test]
     fn a_run_gets_its_own_counts_and_never_less_than_the_floor() {
-        // Two arms: the floor. Sixteen arms: commands from 16 controllers, the state read
-        // by 16 controllers, the logger, the supervisor and the bridge, 20 processes.
+        // Two arms: the state read by 6, with 3 observers; the rest at the floor.
+        let two = Limits::of(3, 6, 6, OBSERVERS);
         assert_eq!(
-            Limits::of(3, 6, 6, OBSERVERS),
+            two,
             Limits {
-                subscribers: 18,
+                subscribers: 6 + OBSERVERS + RESTART_ROOM,
                 ..Limits::FLOOR
             }
         );
-        let big = Limits::of(21, 20, 21, OBSERVERS);
+        // Sixteen arms with 8 observers: events from 21 processes, the state read by 16
+        // controllers, the logger, the supervisor and the bridge; 30 processes.
+        let big = Limits::of(21, 19, 30, 8);
         assert_eq!(big.publishers, 21 + RESTART_ROOM);
-        assert_eq!(big.subscribers, 20 + OBSERVERS + RESTART_ROOM);
-        assert_eq!(big.nodes, 21 + OBSERVERS + RESTART_ROOM);
-        assert_eq!(big.notifiers, Limits::FLOOR.notifiers);
-        let f = Limits::of(0, 0, 0, 0);
-        assert_eq!(f, Limits::FLOOR);
+        assert_eq!(big.subscribers, 19 + 8 + RESTART_ROOM);
+        assert_eq!(big.nodes, 30 + 8 + RESTART_ROOM);
+        assert_eq!(big.notifiers, 30 + RESTART_ROOM);
+        assert_eq!(Limits::of(0, 0, 0, 0), Limits::FLOOR);
     }
 
     #[test]

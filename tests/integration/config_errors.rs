@@ -428,3 +428,19 @@ fn a_held_object_moved_without_cooperation_is_refused_unless_the_naive_baseline_
     let (code, err, _) = sim("naive_baseline", &naive);
     assert_eq!(code, Some(0), "{err}");
 }
+
+#[test]
+fn more_robots_than_a_payload_holds() {
+    let ring = std::fs::read_to_string(crate::common::config("ring16")).unwrap();
+    let extra = "[[robots]] # the 17th\nname = \"arm16\"\nmodel = \"panda\"\n\n[goals]";
+    let text = replace_once(&ring, "[goals]", extra);
+    // The error points at the first robot past the payloads' room.
+    check(
+        "more_robots",
+        &text,
+        "# the 17th",
+        1,
+        "robots",
+        "at most 16 robots",
+    );
+}

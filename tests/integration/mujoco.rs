@@ -146,9 +146,10 @@ fn a_controller_killed_in_real_time_is_survived_with_its_force_reported() {
 }
 
 /// Bytes the link carries from `base` to `right` per tick with this plant, about: its
-/// physics block is not empty, so the state crosses whole (5,376 B) with the phase and the
-/// cooperative velocity (35.4 MB by 6 s of a real-time run).
-const DOWN_PER_TICK: f64 = 5_900.0;
+/// physics block is not empty, so more of the state crosses than the kinematic plant's,
+/// with the phase and the cooperative velocity (measured through the link: 26.9 MB in the
+/// 11,291 ticks of a real-time run, 2,385 B per tick).
+const DOWN_PER_TICK: f64 = 2_400.0;
 
 /// A lease (3 s) longer than the whole state takes to fill the sockets of a blackholed
 /// link (about 2 s here), so that a write blocks before the session expires: the wedge

@@ -11,6 +11,7 @@
 # hosts: ring3 on 1, 2 and 3 hosts and ring4 on 5 (one arm per host), lockstep ticks/s and
 #   real time (each arm's p99, held ticks, grasp stress), with tools/xhost/hosts.sh
 #   (root: unshare). One line of JSON per run on stdout; the runs stay in OUT_DIR.
+# ROBOTS="2 8" chooses the robot counts; OBSERVERS=N passes --observers N to every launch.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
 tandem=${TANDEM:-$root/target/release/tandem}
@@ -52,20 +53,21 @@ launch() {
     shift 2
     local dir=$out/$label
     rm -rf "$dir"
-    "$tandem" launch "$config" --run-dir "$dir" --bus shared "$@" >/dev/null 2>"$dir.log" &
+    "$tandem" launch "$config" --run-dir "$dir" --bus shared ${OBSERVERS:+--observers $OBSERVERS} \
+        "$@" >/dev/null 2>"$dir.log" &
     local pid=$! most=0
     while kill -0 $pid 2>/dev/null; do
         local now
-        now=$(du -cb /dev/shm/tdm${pid}x* 2>/dev/null | tail -n 1 | cut -f1)
+        now=$(du -cb /dev/shm/tdm${pid}x* 2>/dev/null | tail -n 1 | cut -f1 || true)
         [ "${now:-0}" -gt "$most" ] && most=$now
         sleep 0.2
     done
-    wait $pid
+    wait $pid || true
     report "$label" "$dir/summary.json" "$most" "$dir/run.mcap"
 }
 
 robots() {
-    for n in 2 4 8 16; do
+    for n in ${ROBOTS:-2 4 8 16}; do
         local config=$root/configs/ring$n.toml
         [ "$n" = 2 ] && config=$root/configs/cooperative.toml
         local t0 t1
