@@ -39,6 +39,8 @@ fn lockstep_runs_equal_tandem_sim_for_every_shipped_config() {
         "cooperative_course",
         "bimanual",
         "uvms_nodule",
+        // 16 arms, the payloads' room: every port and index at its largest.
+        "ring16",
     ] {
         let dir = run_dir(&format!("lockstep-{name}"));
         let child = launch(name, &dir, &["--no-record"]).spawn().unwrap();

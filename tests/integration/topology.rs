@@ -68,6 +68,7 @@ fn every_process_opens_exactly_what_the_registry_says_for_every_shipped_mission(
         "bimanual",
         "cooperative_course",
         "uvms_nodule",
+        "ring16",
     ] {
         let mission = Mission::load(config(name), &[]).unwrap();
         let topology = Topology::of(&mission);

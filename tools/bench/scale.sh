@@ -29,10 +29,10 @@ t = s["timing"]
 line = {"run": label, "completed": s["completed"], "ticks": s["ticks"],
         "ticks_per_s": round(t["ticks_per_s"]),
         "grasp_stress_mm": round(s["grasp_stress"]["max_position_m"] * 1e3, 4)}
-rt = t.get("realtime")
+rt = t if "latency_us" in t else None
 if rt:
     line["misses"] = rt["deadline_misses"]
-    line["p99_us_max"] = round(max(r["latency"]["p99"] for r in rt["latency_us"]))
+    line["p99_us_max"] = round(max(r["p99"] for r in rt["latency_us"]))
     line["held_ticks_max"] = max(r["held_ticks"] for r in rt["latency_us"])
 kinds = {}
 for p in s["processes"]:
