@@ -22,7 +22,8 @@ pub struct Sizes {
     pub actions: usize,
     /// Tasks of the mission's unified list.
     pub tasks: usize,
-    /// The mission's last tick (its `max_ticks`: the plant ends there).
+    /// The newest tick of the run: two past the mission's `max_ticks` (the plant's state at
+    /// its stop and the phase that answers it, `Mission::last_tick`).
     pub ticks: u64,
 }
 

@@ -35,7 +35,7 @@ impl Topology {
                 controllers: mission.controllers().len(),
                 actions: mission.actions.len(),
                 tasks: mission.tasks.len(),
-                ticks: mission.max_ticks(),
+                ticks: mission.last_tick(),
             },
         }
     }

@@ -17,6 +17,7 @@ mod argv;
 mod child;
 pub mod inject;
 mod on_host;
+mod plant_host;
 pub mod policy;
 mod run_dir;
 mod scope;

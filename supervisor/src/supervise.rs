@@ -20,6 +20,7 @@ use tandem_runtime::{RunArgs, Topology};
 use crate::argv::{self, logger_paces_plant, restart_words, Argv};
 use crate::child::Child;
 use crate::inject::{Fault, Injections, Seen, Signal};
+use crate::plant_host::PlantHostWatch;
 use crate::policy::{self, Action, Observed, Policy, StartFailure};
 use crate::status::{status_bar, status_text};
 use crate::summary::{GaveUp, OtherHost, RunEnd};
@@ -85,6 +86,10 @@ struct Supervisor<'a> {
     wall: Option<Duration>,
     /// Why the run failed (a child given up on).
     failure: Option<GaveUp>,
+    /// On a host without the plant: the plant's host, watched.
+    plant_host: Option<PlantHostWatch>,
+    /// That host is gone: this host's part of the run ends.
+    plant_gone: bool,
 }
 
 /// The mission of a launch, its faults to inject and, deployed across hosts, this host.
@@ -205,6 +210,10 @@ pub fn supervise(
         started: Instant::now(),
         wall: None,
         failure: None,
+        plant_host: on_host.filter(|h| !h.runs_plant()).map(|_| {
+            PlantHostWatch::new(Duration::from_secs_f64(mission.faults.plant_host_timeout_s))
+        }),
+        plant_gone: false,
     };
     // An observer beside the run, not one of its processes: the policy does not watch
     // it; it ends with the run, and is stopped (dropped) after the summary at the latest.
@@ -246,7 +255,7 @@ impl Supervisor<'_> {
                 let actions = self.policy.step(now, Observed::Ready(r.clone()));
                 self.execute(actions)?;
             }
-            if self.latest.finished || stopping(&self.stop) {
+            if self.latest.finished || stopping(&self.stop) || self.plant_host_gone(now) {
                 let why = if self.latest.finished {
                     Observed::PlantFinished
                 } else {
@@ -271,6 +280,26 @@ impl Supervisor<'_> {
             self.wait()?;
         }
         Ok(())
+    }
+
+    /// On a host without the plant: whether the plant's host is gone (said once).
+    fn plant_host_gone(&mut self, now: u64) -> bool {
+        let heard = self.latest.heard.get(&Role::Plant).copied();
+        let Some(silent) = self.plant_host.and_then(|w| w.gone(now, heard)) else {
+            return self.plant_gone;
+        };
+        if !self.plant_gone {
+            let host = self.on_host.map_or("", |h| h.deploy.plant_host().name.as_str());
+            self.bar.suspend(|| {
+                eprintln!(
+                    "[supervisor] no state of the plant for {:.1} s (faults.plant_host_timeout_s): \
+                     host {host} is gone; ending this host's part of the run",
+                    silent.as_secs_f64()
+                )
+            });
+        }
+        self.plant_gone = true;
+        true
     }
 
     /// Waits until a process's event wakes the supervisor (a ready, a heartbeat, the

@@ -93,6 +93,7 @@ fn shipped_keys() -> &'static Vec<(String, Vec<String>)> {
                         "faults.backoff_initial_s",
                         "faults.backoff_max_s",
                         "faults.hang_timeout_s",
+                        "faults.plant_host_timeout_s",
                         "coordination.mu0",
                     ]
                     .map(String::from),

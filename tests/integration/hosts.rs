@@ -80,7 +80,6 @@ fn run_on_hosts(
         HANG,
         "base",
     );
-    let text = |o: &std::process::Output| String::from_utf8_lossy(&o.stderr).into_owned();
     assert!(base.status.success(), "base failed:\n{}", text(&base));
     for (i, child) in others {
         let out = output_within(child, HANG, "an arm's host");
@@ -189,4 +188,125 @@ fn a_killed_bridge_on_an_arm_host_holds_every_arm_and_the_mission_completes() {
         stress <= 1e-3,
         "grasp stress {stress} m after a bridge kill"
     );
+}
+
+#[test]
+fn an_unfinished_realtime_run_ends_on_every_host() {
+    needs_unshare!();
+    let _rt = realtime_slot();
+    // Stopped at 2 s, before the grasp: the plant's state at its stop is one tick past
+    // the mission's last, and its end must still reach every host.
+    let both = [
+        "--mode",
+        "realtime",
+        "--no-record",
+        "--set",
+        "mission.max_time_s=2",
+    ];
+    let dir = crate::common::run_dir("hosts", "unfinished");
+    let deploy = deployment(&dir, 3, 3, 3);
+    let others: Vec<_> = (1..3)
+        .map(|i| host_of("ring3", &format!("host{i}"), &deploy, &dir, &both))
+        .collect();
+    let base = output_within(host_of("ring3", "base", &deploy, &dir, &both), HANG, "base");
+    assert_eq!(base.status.code(), Some(1), "{}", text(&base));
+    let s = LaunchSummary::read(&dir.join("base")).unwrap();
+    assert!(!s.summary.completed && s.summary.ticks > 0);
+    for (i, child) in others.into_iter().enumerate() {
+        let out = output_within(child, HANG, "an arm's host");
+        let name = format!("host{}", i + 1);
+        assert!(out.status.success(), "{name} failed:\n{}", text(&out));
+        let host = HostSummary::read(&dir.join(&name)).unwrap();
+        assert!(host.plant_finished, "the plant's end reached {name}");
+        let bridge = host.bridge.expect("the bridge's report");
+        assert_eq!(bridge.misfits_dropped, 0, "{name} dropped the run's last messages");
+    }
+}
+
+#[test]
+fn a_plant_host_that_vanishes_ends_every_other_host() {
+    needs_unshare!();
+    let _rt = realtime_slot();
+    let both = [
+        "--mode",
+        "realtime",
+        "--no-record",
+        "--set",
+        "faults.plant_host_timeout_s=2",
+    ];
+    let dir = crate::common::run_dir("hosts", "vanished");
+    let deploy = deployment(&dir, 4, 3, 3);
+    let others: Vec<_> = (1..3)
+        .map(|i| host_of("ring3", &format!("host{i}"), &deploy, &dir, &both))
+        .collect();
+    let mut base = host_of("ring3", "base", &deploy, &dir, &both);
+    // The plant is the last process to start; its states cross from then on.
+    let plant = dir.join("base").join("plant.log");
+    for _ in 0..1_200 {
+        if plant.exists() || base.try_wait().unwrap().is_some() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    assert!(plant.exists(), "the plant of base never started");
+    std::thread::sleep(std::time::Duration::from_secs(3));
+    // Every process of base at once, with no orderly stop: as a host losing its power.
+    vanish(base.id());
+    base.wait().unwrap();
+    for (i, child) in others.into_iter().enumerate() {
+        let out = output_within(child, HANG, "an arm's host");
+        let name = format!("host{}", i + 1);
+        let said = text(&out);
+        assert_eq!(out.status.code(), Some(1), "{name}:\n{said}");
+        assert!(said.contains("host base is gone"), "{name}:\n{said}");
+        let host = HostSummary::read(&dir.join(&name)).unwrap();
+        assert!(!host.plant_finished, "{name} heard an end");
+    }
+}
+
+fn text(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// SIGSTOP to `root` and every process under it, then SIGKILL: none of them acts on the
+/// others' deaths (no supervisor's ordered stop, no last message).
+fn vanish(root: u32) {
+    let mut all = vec![root];
+    // Stopped processes start no more children: a second sweep finds the late ones.
+    for _ in 0..2 {
+        for &pid in &all {
+            // SAFETY: kill(2) has no memory effects; the pids are this test's processes.
+            unsafe { libc::kill(pid as libc::pid_t, libc::SIGSTOP) };
+        }
+        let parents = parents();
+        let mut i = 0;
+        while i < all.len() {
+            let parent = all[i];
+            for &(child, _) in parents.iter().filter(|(_, p)| *p == parent) {
+                if !all.contains(&child) {
+                    all.push(child);
+                }
+            }
+            i += 1;
+        }
+    }
+    for &pid in &all {
+        // SAFETY: as above.
+        unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) };
+    }
+}
+
+/// (pid, parent pid) of every process.
+fn parents() -> Vec<(u32, u32)> {
+    let Ok(dir) = std::fs::read_dir("/proc") else {
+        return Vec::new();
+    };
+    dir.filter_map(|e| e.ok()?.file_name().to_str()?.parse::<u32>().ok())
+        .filter_map(|pid| {
+            let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+            // "pid (comm) S ppid ...": the fields after the last parenthesis.
+            let ppid = stat.rsplit_once(')')?.1.split_whitespace().nth(1)?.parse().ok()?;
+            Some((pid, ppid))
+        })
+        .collect()
 }

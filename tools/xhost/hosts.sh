@@ -10,6 +10,9 @@
 # mission on configs/deploy/two_hosts.toml; CONFIG=configs/ring3.toml
 # DEPLOY=configs/deploy/three_hosts.toml for three). Writes OUT_DIR/<plant's host>
 # (summary.json), OUT_DIR/<host> (host.json) for the others, and each host's stderr.
+# Exits with the plant's host's code, once every host has ended (a host without the plant
+# ends faults.plant_host_timeout_s after the plant's last state at the latest); an
+# interrupted script stops every host it started.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
 tandem=${TANDEM:-$root/target/release/tandem}
@@ -31,17 +34,22 @@ import sys, tomllib
 hosts = tomllib.load(open(sys.argv[1], "rb"))["hosts"]
 hosts.sort(key=lambda h: "plant" not in h["processes"])
 print("\n".join(h["name"] for h in hosts))' "$deploy")
+# Run in a subshell, which becomes the host's `tandem launch` (exec): its pid is the
+# launch's, for the trap's signal.
 host() {
     local name=$1
     shift
-    unshare --mount --propagation private sh -c \
+    exec unshare --mount --propagation private sh -c \
         'mount -t tmpfs tmpfs /dev/shm && mount -t tmpfs tmpfs "$0" && exec "$@"' "$roots" \
         "$tandem" launch "$config" --deploy "$deploy" --host "$name" --run-dir "$out/$name" "$@"
 }
 others=()
+trap 'kill -TERM "${others[@]}" 2>/dev/null || true' EXIT
 for h in "${hosts[@]:1}"; do
-    host "$h" "${both[@]}" 2>"$out/$h.log" &
+    (host "$h" "${both[@]}") 2>"$out/$h.log" &
     others+=($!)
 done
-host "${hosts[0]}" "${both[@]}" "${base[@]}" 2>"$out/${hosts[0]}.log"
-for p in "${others[@]}"; do wait "$p"; done
+code=0
+(host "${hosts[0]}" "${both[@]}" "${base[@]}") 2>"$out/${hosts[0]}.log" || code=$?
+for p in "${others[@]}"; do wait "$p" || true; done
+exit "$code"

@@ -181,6 +181,7 @@ pub struct RawFaults {
     pub backoff_initial_s: Option<Spanned<f64>>,
     pub backoff_max_s: Option<Spanned<f64>>,
     pub hang_timeout_s: Option<Spanned<f64>>,
+    pub plant_host_timeout_s: Option<Spanned<f64>>,
 }
 
 #[derive(Debug, Default, Deserialize)]

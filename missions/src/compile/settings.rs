@@ -104,6 +104,11 @@ pub(super) fn compile_faults(f: &RawFaults, src: Source) -> Result<FaultLimits, 
         )?,
         backoff_max_s: seconds(&f.backoff_max_s, "faults.backoff_max_s", d.backoff_max_s)?,
         hang_timeout_s: seconds(&f.hang_timeout_s, "faults.hang_timeout_s", d.hang_timeout_s)?,
+        plant_host_timeout_s: seconds(
+            &f.plant_host_timeout_s,
+            "faults.plant_host_timeout_s",
+            d.plant_host_timeout_s,
+        )?,
     };
     if limits.backoff_max_s < limits.backoff_initial_s {
         let span = f.backoff_max_s.as_ref().map_or(0..0, |s| s.span());

@@ -86,6 +86,9 @@ pub struct FaultLimits {
     /// The supervisor kills (and restarts) a process that published nothing this long while
     /// the run advanced: a hang.
     pub hang_timeout_s: f64,
+    /// Across hosts: a host without the plant ends its part of the run when no state of
+    /// the plant has crossed for this long (s) since the last one (the plant's host is gone).
+    pub plant_host_timeout_s: f64,
 }
 
 impl Default for FaultLimits {
@@ -99,6 +102,7 @@ impl Default for FaultLimits {
             backoff_initial_s: 0.02,
             backoff_max_s: 2.0,
             hang_timeout_s: 1.0,
+            plant_host_timeout_s: 10.0,
         }
     }
 }
@@ -202,5 +206,12 @@ impl Mission {
     /// Ticks allowed before the mission counts as not completed.
     pub fn max_ticks(&self) -> u64 {
         (self.max_time_s / self.dt).ceil() as u64
+    }
+
+    /// The newest tick a message of the run can carry: the plant's state at its stop comes
+    /// one step (every robot held) after its last tick, `max_ticks` at most, and the phase
+    /// that answers that state is for the tick after it.
+    pub fn last_tick(&self) -> u64 {
+        self.max_ticks() + 2
     }
 }
