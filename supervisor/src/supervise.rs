@@ -289,7 +289,9 @@ impl Supervisor<'_> {
             return self.plant_gone;
         };
         if !self.plant_gone {
-            let host = self.on_host.map_or("", |h| h.deploy.plant_host().name.as_str());
+            let host = self
+                .on_host
+                .map_or("", |h| h.deploy.plant_host().name.as_str());
             self.bar.suspend(|| {
                 eprintln!(
                     "[supervisor] no state of the plant for {:.1} s (faults.plant_host_timeout_s): \

@@ -219,7 +219,10 @@ fn an_unfinished_realtime_run_ends_on_every_host() {
         let host = HostSummary::read(&dir.join(&name)).unwrap();
         assert!(host.plant_finished, "the plant's end reached {name}");
         let bridge = host.bridge.expect("the bridge's report");
-        assert_eq!(bridge.misfits_dropped, 0, "{name} dropped the run's last messages");
+        assert_eq!(
+            bridge.misfits_dropped, 0,
+            "{name} dropped the run's last messages"
+        );
     }
 }
 
@@ -305,7 +308,13 @@ fn parents() -> Vec<(u32, u32)> {
         .filter_map(|pid| {
             let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
             // "pid (comm) S ppid ...": the fields after the last parenthesis.
-            let ppid = stat.rsplit_once(')')?.1.split_whitespace().nth(1)?.parse().ok()?;
+            let ppid = stat
+                .rsplit_once(')')?
+                .1
+                .split_whitespace()
+                .nth(1)?
+                .parse()
+                .ok()?;
             Some((pid, ppid))
         })
         .collect()
