@@ -110,7 +110,7 @@ impl Bus {
             .create()
             .map_err(|source| InboxError::Subscriber {
                 service: topic.name,
-                holders: Holders::of_subscribers(&service, &source, self.admission),
+                holders: Holders::of_subscribers(&service, &source, self.holders),
                 source,
             })?;
         Ok(Inbox {

@@ -78,12 +78,24 @@ fn admission_of(role: &Role) -> Admission {
     }
 }
 
+/// Whom a refused port's error counts as the run's (see `Holders`): an observer takes
+/// anyone's samples, but the slots of other observers are not the run's: it tells them
+/// apart by the run's supervisor, whose pid the run's prefix holds.
+fn holders_of(role: &Role, run: &Run) -> Admission {
+    match (role, crate::run::run_prefix_of(&run.prefix)) {
+        (Role::Observer(_), Some((_, supervisor))) => Admission::run_of(supervisor),
+        _ => admission_of(role),
+    }
+}
+
 /// One process's connection to the run.
 pub struct Bus {
     node: Node<ipc::Service>,
     pub(crate) epoch: u64,
     pub(crate) role: Role,
     pub(crate) admission: Admission,
+    /// How a refused port's error sorts the slots' holders.
+    pub(crate) holders: Admission,
     /// What its services are opened (or created) with: the run's.
     limits: Limits,
 }
@@ -116,6 +128,7 @@ impl Bus {
             epoch: crate::wall_ns(),
             role: role.clone(),
             admission: admission_of(role),
+            holders: holders_of(role, run),
             limits: run.limits,
         })
     }
@@ -208,4 +221,19 @@ impl Bus {
 pub struct Services {
     _topics: Vec<Box<dyn std::any::Any>>,
     _wakes: Vec<event_factory::PortFactory<ipc::Service>>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_observer_counts_as_the_runs_only_the_slots_of_the_runs_supervisor_and_children() {
+        let run = Run::new("tdm4242x0_", "/tmp/tandem/tdm4242x0_");
+        let observer = Role::observer("record.7");
+        assert_eq!(admission_of(&observer), Admission::ANYONE);
+        assert_eq!(holders_of(&observer, &run), Admission::run_of(4242));
+        // A process of the run sorts them as it admits samples.
+        assert_eq!(holders_of(&Role::Plant, &run), admission_of(&Role::Plant));
+    }
 }

@@ -102,7 +102,7 @@ impl Bus {
             .create()
             .map_err(|source| OutboxError::Publisher {
                 service: topic.name,
-                holders: Holders::of_publishers(&service, &source, self.admission),
+                holders: Holders::of_publishers(&service, &source, self.holders),
                 source,
             })?;
         let notifiers = wake

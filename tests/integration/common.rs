@@ -100,6 +100,15 @@ pub fn output_within(child: Child, limit: Duration, what: &str) -> Output {
     );
 }
 
+/// Each arm's ticks held by the plant in a real-time run: (robot, ticks).
+pub fn held_per_arm(s: &LaunchSummary) -> Vec<(String, u64)> {
+    let rt = s.timing.realtime.as_ref().expect("real-time timing");
+    rt.latency_us
+        .iter()
+        .map(|r| (r.robot.clone(), r.held_ticks))
+        .collect()
+}
+
 /// The run's summary.json.
 pub fn summary(dir: &Path) -> LaunchSummary {
     LaunchSummary::read(dir).unwrap_or_else(|e| panic!("{e}: {:?}", std::error::Error::source(&e)))

@@ -6,7 +6,8 @@ use std::path::{Path, PathBuf};
 use tandem_messages::Role;
 use tandem_runfiles::{HostSummary, LaunchSummary};
 
-use crate::common::{assert_same_as_sim, output_within, realtime_slot};
+use crate::common::{assert_same_as_sim, held_per_arm, output_within, realtime_slot};
+use crate::link::{Cut, Link};
 use crate::xhost::{host_of, needs_unshare, HANG};
 
 /// The first port of test `slot`'s deployment (each takes five).
@@ -57,10 +58,22 @@ fn run_on_hosts(
     (name, slot): (&str, u16),
     (arms, hosts): (usize, usize),
     both: &[&str],
-    (base_extra, last_extra): (&[&str], &[&str]),
+    extra: (&[&str], &[&str]),
 ) -> (PathBuf, LaunchSummary) {
     let dir = crate::common::run_dir("hosts", name);
     let deploy = deployment(&dir, slot, arms, hosts);
+    let s = ends_on_hosts(&dir, &deploy, (arms, hosts), both, extra);
+    (dir, s)
+}
+
+/// [`run_on_hosts`] of the deployment file `deploy`.
+fn ends_on_hosts(
+    dir: &Path,
+    deploy: &Path,
+    (arms, hosts): (usize, usize),
+    both: &[&str],
+    (base_extra, last_extra): (&[&str], &[&str]),
+) -> LaunchSummary {
     let config = format!("ring{arms}");
     let others: Vec<_> = (1..hosts)
         .map(|i| {
@@ -70,16 +83,12 @@ fn run_on_hosts(
             }
             (
                 i,
-                host_of(&config, &format!("host{i}"), &deploy, &dir, &extra),
+                host_of(&config, &format!("host{i}"), deploy, dir, &extra),
             )
         })
         .collect();
     let extra: Vec<&str> = both.iter().chain(base_extra).copied().collect();
-    let base = output_within(
-        host_of(&config, "base", &deploy, &dir, &extra),
-        HANG,
-        "base",
-    );
+    let base = output_within(host_of(&config, "base", deploy, dir, &extra), HANG, "base");
     assert!(base.status.success(), "base failed:\n{}", text(&base));
     for (i, child) in others {
         let out = output_within(child, HANG, "an arm's host");
@@ -87,8 +96,23 @@ fn run_on_hosts(
         let host = HostSummary::read(&dir.join(format!("host{i}"))).unwrap();
         assert!(host.plant_finished, "the plant's end reached host{i}");
     }
-    let s = LaunchSummary::read(&dir.join("base")).unwrap();
-    (dir, s)
+    LaunchSummary::read(&dir.join("base")).unwrap()
+}
+
+/// Has host `name` of `deploy` connect to the plant's host through a new [`Link`].
+fn through_a_link(deploy: &Path, name: &str, slot: u16) -> Link {
+    let port = first_port(slot);
+    let link = Link::to(([127, 0, 0, 1], port).into());
+    let text = std::fs::read_to_string(deploy).unwrap();
+    let head = format!("[[hosts]]\nname = \"{name}\"\n");
+    let at = text.find(&head).expect("the host in the deployment");
+    let direct = format!("connect = [\"tcp/127.0.0.1:{port}\"]");
+    let through = format!("connect = [\"tcp/127.0.0.1:{}\"]", link.port());
+    let (before, after) = text.split_at(at);
+    let after = after.replacen(&direct, &through, 1);
+    assert!(after.contains(&through), "{text}");
+    std::fs::write(deploy, before.to_string() + &after).unwrap();
+    link
 }
 
 #[test]
@@ -168,12 +192,7 @@ fn a_killed_bridge_on_an_arm_host_holds_every_arm_and_the_mission_completes() {
     assert_eq!(bridge.restarts, 1, "{:?}", host.processes);
     let f = host.faults.first().expect("the injected fault's report");
     assert!(f.restart_ms.is_some(), "the bridge came back: {f:?}");
-    let rt = s.timing.realtime.as_ref().expect("real-time timing");
-    let held: Vec<(&str, u64)> = rt
-        .latency_us
-        .iter()
-        .map(|r| (r.robot.as_str(), r.held_ticks))
-        .collect();
+    let held = held_per_arm(&s);
     let stress = s.summary.grasp_stress.expect("an object").max_position_m;
     eprintln!("held {held:?}, grasp stress {stress} m, fault {f:?}");
     // Every arm held through the bridge's absence (tens of ticks at least), together.
@@ -318,4 +337,54 @@ fn parents() -> Vec<(u32, u32)> {
             Some((pid, ppid))
         })
         .collect()
+}
+
+/// Bytes down the link of one arm's host per real-time tick of ring3 (the states, phases
+/// and cooperative velocities from base): 1,346 measured by the test below, which checks
+/// that it stays near (its cut's point in the mission follows from it).
+const DOWN_PER_TICK: f64 = 1_350.0;
+
+#[test]
+fn realtime_across_three_hosts_with_an_arm_host_cut_off_holds_every_arm_and_completes() {
+    needs_unshare!();
+    let _rt = realtime_slot();
+    let dir = crate::common::run_dir("hosts", "blackhole3");
+    let deploy = deployment(&dir, 5, 3, 3);
+    let link = through_a_link(&deploy, "host2", 5);
+    // While the object is lifted (3.2 s to 5.7 s), for a second: arm2's commands and its
+    // states stop; the plant must hold all three arms until the link is whole again.
+    link.cut_after(
+        (4.0 * 1_000.0 * DOWN_PER_TICK) as u64,
+        Cut::Blackhole,
+        std::time::Duration::from_secs(1),
+    );
+    let both = ["--mode", "realtime", "--no-record"];
+    let s = ends_on_hosts(&dir, &deploy, (3, 3), &both, (&[], &[]));
+    let report = link.report();
+    let per_tick = report.down as f64 / s.summary.ticks as f64;
+    let held = held_per_arm(&s);
+    let stress = s.summary.grasp_stress.expect("an object").max_position_m;
+    eprintln!("{per_tick:.0} B down per tick; held {held:?}; grasp stress {stress} m; {report:?}");
+    assert!(
+        report.cut_at.is_some(),
+        "the link was never cut: {report:?}"
+    );
+    assert!(
+        (0.7..1.4).contains(&(per_tick / DOWN_PER_TICK)),
+        "{per_tick:.0} B per tick, DOWN_PER_TICK is {DOWN_PER_TICK}"
+    );
+    assert!(s.summary.completed);
+    assert!(stress <= 1e-3, "grasp stress {stress} m after a cut link");
+    // Held together (the plant has no tick of all three arms' commands while arm2's
+    // cannot cross), through the cut at least.
+    let cut_ticks = report.cut_for.unwrap().as_millis() as u64;
+    let least = held.iter().map(|(_, t)| *t).min().unwrap();
+    assert!(
+        least >= cut_ticks / 2,
+        "held {held:?} through a cut of {cut_ticks} ticks"
+    );
+    assert!(
+        held.iter().all(|(_, t)| *t == least),
+        "held on different ticks: {held:?}"
+    );
 }

@@ -396,12 +396,7 @@ pub(crate) fn assert_held_through_the_cut(dir: &Path, link: &Report) {
         .unwrap()
         .rate_hz;
     let cut_ticks = (link.cut_for.unwrap().as_secs_f64() * rate) as u64;
-    let rt = s.timing.realtime.as_ref().expect("real-time timing");
-    let held: Vec<(&str, u64)> = rt
-        .latency_us
-        .iter()
-        .map(|r| (r.robot.as_str(), r.held_ticks))
-        .collect();
+    let held = crate::common::held_per_arm(&s);
     eprintln!("cut {cut_ticks} ticks, held {held:?}, grasp stress {stress} m, link {link:?}");
     assert_eq!(held.len(), 2, "{held:?}");
     for (robot, ticks) in held {
