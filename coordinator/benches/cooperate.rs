@@ -31,12 +31,14 @@ fn bench(c: &mut Criterion) {
     c.bench_function("object_projector", |bench| {
         bench.iter(|| object_projector(black_box(&j)))
     });
-    let arms = [request(1), request(2), request(3)];
-    let mut w = [0.0; 3];
-    let mut xt = [Twist::zeros(); 3];
-    c.bench_function("cooperate_3_arms", |bench| {
-        bench.iter(|| cooperate(black_box(&params), black_box(&arms), &mut w, &mut xt))
-    });
+    for n in [3, 8, 16] {
+        let arms: Vec<ArmRequest> = (1..=n).map(request).collect();
+        let mut w = vec![0.0; n];
+        let mut xt = vec![Twist::zeros(); n];
+        c.bench_function(&format!("cooperate_{n}_arms"), |bench| {
+            bench.iter(|| cooperate(black_box(&params), black_box(&arms), &mut w, &mut xt))
+        });
+    }
 }
 
 criterion_group!(benches, bench);

@@ -16,21 +16,22 @@
 //!
 //! Twists are 6-vectors `[w; v]` (angular first) in the world frame.
 //!
-//! The two-arm path ([`cooperate_pair`]) uses fixed-size matrices only and never touches the
-//! heap; the general `N > 2` path of [`cooperate`] uses dynamic matrices and allocates.
+//! Both paths use fixed-size matrices only and never touch the heap: the two-arm one
+//! ([`cooperate_pair`]) an SVD of the 6 x 12 constraint, the `N > 2` one of [`cooperate`]
+//! a 6 x 6 system ([`common`]), linear in `N`.
 
 pub mod collect;
+pub mod common;
 pub mod node;
 pub mod process;
 
 pub use node::{CoordinatorError, CoordinatorNode};
 
+use tandem_messages::MAX_ROBOTS;
 pub use tandem_missions::tasks::{object_projector, PROJECTOR_EPS};
 use tandem_missions::Coordination;
 
-use nalgebra::{
-    DMatrix, DVector, Isometry3, SMatrix, SVector, Translation3, UnitQuaternion, Vector3, SVD,
-};
+use nalgebra::{Isometry3, SMatrix, SVector, Translation3, UnitQuaternion, Vector3, SVD};
 
 /// An object twist `[w; v]` (angular first), world frame.
 pub type Twist = SVector<f64, 6>;
@@ -202,9 +203,10 @@ pub fn cooperate_pair(params: &CoordinatorParams, a: &ArmRequest, b: &ArmRequest
 
 /// Coordinates `N >= 2` arms: writes each arm's weight and cooperative twist, returns `xhat`.
 ///
-/// For `N == 2` this is [`cooperate_pair`] (same numbers, no allocation). For `N > 2` the
-/// constraint `C` (block row `k` = `[0 .. H_k  -H_{k+1} .. 0]`, `6(N-1) x 6N`) is a dynamic
-/// matrix, so the call allocates.
+/// For `N == 2` this is [`cooperate_pair`] (same numbers). For `N > 2` the feasible twist
+/// is [`common::common_twist`]: the same projection onto the null space of the constraint
+/// `C` (block row `k` = `[0 .. H_k  -H_{k+1} .. 0]`), solved as a 6 x 6 system. No
+/// allocation either way.
 ///
 /// # Panics
 /// If fewer than two arms are given, or `weights_out` / `xtilde_out` are not `arms.len()` long.
@@ -240,27 +242,8 @@ pub fn cooperate(
         arms.iter().fold(Twist::zeros(), |acc, a| acc + a.xdot_nc) / n as f64
     };
 
-    let mut c = DMatrix::<f64>::zeros(6 * (n - 1), 6 * n);
-    for k in 0..n - 1 {
-        c.view_mut((6 * k, 6 * k), (6, 6)).copy_from(&arms[k].h);
-        c.view_mut((6 * k, 6 * (k + 1)), (6, 6))
-            .copy_from(&(-arms[k + 1].h));
-    }
-    let mut z = DVector::<f64>::zeros(6 * n);
-    for k in 0..n {
-        z.rows_mut(6 * k, 6).copy_from(&xhat);
-    }
-    let svd = SVD::new_unordered(c, false, true);
-    let v_t = svd.v_t.expect("V^T was requested");
-    let coeffs = &v_t * &z;
-    for (i, &s) in svd.singular_values.iter().enumerate() {
-        if s > NULLSPACE_EPS {
-            z.axpy(-coeffs[i], &v_t.row(i).transpose(), 1.0);
-        }
-    }
-    for (k, (arm, out)) in arms.iter().zip(xtilde_out.iter_mut()).enumerate() {
-        *out = arm.h * z.fixed_rows::<6>(6 * k);
-    }
+    let y = common::common_twist(arms, &xhat);
+    xtilde_out.fill(y);
 
     if params.stress_gain > 0.0 {
         let mean = mean_pose_iter(arms.iter().map(|a| &a.implied_object));
@@ -310,7 +293,7 @@ impl Coordinator {
 
     /// Cooperative velocities for `tick` from `requests` (any order). When an expected
     /// request is missing (or from another tick) the answer is not valid: every arm then
-    /// holds the object still. Two arms: no allocation.
+    /// holds the object still. No allocation.
     pub fn step(
         &self,
         tick: u64,
@@ -334,17 +317,24 @@ impl Coordinator {
             }
             out.xhat = coop.xhat.into();
         } else {
-            let Some(arms) = self
-                .robots
-                .iter()
-                .map(|&r| find(r).map(arm_request))
-                .collect::<Option<Vec<_>>>()
-            else {
+            let n = self.robots.len();
+            let Some(first) = find(self.robots[0]) else {
                 return out;
             };
-            let mut weights = vec![0.0; arms.len()];
-            let mut xtilde = vec![Twist::zeros(); arms.len()];
-            out.xhat = cooperate(&self.params, &arms, &mut weights, &mut xtilde).into();
+            let mut arms = [arm_request(first); MAX_ROBOTS];
+            for (slot, &r) in arms.iter_mut().zip(&self.robots) {
+                let Some(req) = find(r) else { return out };
+                *slot = arm_request(req);
+            }
+            let mut weights = [0.0; MAX_ROBOTS];
+            let mut xtilde = [Twist::zeros(); MAX_ROBOTS];
+            let xhat = cooperate(
+                &self.params,
+                &arms[..n],
+                &mut weights[..n],
+                &mut xtilde[..n],
+            );
+            out.xhat = xhat.into();
             for (k, &robot) in self.robots.iter().enumerate() {
                 out.xtilde[robot] = xtilde[k].into();
                 out.weights[robot] = weights[k];

@@ -7,3 +7,4 @@ static GLOBAL: CountingAlloc = CountingAlloc;
 
 mod cooperation;
 mod no_alloc;
+mod oracle;

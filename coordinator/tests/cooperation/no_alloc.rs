@@ -1,4 +1,5 @@
-//! `cooperate_pair` performs no heap allocation (a counting global allocator watches).
+//! The coordinator performs no heap allocation, for two arms or sixteen (a counting global
+//! allocator watches).
 
 use tandem_testkit::allocations_in;
 
@@ -69,6 +70,52 @@ fn two_arm_cooperate_and_projector_do_not_allocate() {
     });
     assert!(sum.is_finite());
     assert_eq!(n, 0, "two-arm path allocated {n} times");
+}
+
+#[test]
+fn n_arm_cooperate_and_step_do_not_allocate() {
+    use tandem_coordinator::Coordinator;
+    use tandem_messages::CoopRequest;
+
+    let arms: Vec<ArmRequest> = (0..16).map(|k| request(k + 1)).collect();
+    let params = CoordinatorParams {
+        stress_gain: 1.0,
+        ..CoordinatorParams::default()
+    };
+    let coordinator = Coordinator::new(params, (0..8).collect());
+    let requests: Vec<CoopRequest> = arms[..8]
+        .iter()
+        .enumerate()
+        .map(|(r, a)| {
+            let mut q = CoopRequest::default();
+            q.header.tick = 7;
+            q.robot = r as u32;
+            q.xdot_nc = a.xdot_nc.into();
+            q.xref = a.xref.into();
+            q.h = std::array::from_fn(|i| std::array::from_fn(|j| a.h[(i, j)]));
+            q.object_orientation = [0.0, 0.0, 0.0, 1.0];
+            q
+        })
+        .collect();
+    let mut w = [0.0; 16];
+    let mut xt = [Twist::zeros(); 16];
+    let mut sum = 0.0;
+    let n = allocations_in(|| {
+        for n in [3, 8, 16] {
+            sum += cooperate(
+                &params,
+                std::hint::black_box(&arms[..n]),
+                &mut w[..n],
+                &mut xt[..n],
+            )
+            .sum();
+        }
+        let out = coordinator.step(7, std::hint::black_box(&requests));
+        assert_eq!(out.valid, 1);
+        sum += out.xhat.iter().sum::<f64>();
+    });
+    assert!(sum.is_finite());
+    assert_eq!(n, 0, "the N-arm path allocated {n} times");
 }
 
 #[test]
