@@ -113,7 +113,7 @@ hosts() {
         deployment $arms $h "$out/deploy$h.toml"
         for mode in lockstep realtime; do
             CONFIG=$config DEPLOY=$out/deploy$h.toml "$root/tools/xhost/hosts.sh" \
-                "$out/hosts-$h-$mode" --mode $mode --no-record
+                "$out/hosts-$h-$mode" --mode $mode --no-record || true
             report "hosts-$h-$mode" "$out/hosts-$h-$mode/base/summary.json" - -
         done
     done
