@@ -2,6 +2,7 @@
 //! host in its own mount namespace as in `xhost`, all connecting to the plant's host.
 
 use std::path::{Path, PathBuf};
+use std::process::Child;
 
 use tandem_messages::Role;
 use tandem_runfiles::{HostSummary, LaunchSummary};
@@ -209,25 +210,27 @@ fn a_killed_bridge_on_an_arm_host_holds_every_arm_and_the_mission_completes() {
     );
 }
 
+/// ring3 in real time on three hosts with `--set set`, started: the two arm hosts, then
+/// base (neither waited for).
+fn ring3_started(name: &str, slot: u16, set: &str) -> (PathBuf, Vec<Child>, Child) {
+    let both = ["--mode", "realtime", "--no-record", "--set", set];
+    let dir = crate::common::run_dir("hosts", name);
+    let deploy = deployment(&dir, slot, 3, 3);
+    let others = (1..3)
+        .map(|i| host_of("ring3", &format!("host{i}"), &deploy, &dir, &both))
+        .collect();
+    let base = host_of("ring3", "base", &deploy, &dir, &both);
+    (dir, others, base)
+}
+
 #[test]
 fn an_unfinished_realtime_run_ends_on_every_host() {
     needs_unshare!();
     let _rt = realtime_slot();
     // Stopped at 2 s, before the grasp: the plant's state at its stop is one tick past
     // the mission's last, and its end must still reach every host.
-    let both = [
-        "--mode",
-        "realtime",
-        "--no-record",
-        "--set",
-        "mission.max_time_s=2",
-    ];
-    let dir = crate::common::run_dir("hosts", "unfinished");
-    let deploy = deployment(&dir, 3, 3, 3);
-    let others: Vec<_> = (1..3)
-        .map(|i| host_of("ring3", &format!("host{i}"), &deploy, &dir, &both))
-        .collect();
-    let base = output_within(host_of("ring3", "base", &deploy, &dir, &both), HANG, "base");
+    let (dir, others, base) = ring3_started("unfinished", 3, "mission.max_time_s=2");
+    let base = output_within(base, HANG, "base");
     assert_eq!(base.status.code(), Some(1), "{}", text(&base));
     let s = LaunchSummary::read(&dir.join("base")).unwrap();
     assert!(!s.summary.completed && s.summary.ticks > 0);
@@ -249,19 +252,7 @@ fn an_unfinished_realtime_run_ends_on_every_host() {
 fn a_plant_host_that_vanishes_ends_every_other_host() {
     needs_unshare!();
     let _rt = realtime_slot();
-    let both = [
-        "--mode",
-        "realtime",
-        "--no-record",
-        "--set",
-        "faults.plant_host_timeout_s=2",
-    ];
-    let dir = crate::common::run_dir("hosts", "vanished");
-    let deploy = deployment(&dir, 4, 3, 3);
-    let others: Vec<_> = (1..3)
-        .map(|i| host_of("ring3", &format!("host{i}"), &deploy, &dir, &both))
-        .collect();
-    let mut base = host_of("ring3", "base", &deploy, &dir, &both);
+    let (dir, others, mut base) = ring3_started("vanished", 4, "faults.plant_host_timeout_s=2");
     // The plant is the last process to start; its states cross from then on.
     let plant = dir.join("base").join("plant.log");
     for _ in 0..1_200 {
@@ -340,8 +331,8 @@ fn parents() -> Vec<(u32, u32)> {
 }
 
 /// Bytes down the link of one arm's host per real-time tick of ring3 (the states, phases
-/// and cooperative velocities from base): 1,346 measured by the test below, which checks
-/// that it stays near (its cut's point in the mission follows from it).
+/// and cooperative velocities from base): 1,282-1,346 measured by the test below, which
+/// checks that it stays near (its cut's point in the mission follows from it).
 const DOWN_PER_TICK: f64 = 1_350.0;
 
 #[test]
@@ -351,14 +342,23 @@ fn realtime_across_three_hosts_with_an_arm_host_cut_off_holds_every_arm_and_comp
     let dir = crate::common::run_dir("hosts", "blackhole3");
     let deploy = deployment(&dir, 5, 3, 3);
     let link = through_a_link(&deploy, "host2", 5);
-    // While the object is lifted (3.2 s to 5.7 s), for a second: arm2's commands and its
-    // states stop; the plant must hold all three arms until the link is whole again.
+    // While the object is lifted (3.2 s to 5.7 s of mission time, 500 ticks a second), for
+    // a second: arm2's commands and its states stop; the plant must hold all three arms
+    // until the link is whole again.
     link.cut_after(
-        (4.0 * 1_000.0 * DOWN_PER_TICK) as u64,
+        (4.0 * 500.0 * DOWN_PER_TICK) as u64,
         Cut::Blackhole,
         std::time::Duration::from_secs(1),
     );
-    let both = ["--mode", "realtime", "--no-record"];
+    // At 500 Hz: at 1 kHz three hosts on two cores at times fall into holding for
+    // seconds with no cut at all (docs/DEPLOY.md); this test is about the cut.
+    let both = [
+        "--mode",
+        "realtime",
+        "--no-record",
+        "--set",
+        "mission.rate_hz=500",
+    ];
     let s = ends_on_hosts(&dir, &deploy, (3, 3), &both, (&[], &[]));
     let report = link.report();
     let per_tick = report.down as f64 / s.summary.ticks as f64;
@@ -377,7 +377,7 @@ fn realtime_across_three_hosts_with_an_arm_host_cut_off_holds_every_arm_and_comp
     assert!(stress <= 1e-3, "grasp stress {stress} m after a cut link");
     // Held together (the plant has no tick of all three arms' commands while arm2's
     // cannot cross), through the cut at least.
-    let cut_ticks = report.cut_for.unwrap().as_millis() as u64;
+    let cut_ticks = report.cut_for.unwrap().as_millis() as u64 / 2;
     let least = held.iter().map(|(_, t)| *t).min().unwrap();
     assert!(
         least >= cut_ticks / 2,
