@@ -71,12 +71,19 @@ pub fn stopping(flag: &AtomicBool) -> bool {
     flag.load(Ordering::Relaxed)
 }
 
-/// Real-time setup of a loop process: lock memory (no page faults in the loop) and take a
-/// SCHED_FIFO priority. Returns a warning for each step that was not permitted.
+/// Real-time setup of a loop process: lock memory (a locked page is never paged out) and
+/// take a SCHED_FIFO priority. Returns a warning for each step that was not permitted.
+///
+/// Pages are locked as they are first touched (`MCL_ONFAULT`), not all at once: the pools
+/// of the run's services are sized for 16 robots and every observer, and most of their
+/// pages are never touched by a given process; locking them all made each real-time
+/// process hold them all (docs/BENCHMARKS.md, "Scale-out"). A page's first touch costs one
+/// minor fault, once.
 pub fn realtime_setup(priority: i32) -> Vec<String> {
     let mut warnings = Vec::new();
+    let flags = libc::MCL_CURRENT | libc::MCL_FUTURE | libc::MCL_ONFAULT;
     // SAFETY: mlockall takes flags only and acts on this process.
-    if unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } != 0 {
+    if unsafe { libc::mlockall(flags) } != 0 {
         warnings.push(format!(
             "mlockall not permitted ({}): page faults may delay ticks",
             std::io::Error::last_os_error()
