@@ -49,27 +49,30 @@ fn events(statuses: &[&ControllerStatus], commands: &[&Command], robots: usize) 
 }
 
 /// Drives one node; `t` is its clock (ns), the runtime's in a real run.
-struct Driver<'a> {
-    ix: &'a Index<'a>,
+struct Driver<'i, 'a> {
+    ix: &'i Index<'a>,
     node: ControllerNode,
     io: MemoryIo,
     t: u64,
     coop_wait_ns: u64,
     stale_ns: u64,
     last_fresh: u64,
-    /// What it sent so far, with its topics (taken out of the ports after each event).
-    replayed: Vec<(String, Owned)>,
+    /// The life's recorded outputs, and what it sent compared with them (taken out of the
+    /// ports after each event).
+    life: Life<'a>,
 }
 
-impl Driver<'_> {
-    /// Moves what the node sent into `replayed` (before the cut, payloads only).
+impl<'a> Driver<'_, 'a> {
+    /// Compares what the node sent (before the cut, payloads only).
     fn drain(&mut self) {
         let (ix, cut) = (self.ix, self.ix.cut);
-        let sent = self.io.sent.drain(..);
-        self.replayed.extend(
-            sent.filter(|m| crate::compare::tick_of(m) < cut)
-                .filter_map(|m| ix.topic_of(&m.as_msg()).map(|t| (t, m))),
-        );
+        for m in self.io.sent.drain(..) {
+            if crate::compare::tick_of(&m) < cut {
+                if let Some(t) = ix.topic_of(&m.as_msg()) {
+                    self.life.push(t, m);
+                }
+            }
+        }
     }
 
     fn wake(&mut self, by_event: bool) -> Result<(), NodeError> {
@@ -241,6 +244,23 @@ fn replay_life<'a>(
         .copied()
         .collect();
     let computed: BTreeSet<u64> = statuses.iter().map(|s| s.header.tick).collect();
+    // Compared: the outputs of the ticks it computed (a tick without its status, the
+    // life's last when it died between its commands and its status, names no phase).
+    let recorded = rec
+        .commands
+        .iter()
+        .map(|c| Msg::Command(c))
+        .chain(rec.requests.iter().map(|r| Msg::Request(r)))
+        .chain(statuses.iter().map(|s| Msg::Status(s)))
+        .filter(|m| computed.contains(&header_of(m).0))
+        .chain(
+            rec.phases
+                .iter()
+                .filter(|p| p.header.tick < cut)
+                .map(|p| Msg::Phase(p)),
+        )
+        .filter_map(|m| ix.topic_of(&m).map(|t| (t, m)));
+    let life = Life::new(recorded, ix.keep);
     let mut io = MemoryIo::at(1_000_000);
     io.epoch = epoch;
     // A restarted phase owner resumes from the state its first phase names.
@@ -262,7 +282,7 @@ fn replay_life<'a>(
         coop_wait_ns: (period * mission.faults.coop_wait_ticks as f64) as u64,
         stale_ns: (period * mission.faults.stale_ticks as f64) as u64,
         last_fresh: 1_000_000,
-        replayed: Vec::new(),
+        life,
     };
     d.node.start(&mut d.io)?;
     d.t += 1_000;
@@ -280,26 +300,7 @@ fn replay_life<'a>(
         }
     }
     d.drain();
-    // Compared: the outputs of the ticks it computed (a tick without its status, the
-    // life's last when it died between its commands and its status, names no phase).
-    let recorded = rec
-        .commands
-        .iter()
-        .map(|c| Msg::Command(c))
-        .chain(rec.requests.iter().map(|r| Msg::Request(r)))
-        .chain(statuses.iter().map(|s| Msg::Status(s)))
-        .filter(|m| computed.contains(&header_of(m).0))
-        .chain(
-            rec.phases
-                .iter()
-                .filter(|p| p.header.tick < cut)
-                .map(|p| Msg::Phase(p)),
-        );
-    let topic = |m: Msg<'a>| ix.topic_of(&m).map(|t| (t, m));
-    Ok(Life {
-        recorded: recorded.filter_map(topic).collect(),
-        replayed: d.replayed,
-    })
+    Ok(d.life)
 }
 
 #[cfg(test)]

@@ -86,8 +86,15 @@ fn replay_life<'a>(
             io.offer(tandem_bus::PLANT_STATE, *s);
         }
     }
+    let recorded = velocities
+        .iter()
+        .map(|v| Msg::Velocity(v))
+        .chain(phases.iter().map(|p| Msg::Phase(p)))
+        .filter_map(|m| ix.topic_of(&m).map(|t| (t, m)));
+    let mut life = Life::new(recorded, ix.keep);
     let mut node = CoordinatorNode::new(mission, ix.mode);
     node.start(&mut io)?;
+    compare_sent(ix, &mut io, &mut life);
     let arms = mission.robots.len() as u32;
     let controllers = mission.controllers().len() as u32;
     for ev in events(&velocities, &phases) {
@@ -105,21 +112,18 @@ fn replay_life<'a>(
         }
         io.now_ns += 1_000;
         node.wake(Woken::event_at(io.now_ns), &mut io)?;
+        compare_sent(ix, &mut io, &mut life);
     }
-    Ok(Life {
-        recorded: velocities
-            .iter()
-            .map(|v| Msg::Velocity(v))
-            .chain(phases.iter().map(|p| Msg::Phase(p)))
-            .filter_map(|m| ix.topic_of(&m).map(|t| (t, m)))
-            .collect(),
-        replayed: io
-            .sent
-            .into_iter()
-            .filter(|m| tick_of(m) < cut)
-            .filter_map(|m| ix.topic_of(&m.as_msg()).map(|t| (t, m)))
-            .collect(),
-    })
+    Ok(life)
+}
+
+/// Compares what the node sent (before the cut, payloads only).
+fn compare_sent<'a>(ix: &Index<'a>, io: &mut MemoryIo, life: &mut Life<'a>) {
+    for m in io.sent.drain(..).filter(|m| tick_of(m) < ix.cut) {
+        if let Some(t) = ix.topic_of(&m.as_msg()) {
+            life.push(t, m);
+        }
+    }
 }
 
 #[cfg(test)]

@@ -18,6 +18,8 @@ pub struct Index<'a> {
     pub mode: Mode,
     /// The first tick not compared.
     pub cut: u64,
+    /// Whether the replayed outputs are kept (`--record`) or only compared.
+    pub keep: bool,
     names: Names,
     states: HashMap<u64, &'a PlantState>,
     phases: HashMap<u64, &'a MissionPhase>,
@@ -81,6 +83,7 @@ impl<'a> Index<'a> {
         Self {
             mode: rec.mode(),
             cut,
+            keep: false,
             names: Names::of(mission),
             states: newest(&rec.states, |s| s.header.tick),
             phases: newest(&rec.phases, |p| p.header.tick),

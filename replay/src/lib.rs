@@ -25,9 +25,9 @@ use tandem_runtime::{Owned, Topology};
 
 pub use compare::Difference;
 pub use recorded::{Cut, Damaged, Recorded};
+pub use senders::Senders;
 
 use index::Index;
-use senders::Senders;
 
 /// A replay that could not run.
 #[derive(Debug, thiserror::Error)]
@@ -115,8 +115,18 @@ pub struct ProcessReport {
 pub struct ProcessReplay {
     /// The comparison.
     pub report: ProcessReport,
-    /// The replayed outputs, oldest first, measured fields carried from the recording.
+    /// The replayed outputs, oldest first, measured fields carried from the recording
+    /// (empty unless [`Outputs::Kept`]).
     pub outputs: Vec<(String, Owned)>,
+}
+
+/// What a replay does with the outputs it replays.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Outputs {
+    /// Compares each as it is sent, then drops it: memory does not grow with them.
+    Compared,
+    /// Compares and keeps them all (`tandem replay --record`).
+    Kept,
 }
 
 /// The processes of `mission` a replay can run, in start order: the plant, each
@@ -161,9 +171,12 @@ pub fn replay(
     rec: &Recorded,
     mission: &Mission,
     which: &[Role],
+    outputs: Outputs,
 ) -> Result<Vec<ProcessReplay>, ReplayError> {
     let cut = rec.cut(mission);
-    let ix = Index::new(rec, mission, cut.as_ref().map_or(u64::MAX, |c| c.tick));
+    let mut ix = Index::new(rec, mission, cut.as_ref().map_or(u64::MAX, |c| c.tick));
+    ix.keep = outputs == Outputs::Kept;
+    let ix = ix;
     let one = |role: &Role| -> Result<ProcessReplay, ReplayError> {
         let lives = match role {
             Role::Plant => plant::replay(&ix, mission),

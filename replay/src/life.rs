@@ -1,7 +1,8 @@
-//! One life (epoch) of a process: its recorded and replayed outputs, compared topic by
-//! topic in send order.
+//! One life (epoch) of a process: its recorded outputs, and its replayed ones compared
+//! with them topic by topic in send order as they come, so that a replay holds what it
+//! replayed only when asked to keep it (`--record`).
 
-use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::collections::{BTreeMap, BTreeSet};
 
 use serde_json::Value;
 use tandem_messages::Role;
@@ -11,29 +12,28 @@ use crate::compare::{carry_measured, first_difference, header_of, tick_of, Diffe
 use crate::recorded::Cut;
 use crate::{ProcessReplay, ProcessReport};
 
-/// What one life sent, as recorded and as replayed (each with its recording topic).
-#[derive(Clone, Debug, Default)]
+/// One topic of a life: its recorded outputs, how many were replayed, the first
+/// difference.
+#[derive(Debug, Default)]
+struct Stream<'a> {
+    recorded: Vec<Msg<'a>>,
+    replayed: usize,
+    difference: Option<Difference>,
+    /// The first replayed output past the recorded ones was judged; later ones change
+    /// nothing.
+    past_end: bool,
+}
+
+/// What one life sent as recorded, and the comparison of what it sends in replay.
+#[derive(Debug, Default)]
 pub struct Life<'a> {
-    /// The recorded outputs compared (send order), borrowed from the recording.
-    pub recorded: Vec<(String, Msg<'a>)>,
-    /// The replayed outputs (send order).
-    pub replayed: Vec<(String, Owned)>,
-}
-
-/// Compared: the ticks, the first difference, the replayed outputs with the recorded
-/// measurements carried.
-struct Compared {
+    streams: BTreeMap<String, Stream<'a>>,
+    /// The recorded outputs' ticks.
     ticks: BTreeSet<u64>,
-    first: Option<Difference>,
-    outputs: Vec<(String, Owned)>,
-}
-
-fn by_topic<T>(v: &[(String, T)]) -> BTreeMap<&str, Vec<&T>> {
-    let mut out: BTreeMap<&str, Vec<&T>> = BTreeMap::new();
-    for (t, m) in v {
-        out.entry(t.as_str()).or_default().push(m);
-    }
-    out
+    /// The life's last recorded tick.
+    last: Option<u64>,
+    /// The replayed outputs (send order), measured fields carried, when kept.
+    outputs: Option<Vec<(String, Owned)>>,
 }
 
 fn missing(topic: &str, tick: u64, recorded: Value, replayed: Value) -> Difference {
@@ -46,64 +46,86 @@ fn missing(topic: &str, tick: u64, recorded: Value, replayed: Value) -> Differen
     }
 }
 
-/// Compares a life's outputs. A life's last tick may be partly recorded (it died while
-/// sending it): replayed outputs past the recorded ones at or after that tick are no
-/// difference; any other output on one side only is.
-fn compare(life: Life<'_>) -> Compared {
-    let rec = by_topic(&life.recorded);
-    let rep = by_topic(&life.replayed);
-    let last = life.recorded.iter().map(|(_, m)| header_of(m).0).max();
-    let mut first: Option<Difference> = None;
-    let mut keep = |d: Difference| {
-        if first.as_ref().is_none_or(|f| d.tick < f.tick) {
-            first = Some(d);
+impl<'a> Life<'a> {
+    /// A life that sent `recorded` (send order, each with its recording topic); `keep`:
+    /// hold the replayed outputs for [`ProcessReplay::outputs`].
+    pub fn new(recorded: impl IntoIterator<Item = (String, Msg<'a>)>, keep: bool) -> Self {
+        let mut life = Life {
+            outputs: keep.then(Vec::new),
+            ..Life::default()
+        };
+        for (topic, m) in recorded {
+            let tick = header_of(&m).0;
+            life.ticks.insert(tick);
+            life.last = life.last.max(Some(tick));
+            life.streams.entry(topic).or_default().recorded.push(m);
         }
-    };
-    let topics: BTreeSet<&str> = rec.keys().chain(rep.keys()).copied().collect();
-    for topic in topics {
-        let (r, p) = (
-            rec.get(topic).map_or(&[][..], Vec::as_slice),
-            rep.get(topic).map_or(&[][..], Vec::as_slice),
-        );
-        let diff = r
-            .iter()
-            .zip(p)
-            .find_map(|(a, b)| first_difference(topic, &Owned::of(**a), b))
-            .or_else(|| {
-                if r.len() > p.len() {
-                    let m = r[p.len()];
-                    Some(missing(topic, header_of(m).0, "sent".into(), Value::Null))
-                } else {
-                    p.get(r.len())
-                        .filter(|m| last.is_none_or(|l| tick_of(m) < l))
-                        .map(|m| missing(topic, tick_of(m), Value::Null, "sent".into()))
+        life
+    }
+
+    /// One replayed output, in send order. A life's last tick may be partly recorded (it
+    /// died while sending it): a replayed output past the recorded ones at or after that
+    /// tick is no difference; any other output on one side only is.
+    pub fn push(&mut self, topic: String, mut m: Owned) {
+        let last = self.last;
+        let s = self.streams.entry(topic.clone()).or_default();
+        let i = s.replayed;
+        s.replayed += 1;
+        match s.recorded.get(i) {
+            Some(r) if s.difference.is_none() => {
+                s.difference = first_difference(&topic, &Owned::of(*r), &m);
+            }
+            None if s.difference.is_none() && !s.past_end => {
+                s.past_end = true;
+                if last.is_none_or(|l| tick_of(&m) < l) {
+                    let d = missing(&topic, tick_of(&m), Value::Null, "sent".into());
+                    s.difference = Some(d);
                 }
+            }
+            _ => {}
+        }
+        let Some(outputs) = &mut self.outputs else {
+            return;
+        };
+        // The recorded twin (same seq and tick): in step, the one at the same place.
+        let (tick, seq) = (tick_of(&m), header_of(&m.as_msg()).1);
+        let twin = |r: &&Msg<'_>| header_of(r) == (tick, seq);
+        if let Some(r) = s
+            .recorded
+            .get(i)
+            .filter(twin)
+            .or_else(|| s.recorded.iter().find(twin))
+        {
+            carry_measured(&Owned::of(*r), &mut m);
+        }
+        outputs.push((topic, m));
+    }
+
+    /// The ticks compared, the earliest difference, the outputs kept.
+    fn finish(self) -> Compared {
+        let mut first: Option<Difference> = None;
+        for (topic, s) in self.streams {
+            let d = s.difference.or_else(|| {
+                let m = s.recorded.get(s.replayed)?;
+                Some(missing(&topic, header_of(m).0, "sent".into(), Value::Null))
             });
-        if let Some(d) = diff {
-            keep(d);
+            if let Some(d) = d.filter(|d| first.as_ref().is_none_or(|f| d.tick < f.tick)) {
+                first = Some(d);
+            }
+        }
+        Compared {
+            ticks: self.ticks,
+            first,
+            outputs: self.outputs.unwrap_or_default(),
         }
     }
-    // Each replayed output carries the measurements of its recorded twin (same topic,
-    // seq and tick).
-    let twins: HashMap<(&str, u64, u64), &Msg<'_>> = life
-        .recorded
-        .iter()
-        .map(|(t, m)| ((t.as_str(), header_of(m).1, header_of(m).0), m))
-        .collect();
-    let ticks = life.recorded.iter().map(|(_, m)| header_of(m).0).collect();
-    drop(rec);
-    drop(rep);
-    let mut outputs = life.replayed;
-    for (topic, m) in &mut outputs {
-        if let Some(r) = twins.get(&(topic.as_str(), header_of(&m.as_msg()).1, tick_of(m))) {
-            carry_measured(&Owned::of(**r), m);
-        }
-    }
-    Compared {
-        ticks,
-        first,
-        outputs,
-    }
+}
+
+/// Compared: the ticks, the first difference, the replayed outputs kept.
+struct Compared {
+    ticks: BTreeSet<u64>,
+    first: Option<Difference>,
+    outputs: Vec<(String, Owned)>,
 }
 
 /// The report of `role` over its lives (oldest first).
@@ -114,7 +136,7 @@ pub fn report(role: &Role, lives: Vec<Life<'_>>, cut: Option<Cut>) -> ProcessRep
     let mut outputs = Vec::new();
     let n = lives.len();
     for life in lives {
-        let c = compare(life);
+        let c = life.finish();
         ticks += c.ticks.len() as u64;
         last_tick = last_tick.max(c.ticks.last().copied());
         if first.is_none() {
@@ -147,18 +169,20 @@ mod tests {
         ("/command/left".into(), Owned::Command(c))
     }
 
-    fn borrowed(v: &[(String, Owned)]) -> Vec<(String, Msg<'_>)> {
-        v.iter().map(|(t, m)| (t.clone(), m.as_msg())).collect()
+    /// A life that recorded `rec` and replays `replayed`.
+    fn life(rec: &[(String, Owned)], replayed: Vec<(String, Owned)>) -> Life<'_> {
+        let mut life = Life::new(rec.iter().map(|(t, m)| (t.clone(), m.as_msg())), false);
+        for (t, m) in replayed {
+            life.push(t, m);
+        }
+        life
     }
 
     #[test]
     fn equal_lives_are_identical_and_count_their_ticks() {
         let rec = [command(1, 0, 0.5), command(2, 1, 0.5)];
-        let life = Life {
-            recorded: borrowed(&rec),
-            replayed: vec![command(1, 0, 0.5), command(2, 1, 0.5)],
-        };
-        let r = report(&Role::controller("left"), vec![life], None).report;
+        let l = life(&rec, vec![command(1, 0, 0.5), command(2, 1, 0.5)]);
+        let r = report(&Role::controller("left"), vec![l], None).report;
         assert!(r.identical);
         assert_eq!((r.ticks, r.last_tick, r.lives), (2, Some(2), 1));
     }
@@ -166,21 +190,15 @@ mod tests {
     #[test]
     fn the_earliest_difference_is_reported_and_a_missing_output_is_one() {
         let rec = [command(1, 0, 0.5), command(2, 1, 0.5), command(3, 2, 0.5)];
-        let life = Life {
-            recorded: borrowed(&rec),
-            replayed: vec![command(1, 0, 0.5), command(2, 1, 0.7)],
-        };
-        let d = report(&Role::controller("left"), vec![life], None)
+        let l = life(&rec, vec![command(1, 0, 0.5), command(2, 1, 0.7)]);
+        let d = report(&Role::controller("left"), vec![l], None)
             .report
             .first_difference
             .unwrap();
         assert_eq!((d.tick, d.field.as_str()), (2, "qdot[0]"));
         let rec = [command(1, 0, 0.5), command(2, 1, 0.5)];
-        let life = Life {
-            recorded: borrowed(&rec),
-            replayed: vec![command(1, 0, 0.5)],
-        };
-        let d = report(&Role::controller("left"), vec![life], None)
+        let l = life(&rec, vec![command(1, 0, 0.5)]);
+        let d = report(&Role::controller("left"), vec![l], None)
             .report
             .first_difference
             .unwrap();
@@ -190,16 +208,39 @@ mod tests {
     #[test]
     fn replayed_outputs_of_a_partly_recorded_last_tick_are_no_difference() {
         let rec = [command(1, 0, 0.5), command(2, 1, 0.5)];
-        let life = Life {
-            recorded: borrowed(&rec),
-            replayed: vec![command(1, 0, 0.5), command(2, 1, 0.5), command(2, 2, 0.0)],
-        };
-        assert!(report(&Role::Plant, vec![life], None).report.identical);
+        let l = life(
+            &rec,
+            vec![command(1, 0, 0.5), command(2, 1, 0.5), command(2, 2, 0.0)],
+        );
+        assert!(report(&Role::Plant, vec![l], None).report.identical);
         let rec = [command(1, 0, 0.5), command(3, 1, 0.5)];
-        let life = Life {
-            recorded: borrowed(&rec),
-            replayed: vec![command(1, 0, 0.5), command(3, 1, 0.5), command(2, 2, 0.0)],
-        };
-        assert!(!report(&Role::Plant, vec![life], None).report.identical);
+        let l = life(
+            &rec,
+            vec![command(1, 0, 0.5), command(3, 1, 0.5), command(2, 2, 0.0)],
+        );
+        assert!(!report(&Role::Plant, vec![l], None).report.identical);
+    }
+
+    #[test]
+    fn compared_outputs_are_dropped_and_kept_ones_carry_their_twins_clock_readings() {
+        let mut rec = [command(1, 0, 0.5), command(2, 1, 0.5)];
+        if let Owned::Command(c) = &mut rec[1].1 {
+            c.header.stamp_ns = 77;
+        }
+        let l = life(&rec, vec![command(1, 0, 0.5), command(2, 1, 0.5)]);
+        let r = report(&Role::Plant, vec![l], None);
+        assert!(r.report.identical, "clock readings are not compared");
+        assert!(r.outputs.is_empty(), "compared, not kept");
+        let mut l = Life::new(rec.iter().map(|(t, m)| (t.clone(), m.as_msg())), true);
+        for (t, m) in [command(1, 0, 0.5), command(2, 1, 0.5)] {
+            l.push(t, m);
+        }
+        let r = report(&Role::Plant, vec![l], None);
+        let stamps: Vec<u64> = r
+            .outputs
+            .iter()
+            .map(|(_, m)| m.as_msg().header().stamp_ns)
+            .collect();
+        assert_eq!(stamps, [0, 77]);
     }
 }

@@ -133,32 +133,30 @@ pub fn replay<'a>(ix: &Index<'a>, mission: &Mission) -> Result<Vec<Life<'a>>, No
                 .find(|s| s.header.tick == first.header.tick);
             Some(**dead.unwrap_or(first))
         };
+        let topic = || tandem_recording::topics::STATE.to_string();
+        let recorded = states.iter().map(|s| (topic(), Msg::State(s)));
+        let mut life = Life::new(recorded, ix.keep);
         let (_, io) = stepper.start(from.as_ref(), epoch)?;
-        let mut replayed: Vec<PlantState> = io
-            .sent
-            .iter()
-            .filter_map(|m| match m {
-                Owned::State(s) => Some(*s),
-                _ => None,
-            })
-            .take(1)
-            .collect();
+        let mut last = io.sent.iter().find_map(|m| match m {
+            Owned::State(s) => Some(*s),
+            _ => None,
+        });
+        let mut seq = 0;
+        if let Some(s) = last {
+            life.push(topic(), Owned::State(s));
+            seq += 1;
+        }
         for next in &states[1..] {
             let commands: Vec<Option<&Command>> =
                 (0..robots).map(|r| applied(ix, next, r)).collect();
-            let from = replayed.last().copied().unwrap_or(**first);
+            let from = last.unwrap_or(**first);
             let mut s = stepper.step(&from, &followed(ix, next), &commands, epoch)?;
-            s.header.seq = replayed.len() as u64;
-            replayed.push(s);
+            s.header.seq = seq;
+            seq += 1;
+            life.push(topic(), Owned::State(s));
+            last = Some(s);
         }
-        let topic = || tandem_recording::topics::STATE.to_string();
-        out.push(Life {
-            recorded: states.iter().map(|s| (topic(), Msg::State(s))).collect(),
-            replayed: replayed
-                .into_iter()
-                .map(|s| (topic(), Owned::State(s)))
-                .collect(),
-        });
+        out.push(life);
         previous = states;
     }
     Ok(out)

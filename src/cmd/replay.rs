@@ -9,7 +9,7 @@ use tandem_messages::Role;
 use tandem_missions::Mission;
 use tandem_recording::MissionSource;
 use tandem_replay::{ProcessReplay, Recorded};
-use tandem_runtime::Owned;
+use tandem_runtime::Msg;
 
 use super::InputError;
 
@@ -59,7 +59,12 @@ pub fn run(args: Args) -> Result<ExitCode> {
     };
     let mission = source.mission(&args.overrides).map_err(|e| input(&e))?;
     let which = tandem_replay::select(&mission, &args.processes).map_err(|e| input(&e))?;
-    let replays = tandem_replay::replay(&rec, &mission, &which)?;
+    let outputs = if args.record.is_some() {
+        tandem_replay::Outputs::Kept
+    } else {
+        tandem_replay::Outputs::Compared
+    };
+    let replays = tandem_replay::replay(&rec, &mission, &which, outputs)?;
     let replay_s = started.elapsed().as_secs_f64() - read_s;
     if let Some(out) = &args.record {
         write(
@@ -139,16 +144,19 @@ fn write(
     replays: &[ProcessReplay],
     which: &[Role],
 ) -> Result<()> {
-    let mut msgs: Vec<Owned> = rec
-        .outputs()
-        .filter(|m| tandem_replay::sender(mission, m).is_none_or(|s| !which.contains(&s)))
+    // Borrowed, not copied: a state is 9.6 KB.
+    let senders = tandem_replay::Senders::of(mission);
+    let mut msgs: Vec<Msg<'_>> = rec
+        .messages()
+        .map(|m| m.msg)
+        .filter(|m| senders.of_msg(*m).is_none_or(|s| !which.contains(s)))
         .chain(
             replays
                 .iter()
-                .flat_map(|r| r.outputs.iter().map(|(_, m)| *m)),
+                .flat_map(|r| r.outputs.iter().map(|(_, m)| m.as_msg())),
         )
         .collect();
-    msgs.sort_by_key(tandem_replay::compare::tick_of);
+    msgs.sort_by_key(|m| m.header().tick);
     // The recorder stores the mission from a file: the recorded config's text.
     let config = std::env::temp_dir().join(format!("tandem-replay-{}.toml", std::process::id()));
     std::fs::write(&config, &source.text).with_context(|| config.display().to_string())?;
@@ -156,8 +164,8 @@ fn write(
     let stored = w.config(&config, overrides);
     let _ = std::fs::remove_file(&config);
     stored?;
-    for m in &msgs {
-        w.record(m.as_msg())?;
+    for m in msgs {
+        w.record(m)?;
     }
     w.finish()?;
     Ok(())

@@ -290,7 +290,7 @@ fn read_damaged(path: &Path) {
         return;
     };
     let processes = tandem_replay::processes(&mission);
-    let _ = tandem_replay::replay(&rec, &mission, &processes);
+    let _ = tandem_replay::replay(&rec, &mission, &processes, tandem_replay::Outputs::Compared);
 }
 
 proptest! {
