@@ -20,6 +20,9 @@ use crate::throttle::Throttle;
 use crate::topics::{self, Names};
 use crate::{RecordError, Recorded, TopicFilter, FLUSH_INTERVAL, FLUSH_STATES, MISSION_METADATA};
 
+/// The zstd level of a recording's chunks.
+const ZSTD_LEVEL: u32 = 1;
+
 struct Channel {
     id: u16,
     seq: u32,
@@ -70,6 +73,9 @@ impl Recorder {
         let written = sink.written();
         let writer = WriteOptions::new()
             .compression(Some(Compression::Zstd))
+            // Level 1, not the default 3: on a run's JSON in chunks of a flush it is both
+            // smaller and about half the CPU (docs/BENCHMARKS.md, "Recording").
+            .compression_level(ZSTD_LEVEL)
             .compression_threads(0) // small chunks: one thread is faster
             // Chunks are built in memory and reach the file whole, at a flush (see `sink`).
             .disable_seeking(true)

@@ -23,6 +23,10 @@ pub struct ProcessReport {
     pub restarts: u32,
     /// Its largest peak resident set size over its lives (KiB).
     pub peak_rss_kib: u64,
+    /// Its CPU time (user plus system) over its lives, as last sampled while it ran (s);
+    /// 0 in a summary written before this was measured.
+    #[serde(default)]
+    pub cpu_s: f64,
 }
 
 /// Median, 99th percentile and maximum.
@@ -243,6 +247,7 @@ mod tests {
                 exit: "exit status: 0".into(),
                 restarts: 1,
                 peak_rss_kib: 1024,
+                cpu_s: 0.5,
             }],
             timing: Timing {
                 wall_s: 2.0,

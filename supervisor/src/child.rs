@@ -13,6 +13,20 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result};
 use tandem_messages::Role;
 
+use crate::usage::LifeUsage;
+
+/// User plus system CPU time (s) in a `/proc/<pid>/stat` line (fields 14 and 15, after
+/// the command name, which may hold spaces and parentheses).
+fn cpu_seconds(stat: &str) -> Option<f64> {
+    let rest = &stat[stat.rfind(')')? + 1..];
+    let mut fields = rest.split_whitespace().skip(11);
+    let utime: u64 = fields.next()?.parse().ok()?;
+    let stime: u64 = fields.next()?.parse().ok()?;
+    // SAFETY: sysconf only reads a constant of the system.
+    let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) }.max(1);
+    Some((utime + stime) as f64 / hz as f64)
+}
+
 /// A child process of the run, with what it takes to start it again.
 pub struct Child {
     role: Role,
@@ -221,18 +235,27 @@ impl Child {
         self.exit.map_or("running".into(), |s| s.to_string())
     }
 
-    /// Peak resident set size (VmHWM, KiB) while it runs; 0 once it has exited.
-    pub fn peak_rss_kib(&self) -> u64 {
+    /// Its pid and what its life has used so far (peak RSS, CPU time), read from /proc
+    /// while it runs; None once it has exited.
+    pub fn usage(&self) -> Option<(u32, LifeUsage)> {
         if self.exit.is_some() {
-            return 0;
+            return None;
         }
-        let status = std::fs::read_to_string(format!("/proc/{}/status", self.child.id()))
-            .unwrap_or_default();
-        status
+        let pid = self.child.id();
+        let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+        let peak_rss_kib = status
             .lines()
             .find_map(|l| l.strip_prefix("VmHWM:"))
             .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
-            .unwrap_or(0)
+            .unwrap_or(0);
+        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+        Some((
+            pid,
+            LifeUsage {
+                peak_rss_kib,
+                cpu_s: cpu_seconds(&stat).unwrap_or(0.0),
+            },
+        ))
     }
 
     /// SIGTERM, wait up to `grace`, then SIGKILL; reaps it either way.
@@ -294,6 +317,15 @@ impl Drop for Child {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn the_cpu_time_is_read_after_a_command_name_with_spaces() {
+        // SAFETY: sysconf only reads a constant of the system.
+        let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
+        let stat = "42 (a b) c) S 1 42 42 0 -1 4194560 100 0 0 0 250 50 0 0 20 0 1 0";
+        assert_eq!(super::cpu_seconds(stat), Some(300.0 / hz));
+        assert_eq!(super::cpu_seconds("garbage"), None);
+    }
+
     use super::*;
 
     #[test]

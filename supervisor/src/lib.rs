@@ -24,6 +24,7 @@ mod scope;
 mod status;
 mod summary;
 mod supervise;
+mod usage;
 mod watch;
 
 use std::process::ExitCode;

@@ -316,6 +316,7 @@ mod tests {
                 exit: "exit status: 0".into(),
                 restarts: 0,
                 peak_rss_kib: 1024,
+                cpu_s: 0.5,
             }],
             run: RunInfo {
                 prefix: "tdm1x0_".into(),

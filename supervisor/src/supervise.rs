@@ -24,6 +24,7 @@ use crate::plant_host::PlantHostWatch;
 use crate::policy::{self, Action, Observed, Policy, StartFailure};
 use crate::status::{status_bar, status_text};
 use crate::summary::{GaveUp, OtherHost, RunEnd};
+use crate::usage::Usage;
 use crate::watch::{Inboxes, Latest};
 use crate::{Args, OnHost};
 
@@ -73,7 +74,7 @@ struct Supervisor<'a> {
     restore: Outbox<PlantState>,
     /// In start order.
     children: Vec<Child>,
-    peak_rss: BTreeMap<Role, u64>,
+    usage: BTreeMap<Role, Usage>,
     latest: Latest,
     policy: Policy,
     injections: Injections,
@@ -198,7 +199,7 @@ pub fn supervise(
         wake: bus.wake()?,
         bus,
         children: Vec::new(),
-        peak_rss: BTreeMap::new(),
+        usage: BTreeMap::new(),
         latest: Latest {
             statuses: vec![None; mission.controllers().len()],
             ..Latest::default()
@@ -371,10 +372,14 @@ impl Supervisor<'_> {
                 }
             }
             let Some(c) = self.child(&role) else { continue };
-            let rss = c.peak_rss_kib();
+            let sample = c.usage();
             let exited = c.exited().is_some();
-            let peak = self.peak_rss.entry(role.clone()).or_default();
-            *peak = (*peak).max(rss);
+            if let Some((pid, life)) = sample {
+                self.usage
+                    .entry(role.clone())
+                    .or_default()
+                    .sample(pid, life);
+            }
             if exited {
                 let tick = self.tick();
                 self.injections.exited(&role, tick);
@@ -477,10 +482,14 @@ impl Supervisor<'_> {
     fn stop_child(&mut self, role: Role) -> Result<Vec<Action>> {
         self.wall.get_or_insert_with(|| self.started.elapsed());
         if let Some(c) = self.child(&role) {
-            let rss = c.peak_rss_kib();
+            let sample = c.usage();
             c.stop(Duration::from_secs(5));
-            let peak = self.peak_rss.entry(role.clone()).or_default();
-            *peak = (*peak).max(rss);
+            if let Some((pid, life)) = sample {
+                self.usage
+                    .entry(role.clone())
+                    .or_default()
+                    .sample(pid, life);
+            }
         }
         if role == Role::Plant {
             std::thread::sleep(Duration::from_millis(20));
@@ -538,7 +547,8 @@ impl Supervisor<'_> {
                 pid: c.pid(),
                 exit: c.exit_text(),
                 restarts: c.restarts(),
-                peak_rss_kib: self.peak_rss.get(c.role()).copied().unwrap_or(0),
+                peak_rss_kib: self.usage.get(c.role()).map_or(0, Usage::peak_rss_kib),
+                cpu_s: self.usage.get(c.role()).map_or(0.0, Usage::cpu_s),
             })
             .collect()
     }
