@@ -95,19 +95,23 @@ impl Recorded {
             .sum();
         let room = (bytes / 100) as usize;
         rec.states.reserve(room);
-        rec.statuses.reserve(room);
         rec.commands.reserve(room);
         rec.requests.reserve(room);
         rec.velocities.reserve(room);
         rec.phases.reserve(room);
-        // The statuses (the largest JSON) are parsed on another core meanwhile.
-        let (tx, rx) = std::sync::mpsc::channel::<(usize, usize, Vec<u8>)>();
+        // The statuses (the largest JSON) are parsed on another core meanwhile, into their
+        // own vector (moved in whole: not copied, not held twice), duplicates dropped there.
+        let (tx, rx) = std::sync::mpsc::sync_channel::<(usize, usize, Vec<u8>)>(4096);
         let worker = std::thread::spawn(move || {
-            rx.into_iter()
-                .map(|(file, topic, data)| {
-                    serde_json::from_slice::<ControllerStatus>(&data).map(|s| (file, topic, s))
-                })
-                .collect::<serde_json::Result<Vec<_>>>()
+            let mut seen = HashSet::new();
+            let mut out: Vec<At<ControllerStatus>> = Vec::with_capacity(room);
+            for (file, topic, data) in rx {
+                let msg = serde_json::from_slice::<ControllerStatus>(&data)?;
+                if seen.insert((topic, msg.header.epoch, msg.header.seq)) {
+                    out.push(At { file, msg });
+                }
+            }
+            Ok::<_, serde_json::Error>(out)
         });
         let seg = for_each_message(path, |file, topic, _, data| {
             if topic_of(topic) == Some(TopicId::Status) {
@@ -123,13 +127,10 @@ impl Recorded {
             .join()
             .unwrap_or_else(|p| std::panic::resume_unwind(p));
         let seg = seg?;
-        let statuses = statuses.map_err(|source| ReplayError::Json {
+        rec.statuses = statuses.map_err(|source| ReplayError::Json {
             path: path.to_path_buf(),
             source,
         })?;
-        for (file, topic, s) in statuses {
-            rec.insert(file, topic, Parsed::Status(Box::new(s)));
-        }
         rec.files = seg.files;
         rec.mission = seg.mission;
         rec.damaged = rec.damaged_segments(&seg.truncated);
