@@ -389,13 +389,23 @@ pub(crate) fn inbound(
     };
     let mut dedup = Dedup::default();
     while !stopping(&stop) {
-        let Ok(sample) = sub.recv_timeout(STOP_CHECK) else {
-            // Idle: a consumer that subscribed since (one that started after the plant's
-            // first state crossed) gets what it missed, as every process's loop gives it.
-            for (_, o) in &outs {
-                o.refresh()?;
+        let sample = match sub.recv_timeout(STOP_CHECK) {
+            Ok(sample) => sample,
+            Err(mpsc::RecvTimeoutError::Timeout) => {
+                // Idle: a consumer that subscribed since (one that started after the
+                // plant's first state crossed) gets what it missed, as every process's
+                // loop gives it.
+                for (_, o) in &outs {
+                    o.refresh()?;
+                }
+                continue;
             }
-            continue;
+            // Every subscriber's callback is gone (the session closed under it): an error,
+            // so that the bridge is restarted, rather than a loop that never waits.
+            Err(mpsc::RecvTimeoutError::Disconnected) if !stopping(&stop) => {
+                return Err(anyhow!("inbound: every Zenoh subscriber is gone"));
+            }
+            Err(mpsc::RecvTimeoutError::Disconnected) => break,
         };
         // The key names its sender (the access control lets a host put only on its
         // own keys); a host that is not a peer has no say here.
