@@ -6,6 +6,8 @@ use std::process::ExitCode;
 
 use anyhow::Result;
 use tandem_bus::limits;
+use tandem_messages::force::{FORCE_ROWS, PHYSICS_ROWS};
+use tandem_messages::protocol::STAGES;
 use tandem_messages::topics::TopicId;
 use tandem_messages::*;
 
@@ -13,19 +15,85 @@ use tandem_messages::*;
 pub struct Args {}
 
 macro_rules! layout {
-    ($out:expr, $t:ty, $name:literal, [$($field:ident: $ty:literal),* $(,)?]) => {{
-        let _ = writeln!($out, "\n### `{}`\n", $name);
+    ($out:expr, $t:ty, $name:literal, [$($field:ident: $ty:expr),* $(,)?]) => {{
+        let _ = writeln!($out.text, "\n### `{}`\n", $name);
         // SAFETY: only reads the #[type_name] string the derive put there.
         let type_name = unsafe { <$t as ZeroCopySend>::type_name() };
-        let _ = writeln!($out, "type name `{}`, size {} bytes, alignment {}\n", type_name, size_of::<$t>(), align_of::<$t>());
-        let _ = writeln!($out, "| offset | field | type |\n|---|---|---|");
-        $(let _ = writeln!($out, "| {} | `{}` | `{}` |", offset_of!($t, $field), stringify!($field), $ty);)*
+        let _ = writeln!($out.text, "type name `{}`, size {} bytes, alignment {}\n", type_name, size_of::<$t>(), align_of::<$t>());
+        let _ = writeln!($out.text, "| offset | field | type |\n|---|---|---|");
+        $(
+            let ty: String = $ty.into();
+            let _ = writeln!($out.text, "| {} | `{}` | `{}` |", offset_of!($t, $field), stringify!($field), ty);
+            $out.check(concat!($name, ".", stringify!($field)), &ty, field_size(|v: &$t| &v.$field));
+        )*
     }};
+}
+
+/// The size of the field `f` reads.
+fn field_size<T, F>(_: impl Fn(&T) -> &F) -> usize {
+    size_of::<F>()
+}
+
+/// The size (bytes) of the type a field's description starts with (`[[f64; 7]; 16] ...`,
+/// `Header ...`), and the rest of the text; None if it names no known type.
+fn declared_size(text: &str) -> Option<(usize, &str)> {
+    if let Some(inner) = text.strip_prefix('[') {
+        let (element, rest) = declared_size(inner)?;
+        let rest = rest.strip_prefix("; ")?;
+        let end = rest.find(']')?;
+        let n: usize = rest[..end].parse().ok()?;
+        return Some((element * n, &rest[end + 1..]));
+    }
+    let end = text
+        .find(|c: char| !c.is_ascii_alphanumeric())
+        .unwrap_or(text.len());
+    let size = match &text[..end] {
+        "u8" => 1,
+        "u32" | "i32" => 4,
+        "u64" | "f64" => 8,
+        "Header" => size_of::<Header>(),
+        "RobotState" => size_of::<RobotState>(),
+        "ObjectState" => size_of::<ObjectState>(),
+        "ForceHistogram" => size_of::<ForceHistogram>(),
+        "GraspForce" => size_of::<GraspForce>(),
+        "PhysicsState" => size_of::<PhysicsState>(),
+        "MissionPhase" => size_of::<MissionPhase>(),
+        "TaskStatus" => size_of::<TaskStatus>(),
+        _ => return None,
+    };
+    Some((size, &text[end..]))
+}
+
+/// The document being written, and the fields whose described type is not their size.
+#[derive(Default)]
+struct Doc {
+    text: String,
+    wrong: Vec<String>,
+}
+
+impl Doc {
+    fn check(&mut self, field: &str, ty: &str, size: usize) {
+        match declared_size(ty) {
+            Some((declared, _)) if declared == size => {}
+            Some((declared, _)) => self.wrong.push(format!(
+                "{field}: `{ty}` is {declared} bytes, the field {size}"
+            )),
+            None => self
+                .wrong
+                .push(format!("{field}: `{ty}` names no known type")),
+        }
+    }
 }
 
 /// The document (also checked against docs/ABI.md by a test).
 pub fn document() -> String {
     let mut s = String::new();
+    services(&mut s);
+    s.push_str(&payloads().text);
+    s
+}
+
+fn services(s: &mut String) {
     let _ = writeln!(
         s,
         "# ABI: services and payloads\n\n\
@@ -77,22 +145,29 @@ pub fn document() -> String {
             info.service, info.payload, info.flow
         );
     }
-    let _ = writeln!(s, "\n## Payloads\n\nConstants: MAX_ROBOTS = {MAX_ROBOTS}, MAX_TASKS = {MAX_TASKS}, MAX_ACTIONS = {MAX_ACTIONS}, ARM_JOINTS = {ARM_JOINTS}.");
+}
+
+/// The payloads' layouts, each field's type written from the constants it is sized by.
+fn payloads() -> Doc {
+    let mut s = Doc::default();
+    let (r, j, t, a, st) = (MAX_ROBOTS, ARM_JOINTS, MAX_TASKS, MAX_ACTIONS, STAGES);
+    let (fr, pr) = (FORCE_ROWS, PHYSICS_ROWS);
+    let _ = writeln!(s.text, "\n## Payloads\n\nConstants: MAX_ROBOTS = {r}, MAX_TASKS = {t}, MAX_ACTIONS = {a}, ARM_JOINTS = {j}.");
     layout!(s, Header, "Header", [tick: "u64", seq: "u64", epoch: "u64", stamp_ns: "u64 (CLOCK_MONOTONIC)"]);
-    layout!(s, RobotState, "RobotState", [q: "[f64; 7]", qdot: "[f64; 7]", vehicle: "[f64; 6] eta", vehicle_velocity: "[f64; 6] [v; w] body", altitude: "f64", held: "u8", has_vehicle: "u8"]);
-    layout!(s, ObjectState, "ObjectState", [attached: "u8", position: "[f64; 3]", orientation: "[f64; 4] xyzw", stress_position_m: "f64", stress_angle_rad: "f64", grasp: "[[f64; 7]; 4] tool-to-object xyz + xyzw"]);
-    layout!(s, ForceHistogram, "ForceHistogram", [bins: "[[u32; 32]; 8] ticks per bin: bin 0 below 1e-3, bin k in [1e-3 * 1.05^(k-1), 1e-3 * 1.05^k)"]);
+    layout!(s, RobotState, "RobotState", [q: format!("[f64; {j}]"), qdot: format!("[f64; {j}]"), vehicle: "[f64; 6] eta", vehicle_velocity: "[f64; 6] [v; w] body", altitude: "f64", held: "u8", has_vehicle: "u8"]);
+    layout!(s, ObjectState, "ObjectState", [attached: "u8", position: "[f64; 3]", orientation: "[f64; 4] xyzw", stress_position_m: "f64", stress_angle_rad: "f64", grasp: format!("[[f64; 7]; {r}] tool-to-object xyz + xyzw")]);
+    layout!(s, ForceHistogram, "ForceHistogram", [bins: format!("[[u32; 32]; {fr}] ticks per bin: bin 0 below 1e-3, bin k in [1e-3 * 1.05^(k-1), 1e-3 * 1.05^k)")]);
     layout!(s, GraspForce, "GraspForce", [internal_n: "f64 this tick", internal_nm: "f64 this tick", max_internal_n: "f64", max_internal_nm: "f64", histogram_n: "ForceHistogram", histogram_nm: "ForceHistogram"]);
-    layout!(s, PhysicsState, "PhysicsState", [len: "u32 values in use", spec: "u32 MuJoCo mjtState bits", values: "[[f64; 32]; 6]"]);
-    layout!(s, PlantState, "PlantState", [header: "Header", time_s: "f64", robot_count: "u32", robots: "[RobotState; 4]", object: "ObjectState", max_joint_limit_violation_rad: "f64", max_stress_position_m: "f64", max_stress_angle_rad: "f64", phase: "MissionPhase (last followed)", lateness_us: "f64 (real time)", command_latency_us: "[f64; 4] (real time; 0: held)", command_tick: "[u64; 4] tick of the command applied (u64::MAX: held without one)", stage_us: "[[f64; 7]; 4] (real time) wake, step, first_pass, request, coordinator, second_pass, command", grasp_force: "GraspForce (MuJoCo; zero for the kinematic plant)", physics: "PhysicsState (MuJoCo's state; empty for the kinematic plant)"]);
-    layout!(s, Command, "Command", [header: "Header (tick: of the state it answers)", robot: "u32", hold: "u32 (1: hold; while grasped it holds every arm)", qdot: "[f64; 7]", vehicle: "[f64; 6] [v; w] body", request_ns: "u64 (real time)", paired_ns: "u64 (real time)", answer_ns: "u64 (real time)"]);
+    layout!(s, PhysicsState, "PhysicsState", [len: "u32 values in use", spec: "u32 MuJoCo mjtState bits", values: format!("[[f64; 32]; {pr}]")]);
+    layout!(s, PlantState, "PlantState", [header: "Header", time_s: "f64", robot_count: "u32", robots: format!("[RobotState; {r}]"), object: "ObjectState", max_joint_limit_violation_rad: "f64", max_stress_position_m: "f64", max_stress_angle_rad: "f64", phase: "MissionPhase (last followed)", lateness_us: "f64 (real time)", command_latency_us: format!("[f64; {r}] (real time; 0: held)"), command_tick: format!("[u64; {r}] tick of the command applied (u64::MAX: held without one)"), stage_us: format!("[[f64; {st}]; {r}] (real time) wake, step, first_pass, request, coordinator, second_pass, command"), grasp_force: "GraspForce (MuJoCo; zero for the kinematic plant)", physics: "PhysicsState (MuJoCo's state; empty for the kinematic plant)"]);
+    layout!(s, Command, "Command", [header: "Header (tick: of the state it answers)", robot: "u32", hold: "u32 (1: hold; while grasped it holds every arm)", qdot: format!("[f64; {j}]"), vehicle: "[f64; 6] [v; w] body", request_ns: "u64 (real time)", paired_ns: "u64 (real time)", answer_ns: "u64 (real time)"]);
     layout!(s, CoopRequest, "CoopRequest", [header: "Header", robot: "u32", xdot_nc: "[f64; 6] [w; v]", xref: "[f64; 6]", h: "[[f64; 6]; 6] rows", object_position: "[f64; 3]", object_orientation: "[f64; 4] xyzw"]);
-    layout!(s, CoopVelocity, "CoopVelocity", [header: "Header", xtilde: "[[f64; 6]; 4] per robot", weights: "[f64; 4]", xhat: "[f64; 6]", valid: "u8", paired_ns: "u64 (real time)"]);
-    layout!(s, MissionPhase, "MissionPhase", [header: "Header", action: "u32", previous: "u32", switch_tick: "u64", completed: "u8", grasped: "u8", action_start_ticks: "[u64; 16] (u64::MAX: not reached)"]);
+    layout!(s, CoopVelocity, "CoopVelocity", [header: "Header", xtilde: format!("[[f64; 6]; {r}] per robot"), weights: format!("[f64; {r}]"), xhat: "[f64; 6]", valid: "u8", paired_ns: "u64 (real time)"]);
+    layout!(s, MissionPhase, "MissionPhase", [header: "Header", action: "u32", previous: "u32", switch_tick: "u64", completed: "u8", grasped: "u8", action_start_ticks: format!("[u64; {a}] (u64::MAX: not reached)")]);
     layout!(s, TaskStatus, "TaskStatus", [task: "u32", reached: "u8", activation: "f64", error: "f64", angle_error: "f64", last_active_error: "f64", last_active_angle_error: "f64", was_active: "u8"]);
-    layout!(s, ControllerStatus, "ControllerStatus", [header: "Header", controller: "u32", action: "u32", task_count: "u32", tasks: "[TaskStatus; 32]", phase_tick: "u64 (the tick stamped on the phase it ran in)"]);
+    layout!(s, ControllerStatus, "ControllerStatus", [header: "Header", controller: "u32", action: "u32", task_count: "u32", tasks: format!("[TaskStatus; {t}]"), phase_tick: "u64 (the tick stamped on the phase it ran in)"]);
     layout!(s, ProcessEvent, "ProcessEvent", [header: "Header", kind: "u32 (1 ready, 2 started, 3 exited, 4 restarted, 5 gave up, 6 fault, 7 shutdown, 8 info, 9 heartbeat)", pid: "u32", code: "i32", process: "[u8; 32] UTF-8, zero-padded", text: "[u8; 160] UTF-8, zero-padded"]);
-    layout!(s, PlantTiming, "PlantTiming", [header: "Header", ticks: "u64", lateness_us: "[f64; 3] p50 p99 max", deadline_misses: "u64", longest_miss_run: "u64", latency_us: "[[f64; 3]; 4]", late_commands: "[u64; 4]", stages_us: "[[[f64; 3]; 7]; 4]", held_ticks: "[u64; 4]"]);
+    layout!(s, PlantTiming, "PlantTiming", [header: "Header", ticks: "u64", lateness_us: "[f64; 3] p50 p99 max", deadline_misses: "u64", longest_miss_run: "u64", latency_us: format!("[[f64; 3]; {r}]"), late_commands: format!("[u64; {r}]"), stages_us: format!("[[[f64; 3]; {st}]; {r}]"), held_ticks: format!("[u64; {r}]")]);
     layout!(s, LoggerProgress, "LoggerProgress", [header: "Header"]);
     s
 }
@@ -100,4 +175,19 @@ pub fn document() -> String {
 pub fn run(_: Args) -> Result<ExitCode> {
     super::print_stdout(document().trim_end())?;
     Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_fields_described_type_is_its_size() {
+        assert_eq!(payloads().wrong, Vec::<String>::new());
+        assert_eq!(declared_size("[[f64; 7]; 16] rows").map(|d| d.0), Some(896));
+        let mut d = Doc::default();
+        d.check("x.y", "[f64; 4] per robot", 128);
+        d.check("x.z", "Vec<f64>", 8);
+        assert_eq!(d.wrong.len(), 2, "{:?}", d.wrong);
+    }
 }
