@@ -1,7 +1,9 @@
 //! Regularized pseudo-inverse of symmetric positive semi-definite matrices.
 
 use nalgebra::allocator::Allocator;
-use nalgebra::{DefaultAllocator, Dim, DimDiff, DimSub, OMatrix, OVector, SymmetricEigen, U1};
+use nalgebra::{
+    DefaultAllocator, Dim, DimDiff, DimSub, OMatrix, OVector, SMatrix, SymmetricEigen, U1,
+};
 
 use crate::bell::decreasing;
 use crate::SolverParams;
@@ -26,8 +28,25 @@ where
         }
     }
     let (n, _) = m.shape_generic();
-    let eig = SymmetricEigen::new(m);
     let mut out = OMatrix::<f64, D, D>::zeros_generic(n, n);
+    if let Some(split) = Split::of(&m) {
+        for i in split.decoupled() {
+            out[(i, i)] = damped_reciprocal(m[(i, i)], params);
+        }
+        let core = split.core();
+        split.core_eigen(&m, |l, v| {
+            let f = damped_reciprocal(l, params);
+            if f != 0.0 {
+                for (b, &jb) in core.iter().enumerate() {
+                    for (a, &ia) in core.iter().enumerate() {
+                        out[(ia, jb)] += f * v[a] * v[b];
+                    }
+                }
+            }
+        });
+        return out;
+    }
+    let eig = SymmetricEigen::new(m);
     for (i, &l) in eig.eigenvalues.iter().enumerate() {
         let f = damped_reciprocal(l, params);
         if f != 0.0 {
@@ -54,9 +73,25 @@ where
             return chol.solve(v);
         }
     }
-    let eig = SymmetricEigen::new(m);
     let mut out = v.clone();
     out.fill(0.0);
+    if let Some(split) = Split::of(&m) {
+        for i in split.decoupled() {
+            out[i] = damped_reciprocal(m[(i, i)], params) * v[i];
+        }
+        let core = split.core();
+        split.core_eigen(&m, |l, u| {
+            let f = damped_reciprocal(l, params);
+            if f != 0.0 {
+                let dot: f64 = core.iter().zip(u).map(|(&i, &ui)| ui * v[i]).sum();
+                for (&i, &ui) in core.iter().zip(u) {
+                    out[i] += f * dot * ui;
+                }
+            }
+        });
+        return out;
+    }
+    let eig = SymmetricEigen::new(m);
     for (i, &l) in eig.eigenvalues.iter().enumerate() {
         let f = damped_reciprocal(l, params);
         if f != 0.0 {
@@ -65,6 +100,99 @@ where
         }
     }
     out
+}
+
+/// Largest matrix [`Split`] handles: its index lists are fixed arrays, and it decomposes the
+/// coupled block with a fixed-size eigen-decomposition, one size per match arm.
+const MAX_SPLIT: usize = 16;
+
+/// The rows of a symmetric matrix split into decoupled ones (every off-diagonal entry of
+/// the row and column exactly zero) and the coupled core.
+///
+/// A permutation puts such a matrix in block-diagonal form `diag(M_core, D)`, so its
+/// eigenpairs are exactly those of the core (on the core's coordinates) and `(d_i, e_i)`
+/// for each decoupled row: the regularized inverse of the whole is assembled from a
+/// decomposition of the (smaller) core, with no approximation. Levels often act on a few
+/// control variables only (a joint-limit level on the joints, an altitude level on one
+/// vehicle coordinate), which leaves such exact zeros.
+struct Split {
+    n: usize,
+    coupled: [bool; MAX_SPLIT],
+    core: [usize; MAX_SPLIT],
+    k: usize,
+}
+
+impl Split {
+    /// The split of `m`, or `None` when every row is coupled (nothing to gain) or `m` is
+    /// larger than [`MAX_SPLIT`].
+    fn of<D>(m: &OMatrix<f64, D, D>) -> Option<Self>
+    where
+        D: Dim,
+        DefaultAllocator: Allocator<D, D>,
+    {
+        let n = m.nrows();
+        if n > MAX_SPLIT {
+            return None;
+        }
+        let mut split = Self {
+            n,
+            coupled: [false; MAX_SPLIT],
+            core: [0; MAX_SPLIT],
+            k: 0,
+        };
+        for i in 0..n {
+            let coupled = (0..n).any(|j| j != i && (m[(i, j)] != 0.0 || m[(j, i)] != 0.0));
+            if coupled {
+                split.coupled[i] = true;
+                split.core[split.k] = i;
+                split.k += 1;
+            }
+        }
+        (split.k < n).then_some(split)
+    }
+
+    /// The decoupled rows.
+    fn decoupled(&self) -> impl Iterator<Item = usize> + '_ {
+        (0..self.n).filter(|&i| !self.coupled[i])
+    }
+
+    /// The coupled rows, in order.
+    fn core(&self) -> &[usize] {
+        &self.core[..self.k]
+    }
+
+    /// Calls `visit(l, v)` for every eigenpair of the core block of `m`, `v` on the core's
+    /// coordinates (`v[a]` belongs to row `core()[a]`).
+    fn core_eigen<D>(&self, m: &OMatrix<f64, D, D>, mut visit: impl FnMut(f64, &[f64]))
+    where
+        D: Dim,
+        DefaultAllocator: Allocator<D, D>,
+    {
+        let core = self.core();
+        block_eigen(core.len(), &|a, b| m[(core[a], core[b])], &mut visit);
+    }
+}
+
+/// Calls `visit(l, v)` for every eigenpair of the symmetric `k x k` matrix with entries
+/// `entry(a, b)`, decomposed at its fixed size (not generic: a `DefaultAllocator` bound in
+/// scope would hide the fixed-size allocator impls).
+fn block_eigen(k: usize, entry: &dyn Fn(usize, usize) -> f64, visit: &mut dyn FnMut(f64, &[f64])) {
+    macro_rules! sizes {
+        ($($k:literal)*) => {
+            match k {
+                0 => {}
+                $($k => {
+                    let block = SMatrix::<f64, $k, $k>::from_fn(entry);
+                    let eig = SymmetricEigen::new(block);
+                    for (i, &l) in eig.eigenvalues.iter().enumerate() {
+                        visit(l, eig.eigenvectors.column(i).as_slice());
+                    }
+                })*
+                _ => unreachable!("a split has at most MAX_SPLIT rows"),
+            }
+        };
+    }
+    sizes!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16);
 }
 
 /// Whether every eigenvalue of the symmetric `m` is above the threshold (`m - t I` is
@@ -109,7 +237,35 @@ where
     D: Dim,
     DefaultAllocator: Allocator<R, D> + Allocator<R, R> + Allocator<R> + Allocator<D, R>,
 {
+    low_rank_factor(b, params, true).expect("the eigen-decomposition always applies")
+}
+
+/// [`low_rank_regularized_pinv_factor`], or `None` when `eigen` is false and some
+/// eigenvalue of `B B^T` is damped.
+///
+/// With no eigenvalue of `S = B B^T` below the threshold nothing is damped, and
+/// `RegPinv(B^T B) = B^T S^-2 B` exactly: `F = B^T S^-1` from a Cholesky factor of `S`,
+/// which is far cheaper than any eigen-decomposition (and `F` is only ever used as
+/// `F F^T`, so it may differ from the eigen form's `F` by an orthogonal factor).
+pub(crate) fn low_rank_factor<R, D>(
+    b: &OMatrix<f64, R, D>,
+    params: &SolverParams,
+    eigen: bool,
+) -> Option<OMatrix<f64, D, R>>
+where
+    R: Dim,
+    D: Dim,
+    DefaultAllocator: Allocator<R, D> + Allocator<R, R> + Allocator<R> + Allocator<D, R>,
+{
     let small = b * b.transpose();
+    if above_threshold(&small, params) {
+        if let Some(chol) = small.clone().cholesky() {
+            return Some(chol.solve(b).transpose());
+        }
+    }
+    if !eigen {
+        return None;
+    }
     let (eigenvalues, mut u) = crate::jacobi::symmetric_eigen(small);
     for (i, &l) in eigenvalues.iter().enumerate() {
         // 1 / (l^2 + p): the regularized reciprocal divided by l, finite at l = 0.
@@ -119,7 +275,7 @@ where
         // Columns scaled by sqrt: U diag(s) U^T = (U diag(sqrt s)) (U diag(sqrt s))^T.
         u.column_mut(i).scale_mut(scale.sqrt());
     }
-    b.tr_mul(&u) // B^T U diag(sqrt s): n x m
+    Some(b.tr_mul(&u)) // B^T U diag(sqrt s): n x m
 }
 
 /// The regularized pseudo-inverse of `B^T B` for `B` with fewer rows than columns, as a

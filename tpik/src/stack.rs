@@ -6,7 +6,7 @@ use nalgebra::{
     SMatrix, SVector, Storage, Vector, U1,
 };
 
-use crate::pinv::{low_rank_regularized_pinv_factor, regularized_pinv_sym, regularized_solve_sym};
+use crate::pinv::{low_rank_factor, regularized_pinv_sym, regularized_solve_sym};
 use crate::SolverParams;
 
 /// iCAT task-priority solver over `D` control variables.
@@ -167,25 +167,38 @@ where
             x.tr_mul_to(&xw, &mut self.weighted);
         }
         // A level of fewer rows than control variables has a low-rank Gram: its regularized
-        // inverse comes from the small rows x rows problem, exactly.
-        // The small problem pays when the level has at most half as many rows as columns.
-        if real_roots && 2 * rows <= n {
-            let factor = low_rank_regularized_pinv_factor(&b, &self.params);
-            self.update_low_rank(&factor);
-        } else {
-            let r2 = regularized_pinv_sym(self.weighted.clone(), &self.params);
-            self.update(r2);
+        // inverse comes from the small rows x rows problem, exactly. The small problem pays
+        // when it needs no damping (a Cholesky factor, while the rank-deficient n x n Gram
+        // always needs an eigen-decomposition), or when its eigen-decomposition is small:
+        // at most half as many rows as columns.
+        if real_roots && rows < n {
+            if let Some(factor) = low_rank_factor(&b, &self.params, 2 * rows <= n) {
+                self.update_low_rank(&factor);
+                return true;
+            }
         }
+        let r2 = regularized_pinv_sym(self.weighted.clone(), &self.params);
+        self.update(r2);
         true
     }
 
     /// Applies the minimum-velocity level (`A = I`, `J = I`, `xdot = 0`) and returns `ydot`.
+    ///
+    /// Only `rho` is updated: the projector this level would leave is never used (the next
+    /// solve starts from [`Stack::reset`]), so [`Stack::projector`] stays the one before it.
     pub fn finish(&mut self) -> OVector<f64, D> {
         self.q.tr_mul_to(&self.q, &mut self.gram);
         self.weighted.copy_from(&self.gram);
         self.q.tr_mul_to(&self.rho, &mut self.g);
-        let r2 = regularized_pinv_sym(self.weighted.clone(), &self.params);
-        self.update(r2);
+        // rho -= Q R2 G R1 g, with R2 only ever applied to one vector: never formed.
+        let t = if self.q_is_identity {
+            regularized_solve_sym(self.weighted.clone(), &self.g, &self.params)
+        } else {
+            self.r1_times_g()
+        };
+        let t = &self.gram * t;
+        let t = regularized_solve_sym(self.weighted.clone(), &t, &self.params);
+        self.rho.gemv(-1.0, &self.q, &t, 1.0);
         self.rho.clone()
     }
 
