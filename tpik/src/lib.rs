@@ -19,6 +19,7 @@
 #![warn(missing_docs)]
 
 pub mod bell;
+pub mod eigen;
 pub mod jacobi;
 pub mod naive;
 pub mod pinv;

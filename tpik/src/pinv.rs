@@ -1,11 +1,10 @@
 //! Regularized pseudo-inverse of symmetric positive semi-definite matrices.
 
 use nalgebra::allocator::Allocator;
-use nalgebra::{
-    DefaultAllocator, Dim, DimDiff, DimSub, OMatrix, OVector, SMatrix, SymmetricEigen, U1,
-};
+use nalgebra::{DefaultAllocator, Dim, DimDiff, DimSub, OMatrix, OVector, SymmetricEigen, U1};
 
 use crate::bell::decreasing;
+use crate::eigen::{symmetric_eigen, Square};
 use crate::SolverParams;
 
 /// Regularized pseudo-inverse `M# = V diag(s_i / (s_i^2 + p_i)) U^T` of a symmetric PSD `M`,
@@ -33,18 +32,30 @@ where
         for i in split.decoupled() {
             out[(i, i)] = damped_reciprocal(m[(i, i)], params);
         }
-        let core = split.core();
-        split.core_eigen(&m, |l, v| {
-            let f = damped_reciprocal(l, params);
-            if f != 0.0 {
-                for (b, &jb) in core.iter().enumerate() {
-                    for (a, &ia) in core.iter().enumerate() {
-                        out[(ia, jb)] += f * v[a] * v[b];
+        if let Some((l, v)) = split.core_eigen(&m) {
+            let core = split.core();
+            let k = core.len();
+            // The core's RegPinv, lower half, then scattered to both halves.
+            let mut r = [[0.0; MAX_SPLIT]; MAX_SPLIT];
+            for (l, v) in l[..k].iter().zip(&v[..k]) {
+                let f = damped_reciprocal(*l, params);
+                if f != 0.0 {
+                    for b in 0..k {
+                        let fvb = f * v[b];
+                        for a in b..k {
+                            r[b][a] += fvb * v[a];
+                        }
                     }
                 }
             }
-        });
-        return out;
+            for b in 0..k {
+                for a in b..k {
+                    out[(core[a], core[b])] = r[b][a];
+                    out[(core[b], core[a])] = r[b][a];
+                }
+            }
+            return out;
+        }
     }
     let eig = SymmetricEigen::new(m);
     for (i, &l) in eig.eigenvalues.iter().enumerate() {
@@ -79,17 +90,29 @@ where
         for i in split.decoupled() {
             out[i] = damped_reciprocal(m[(i, i)], params) * v[i];
         }
-        let core = split.core();
-        split.core_eigen(&m, |l, u| {
-            let f = damped_reciprocal(l, params);
-            if f != 0.0 {
-                let dot: f64 = core.iter().zip(u).map(|(&i, &ui)| ui * v[i]).sum();
-                for (&i, &ui) in core.iter().zip(u) {
-                    out[i] += f * dot * ui;
+        if let Some((l, u)) = split.core_eigen(&m) {
+            let core = split.core();
+            let k = core.len();
+            let mut x = [0.0; MAX_SPLIT];
+            for (x, &i) in x.iter_mut().zip(core) {
+                *x = v[i];
+            }
+            let mut y = [0.0; MAX_SPLIT];
+            for (l, u) in l[..k].iter().zip(&u[..k]) {
+                let f = damped_reciprocal(*l, params);
+                if f != 0.0 {
+                    let dot: f64 = u[..k].iter().zip(&x[..k]).map(|(u, x)| u * x).sum();
+                    let s = f * dot;
+                    for (y, u) in y[..k].iter_mut().zip(&u[..k]) {
+                        *y += s * u;
+                    }
                 }
             }
-        });
-        return out;
+            for (y, &i) in y.iter().zip(core) {
+                out[i] = *y;
+            }
+            return out;
+        }
     }
     let eig = SymmetricEigen::new(m);
     for (i, &l) in eig.eigenvalues.iter().enumerate() {
@@ -104,7 +127,7 @@ where
 
 /// Largest matrix [`Split`] handles: its index lists are fixed arrays, and it decomposes the
 /// coupled block with a fixed-size eigen-decomposition, one size per match arm.
-const MAX_SPLIT: usize = 16;
+const MAX_SPLIT: usize = crate::eigen::MAX;
 
 /// The rows of a symmetric matrix split into decoupled ones (every off-diagonal entry of
 /// the row and column exactly zero) and the coupled core.
@@ -123,8 +146,8 @@ struct Split {
 }
 
 impl Split {
-    /// The split of `m`, or `None` when every row is coupled (nothing to gain) or `m` is
-    /// larger than [`MAX_SPLIT`].
+    /// The split of `m` (all of it the core when every row is coupled), or `None` when `m`
+    /// is larger than [`MAX_SPLIT`].
     fn of<D>(m: &OMatrix<f64, D, D>) -> Option<Self>
     where
         D: Dim,
@@ -148,7 +171,7 @@ impl Split {
                 split.k += 1;
             }
         }
-        (split.k < n).then_some(split)
+        Some(split)
     }
 
     /// The decoupled rows.
@@ -161,38 +184,23 @@ impl Split {
         &self.core[..self.k]
     }
 
-    /// Calls `visit(l, v)` for every eigenpair of the core block of `m`, `v` on the core's
-    /// coordinates (`v[a]` belongs to row `core()[a]`).
-    fn core_eigen<D>(&self, m: &OMatrix<f64, D, D>, mut visit: impl FnMut(f64, &[f64]))
+    /// The eigenpairs of the core block of `m` (see [`crate::eigen::symmetric_eigen`]),
+    /// on the core's coordinates (`v[i][a]` belongs to row `core()[a]`); `None` in the
+    /// (unseen) case that the iteration does not converge.
+    fn core_eigen<D>(&self, m: &OMatrix<f64, D, D>) -> Option<([f64; MAX_SPLIT], Square)>
     where
         D: Dim,
         DefaultAllocator: Allocator<D, D>,
     {
         let core = self.core();
-        block_eigen(core.len(), &|a, b| m[(core[a], core[b])], &mut visit);
-    }
-}
-
-/// Calls `visit(l, v)` for every eigenpair of the symmetric `k x k` matrix with entries
-/// `entry(a, b)`, decomposed at its fixed size (not generic: a `DefaultAllocator` bound in
-/// scope would hide the fixed-size allocator impls).
-fn block_eigen(k: usize, entry: &dyn Fn(usize, usize) -> f64, visit: &mut dyn FnMut(f64, &[f64])) {
-    macro_rules! sizes {
-        ($($k:literal)*) => {
-            match k {
-                0 => {}
-                $($k => {
-                    let block = SMatrix::<f64, $k, $k>::from_fn(entry);
-                    let eig = SymmetricEigen::new(block);
-                    for (i, &l) in eig.eigenvalues.iter().enumerate() {
-                        visit(l, eig.eigenvectors.column(i).as_slice());
-                    }
-                })*
-                _ => unreachable!("a split has at most MAX_SPLIT rows"),
+        let mut a = [[0.0; MAX_SPLIT]; MAX_SPLIT];
+        for (b, &jb) in core.iter().enumerate() {
+            for (a, &ia) in a[b].iter_mut().zip(core) {
+                *a = m[(ia, jb)];
             }
-        };
+        }
+        symmetric_eigen(&a, core.len())
     }
-    sizes!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16);
 }
 
 /// Whether every eigenvalue of the symmetric `m` is above the threshold (`m - t I` is
@@ -266,7 +274,25 @@ where
     if !eigen {
         return None;
     }
-    let (eigenvalues, mut u) = crate::jacobi::symmetric_eigen(small);
+    let fixed = (small.nrows() <= MAX_SPLIT)
+        .then(|| {
+            let mut a = [[0.0; MAX_SPLIT]; MAX_SPLIT];
+            for (j, col) in a.iter_mut().enumerate().take(small.nrows()) {
+                for (i, a) in col.iter_mut().enumerate().take(small.nrows()) {
+                    *a = small[(i, j)];
+                }
+            }
+            symmetric_eigen(&a, small.nrows())
+        })
+        .flatten();
+    let (eigenvalues, mut u) = if let Some((l, v)) = fixed {
+        let (r, _) = small.shape_generic();
+        let eigenvalues = OVector::<f64, R>::from_fn_generic(r, U1, |i, _| l[i]);
+        let u = OMatrix::<f64, R, R>::from_fn_generic(r, r, |i, j| v[j][i]);
+        (eigenvalues, u)
+    } else {
+        crate::jacobi::symmetric_eigen(small)
+    };
     for (i, &l) in eigenvalues.iter().enumerate() {
         // 1 / (l^2 + p): the regularized reciprocal divided by l, finite at l = 0.
         let p = decreasing(0.0, params.threshold, 0.0, params.lambda, l.abs());
