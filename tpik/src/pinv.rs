@@ -4,7 +4,7 @@ use nalgebra::allocator::Allocator;
 use nalgebra::{DefaultAllocator, Dim, DimDiff, DimSub, OMatrix, OVector, SymmetricEigen, U1};
 
 use crate::bell::decreasing;
-use crate::eigen::{symmetric_eigen, Square};
+use crate::eigen::{spectral_apply, symmetric_eigen, Square};
 use crate::SolverParams;
 
 /// Regularized pseudo-inverse `M# = V diag(s_i / (s_i^2 + p_i)) U^T` of a symmetric PSD `M`,
@@ -90,13 +90,21 @@ where
         for i in split.decoupled() {
             out[i] = damped_reciprocal(m[(i, i)], params) * v[i];
         }
-        if let Some((l, u)) = split.core_eigen(&m) {
-            let core = split.core();
-            let k = core.len();
-            let mut x = [0.0; MAX_SPLIT];
-            for (x, &i) in x.iter_mut().zip(core) {
-                *x = v[i];
+        let core = split.core();
+        let mut x = [0.0; MAX_SPLIT];
+        for (x, &i) in x.iter_mut().zip(core) {
+            *x = v[i];
+        }
+        if let Some(y) = spectral_apply(&split.core_block(&m), core.len(), &x, &|l| {
+            damped_reciprocal(l, params)
+        }) {
+            for (y, &i) in y.iter().zip(core) {
+                out[i] = *y;
             }
+            return out;
+        }
+        if let Some((l, u)) = split.core_eigen(&m) {
+            let k = core.len();
             let mut y = [0.0; MAX_SPLIT];
             for (l, u) in l[..k].iter().zip(&u[..k]) {
                 let f = damped_reciprocal(*l, params);
@@ -192,6 +200,15 @@ impl Split {
         D: Dim,
         DefaultAllocator: Allocator<D, D>,
     {
+        symmetric_eigen(&self.core_block(m), self.k)
+    }
+
+    /// The core block of `m`, in the leading rows and columns.
+    fn core_block<D>(&self, m: &OMatrix<f64, D, D>) -> Square
+    where
+        D: Dim,
+        DefaultAllocator: Allocator<D, D>,
+    {
         let core = self.core();
         let mut a = [[0.0; MAX_SPLIT]; MAX_SPLIT];
         for (b, &jb) in core.iter().enumerate() {
@@ -199,8 +216,18 @@ impl Split {
                 *a = m[(ia, jb)];
             }
         }
-        symmetric_eigen(&a, core.len())
+        a
     }
+}
+
+/// How many rows of the symmetric `m` are coupled to another (the size of the block an
+/// eigen-decomposition of `m` works on, see [`Split`]); all of them past [`MAX_SPLIT`].
+pub(crate) fn coupled_rows<D>(m: &OMatrix<f64, D, D>) -> usize
+where
+    D: Dim,
+    DefaultAllocator: Allocator<D, D>,
+{
+    Split::of(m).map_or(m.nrows(), |split| split.k)
 }
 
 /// Whether every eigenvalue of the symmetric `m` is above the threshold (`m - t I` is

@@ -6,7 +6,7 @@ use nalgebra::{
     SMatrix, SVector, Storage, Vector, U1,
 };
 
-use crate::pinv::{low_rank_factor, regularized_pinv_sym, regularized_solve_sym};
+use crate::pinv::{coupled_rows, low_rank_factor, regularized_pinv_sym, regularized_solve_sym};
 use crate::SolverParams;
 
 /// iCAT task-priority solver over `D` control variables.
@@ -169,10 +169,14 @@ where
         // A level of fewer rows than control variables has a low-rank Gram: its regularized
         // inverse comes from the small rows x rows problem, exactly. The small problem pays
         // when it needs no damping (a Cholesky factor, while the rank-deficient n x n Gram
-        // always needs an eigen-decomposition), or when its eigen-decomposition is small:
-        // at most half as many rows as columns.
+        // always needs an eigen-decomposition), or when its eigen-decomposition is the
+        // fixed-size one (crate::eigen) on fewer rows than the coupled part of the n x n
+        // Gram (a joint-limit level's Gram is diagonal: nothing to decompose), or small: at
+        // most half as many rows as columns.
         if real_roots && rows < n {
-            if let Some(factor) = low_rank_factor(&b, &self.params, 2 * rows <= n) {
+            let eigen =
+                2 * rows <= n || (rows <= crate::eigen::MAX && rows < coupled_rows(&self.weighted));
+            if let Some(factor) = low_rank_factor(&b, &self.params, eigen) {
                 self.update_low_rank(&factor);
                 return true;
             }
@@ -218,10 +222,16 @@ where
             self.r1_times_g()
         };
         let t = &r2 * (&self.gram * t);
-        self.rho.gemv(-1.0, &self.q, &t, 1.0);
         let r2g = r2 * &self.gram;
-        let delta = &self.q * r2g;
-        self.q -= delta;
+        if self.q_is_identity {
+            // Q = I: the products with Q are exact copies, skipped.
+            self.rho -= t;
+            self.q -= r2g;
+        } else {
+            self.rho.gemv(-1.0, &self.q, &t, 1.0);
+            let delta = &self.q * r2g;
+            self.q -= delta;
+        }
         self.q_is_identity = false;
         let (n, _) = self.q.shape_generic();
         let mut c = OMatrix::<f64, D, D>::identity_generic(n, n);
