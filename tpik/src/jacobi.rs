@@ -1,8 +1,8 @@
 //! Cyclic Jacobi eigen-decomposition of small symmetric matrices.
 //!
-//! Used for the `m x m` problems of low-rank levels: it needs no `DimSub` bound, so the
-//! solver stays generic over a level's row count, and for the sizes used (`m <= n / 2`) its
-//! cost is small next to the `n x n` decompositions.
+//! The fallback for the `m x m` problems of low-rank levels: those use [`crate::eigen`] up to
+//! its 16 rows, this beyond them (it needs no `DimSub` bound, so the solver stays generic
+//! over a level's row count) and should the QL iteration there not converge.
 
 use nalgebra::allocator::Allocator;
 use nalgebra::{DefaultAllocator, Dim, OMatrix, OVector, U1};
