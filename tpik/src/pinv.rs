@@ -4,6 +4,7 @@ use nalgebra::allocator::Allocator;
 use nalgebra::{DefaultAllocator, Dim, DimDiff, DimSub, OMatrix, OVector, SymmetricEigen, U1};
 
 use crate::bell::decreasing;
+use crate::eigen::{spectral_apply, symmetric_eigen, Square};
 use crate::SolverParams;
 
 /// Regularized pseudo-inverse `M# = V diag(s_i / (s_i^2 + p_i)) U^T` of a symmetric PSD `M`,
@@ -26,8 +27,37 @@ where
         }
     }
     let (n, _) = m.shape_generic();
-    let eig = SymmetricEigen::new(m);
     let mut out = OMatrix::<f64, D, D>::zeros_generic(n, n);
+    if let Some(split) = Split::of(&m) {
+        for i in split.decoupled() {
+            out[(i, i)] = damped_reciprocal(m[(i, i)], params);
+        }
+        if let Some((l, v)) = split.core_eigen(&m) {
+            let core = split.core();
+            let k = core.len();
+            // The core's RegPinv, lower half, then scattered to both halves.
+            let mut r = [[0.0; MAX_SPLIT]; MAX_SPLIT];
+            for (l, v) in l[..k].iter().zip(&v[..k]) {
+                let f = damped_reciprocal(*l, params);
+                if f != 0.0 {
+                    for b in 0..k {
+                        let fvb = f * v[b];
+                        for a in b..k {
+                            r[b][a] += fvb * v[a];
+                        }
+                    }
+                }
+            }
+            for b in 0..k {
+                for a in b..k {
+                    out[(core[a], core[b])] = r[b][a];
+                    out[(core[b], core[a])] = r[b][a];
+                }
+            }
+            return out;
+        }
+    }
+    let eig = SymmetricEigen::new(m);
     for (i, &l) in eig.eigenvalues.iter().enumerate() {
         let f = damped_reciprocal(l, params);
         if f != 0.0 {
@@ -54,9 +84,45 @@ where
             return chol.solve(v);
         }
     }
-    let eig = SymmetricEigen::new(m);
     let mut out = v.clone();
     out.fill(0.0);
+    if let Some(split) = Split::of(&m) {
+        for i in split.decoupled() {
+            out[i] = damped_reciprocal(m[(i, i)], params) * v[i];
+        }
+        let core = split.core();
+        let mut x = [0.0; MAX_SPLIT];
+        for (x, &i) in x.iter_mut().zip(core) {
+            *x = v[i];
+        }
+        if let Some(y) = spectral_apply(&split.core_block(&m), core.len(), &x, &|l| {
+            damped_reciprocal(l, params)
+        }) {
+            for (y, &i) in y.iter().zip(core) {
+                out[i] = *y;
+            }
+            return out;
+        }
+        if let Some((l, u)) = split.core_eigen(&m) {
+            let k = core.len();
+            let mut y = [0.0; MAX_SPLIT];
+            for (l, u) in l[..k].iter().zip(&u[..k]) {
+                let f = damped_reciprocal(*l, params);
+                if f != 0.0 {
+                    let dot: f64 = u[..k].iter().zip(&x[..k]).map(|(u, x)| u * x).sum();
+                    let s = f * dot;
+                    for (y, u) in y[..k].iter_mut().zip(&u[..k]) {
+                        *y += s * u;
+                    }
+                }
+            }
+            for (y, &i) in y.iter().zip(core) {
+                out[i] = *y;
+            }
+            return out;
+        }
+    }
+    let eig = SymmetricEigen::new(m);
     for (i, &l) in eig.eigenvalues.iter().enumerate() {
         let f = damped_reciprocal(l, params);
         if f != 0.0 {
@@ -65,6 +131,103 @@ where
         }
     }
     out
+}
+
+/// Largest matrix [`Split`] handles: its index lists are fixed arrays, and it decomposes the
+/// coupled block with a fixed-size eigen-decomposition, one size per match arm.
+const MAX_SPLIT: usize = crate::eigen::MAX;
+
+/// The rows of a symmetric matrix split into decoupled ones (every off-diagonal entry of
+/// the row and column exactly zero) and the coupled core.
+///
+/// A permutation puts such a matrix in block-diagonal form `diag(M_core, D)`, so its
+/// eigenpairs are exactly those of the core (on the core's coordinates) and `(d_i, e_i)`
+/// for each decoupled row: the regularized inverse of the whole is assembled from a
+/// decomposition of the (smaller) core, with no approximation. Levels often act on a few
+/// control variables only (a joint-limit level on the joints, an altitude level on one
+/// vehicle coordinate), which leaves such exact zeros.
+struct Split {
+    n: usize,
+    coupled: [bool; MAX_SPLIT],
+    core: [usize; MAX_SPLIT],
+    k: usize,
+}
+
+impl Split {
+    /// The split of `m` (all of it the core when every row is coupled), or `None` when `m`
+    /// is larger than [`MAX_SPLIT`].
+    fn of<D>(m: &OMatrix<f64, D, D>) -> Option<Self>
+    where
+        D: Dim,
+        DefaultAllocator: Allocator<D, D>,
+    {
+        let n = m.nrows();
+        if n > MAX_SPLIT {
+            return None;
+        }
+        let mut split = Self {
+            n,
+            coupled: [false; MAX_SPLIT],
+            core: [0; MAX_SPLIT],
+            k: 0,
+        };
+        for i in 0..n {
+            let coupled = (0..n).any(|j| j != i && (m[(i, j)] != 0.0 || m[(j, i)] != 0.0));
+            if coupled {
+                split.coupled[i] = true;
+                split.core[split.k] = i;
+                split.k += 1;
+            }
+        }
+        Some(split)
+    }
+
+    /// The decoupled rows.
+    fn decoupled(&self) -> impl Iterator<Item = usize> + '_ {
+        (0..self.n).filter(|&i| !self.coupled[i])
+    }
+
+    /// The coupled rows, in order.
+    fn core(&self) -> &[usize] {
+        &self.core[..self.k]
+    }
+
+    /// The eigenpairs of the core block of `m` (see [`crate::eigen::symmetric_eigen`]),
+    /// on the core's coordinates (`v[i][a]` belongs to row `core()[a]`); `None` in the
+    /// (unseen) case that the iteration does not converge.
+    fn core_eigen<D>(&self, m: &OMatrix<f64, D, D>) -> Option<([f64; MAX_SPLIT], Square)>
+    where
+        D: Dim,
+        DefaultAllocator: Allocator<D, D>,
+    {
+        symmetric_eigen(&self.core_block(m), self.k)
+    }
+
+    /// The core block of `m`, in the leading rows and columns.
+    fn core_block<D>(&self, m: &OMatrix<f64, D, D>) -> Square
+    where
+        D: Dim,
+        DefaultAllocator: Allocator<D, D>,
+    {
+        let core = self.core();
+        let mut a = [[0.0; MAX_SPLIT]; MAX_SPLIT];
+        for (b, &jb) in core.iter().enumerate() {
+            for (a, &ia) in a[b].iter_mut().zip(core) {
+                *a = m[(ia, jb)];
+            }
+        }
+        a
+    }
+}
+
+/// How many rows of the symmetric `m` are coupled to another (the size of the block an
+/// eigen-decomposition of `m` works on, see [`Split`]); all of them past [`MAX_SPLIT`].
+pub(crate) fn coupled_rows<D>(m: &OMatrix<f64, D, D>) -> usize
+where
+    D: Dim,
+    DefaultAllocator: Allocator<D, D>,
+{
+    Split::of(m).map_or(m.nrows(), |split| split.k)
 }
 
 /// Whether every eigenvalue of the symmetric `m` is above the threshold (`m - t I` is
@@ -109,8 +272,54 @@ where
     D: Dim,
     DefaultAllocator: Allocator<R, D> + Allocator<R, R> + Allocator<R> + Allocator<D, R>,
 {
+    low_rank_factor(b, params, true).expect("the eigen-decomposition always applies")
+}
+
+/// [`low_rank_regularized_pinv_factor`], or `None` when `eigen` is false and some
+/// eigenvalue of `B B^T` is damped.
+///
+/// With no eigenvalue of `S = B B^T` below the threshold nothing is damped, and
+/// `RegPinv(B^T B) = B^T S^-2 B` exactly: `F = B^T S^-1` from a Cholesky factor of `S`,
+/// which is far cheaper than any eigen-decomposition (and `F` is only ever used as
+/// `F F^T`, so it may differ from the eigen form's `F` by an orthogonal factor).
+pub(crate) fn low_rank_factor<R, D>(
+    b: &OMatrix<f64, R, D>,
+    params: &SolverParams,
+    eigen: bool,
+) -> Option<OMatrix<f64, D, R>>
+where
+    R: Dim,
+    D: Dim,
+    DefaultAllocator: Allocator<R, D> + Allocator<R, R> + Allocator<R> + Allocator<D, R>,
+{
     let small = b * b.transpose();
-    let (eigenvalues, mut u) = crate::jacobi::symmetric_eigen(small);
+    if above_threshold(&small, params) {
+        if let Some(chol) = small.clone().cholesky() {
+            return Some(chol.solve(b).transpose());
+        }
+    }
+    if !eigen {
+        return None;
+    }
+    let fixed = (small.nrows() <= MAX_SPLIT)
+        .then(|| {
+            let mut a = [[0.0; MAX_SPLIT]; MAX_SPLIT];
+            for (j, col) in a.iter_mut().enumerate().take(small.nrows()) {
+                for (i, a) in col.iter_mut().enumerate().take(small.nrows()) {
+                    *a = small[(i, j)];
+                }
+            }
+            symmetric_eigen(&a, small.nrows())
+        })
+        .flatten();
+    let (eigenvalues, mut u) = if let Some((l, v)) = fixed {
+        let (r, _) = small.shape_generic();
+        let eigenvalues = OVector::<f64, R>::from_fn_generic(r, U1, |i, _| l[i]);
+        let u = OMatrix::<f64, R, R>::from_fn_generic(r, r, |i, j| v[j][i]);
+        (eigenvalues, u)
+    } else {
+        crate::jacobi::symmetric_eigen(small)
+    };
     for (i, &l) in eigenvalues.iter().enumerate() {
         // 1 / (l^2 + p): the regularized reciprocal divided by l, finite at l = 0.
         let p = decreasing(0.0, params.threshold, 0.0, params.lambda, l.abs());
@@ -119,7 +328,7 @@ where
         // Columns scaled by sqrt: U diag(s) U^T = (U diag(sqrt s)) (U diag(sqrt s))^T.
         u.column_mut(i).scale_mut(scale.sqrt());
     }
-    b.tr_mul(&u) // B^T U diag(sqrt s): n x m
+    Some(b.tr_mul(&u)) // B^T U diag(sqrt s): n x m
 }
 
 /// The regularized pseudo-inverse of `B^T B` for `B` with fewer rows than columns, as a
