@@ -55,6 +55,16 @@ fn deployment(dir: &Path, slot: u16, arms: usize, hosts: usize) -> PathBuf {
 
 /// Every host of a run of `ring<arms>` (`base_extra` for the plant's host, `arm_extra`
 /// for the last one), to their ends; checks that each succeeded and heard the plant's end.
+/// Real time at 500 Hz, unrecorded: three hosts' runs (see the known problem in
+/// docs/DEPLOY.md for why not 1 kHz on this machine).
+const AT_500_HZ: &[&str] = &[
+    "--mode",
+    "realtime",
+    "--no-record",
+    "--set",
+    "mission.rate_hz=500",
+];
+
 fn run_on_hosts(
     (name, slot): (&str, u16),
     (arms, hosts): (usize, usize),
@@ -148,12 +158,14 @@ fn lockstep_across_three_and_five_hosts_equals_tandem_sim() {
 fn realtime_across_three_hosts_completes_with_the_grasp_stress_under_a_tenth_of_a_mm() {
     needs_unshare!();
     let _rt = realtime_slot();
-    let both = ["--mode", "realtime", "--no-record"];
+    // At 500 Hz: at 1 kHz a request's round trip through two bridges on two shared cores
+    // can outlast the period, and then every arm is held (docs/DEPLOY.md, known problem).
+    let both = AT_500_HZ;
     // Three stacks, three bridges and three supervisors share the two cores with whatever
     // other test runs beside: a run starved of its cores holds its arms and may stress the
     // grasp more. Launched again, at most three times; each must complete.
     for attempt in 0.. {
-        let (_, s) = run_on_hosts(("realtime3", 2), (3, 3), &both, (&[], &[]));
+        let (_, s) = run_on_hosts(("realtime3", 2), (3, 3), both, (&[], &[]));
         assert!(s.summary.completed);
         let stress = s.summary.grasp_stress.expect("an object").max_position_m;
         let rt = s.timing.realtime.as_ref().expect("real-time timing");
@@ -179,10 +191,10 @@ fn a_killed_bridge_on_an_arm_host_holds_every_arm_and_the_mission_completes() {
     needs_unshare!();
     let _rt = realtime_slot();
     // While the object is lifted (3.2 s to 5.7 s): arm2's commands stop reaching the plant,
-    // which must hold the other two arms with it until arm2's bridge is back.
-    let both = ["--mode", "realtime", "--no-record"];
+    // which must hold the other two arms with it until arm2's bridge is back. At 500 Hz,
+    // as the test above.
     let kill = ["--inject", "kill:bridge@4.0"];
-    let (dir, s) = run_on_hosts(("kill3", 2), (3, 3), &both, (&[], &kill));
+    let (dir, s) = run_on_hosts(("kill3", 2), (3, 3), AT_500_HZ, (&[], &kill));
     assert!(s.summary.completed);
     let host = HostSummary::read(&dir.join("host2")).unwrap();
     let bridge = host
@@ -352,14 +364,7 @@ fn realtime_across_three_hosts_with_an_arm_host_cut_off_holds_every_arm_and_comp
     );
     // At 500 Hz: at 1 kHz three hosts on two cores at times fall into holding for
     // seconds with no cut at all (docs/DEPLOY.md); this test is about the cut.
-    let both = [
-        "--mode",
-        "realtime",
-        "--no-record",
-        "--set",
-        "mission.rate_hz=500",
-    ];
-    let s = ends_on_hosts(&dir, &deploy, (3, 3), &both, (&[], &[]));
+    let s = ends_on_hosts(&dir, &deploy, (3, 3), AT_500_HZ, (&[], &[]));
     let report = link.report();
     let per_tick = report.down as f64 / s.summary.ticks as f64;
     let held = held_per_arm(&s);
