@@ -5,6 +5,7 @@
 //! run; the security boundary itself is the OS user (docs/RELIABILITY.md).
 
 use std::cell::{Cell, RefCell};
+use std::sync::{Arc, Mutex};
 
 use iceoryx2_bb_posix::unique_system_id::UniqueSystemId;
 
@@ -104,21 +105,45 @@ pub fn pid_of(publisher_id: u128) -> u32 {
     UniqueSystemId::from(publisher_id).pid().value() as u32
 }
 
+/// The pids one process has seen publish as the run's, shared by its inboxes: a process
+/// that dies right after its first sample on one topic (the plant's timing, sent as it
+/// stops) is reaped before that sample is read, but its samples on other topics told
+/// already that it was the run's. A live pid is always looked up again, so a reused pid
+/// is judged by its new process.
+#[derive(Clone, Debug, Default)]
+pub struct RunPids(Arc<Mutex<Vec<u32>>>);
+
+impl RunPids {
+    fn remember(&self, pid: u32) {
+        let mut pids = self.0.lock().unwrap_or_else(|p| p.into_inner());
+        if !pids.contains(&pid) {
+            pids.push(pid);
+        }
+    }
+
+    fn knows(&self, pid: u32) -> bool {
+        let pids = self.0.lock().unwrap_or_else(|p| p.into_inner());
+        pids.contains(&pid)
+    }
+}
+
 /// An inbox's gate: each publisher's standing, looked up once; the first foreign one
 /// kept for the process to report.
 #[derive(Debug)]
 pub struct Gate {
     admission: Admission,
+    run_pids: RunPids,
     known: RefCell<[Option<(u128, Standing)>; KNOWN]>,
     next: Cell<usize>,
     foreign: Cell<Option<u32>>,
 }
 
 impl Gate {
-    /// A gate of `admission`.
-    pub fn new(admission: Admission) -> Self {
+    /// A gate of `admission`, sharing what it learns of the run's pids with `run_pids`.
+    pub fn new(admission: Admission, run_pids: RunPids) -> Self {
         Self {
             admission,
+            run_pids,
             known: RefCell::new([None; KNOWN]),
             next: Cell::new(0),
             foreign: Cell::new(None),
@@ -139,7 +164,7 @@ impl Gate {
             .map(|(_, s)| *s);
         let standing = cached.unwrap_or_else(|| {
             let pid = pid_of(publisher_id);
-            let s = self.admission.standing(pid, parent_of);
+            let s = self.standing(pid);
             if s == Standing::Foreign {
                 self.foreign.set(Some(pid));
             }
@@ -149,6 +174,21 @@ impl Gate {
             s
         });
         standing == Standing::Run
+    }
+
+    /// A new publisher's standing: a gone process that published as the run's before
+    /// (its own samples excepted) is still the run's.
+    fn standing(&self, pid: u32) -> Standing {
+        match self.admission.standing(pid, parent_of) {
+            Standing::Run => {
+                self.run_pids.remember(pid);
+                Standing::Run
+            }
+            Standing::Gone if self.admission.except != Some(pid) && self.run_pids.knows(pid) => {
+                Standing::Run
+            }
+            s => s,
+        }
     }
 
     /// The pid of a foreign publisher seen since the last call, once per publisher.
@@ -191,19 +231,24 @@ mod tests {
         assert_eq!(parent_of(u32::MAX), None);
     }
 
+    /// A new publisher id as iceoryx2 makes them, with the pid `pid`.
+    fn id_of(pid: u32) -> u128 {
+        let raw = UniqueSystemId::new().unwrap().value();
+        assert_eq!(pid_of(raw), std::process::id(), "the pid is in the id");
+        // The pid's field (the third u32): replaced.
+        let id = raw & !(u128::from(u32::MAX) << 64) | u128::from(pid) << 64;
+        assert_eq!(pid_of(id), pid);
+        id
+    }
+
     #[test]
     fn a_gate_remembers_standings_and_reports_a_foreign_publisher_once() {
-        // Ids as iceoryx2 makes them, for this process (a child of our parent) and for
-        // pid 1 (alive, not a child of our parent).
-        let id_of = |pid: u32| {
-            let raw = UniqueSystemId::new().unwrap().value();
-            assert_eq!(pid_of(raw), std::process::id(), "the pid is in the id");
-            // The pid's field (the third u32): replaced.
-            let id = raw & !(u128::from(u32::MAX) << 64) | u128::from(pid) << 64;
-            assert_eq!(pid_of(id), pid);
-            id
-        };
-        let gate = Gate::new(Admission::run_of(std::os::unix::process::parent_id()));
+        // This process (a child of our parent) and pid 1 (alive, not a child of our
+        // parent).
+        let gate = Gate::new(
+            Admission::run_of(std::os::unix::process::parent_id()),
+            RunPids::default(),
+        );
         let me = id_of(std::process::id());
         assert!(gate.admits(me) && gate.admits(me));
         assert_eq!(gate.take_foreign(), None);
@@ -212,5 +257,27 @@ mod tests {
         assert!(!gate.admits(init));
         assert_eq!(gate.take_foreign(), Some(1));
         assert_eq!(gate.take_foreign(), None, "once");
+    }
+
+    #[test]
+    fn a_reaped_child_s_first_sample_on_another_topic_is_still_the_run_s() {
+        let me = std::process::id();
+        let mut child = std::process::Command::new("sleep")
+            .arg("30")
+            .spawn()
+            .unwrap();
+        let pid = child.id();
+        let run_pids = RunPids::default();
+        let state = Gate::new(Admission::run_of(me), run_pids.clone());
+        assert!(state.admits(id_of(pid)), "alive: the run's");
+        child.kill().unwrap();
+        child.wait().unwrap();
+        let timing = Gate::new(Admission::run_of(me), run_pids.clone());
+        assert!(timing.admits(id_of(pid)), "reaped, but known as the run's");
+        let other = Gate::new(Admission::run_of(me), RunPids::default());
+        assert!(!other.admits(id_of(pid)), "reaped and never seen: dropped");
+        let own = Gate::new(Admission::run_of(me).excluding(pid), run_pids);
+        assert!(!own.admits(id_of(pid)), "excluded stays excluded");
+        assert_eq!(other.take_foreign(), None, "a gone process is not reported");
     }
 }

@@ -116,7 +116,7 @@ impl Bus {
         Ok(Inbox {
             subscriber,
             service: topic.name,
-            gate: Gate::new(self.admission),
+            gate: Gate::new(self.admission, self.run_pids.clone()),
             limit: depth.buffer,
         })
     }
@@ -125,7 +125,10 @@ impl Bus {
     /// this process published itself: a bridge must not send back what it republished.
     pub fn inbox_of_others<T: Payload>(&self, topic: &Topic<T>) -> Result<Inbox<T>, InboxError> {
         let mut inbox = self.inbox(topic)?;
-        inbox.gate = Gate::new(self.admission.excluding(std::process::id()));
+        inbox.gate = Gate::new(
+            self.admission.excluding(std::process::id()),
+            self.run_pids.clone(),
+        );
         Ok(inbox)
     }
 }

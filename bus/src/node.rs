@@ -12,7 +12,7 @@ use iceoryx2::service::service_name::ServiceNameError;
 use tandem_messages::topics::{Topic, TopicId, Visit};
 use tandem_messages::{Payload, Role};
 
-use crate::admit::Admission;
+use crate::admit::{Admission, RunPids};
 use crate::limits::{self, Limits};
 use crate::run::{NameError, Run};
 use crate::wake_service;
@@ -96,6 +96,8 @@ pub struct Bus {
     pub(crate) admission: Admission,
     /// How a refused port's error sorts the slots' holders.
     pub(crate) holders: Admission,
+    /// The pids its inboxes have seen publish as the run's.
+    pub(crate) run_pids: RunPids,
     /// What its services are opened (or created) with: the run's.
     limits: Limits,
 }
@@ -129,6 +131,7 @@ impl Bus {
             role: role.clone(),
             admission: admission_of(role),
             holders: holders_of(role, run),
+            run_pids: RunPids::default(),
             limits: run.limits,
         })
     }
