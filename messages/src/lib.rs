@@ -286,6 +286,8 @@ pub struct MissionPhase {
     #[serde(skip)]
     pub _pad: [u8; 6],
     /// Tick at which each action started (`u64::MAX` for actions not reached yet).
+    #[serde(with = "trim::unreached")]
+    #[schemars(with = "Vec<u64>")]
     pub action_start_ticks: [u64; MAX_ACTIONS],
 }
 
@@ -341,6 +343,8 @@ pub struct ControllerStatus {
     #[serde(skip)]
     pub _pad: u32,
     /// Each task of the controller, in its priority order.
+    #[serde(with = "trim")]
+    #[schemars(with = "Vec<TaskStatus>")]
     pub tasks: [TaskStatus; MAX_TASKS],
     /// The tick stamped on the phase message this tick ran in (the phase owner's; before
     /// the owner's first, the one the plant followed in the state): with the header's

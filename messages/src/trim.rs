@@ -1,6 +1,7 @@
-//! The JSON of a per-robot array: its entries up to the last one in use. A payload has room
-//! for [`crate::MAX_ROBOTS`] robots and a mission uses a few; the rest are defaults (zeros),
-//! which a recording need not hold. Reading fills them in again, so a value's round trip
+//! The JSON of a fixed-size array: its entries up to the last one in use. A payload has room
+//! for [`crate::MAX_ROBOTS`] robots (and [`crate::MAX_TASKS`] tasks, [`crate::MAX_ACTIONS`]
+//! actions) and a mission uses a few; the rest are unused values (zeros), which a recording
+//! need not hold. Reading fills them in again, so a value's round trip
 //! through JSON is exact, and an older recording's shorter arrays read as well.
 
 use serde::de::{Deserialize, Deserializer, Error};
@@ -12,9 +13,7 @@ where
     S: Serializer,
     T: Serialize + Default + PartialEq,
 {
-    let unused = T::default();
-    let used = v.iter().rposition(|x| *x != unused).map_or(0, |i| i + 1);
-    v[..used].serialize(s)
+    without_trailing(v, &T::default(), s)
 }
 
 /// Reads at most `N` entries; the rest are defaults.
@@ -23,6 +22,41 @@ where
     D: Deserializer<'de>,
     T: Deserialize<'de> + Default + Copy,
 {
+    filled_with(d, T::default())
+}
+
+/// The same for ticks of things not reached yet, whose unused value is `u64::MAX` (a
+/// phase's action start ticks).
+pub mod unreached {
+    use super::*;
+
+    /// Serializes `v` without its trailing `u64::MAX` entries.
+    pub fn serialize<S: Serializer, const N: usize>(v: &[u64; N], s: S) -> Result<S::Ok, S::Error> {
+        without_trailing(v, &u64::MAX, s)
+    }
+
+    /// Reads at most `N` entries; the rest are `u64::MAX`.
+    pub fn deserialize<'de, D: Deserializer<'de>, const N: usize>(
+        d: D,
+    ) -> Result<[u64; N], D::Error> {
+        filled_with(d, u64::MAX)
+    }
+}
+
+fn without_trailing<S, T>(v: &[T], unused: &T, s: S) -> Result<S::Ok, S::Error>
+where
+    S: Serializer,
+    T: Serialize + PartialEq,
+{
+    let used = v.iter().rposition(|x| x != unused).map_or(0, |i| i + 1);
+    v[..used].serialize(s)
+}
+
+fn filled_with<'de, D, T, const N: usize>(d: D, unused: T) -> Result<[T; N], D::Error>
+where
+    D: Deserializer<'de>,
+    T: Deserialize<'de> + Copy,
+{
     let read = Vec::<T>::deserialize(d)?;
     if read.len() > N {
         return Err(D::Error::invalid_length(
@@ -30,7 +64,7 @@ where
             &format!("at most {N} entries").as_str(),
         ));
     }
-    let mut v = [T::default(); N];
+    let mut v = [unused; N];
     v[..read.len()].copy_from_slice(&read);
     Ok(v)
 }
@@ -55,5 +89,28 @@ mod tests {
         assert_eq!(none.v, [[0.0; 2]; 4]);
         let e = serde_json::from_str::<Per>(r#"{"v":[[0,0],[0,0],[0,0],[0,0],[0,0]]}"#);
         assert!(e.unwrap_err().to_string().contains("at most 4"), "too many");
+    }
+
+    #[derive(serde::Serialize, serde::Deserialize, Debug, PartialEq)]
+    struct Ticks {
+        #[serde(with = "super::unreached")]
+        v: [u64; 4],
+    }
+
+    #[test]
+    fn trailing_unreached_ticks_are_left_out_and_read_back() {
+        let t = Ticks {
+            v: [0, u64::MAX, 7, u64::MAX],
+        };
+        let text = serde_json::to_string(&t).unwrap();
+        assert_eq!(text, format!(r#"{{"v":[0,{},7]}}"#, u64::MAX));
+        assert_eq!(serde_json::from_str::<Ticks>(&text).unwrap(), t);
+        let old = format!(r#"{{"v":[0,{m},{m},{m}]}}"#, m = u64::MAX);
+        let read = serde_json::from_str::<Ticks>(&old).unwrap();
+        assert_eq!(
+            read.v,
+            [0, u64::MAX, u64::MAX, u64::MAX],
+            "a full array reads"
+        );
     }
 }
