@@ -3,6 +3,7 @@
 //! both replay (and every process's in lockstep), and a killed logger's recording replays
 //! up to its cut.
 
+use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -90,23 +91,53 @@ const PROCESSES: [&str; 4] = [
 fn a_real_time_run_replays_identical_for_every_process() {
     let dir = run_dir("realtime");
     let (code, report) = realtime_run(&dir, &[], |r| cut_of(r).is_null());
-    let rec = Recording::read(&dir).unwrap();
+    let rec = tandem_replay::Recorded::read(&dir).unwrap();
     let last = rec.states.last().unwrap().msg.header.tick;
     assert_eq!(code, 0, "{report:#}");
-    for p in PROCESSES {
+    // The ticks each process sent outputs in, as recorded: the plant's every state; each
+    // controller's every tick it ran (it skips one whose state came while it was busy, more
+    // on a loaded machine), the coordinator's every answer or phase.
+    let ticks = |it: &mut dyn Iterator<Item = u64>| it.collect::<BTreeSet<u64>>().len() as u64;
+    let controller = |i: u32| {
+        ticks(
+            &mut (rec.commands.iter().filter(|c| c.msg.robot == i))
+                .map(|c| c.msg.header.tick)
+                .chain(
+                    rec.requests
+                        .iter()
+                        .filter(|c| c.msg.robot == i)
+                        .map(|c| c.msg.header.tick),
+                )
+                .chain(
+                    rec.statuses
+                        .iter()
+                        .filter(|c| c.msg.controller == i)
+                        .map(|c| c.msg.header.tick),
+                ),
+        )
+    };
+    let expected = [
+        ticks(&mut rec.states.iter().map(|s| s.msg.header.tick)),
+        controller(0),
+        controller(1),
+        ticks(
+            &mut (rec.velocities.iter().map(|v| v.msg.header.tick))
+                .chain(rec.phases.iter().map(|p| p.msg.header.tick)),
+        ),
+    ];
+    for (p, expected) in PROCESSES.iter().zip(expected) {
         let r = of(&report, p);
         assert_eq!(r["identical"], true, "{r:#}");
         assert_eq!(r["lives"], 1);
         assert!(r["cut"].is_null(), "{r:#}");
-        // The plant's every state; each controller's every tick it ran (it may skip one
-        // whose state came while it was busy), the coordinator's every answer or phase.
-        let ticks = r["ticks"].as_u64().unwrap();
-        assert!(
-            ticks + 50 >= last && ticks <= last + 1,
-            "{p}: {ticks} of {last}"
+        assert_eq!(
+            r["ticks"].as_u64(),
+            Some(expected),
+            "{p}: every recorded tick compared"
         );
+        assert!(expected > last / 2, "{p} ran {expected} of {last} ticks");
     }
-    assert_eq!(of(&report, "plant")["ticks"].as_u64(), Some(last + 1));
+    assert_eq!(expected[0], last + 1, "a state of every tick");
 }
 
 #[test]
