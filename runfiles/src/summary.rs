@@ -23,8 +23,9 @@ pub struct ProcessReport {
     pub restarts: u32,
     /// Its largest peak resident set size over its lives (KiB).
     pub peak_rss_kib: u64,
-    /// Its CPU time (user plus system) over its lives, as last sampled while it ran (s);
-    /// 0 in a summary written before this was measured.
+    /// Its CPU time (user plus system) over its lives (s): each ended life's whole, read
+    /// as it exited, and the running life's as last sampled; 0 in a summary written
+    /// before this was measured.
     #[serde(default)]
     pub cpu_s: f64,
 }

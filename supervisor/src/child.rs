@@ -34,6 +34,8 @@ pub struct Child {
     child: std::process::Child,
     last_line: Arc<Mutex<String>>,
     exit: Option<std::process::ExitStatus>,
+    /// What its life used in all, read while it was a zombie (before it was reaped).
+    final_usage: Option<LifeUsage>,
     restarts: u32,
     launch: Launch,
 }
@@ -74,6 +76,7 @@ impl Child {
             child,
             last_line,
             exit: None,
+            final_usage: None,
             restarts: 0,
             launch,
         })
@@ -86,6 +89,7 @@ impl Child {
         launch.argv.extend(extra.iter().cloned());
         self.child = Self::start(&self.name, &launch, &self.last_line)?;
         self.exit = None;
+        self.final_usage = None;
         self.restarts += 1;
         Ok(())
     }
@@ -217,8 +221,8 @@ impl Child {
 
     /// The exit status once it has exited (reaps it: no zombie is left behind).
     pub fn exited(&mut self) -> Option<String> {
-        if self.exit.is_none() {
-            self.exit = self.child.try_wait().ok().flatten();
+        if self.exit.is_none() && self.exited_unreaped() {
+            self.reap();
         }
         self.exit.map(|s| s.to_string())
     }
@@ -235,12 +239,25 @@ impl Child {
         self.exit.map_or("running".into(), |s| s.to_string())
     }
 
+    /// Reaps it, once it is a zombie: its CPU time is read first (a zombie's
+    /// `/proc/<pid>/stat` still holds its whole life's), so that the work after the last
+    /// sample (a crashed life's last moments, a logger's last flush) is counted.
+    fn reap(&mut self) {
+        self.final_usage = self.live_usage().map(|(_, u)| u);
+        self.exit = self.child.wait().ok();
+    }
+
     /// Its pid and what its life has used so far (peak RSS, CPU time), read from /proc
-    /// while it runs; None once it has exited.
+    /// while it runs; once it has exited, its whole life's, if it was read before the
+    /// reaping.
     pub fn usage(&self) -> Option<(u32, LifeUsage)> {
         if self.exit.is_some() {
-            return None;
+            return self.final_usage.map(|u| (self.child.id(), u));
         }
+        self.live_usage()
+    }
+
+    fn live_usage(&self) -> Option<(u32, LifeUsage)> {
         let pid = self.child.id();
         let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
         let peak_rss_kib = status
@@ -273,7 +290,23 @@ impl Child {
             std::thread::sleep(Duration::from_millis(5));
         }
         let _ = self.child.kill();
-        self.exit = self.child.wait().ok();
+        self.wait_zombie();
+        self.reap();
+    }
+
+    /// Blocks until it has exited, leaving it to be reaped.
+    fn wait_zombie(&self) {
+        // SAFETY: as in `exited_unreaped`, without WNOHANG: waits for the exit.
+        let mut info: libc::siginfo_t = unsafe { std::mem::zeroed() };
+        // SAFETY: `info` outlives the call; WNOWAIT leaves the child unreaped.
+        unsafe {
+            libc::waitid(
+                libc::P_PID,
+                self.pid() as libc::id_t,
+                &mut info,
+                libc::WEXITED | libc::WNOWAIT,
+            )
+        };
     }
 }
 
@@ -327,6 +360,23 @@ mod tests {
     }
 
     use super::*;
+
+    #[test]
+    fn an_exited_childs_whole_cpu_time_is_read_before_it_is_reaped() {
+        let dir = std::env::temp_dir().join(format!("tandem-child-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        // Busy for a few hundred ms of CPU, then gone before any sample of it ran.
+        let argv = ["-c", "i=0; while [ $i -lt 300000 ]; do i=$((i+1)); done"].map(String::from);
+        let hidden = indicatif::ProgressBar::hidden();
+        let mut c = Child::spawn(&Role::Plant, Path::new("/bin/sh"), &argv, hidden, &dir).unwrap();
+        while c.exited().is_none() {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let (pid, life) = c.usage().expect("the life's use, read as a zombie");
+        assert_eq!(pid, c.pid());
+        assert!(life.cpu_s > 0.0, "{life:?}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     #[test]
     fn the_logger_lingers_on_the_supervisors_death_and_the_others_stop() {

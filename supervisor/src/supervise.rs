@@ -372,8 +372,9 @@ impl Supervisor<'_> {
                 }
             }
             let Some(c) = self.child(&role) else { continue };
-            let sample = c.usage();
+            // After the reaping, if it exited: its whole life's use, read as a zombie.
             let exited = c.exited().is_some();
+            let sample = c.usage();
             if let Some((pid, life)) = sample {
                 self.usage
                     .entry(role.clone())
@@ -482,8 +483,8 @@ impl Supervisor<'_> {
     fn stop_child(&mut self, role: Role) -> Result<Vec<Action>> {
         self.wall.get_or_insert_with(|| self.started.elapsed());
         if let Some(c) = self.child(&role) {
-            let sample = c.usage();
             c.stop(Duration::from_secs(5));
+            let sample = c.usage();
             if let Some((pid, life)) = sample {
                 self.usage
                     .entry(role.clone())
