@@ -52,7 +52,42 @@ pub fn behind_real_time(cmd: &mut Command, args: &[&str]) {
     }
 }
 
-/// The run info of the launch in `dir`, once it wrote it (it then has its services).
+/// The tick of the last plant state in a recording being written, reading only the
+/// states' headers: parsing every message of a growing file each poll took longer than
+/// the run on two cores busy with its real-time processes, and the wait outlived it.
+pub fn last_recorded_tick(path: &Path) -> Option<u64> {
+    #[derive(serde::Deserialize)]
+    struct Headed {
+        header: tandem_messages::Header,
+    }
+    let bytes = std::fs::read(path).ok()?;
+    let mut last = None;
+    for m in mcap::MessageStream::new(&bytes).ok()? {
+        let Ok(m) = m else { break };
+        if m.channel.topic == "/plant/state" {
+            if let Ok(h) = serde_json::from_slice::<Headed>(&m.data) {
+                last = last.max(Some(h.header.tick));
+            }
+        }
+    }
+    last
+}
+
+/// Waits until the launch in `dir` has recorded the plant state of `tick` (the loop is
+/// running: `run.json` comes before any process has started), for at most `limit`.
+pub fn wait_for_recorded_tick(dir: &Path, tick: u64, limit: Duration) {
+    let until = std::time::Instant::now() + limit;
+    while last_recorded_tick(&dir.join("run.mcap")).is_none_or(|k| k < tick) {
+        assert!(
+            std::time::Instant::now() < until,
+            "no state of tick {tick} recorded in {} s",
+            limit.as_secs()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// The run info of the launch in `dir`, once it wrote it (before its processes start).
 pub fn run_info(dir: &Path) -> tandem_runfiles::RunInfo {
     let until = std::time::Instant::now() + Duration::from_secs(30);
     loop {

@@ -76,27 +76,6 @@ fn last_state_tick(messages: &[(String, Value)]) -> Option<u64> {
         .max()
 }
 
-/// The tick of the last plant state in a recording being written, reading only the
-/// states' headers: parsing every message of a growing file each poll took longer than
-/// the run on two cores busy with its real-time processes, and the wait outlived it.
-fn last_recorded_tick(path: &Path) -> Option<u64> {
-    #[derive(serde::Deserialize)]
-    struct Headed {
-        header: tandem_messages::Header,
-    }
-    let bytes = std::fs::read(path).ok()?;
-    let mut last = None;
-    for m in mcap::MessageStream::new(&bytes).ok()? {
-        let Ok(m) = m else { break };
-        if m.channel.topic == "/plant/state" {
-            if let Ok(h) = serde_json::from_slice::<Headed>(&m.data) {
-                last = last.max(Some(h.header.tick));
-            }
-        }
-    }
-    last
-}
-
 /// Waits until the run in `dir`, started as `sup`, has recorded a plant state past
 /// `tick`; its run info.
 fn wait_for_tick(sup: &mut std::process::Child, dir: &Path, tick: u64) -> RunInfo {
@@ -106,7 +85,7 @@ fn wait_for_tick(sup: &mut std::process::Child, dir: &Path, tick: u64) -> RunInf
             "the launch ended before tick {tick}"
         );
         if let Ok(info) = RunInfo::read(dir) {
-            if last_recorded_tick(&dir.join("run.mcap")).is_some_and(|k| k >= tick) {
+            if common::last_recorded_tick(&dir.join("run.mcap")).is_some_and(|k| k >= tick) {
                 return info;
             }
         }
@@ -132,7 +111,7 @@ fn a_killed_supervisors_run_stops_in_order_and_the_next_launch_removes_its_files
         5,
         "logger, coordinator, 2 controllers, plant"
     );
-    let recorded_at_kill = last_recorded_tick(&dir.join("run.mcap")).unwrap();
+    let recorded_at_kill = common::last_recorded_tick(&dir.join("run.mcap")).unwrap();
 
     sup.kill().unwrap(); // SIGKILL
     sup.wait().unwrap();
@@ -364,7 +343,17 @@ fn a_foreign_publisher_moves_nothing_and_is_reported() {
     let s = common::summary(&dir);
     assert!(s.summary.completed);
     // A quiet run: 12,747 ticks and 0.014 mm; the attack that worked: 1.7 s late, 11.7 mm.
-    assert!(s.summary.ticks < 13_100, "{} ticks", s.summary.ticks);
+    // Ticks the plant held every arm (a loaded machine's late commands) delay the end too.
+    let held = common::held_per_arm(&s)
+        .iter()
+        .map(|(_, t)| *t)
+        .max()
+        .unwrap_or(0);
+    assert!(
+        s.summary.ticks < 13_100 + held,
+        "{} ticks, {held} held",
+        s.summary.ticks
+    );
     let stress = s.summary.grasp_stress.unwrap().max_position_m;
     assert!(stress < 1e-4, "grasp stress {stress} m");
     // The plant said whose samples it dropped, once.

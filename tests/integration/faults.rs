@@ -348,14 +348,9 @@ fn sigterm_while_a_child_is_down_is_still_an_orderly_stop() {
     .spawn()
     .unwrap();
     let pid = child.id();
-    let until = Instant::now() + Duration::from_secs(20);
-    while Instant::now() < until
-        && !std::fs::read_to_string(dir.join("coordinator.log")).is_ok_and(|l| !l.is_empty())
-    {
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    std::thread::sleep(Duration::from_millis(1500)); // into the crash loop
-                                                     // SAFETY: signalling our own child.
+    // A second into the crash loop (from 1.0 s; the plant ticks on, the arms held).
+    crate::common::wait_for_recorded_tick(&dir, 2000, Duration::from_secs(60));
+    // SAFETY: signalling our own child.
     unsafe { libc::kill(pid as libc::pid_t, libc::SIGTERM) };
     let out = child.wait_with_output().unwrap();
     assert!(
@@ -450,8 +445,8 @@ fn tandem_top_shows_every_process_and_a_restart_live() {
     )
     .spawn()
     .unwrap();
-    crate::common::run_info(&dir);
-    std::thread::sleep(Duration::from_millis(1500)); // the loop is running
+    // The loop is running, 1.5 s before the kill: top sees it and the restart.
+    crate::common::wait_for_recorded_tick(&dir, 1500, Duration::from_secs(60));
     let top = Command::new(env!("CARGO_BIN_EXE_tandem"))
         .arg("top")
         .arg(&dir)

@@ -81,7 +81,8 @@ fn two_recorders_attach_to_a_realtime_run_and_one_is_interrupted() {
         );
         std::thread::sleep(Duration::from_millis(50));
     }
-    std::thread::sleep(Duration::from_secs(2));
+    // Mid-run, from what the run's logger recorded (run.json comes before the processes).
+    crate::common::wait_for_recorded_tick(&dir, 2000, Duration::from_secs(60));
     let (full_path, cut_path) = (dir.join("full.mcap"), dir.join("cut.mcap"));
     let full = record(&dir, &["--out", full_path.to_str().unwrap()])
         .spawn()

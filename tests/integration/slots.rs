@@ -184,7 +184,7 @@ fn on_a_shared_bus_a_client_hogging_slots_is_named_by_pid_and_command() {
     let (sup, info) = killed_controller_run(&dir, "shared");
     assert_eq!(info.namespace, None);
     // The stack is up (its processes hold their slots) before the client starts.
-    std::thread::sleep(Duration::from_secs(3));
+    common::wait_for_recorded_tick(&dir, 1000, Duration::from_secs(60));
     let hog = Hog::start(&info);
     let out = common::output_within(sup, Duration::from_secs(120), "the launch");
     let (held, states) = hog.stop();
@@ -241,7 +241,7 @@ fn another_user_can_open_none_of_a_shared_runs_services() {
     .spawn()
     .unwrap();
     common::run_info(&dir);
-    std::thread::sleep(Duration::from_secs(2));
+    common::wait_for_recorded_tick(&dir, 1000, Duration::from_secs(60));
     let d = dir.as_os_str();
     let top = as_nobody(&["top".as_ref(), d, "--once".as_ref(), "1".as_ref()]);
     let record = as_nobody(&["record".as_ref(), d, "--duration".as_ref(), "1".as_ref()]);
