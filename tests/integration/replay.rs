@@ -87,6 +87,31 @@ const PROCESSES: [&str; 4] = [
     "coordinator",
 ];
 
+/// The ticks each of [`PROCESSES`] sent outputs in, as recorded (deduplicated across
+/// segments): the plant's states; a controller's commands, requests and statuses (the
+/// cooperative mission's controller i drives robot i); the coordinator's velocities and
+/// phases.
+fn output_ticks(rec: &tandem_replay::Recorded) -> [BTreeSet<u64>; 4] {
+    let controller = |i: u32| -> BTreeSet<u64> {
+        let commands = rec.commands.iter().filter(|c| c.msg.robot == i);
+        let requests = rec.requests.iter().filter(|c| c.msg.robot == i);
+        let statuses = rec.statuses.iter().filter(|c| c.msg.controller == i);
+        (commands.map(|c| c.msg.header.tick))
+            .chain(requests.map(|c| c.msg.header.tick))
+            .chain(statuses.map(|c| c.msg.header.tick))
+            .collect()
+    };
+    let velocities = rec.velocities.iter().map(|v| v.msg.header.tick);
+    [
+        rec.states.iter().map(|s| s.msg.header.tick).collect(),
+        controller(0),
+        controller(1),
+        velocities
+            .chain(rec.phases.iter().map(|p| p.msg.header.tick))
+            .collect(),
+    ]
+}
+
 #[test]
 fn a_real_time_run_replays_identical_for_every_process() {
     let dir = run_dir("realtime");
@@ -97,34 +122,7 @@ fn a_real_time_run_replays_identical_for_every_process() {
     // The ticks each process sent outputs in, as recorded: the plant's every state; each
     // controller's every tick it ran (it skips one whose state came while it was busy, more
     // on a loaded machine), the coordinator's every answer or phase.
-    let ticks = |it: &mut dyn Iterator<Item = u64>| it.collect::<BTreeSet<u64>>().len() as u64;
-    let controller = |i: u32| {
-        ticks(
-            &mut (rec.commands.iter().filter(|c| c.msg.robot == i))
-                .map(|c| c.msg.header.tick)
-                .chain(
-                    rec.requests
-                        .iter()
-                        .filter(|c| c.msg.robot == i)
-                        .map(|c| c.msg.header.tick),
-                )
-                .chain(
-                    rec.statuses
-                        .iter()
-                        .filter(|c| c.msg.controller == i)
-                        .map(|c| c.msg.header.tick),
-                ),
-        )
-    };
-    let expected = [
-        ticks(&mut rec.states.iter().map(|s| s.msg.header.tick)),
-        controller(0),
-        controller(1),
-        ticks(
-            &mut (rec.velocities.iter().map(|v| v.msg.header.tick))
-                .chain(rec.phases.iter().map(|p| p.msg.header.tick)),
-        ),
-    ];
+    let expected = output_ticks(&rec).map(|t| t.len() as u64);
     for (p, expected) in PROCESSES.iter().zip(expected) {
         let r = of(&report, p);
         assert_eq!(r["identical"], true, "{r:#}");
@@ -326,7 +324,8 @@ fn a_recording_cut_by_a_killed_logger_replays_up_to_the_cut() {
     let first_segment = Recording::read(&dir.join("run.mcap")).unwrap();
     let segment_end = first_segment.states.last().unwrap().msg.header.tick;
     let kill = 6.0 * 1000.0; // the real-time rate, 1 kHz
-    for p in PROCESSES {
+    let recorded = output_ticks(&tandem_replay::Recorded::read(&dir).unwrap());
+    for (p, recorded) in PROCESSES.iter().zip(recorded) {
         let r = of(&report, p);
         assert_eq!(r["identical"], true, "{r:#}");
         let cut = &r["cut"];
@@ -339,9 +338,14 @@ fn a_recording_cut_by_a_killed_logger_replays_up_to_the_cut() {
             at <= segment_end && (at as f64) < kill,
             "{cut:#} vs {segment_end}"
         );
-        // Every tick before the cut is compared, none after.
+        // Every tick before the cut is compared, none after: the last compared is the
+        // process's last recorded output before the cut.
         let last = r["last_tick"].as_u64().unwrap();
-        assert!(last < at && last + 5 >= at, "{p}: {last} before {at}");
+        assert_eq!(
+            Some(&last),
+            recorded.range(..at).next_back(),
+            "{p}: cut at {at}"
+        );
     }
     let plant = of(&report, "plant")["ticks"].as_u64().unwrap();
     assert_eq!(plant, of(&report, "plant")["cut"]["tick"].as_u64().unwrap());
