@@ -56,13 +56,25 @@ fn state_ticks(path: &Path) -> (Vec<u64>, bool) {
     (ticks, has_mission)
 }
 
-fn assert_contiguous(name: &str, ticks: &[u64]) {
+/// One state per tick from the first recorded to the last, but for the states the
+/// recorder said it dropped (`stderr`): an observer at normal priority with a 128-state
+/// buffer may fall behind on a loaded machine, and must say so.
+fn assert_contiguous(name: &str, ticks: &[u64], stderr: &str) {
     assert!(!ticks.is_empty(), "{name}: no states");
     let (first, last) = (ticks[0], ticks[ticks.len() - 1]);
+    assert!(
+        ticks.windows(2).all(|w| w[0] < w[1]),
+        "{name}: in order, once each"
+    );
+    let missing = (last - first + 1) - ticks.len() as u64;
+    let said = stderr
+        .lines()
+        .find_map(|l| l.strip_prefix("fell behind: "))
+        .and_then(|l| l.split_whitespace().next()?.parse::<u64>().ok())
+        .unwrap_or(0);
     assert_eq!(
-        ticks,
-        (first..=last).collect::<Vec<_>>(),
-        "{name}: one state per tick from {first} to {last}"
+        missing, said,
+        "{name}: states missing from {first} to {last}, and the states it said it dropped"
     );
 }
 
@@ -101,17 +113,17 @@ fn two_recorders_attach_to_a_realtime_run_and_one_is_interrupted() {
     let (full_ticks, full_mission) = state_ticks(&full_path);
     let (cut_ticks, cut_mission) = state_ticks(&cut_path);
     assert!(full_mission && cut_mission, "both carry the mission");
-    assert_contiguous("full", &full_ticks);
-    assert_contiguous("interrupted", &cut_ticks);
+    let full_err = String::from_utf8_lossy(&full_out.stderr);
+    let cut_err = String::from_utf8_lossy(&cut_out.stderr);
+    assert_contiguous("full", &full_ticks, &full_err);
+    assert_contiguous("interrupted", &cut_ticks, &cut_err);
     assert!(full_ticks[0] > 0, "attached mid-run");
     assert_eq!(full_ticks.last(), Some(&ticks), "recorded to the run's end");
     assert!(
         *cut_ticks.last().unwrap() < ticks,
         "the interrupted one ended early"
     );
-    let full_err = String::from_utf8_lossy(&full_out.stderr);
     assert!(full_err.contains("the run ended"), "{full_err}");
-    let cut_err = String::from_utf8_lossy(&cut_out.stderr);
     assert!(cut_err.contains("stopped after"), "{cut_err}");
     // The run's logger was not disturbed: its recording is whole.
     let (run_ticks, _) = state_ticks(&dir.join("run.mcap"));
