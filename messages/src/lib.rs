@@ -19,7 +19,7 @@ mod payload;
 pub mod protocol;
 mod role;
 pub mod topics;
-mod trim;
+pub mod trim;
 pub use payload::{payload_fits, Payload};
 
 pub use fit::{header_fits, Fits, Limit, Misfit, Sizes, EPOCH_AHEAD};

@@ -25,6 +25,10 @@ where
     filled_with(d, T::default())
 }
 
+/// The fields written with [`unreached`]: a reader filling in their left-out entries
+/// (replay's report of a difference) puts `u64::MAX` there, not zero.
+pub const UNREACHED_FIELDS: &[&str] = &["action_start_ticks"];
+
 /// The same for ticks of things not reached yet, whose unused value is `u64::MAX` (a
 /// phase's action start ticks).
 pub mod unreached {

@@ -102,19 +102,29 @@ fn first_leaf(a: &Value, b: &Value, path: String) -> Option<(String, Value, Valu
                 None => Some((p, va.clone(), Value::Null)),
             }
         }),
-        // Per-robot arrays leave out their unused tail, which is zeros.
+        // Fixed-size arrays leave out their unused tail: zeros, or not-reached ticks.
         (Value::Array(x), Value::Array(y)) => (0..x.len().max(y.len())).find_map(|i| {
+            let unused = |v: &Value| unused_like(v, &path);
             let p = format!("{path}[{i}]");
             match (x.get(i), y.get(i)) {
                 (Some(va), Some(vb)) => first_leaf(va, vb, p),
-                (Some(va), None) => first_leaf(va, &zero_like(va), p),
-                (None, Some(vb)) => first_leaf(&zero_like(vb), vb, p),
+                (Some(va), None) => first_leaf(va, &unused(va), p),
+                (None, Some(vb)) => first_leaf(&unused(vb), vb, p),
                 (None, None) => None,
             }
         }),
         _ if a == b => None,
         _ => Some((path, a.clone(), b.clone())),
     }
+}
+
+/// The unused entry, of the shape of `v`, of the array at `path`.
+fn unused_like(v: &Value, path: &str) -> Value {
+    let field = path.rsplit('.').next().unwrap_or(path);
+    if tandem_messages::trim::UNREACHED_FIELDS.contains(&field) {
+        return Value::from(u64::MAX);
+    }
+    zero_like(v)
 }
 
 /// The unused entry of the shape of `v`: zeros where `v` has numbers.
@@ -169,6 +179,19 @@ mod tests {
         s.lateness_us = 3.0;
         let d = first_difference("/plant/state", &Owned::State(s), &Owned::State(t)).unwrap();
         assert_eq!(d.field, "robots[1].q[0]");
+    }
+
+    #[test]
+    fn an_action_not_started_on_one_side_reads_as_not_reached() {
+        let a = tandem_messages::MissionPhase::default();
+        let mut b = a;
+        b.action_start_ticks[1] = 40;
+        let d = first_difference("/mission/phase", &Owned::Phase(a), &Owned::Phase(b)).unwrap();
+        assert_eq!(d.field, "action_start_ticks[1]");
+        assert_eq!(
+            (d.recorded, d.replayed),
+            (Value::from(u64::MAX), Value::from(40))
+        );
     }
 
     #[test]
