@@ -44,27 +44,19 @@ fn is_zombie(pid: u32) -> bool {
         .is_some_and(|(_, rest)| rest.trim_start().starts_with('Z'))
 }
 
-/// (topic, message) of a recording read with the mcap crate's streaming reader; `strict`
-/// fails on any damaged record, else the reading stops there (a file being written).
-fn recorded(path: &Path, strict: bool) -> Vec<(String, Value)> {
+/// (topic, message) of a finished recording, read with the mcap crate's streaming reader;
+/// any damaged record fails the test.
+fn recorded(path: &Path) -> Vec<(String, Value)> {
     let bytes = std::fs::read(path).unwrap_or_default();
-    let Ok(stream) = mcap::MessageStream::new(&bytes) else {
-        assert!(!strict, "{} is no MCAP file", path.display());
-        return Vec::new();
-    };
-    let mut out = Vec::new();
-    for m in stream {
-        let m = match m {
-            Ok(m) => m,
-            Err(_) if !strict => break,
-            Err(e) => panic!("{}: {e}", path.display()),
-        };
-        out.push((
-            m.channel.topic.clone(),
-            serde_json::from_slice(&m.data).unwrap(),
-        ));
-    }
-    out
+    let stream = mcap::MessageStream::new(&bytes)
+        .unwrap_or_else(|e| panic!("{} is no MCAP file: {e}", path.display()));
+    stream
+        .map(|m| m.unwrap_or_else(|e| panic!("{}: {e}", path.display())))
+        .map(|m| {
+            let value = serde_json::from_slice(&m.data).unwrap();
+            (m.channel.topic.clone(), value)
+        })
+        .collect()
 }
 
 fn last_state_tick(messages: &[(String, Value)]) -> Option<u64> {
@@ -129,7 +121,7 @@ fn a_killed_supervisors_run_stops_in_order_and_the_next_launch_removes_its_files
     );
 
     // The logger recorded on to the plant's shutdown and finished the file.
-    let rec = recorded(&dir.join("run.mcap"), true);
+    let rec = recorded(&dir.join("run.mcap"));
     let bytes = std::fs::read(dir.join("run.mcap")).unwrap();
     assert!(mcap::Summary::read(&bytes).unwrap().is_some(), "finished");
     assert!(last_state_tick(&rec).unwrap() >= recorded_at_kill);
@@ -191,8 +183,8 @@ fn a_killed_loggers_segment_reads_whole_with_the_standard_reader() {
         String::from_utf8_lossy(&out.stderr)
     );
     // Strict: every record of the killed segment reads, up to its footer.
-    let first = recorded(&dir.join("run.mcap"), true);
-    let second = recorded(&dir.join("run.1.mcap"), true);
+    let first = recorded(&dir.join("run.mcap"));
+    let second = recorded(&dir.join("run.1.mcap"));
     let ticks: Vec<u64> = first
         .iter()
         .filter(|(t, _)| t == "/plant/state")
@@ -358,7 +350,7 @@ fn a_foreign_publisher_moves_nothing_and_is_reported() {
     assert!(stress < 1e-4, "grasp stress {stress} m");
     // The plant said whose samples it dropped, once.
     let me = std::process::id();
-    let reports: Vec<String> = recorded(&dir.join("run.mcap"), true)
+    let reports: Vec<String> = recorded(&dir.join("run.mcap"))
         .into_iter()
         .filter(|(t, v)| t == "/events" && v["name"] == "plant")
         .filter_map(|(_, v)| v["message"].as_str().map(String::from))
