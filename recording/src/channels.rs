@@ -1,5 +1,6 @@
 //! The channels of a run's recording and live view, each with its schema: one per topic
-//! (the payload's JSON Schema; events as `foxglove.Log`), then `/tf` and `/scene`.
+//! (the payload's JSON Schema as the apps read it, `schema`; events as `foxglove.Log`),
+//! then `/tf` and `/scene`.
 
 use tandem_messages::topics::{Topic, TopicId, Visit};
 use tandem_messages::Payload;
@@ -59,7 +60,7 @@ impl Visit for SchemaOf {
             .rsplit("::")
             .next()
             .unwrap_or("Payload");
-        let schema = schemars::schema_for!(T);
+        let schema = crate::schema::foxglove_schema::<T>();
         (format!("tandem.{name}"), serde_json::to_string(&schema))
     }
 }

@@ -21,6 +21,7 @@ pub mod foxglove;
 pub mod read;
 pub mod resume;
 pub mod scene;
+pub mod schema;
 mod sink;
 pub mod throttle;
 pub mod topics;

@@ -374,7 +374,7 @@ mod tests {
         assert_eq!(schemas, want);
         let state = summary.channels.values().find(|c| c.topic == topics::STATE);
         let data = &state.unwrap().schema.as_ref().unwrap().data;
-        let schema = serde_json::to_vec(&schemars::schema_for!(PlantState)).unwrap();
+        let schema = serde_json::to_vec(&crate::schema::foxglove_schema::<PlantState>()).unwrap();
         assert_eq!(data.as_ref(), schema.as_slice());
     }
 }

@@ -534,6 +534,63 @@ fn the_foxglove_layout_parses_and_uses_recorded_topics() {
         }
     }
     assert!(paths >= 5);
+    // The apps read the 3D panel's frame settings under `scene` only.
+    let panel = &configs["3D!tandem"];
+    assert!(
+        panel.get("transforms").is_none(),
+        "frame settings at the top are ignored"
+    );
+    assert!(panel["scene"]["transforms"].is_object());
+}
+
+/// Whether a message path's fields (`robots[0].q[3]`) are in `schema` (a JSON Schema
+/// with inline subschemas).
+fn schema_has(schema: &serde_json::Value, fields: &str) -> bool {
+    let mut s = schema;
+    for part in fields.split('.') {
+        let (name, indices) = part.split_once('[').unwrap_or((part, ""));
+        let Some(next) = s.pointer(&format!("/properties/{name}")) else {
+            return false;
+        };
+        s = next;
+        for _ in indices.split('[').filter(|i| !i.is_empty()) {
+            let Some(items) = s.get("items") else {
+                return false;
+            };
+            s = items;
+        }
+    }
+    true
+}
+
+#[test]
+fn every_plotted_path_of_the_layout_is_in_a_schema_the_apps_read() {
+    let path = format!("{}/docs/foxglove-layout.json", env!("CARGO_MANIFEST_DIR"));
+    let layout = std::fs::read_to_string(&path).unwrap();
+    let mut schemas = std::collections::BTreeMap::new();
+    for mission in ["cooperative", "uvms_nodule"] {
+        let m = Mission::load(common::config(mission), &[]).unwrap();
+        let names = tandem_recording::topics::Names::of(&m);
+        for c in tandem_recording::channels::channels(&names).unwrap() {
+            let schema: serde_json::Value = serde_json::from_str(&c.schema).unwrap();
+            let bad = tandem_recording::schema::unreadable(&schema);
+            assert!(bad.is_empty(), "{}: {bad:?}", c.topic);
+            schemas.insert(c.topic, schema);
+        }
+    }
+    let mut checked = 0;
+    for v in layout
+        .split('"')
+        .filter(|s| s.starts_with('/') && s.contains('.'))
+    {
+        let (topic, fields) = v.split_once('.').unwrap();
+        let schema = schemas
+            .get(topic)
+            .unwrap_or_else(|| panic!("{v}: no channel"));
+        assert!(schema_has(schema, fields), "{v} is not in {topic}'s schema");
+        checked += 1;
+    }
+    assert!(checked >= 20, "{checked} paths");
 }
 
 #[test]
