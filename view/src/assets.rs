@@ -80,8 +80,9 @@ impl Assets {
     }
 }
 
-/// The vendored URDF for robot `name`: its links named `name/panda_link3` (the frames of
-/// `/tf`), its visuals the collision meshes, every mesh under [`PANDA_URDF_DIR`].
+/// The vendored URDF for robot `name`: the robot, its links and joints named
+/// `name/panda_link3` (the frames of `/tf`; a finger's mimic names its renamed joint), its
+/// visuals the collision meshes, every mesh under [`PANDA_URDF_DIR`].
 pub fn panda_urdf(name: &str) -> String {
     PANDA_URDF
         .replace(
@@ -92,6 +93,8 @@ pub fn panda_urdf(name: &str) -> String {
         .replace(UPSTREAM, PANDA_URDF_DIR)
         .replace("name=\"panda_", &format!("name=\"{name}/panda_"))
         .replace("link=\"panda_", &format!("link=\"{name}/panda_"))
+        .replace("joint=\"panda_", &format!("joint=\"{name}/panda_"))
+        .replace("<robot name=\"panda\"", &format!("<robot name=\"{name}\""))
 }
 
 #[cfg(test)]
@@ -109,6 +112,16 @@ mod tests {
             String::from_utf8(a.fetch("package://tandem/robots/left.urdf").unwrap()).unwrap();
         assert!(urdf.contains("<link name=\"left/panda_link7\""));
         assert!(urdf.contains("<child link=\"left/panda_hand_tcp\""));
+        assert!(urdf.contains("<robot name=\"left\""));
+        // Every joint a mimic follows is one of the file's (renamed) joints.
+        for m in urdf.split("<mimic joint=\"").skip(1) {
+            let joint = &m[..m.find('"').unwrap()];
+            assert!(
+                urdf.contains(&format!("<joint name=\"{joint}\"")),
+                "{joint}"
+            );
+        }
+        assert!(urdf.contains("<mimic joint=\"left/panda_finger_joint1\""));
         assert!(!urdf.contains("example-robot-data") && !urdf.contains(".dae"));
         let meshes: Vec<&str> = urdf
             .split("filename=\"")
