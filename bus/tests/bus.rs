@@ -193,3 +193,55 @@ fn a_drain_takes_at_most_one_buffer_while_samples_keep_arriving() {
     drop((inbox, controller, outbox, services, plant));
     let _ = run.remove_files();
 }
+
+#[test]
+fn a_wait_is_woken_by_a_sample_sent_before_or_during_it_and_times_out_without_one() {
+    use std::time::{Duration, Instant};
+    let run = fresh_run();
+    let subscriber = Bus::join(&run, &Role::controller("left")).unwrap();
+    let services = subscriber
+        .create_all(&[Role::Plant, Role::controller("left")])
+        .unwrap();
+    let inbox = subscriber.inbox(&PLANT_STATE).unwrap();
+    let wake = subscriber.wake().unwrap();
+    // The plant in a thread of its own (ports stay on the thread that made them): it
+    // sends one state at once, and another once told to.
+    let (go, told) = std::sync::mpsc::channel::<()>();
+    let plant_run = run.clone();
+    let plant = std::thread::spawn(move || {
+        let bus = Bus::join(&plant_run, &Role::Plant).unwrap();
+        let mut outbox = bus
+            .outbox(&PLANT_STATE, &[Role::controller("left")])
+            .unwrap();
+        outbox.send(PlantState::default()).unwrap();
+        told.recv().unwrap();
+        std::thread::sleep(Duration::from_millis(50));
+        outbox.send(PlantState::default()).unwrap();
+        told.recv().unwrap();
+    });
+    // A generous bound, so that only a lost wake-up fails the test.
+    const LONG: Duration = Duration::from_secs(30);
+    let mut received = 0;
+    while received == 0 {
+        assert!(
+            wake.wait(LONG).unwrap(),
+            "the sample sent first wakes the wait"
+        );
+        received += inbox.drain(|_| ()).unwrap();
+    }
+    // Nothing sent: the wait times out, not before the time asked.
+    let start = Instant::now();
+    assert!(!wake.wait(Duration::from_millis(20)).unwrap());
+    assert!(start.elapsed() >= Duration::from_millis(20));
+    // Sent while the wait blocks: it wakes.
+    go.send(()).unwrap();
+    assert!(
+        wake.wait(LONG).unwrap(),
+        "a sample sent during the wait wakes it"
+    );
+    assert_eq!(inbox.drain(|_| ()).unwrap(), 1);
+    go.send(()).unwrap();
+    plant.join().unwrap();
+    drop((wake, inbox, services, subscriber));
+    run.remove_files().unwrap();
+}

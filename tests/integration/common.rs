@@ -13,6 +13,14 @@ pub fn config(name: &str) -> String {
     format!("{}/configs/{name}.toml", env!("CARGO_MANIFEST_DIR"))
 }
 
+/// The most ticks a real-time fault of `cooperative` may take to be detected and to
+/// hold the arms: its stale limit, plus the tick of detection and the tick in progress
+/// (docs/RELIABILITY.md, the soak's "worst hold latency"). A loaded machine reaches it.
+pub fn worst_hold_ticks() -> u64 {
+    let m = tandem_missions::Mission::load(config("cooperative"), &[]).unwrap();
+    m.faults.stale_ticks + 2
+}
+
 /// A fresh run directory for test `suite`/`name` of this process.
 pub fn run_dir(suite: &str, name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("tandem-{suite}-{}-{name}", std::process::id()));

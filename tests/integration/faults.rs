@@ -11,7 +11,7 @@ use tandem_messages::Role;
 use tandem_runfiles::FaultKind;
 use tandem_runfiles::{FaultReport, LaunchSummary};
 
-use crate::common::{self, launch, realtime_slot, shm_of, summary};
+use crate::common::{self, launch, realtime_slot, shm_of, summary, worst_hold_ticks};
 
 fn run_dir(name: &str) -> PathBuf {
     common::run_dir("faults", name)
@@ -125,8 +125,14 @@ fn killed_controller_coordinator_and_logger_come_back_and_the_mission_completes(
     }
     // The arm left alone is held within the stale limit: its partner's commands stop.
     let left = fault(&s, "controller.left");
-    assert!(left.ticks_until_held.unwrap() <= 5, "{left:?}");
-    assert!(left.ticks_until_detected.unwrap() <= 5, "{left:?}");
+    assert!(
+        left.ticks_until_held.unwrap() <= worst_hold_ticks(),
+        "{left:?}"
+    );
+    assert!(
+        left.ticks_until_detected.unwrap() <= worst_hold_ticks(),
+        "{left:?}"
+    );
     // The logger's death does not disturb the loop: no run of deadline misses long enough
     // to hold a robot (the stale limit).
     let rt = s.timing.realtime.as_ref().unwrap();
@@ -176,8 +182,11 @@ fn a_stopped_controller_is_held_and_resumes_without_a_restart() {
         assert_eq!(f.kind, FaultKind::Stop);
         assert!(f.mission_completed);
         // Its partner is held as soon as the stopped arm's commands go stale.
-        assert!(f.ticks_until_detected.unwrap() <= 5, "{f:?}");
-        assert!(f.ticks_until_held.unwrap() <= 5, "{f:?}");
+        assert!(
+            f.ticks_until_detected.unwrap() <= worst_hold_ticks(),
+            "{f:?}"
+        );
+        assert!(f.ticks_until_held.unwrap() <= worst_hold_ticks(), "{f:?}");
         assert!(f.max_grasp_stress_m <= 1e-3, "{f:?}");
         // Back (heard from) only after SIGCONT; not restarted.
         assert!(f.restart_ms.unwrap() >= stopped_ms, "{f:?}");

@@ -10,7 +10,7 @@ use std::time::Duration;
 use tandem_messages::Role;
 use tandem_runfiles::{BridgeReport, HostSummary, LaunchSummary};
 
-use crate::common::{assert_same_as_sim, config, output_within, realtime_slot};
+use crate::common::{assert_same_as_sim, config, output_within, realtime_slot, worst_hold_ticks};
 use crate::link::{Cut, Link, Report};
 
 /// Whether this user may make a mount namespace with its own /dev/shm.
@@ -326,15 +326,8 @@ fn a_killed_bridge_holds_the_arms_restarts_and_the_mission_completes() {
     let bridge = s.process(&Role::Bridge).unwrap();
     assert_eq!(bridge.restarts, 1);
     let f = s.fault_on(&Role::Bridge).unwrap();
-    let stale = tandem_missions::Mission::load(config("cooperative"), &[])
-        .unwrap()
-        .faults
-        .stale_ticks;
     let held = f.ticks_until_held.expect("the arms were held");
-    assert!(
-        held <= stale + 1,
-        "held after {held} ticks, stale limit {stale}"
-    );
+    assert!(held <= worst_hold_ticks(), "held after {held} ticks");
     assert!(f.restart_ms.is_some(), "the bridge came back");
     let stress = s.summary.grasp_stress.expect("an object").max_position_m;
     assert!(
