@@ -1,5 +1,7 @@
 //! `tandem view FILE.mcap`: a finished run served as if it were running, at the pace it
-//! was recorded (simulated time), from the start whenever a client is connected.
+//! was recorded (simulated time): from the start when a client connects to a view with
+//! none, once; then it holds until every client has gone. Time never runs backwards
+//! for a connected client (the apps take a live source's clock as monotonic).
 
 use std::path::Path;
 use std::process::ExitCode;
@@ -25,7 +27,7 @@ pub fn play(path: &Path, host: &str, port: u16, rates: Rates) -> Result<ExitCode
     let mut live =
         LiveView::start(&mission, host, port, rates).map_err(|e| InputError(e.to_string()))?;
     super::print_stdout(&format!(
-        "tandem view: recording {} on ws://{host}:{} (played from the start whenever a client is connected; Ctrl-C ends)",
+        "tandem view: recording {} on ws://{host}:{} (played once from the start when a client connects; again when all have left and one comes; Ctrl-C ends)",
         path.display(),
         live.port()
     ))?;
@@ -50,6 +52,10 @@ pub fn play(path: &Path, host: &str, port: u16, rates: Rates) -> Result<ExitCode
             live.publish_recorded(channel, (t * 1e9).round() as u64, data, now)
                 .map_err(serde::de::Error::custom)
         })?;
+        // The end: the clients keep the last frame until they have all gone.
+        while live.clients() > 0 && !stop.load(Ordering::Relaxed) {
+            std::thread::sleep(IDLE);
+        }
     }
     live.stop();
     Ok(ExitCode::SUCCESS)

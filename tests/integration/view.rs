@@ -329,7 +329,7 @@ fn a_live_view_serves_the_run_to_a_foxglove_client() {
 }
 
 #[test]
-fn a_lockstep_run_with_a_view_still_equals_tandem_sim_and_plays_back() {
+fn a_lockstep_run_with_a_view_still_equals_tandem_sim() {
     let dir = run_dir("view", "lockstep");
     let out = launch("cooperative", &dir, &["--view", "127.0.0.1:0"])
         .output()
@@ -359,4 +359,59 @@ fn a_view_of_no_run_or_a_bad_address_is_a_clear_error() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("expected ADDR:PORT"));
+}
+
+/// The log times of the `/tf` messages one client gets from the view on `port` in
+/// `window` of wall time.
+fn tf_times(port: u16, window: Duration) -> Vec<u64> {
+    let (mut socket, channels) = handshake_when_up(port);
+    let sub =
+        json!({"op": "subscribe", "subscriptions": [{"id": 1, "channelId": channels["/tf"]}]});
+    socket.send(Message::text(sub.to_string())).unwrap();
+    if let MaybeTlsStream::Plain(s) = socket.get_mut() {
+        // Reads return while nothing comes (the view holds at the end).
+        s.set_read_timeout(Some(Duration::from_millis(100)))
+            .unwrap();
+    }
+    let start = Instant::now();
+    let mut times = Vec::new();
+    while start.elapsed() < window {
+        match socket.read() {
+            Ok(Message::Binary(b)) if b[0] == 1 => {
+                times.push(u64::from_le_bytes(b[5..13].try_into().unwrap()));
+            }
+            Ok(_) => {}
+            Err(tungstenite::Error::Io(e))
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                ) => {}
+            Err(e) => panic!("{e}"),
+        }
+    }
+    times
+}
+
+#[test]
+fn a_finished_run_plays_once_in_order_and_then_holds() {
+    let dir = run_dir("view", "file");
+    // A short run (the mission need not complete): 1 s of simulated time.
+    let _ = launch("cooperative", &dir, &["--set", "mission.max_time_s=1"])
+        .output()
+        .unwrap();
+    let file = dir.join("run.mcap");
+    assert!(file.is_file());
+    let (mut view, port) = serve(&file);
+    // Three times the recording: a view that looped would start over twice.
+    let times = tf_times(port, Duration::from_secs(3));
+    let _ = view.kill();
+    let _ = view.wait();
+    assert!(times.len() > 10, "{} /tf messages", times.len());
+    assert!(
+        times.windows(2).all(|w| w[0] <= w[1]),
+        "a connected client's time ran backwards: {times:?}"
+    );
+    let (first, last) = (times[0], *times.last().unwrap());
+    assert!(first < 100_000_000, "played from the start: {first} ns");
+    assert!(last > 900_000_000, "played to the end: {last} ns");
 }
