@@ -21,9 +21,15 @@ pub fn foxglove_schema<T: JsonSchema>() -> Value {
     let mut left_out = Vec::new();
     drop_nested_arrays(&mut v, "", &mut left_out);
     if let (false, Some(root)) = (left_out.is_empty(), v.as_object_mut()) {
+        // After the payload's own doc comment, which schemars put there.
+        let doc = root
+            .get("description")
+            .and_then(Value::as_str)
+            .unwrap_or("");
         let text = format!(
-            "Arrays of arrays, in the messages but not in this schema (Foxglove's reader \
-             refuses them): {}.",
+            "{doc}{}Arrays of arrays, in the messages but not in this schema (Foxglove's \
+             reader refuses them): {}.",
+            if doc.is_empty() { "" } else { " " },
             left_out.join(", ")
         );
         root.insert("description".into(), Value::String(text));
@@ -52,7 +58,7 @@ fn drop_nested_arrays(schema: &mut Value, path: &str, out: &mut Vec<String>) {
             Some("object") => drop_nested_arrays(p, &inner, out),
             Some("array") => {
                 if let Some(items) = p.get_mut("items") {
-                    drop_nested_arrays(items, &format!("{path}{k}[].",), out);
+                    drop_nested_arrays(items, &format!("{path}{k}[]."), out);
                 }
             }
             _ => {}
@@ -145,6 +151,10 @@ mod tests {
         }
         let state = foxglove_schema::<tandem_messages::PlantState>();
         let text = state["description"].as_str().unwrap();
+        assert!(
+            text.starts_with("Everything the plant measures"),
+            "the doc kept: {text}"
+        );
         for f in ["object.grasp", "stage_us", "physics.values"] {
             assert!(text.contains(f), "{f} not named in {text}");
         }

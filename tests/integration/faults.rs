@@ -123,16 +123,12 @@ fn killed_controller_coordinator_and_logger_come_back_and_the_mission_completes(
         // Transport is under way at 5-9 s: the object must not be stressed by an outage.
         assert!(f.max_grasp_stress_m <= 1e-3, "{f:?}");
     }
-    // The arm left alone is held within the stale limit: its partner's commands stop.
+    // The arm left alone is held within the stale limit (and the ticks of detection):
+    // its partner's commands stop.
     let left = fault(&s, "controller.left");
-    assert!(
-        left.ticks_until_held.unwrap() <= worst_hold_ticks(),
-        "{left:?}"
-    );
-    assert!(
-        left.ticks_until_detected.unwrap() <= worst_hold_ticks(),
-        "{left:?}"
-    );
+    let worst = worst_hold_ticks();
+    assert!(left.ticks_until_held.unwrap() <= worst, "{left:?}");
+    assert!(left.ticks_until_detected.unwrap() <= worst, "{left:?}");
     // The logger's death does not disturb the loop: no run of deadline misses long enough
     // to hold a robot (the stale limit).
     let rt = s.timing.realtime.as_ref().unwrap();
@@ -177,16 +173,14 @@ fn a_stopped_controller_is_held_and_resumes_without_a_restart() {
         ],
     );
     assert!(s.summary.completed);
+    let worst = worst_hold_ticks();
     for (target, stopped_ms) in [("controller.left", 50.0), ("controller.right", 500.0)] {
         let f = fault(&s, target);
         assert_eq!(f.kind, FaultKind::Stop);
         assert!(f.mission_completed);
         // Its partner is held as soon as the stopped arm's commands go stale.
-        assert!(
-            f.ticks_until_detected.unwrap() <= worst_hold_ticks(),
-            "{f:?}"
-        );
-        assert!(f.ticks_until_held.unwrap() <= worst_hold_ticks(), "{f:?}");
+        assert!(f.ticks_until_detected.unwrap() <= worst, "{f:?}");
+        assert!(f.ticks_until_held.unwrap() <= worst, "{f:?}");
         assert!(f.max_grasp_stress_m <= 1e-3, "{f:?}");
         // Back (heard from) only after SIGCONT; not restarted.
         assert!(f.restart_ms.unwrap() >= stopped_ms, "{f:?}");
