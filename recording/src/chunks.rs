@@ -67,15 +67,44 @@ pub fn records(opened: &[u8]) -> impl Iterator<Item = Record<'_>> {
     LinearReader::sans_magic(opened).map_while(Result::ok)
 }
 
-/// Calls `f` on every record of the file `bytes` in file order, the records of each chunk
-/// in its place, until `f` fails or a record is damaged. True when it read to the end.
+/// The longest top-level record read: a chunk of [`MAX_CHUNK_BYTES`] stored uncompressed,
+/// with room for its header and indexes. A length beyond it is damage.
+const MAX_RECORD_BYTES: usize = (MAX_CHUNK_BYTES as usize) + (1 << 20);
+
+/// Calls `f` on every record of the MCAP file read from `file` (after its magic) in file
+/// order, the records of each chunk in its place, until `f` fails or a record is damaged.
+/// True when it read to the end. One record is held at a time, so memory does not grow
+/// with the file.
 pub fn for_each_record<E>(
-    bytes: &[u8],
+    file: impl std::io::Read,
     mut f: impl FnMut(Record<'_>) -> Result<(), E>,
 ) -> Result<bool, E> {
-    for record in top_level(bytes) {
+    let mut file = file;
+    let options = mcap::sans_io::LinearReaderOptions::default()
+        .with_skip_start_magic(true)
+        .with_skip_end_magic(true)
+        .with_emit_chunks(true)
+        .with_record_length_limit(MAX_RECORD_BYTES);
+    let mut reader = mcap::sans_io::LinearReader::new_with_options(options);
+    while let Some(event) = reader.next_event() {
+        let record = match event {
+            Ok(mcap::sans_io::LinearReadEvent::ReadRequest(n)) => {
+                let Ok(read) = file.read(reader.insert(n)) else {
+                    return Ok(false);
+                };
+                reader.notify_read(read);
+                continue;
+            }
+            Ok(mcap::sans_io::LinearReadEvent::Record { opcode, data }) => {
+                match mcap::parse_record(opcode, data) {
+                    Ok(r) => r,
+                    Err(_) => return Ok(false),
+                }
+            }
+            Err(_) => return Ok(false),
+        };
         match record {
-            Ok(Record::Chunk { header, data }) => {
+            Record::Chunk { header, data } => {
                 let Ok(opened) = open(&header, &data) else {
                     return Ok(false);
                 };
@@ -86,8 +115,7 @@ pub fn for_each_record<E>(
                     f(r)?;
                 }
             }
-            Ok(other) => f(other)?,
-            Err(_) => return Ok(false),
+            other => f(other)?,
         }
     }
     Ok(true)

@@ -198,42 +198,52 @@ pub fn stored_mission(path: &Path) -> Result<Option<MissionSource>> {
     let Some(file) = files_of(path)?.into_iter().next() else {
         return Ok(None);
     };
-    let bytes = std::fs::read(&file).map_err(|source| ReadError::File {
-        what: "reading",
-        path: file.clone(),
-        source,
-    })?;
-    if !bytes.starts_with(mcap::MAGIC) {
-        return Err(not_a_recording(&file, "not an MCAP file (bad magic)"));
-    }
-    let found = crate::chunks::top_level(&bytes)
-        .map_while(std::result::Result::ok)
-        .find_map(|r| match r {
-            mcap::records::Record::Metadata(m) if m.name == MISSION_METADATA => {
+    let reader = open_mcap(&file)?;
+    let mut found = None;
+    // Ends at the first config: `Err(())` stops the reading, nothing failed.
+    let _ = crate::chunks::for_each_record(reader, |r| match r {
+        mcap::records::Record::Metadata(m) if m.name == MISSION_METADATA => {
+            found = (|| {
                 Some(MissionSource {
                     file: m.metadata.get("file")?.clone(),
                     text: m.metadata.get("text")?.clone(),
                 })
+            })();
+            if found.is_some() {
+                Err(())
+            } else {
+                Ok(())
             }
-            _ => None,
-        });
+        }
+        _ => Ok(()),
+    });
     Ok(found)
 }
 
 /// Takes one message: topic, log time (s), JSON data.
 type OnMessage<'a> = dyn FnMut(&str, f64, &[u8]) -> serde_json::Result<()> + 'a;
 
-fn read_file(file: &Path, seg: &mut Segments, on: &mut OnMessage<'_>) -> Result<()> {
-    let bytes = std::fs::read(file).map_err(|source| ReadError::File {
+/// `file` opened after its magic, which is checked: an error names it if it is no MCAP file.
+fn open_mcap(file: &Path) -> Result<std::io::BufReader<std::fs::File>> {
+    use std::io::Read;
+    let reading = |source| ReadError::File {
         what: "reading",
         path: file.to_path_buf(),
         source,
-    })?;
-    if !bytes.starts_with(mcap::MAGIC) {
-        return Err(not_a_recording(file, "not an MCAP file (bad magic)"));
+    };
+    let mut reader = std::io::BufReader::new(std::fs::File::open(file).map_err(reading)?);
+    let mut magic = [0u8; 8];
+    match reader.read_exact(&mut magic) {
+        Ok(()) if magic == *mcap::MAGIC => Ok(reader),
+        Err(e) if e.kind() != std::io::ErrorKind::UnexpectedEof => Err(reading(e)),
+        _ => Err(not_a_recording(file, "not an MCAP file (bad magic)")),
     }
+}
+
+fn read_file(file: &Path, seg: &mut Segments, on: &mut OnMessage<'_>) -> Result<()> {
+    let reader = open_mcap(file)?;
     let mut channels: BTreeMap<u16, String> = BTreeMap::new();
-    let whole = crate::chunks::for_each_record(&bytes, |record| {
+    let whole = crate::chunks::for_each_record(reader, |record| {
         match record {
             mcap::records::Record::Channel(c) => {
                 channels.insert(c.id, c.topic);

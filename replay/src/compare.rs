@@ -8,6 +8,8 @@ use serde::Serialize;
 use serde_json::Value;
 use tandem_runtime::{Msg, Owned};
 
+use crate::recorded::Parsed;
+
 /// The first field in which two outputs differ.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Difference {
@@ -25,25 +27,32 @@ pub struct Difference {
 
 /// Copies the clock readings of `recorded` into `replayed` (see the module doc): the
 /// send stamp of any payload, and the payloads' own measured fields.
-pub fn carry_measured(recorded: &Owned, replayed: &mut Owned) {
-    if recorded.topic() != replayed.topic() {
-        return;
-    }
-    replayed.header_mut().stamp_ns = recorded.as_msg().header().stamp_ns;
+pub fn carry_measured(recorded: &Parsed, replayed: &mut Parsed) {
+    let stamp = recorded.header().stamp_ns;
     match (recorded, replayed) {
-        (Owned::State(r), Owned::State(p)) => {
+        (Parsed::State(r), Parsed::State(p)) => {
+            p.header.stamp_ns = stamp;
             p.lateness_us = r.lateness_us;
             p.command_latency_us = r.command_latency_us;
             p.stage_us = r.stage_us;
         }
-        (Owned::Command(r), Owned::Command(p)) => p.request_ns = r.request_ns,
-        (Owned::Velocity(r), Owned::Velocity(p)) => p.paired_ns = r.paired_ns,
+        (Parsed::Command(r), Parsed::Command(p)) => {
+            p.header.stamp_ns = stamp;
+            p.request_ns = r.request_ns;
+        }
+        (Parsed::Velocity(r), Parsed::Velocity(p)) => {
+            p.header.stamp_ns = stamp;
+            p.paired_ns = r.paired_ns;
+        }
+        (Parsed::Phase(_), Parsed::Phase(p)) => p.header.stamp_ns = stamp,
+        (Parsed::Request(_), Parsed::Request(p)) => p.header.stamp_ns = stamp,
+        (Parsed::Status(_), Parsed::Status(p)) => p.header.stamp_ns = stamp,
         _ => {}
     }
 }
 
-fn json(m: &Owned) -> Value {
-    serde_json::to_value(m.as_msg()).unwrap_or(Value::Null)
+fn json(m: &Parsed) -> Value {
+    serde_json::to_value(m.msg()).unwrap_or(Value::Null)
 }
 
 /// The tick in the header of `m`.
@@ -59,8 +68,8 @@ pub fn header_of(m: &Msg<'_>) -> (u64, u64) {
 
 /// The first differing field of `recorded` and `replayed` (measured fields carried), or
 /// None when they are equal. Equal payloads take no JSON at all (the common case).
-pub fn first_difference(topic: &str, recorded: &Owned, replayed: &Owned) -> Option<Difference> {
-    let mut replayed = *replayed;
+pub fn first_difference(topic: &str, recorded: &Parsed, replayed: &Parsed) -> Option<Difference> {
+    let mut replayed = replayed.clone();
     carry_measured(recorded, &mut replayed);
     if bitwise_equal(recorded, &replayed) {
         return None;
@@ -75,7 +84,7 @@ pub fn first_difference(topic: &str, recorded: &Owned, replayed: &Owned) -> Opti
         )
     });
     Some(Difference {
-        tick: tick_of(recorded),
+        tick: recorded.header().tick,
         topic: topic.to_string(),
         field,
         recorded: rv,
@@ -85,7 +94,7 @@ pub fn first_difference(topic: &str, recorded: &Owned, replayed: &Owned) -> Opti
 
 /// Equal as values, NaN equal to the same NaN: the payloads' `PartialEq` on floats, with
 /// the debug text (which prints every float exactly) deciding when that says no.
-fn bitwise_equal(a: &Owned, b: &Owned) -> bool {
+fn bitwise_equal(a: &Parsed, b: &Parsed) -> bool {
     a == b || format!("{a:?}") == format!("{b:?}")
 }
 
@@ -155,7 +164,7 @@ mod tests {
         b.header.stamp_ns = 99;
         b.request_ns = 5;
         assert_eq!(
-            first_difference("/command/left", &Owned::Command(a), &Owned::Command(b)),
+            first_difference("/command/left", &Parsed::Command(a), &Parsed::Command(b)),
             None
         );
     }
@@ -167,7 +176,8 @@ mod tests {
         let mut b = a;
         b.qdot[3] = 0.5;
         b.qdot[5] = 0.25;
-        let d = first_difference("/command/left", &Owned::Command(a), &Owned::Command(b)).unwrap();
+        let d =
+            first_difference("/command/left", &Parsed::Command(a), &Parsed::Command(b)).unwrap();
         assert_eq!((d.tick, d.field.as_str()), (7, "qdot[3]"));
         assert_eq!(
             (d.recorded, d.replayed),
@@ -177,7 +187,12 @@ mod tests {
         let mut t = s;
         t.robots[1].q[0] = 1.0;
         s.lateness_us = 3.0;
-        let d = first_difference("/plant/state", &Owned::State(s), &Owned::State(t)).unwrap();
+        let d = first_difference(
+            "/plant/state",
+            &Parsed::State(Box::new(s)),
+            &Parsed::State(Box::new(t)),
+        )
+        .unwrap();
         assert_eq!(d.field, "robots[1].q[0]");
     }
 
@@ -186,7 +201,7 @@ mod tests {
         let a = tandem_messages::MissionPhase::default();
         let mut b = a;
         b.action_start_ticks[1] = 40;
-        let d = first_difference("/mission/phase", &Owned::Phase(a), &Owned::Phase(b)).unwrap();
+        let d = first_difference("/mission/phase", &Parsed::Phase(a), &Parsed::Phase(b)).unwrap();
         assert_eq!(d.field, "action_start_ticks[1]");
         assert_eq!(
             (d.recorded, d.replayed),
@@ -199,7 +214,7 @@ mod tests {
         let mut a = Command::default();
         a.qdot[0] = f64::NAN;
         assert_eq!(
-            first_difference("c", &Owned::Command(a), &Owned::Command(a)),
+            first_difference("c", &Parsed::Command(a), &Parsed::Command(a)),
             None
         );
     }

@@ -2,32 +2,39 @@
 //! runs) is driven through `MemoryIo` with exactly the inputs its recorded outputs name,
 //! and what it sends is compared with what it sent, field by field.
 //!
-//! Pure: a [`Recorded`] run and a mission in, [`ProcessReplay`]s out. The contract (which
-//! stamp names which input, how lives and segments are read) is docs/REPLAY.md,
-//! "Replay".
+//! Two passes over the recording, in memory that does not grow with it: [`survey`] reads
+//! the headers (repeats, cut, mode, how far out of order messages come and how far back
+//! inputs reach), then [`replay`] reads the messages again into a window of ticks and
+//! feeds every process's lives tick by tick. The contract (which stamp names which input,
+//! how lives and segments are read) is docs/REPLAY.md, "Replay".
 #![warn(missing_docs)]
 
 pub mod compare;
 mod controller;
 mod coordinator;
-mod index;
 mod life;
 mod plant;
 pub mod recorded;
 mod senders;
+pub mod survey;
+mod window;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use serde::Serialize;
+use tandem_messages::topics::Msg;
 use tandem_messages::Role;
 use tandem_missions::Mission;
+use tandem_recording::read::for_each_message;
 use tandem_runtime::{Owned, Topology};
 
 pub use compare::Difference;
-pub use recorded::{Cut, Damaged, Recorded};
+pub use recorded::{Cut, Damaged, Parsed};
 pub use senders::Senders;
+pub use survey::{survey, Survey};
 
-use index::Index;
+use recorded::topic_of;
+use window::Window;
 
 /// A replay that could not run.
 #[derive(Debug, thiserror::Error)]
@@ -35,15 +42,6 @@ pub enum ReplayError {
     /// Reading the recording failed.
     #[error(transparent)]
     Read(#[from] tandem_recording::ReadError),
-    /// A message is not the payload its topic carries.
-    #[error("{}: a message does not read back", .path.display())]
-    Json {
-        /// The run read.
-        path: PathBuf,
-        /// The parse error.
-        #[source]
-        source: serde_json::Error,
-    },
     /// The files hold no plant state.
     #[error("{}: no plant states: not a tandem recording", .0.display())]
     Empty(PathBuf),
@@ -55,6 +53,9 @@ pub enum ReplayError {
         /// The run's processes.
         known: String,
     },
+    /// A thread to replay a process on could not be started.
+    #[error("starting a replay thread")]
+    Thread(#[source] std::io::Error),
     /// A process could not be replayed (its node refused its inputs, or the recording
     /// lacks what they name).
     #[error("{process}")]
@@ -117,7 +118,7 @@ pub struct ProcessReplay {
     pub report: ProcessReport,
     /// The replayed outputs, oldest first, measured fields carried from the recording
     /// (empty unless [`Outputs::Kept`]).
-    pub outputs: Vec<(String, Owned)>,
+    pub outputs: Vec<(String, Parsed)>,
 }
 
 /// What a replay does with the outputs it replays.
@@ -127,6 +128,327 @@ pub enum Outputs {
     Compared,
     /// Compares and keeps them all (`tandem replay --record`).
     Kept,
+}
+
+/// Each compared output's recording channel.
+pub(crate) struct Names(tandem_recording::topics::Names);
+
+impl Names {
+    fn of(mission: &Mission) -> Self {
+        Self(tandem_recording::topics::Names::of(mission))
+    }
+
+    /// The recording topic of an output (None: not a compared payload).
+    pub(crate) fn topic_of(&self, m: &Msg<'_>) -> Option<String> {
+        if !senders::replays(m.topic()) {
+            return None;
+        }
+        self.0.channel(*m).map(str::to_string)
+    }
+}
+
+/// How much of the recording the second pass held.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct Held {
+    /// Ticks it waited past a tick before taking it as complete (the survey's disorder,
+    /// plus one).
+    pub ahead: u64,
+    /// Ticks it kept a replayed tick for the inputs that name older ones.
+    pub back: u64,
+    /// The most ticks held at once.
+    pub most_ticks: usize,
+}
+
+/// What a replay did: each process's report, and for `--record` the recorded messages
+/// of the processes not replayed.
+#[derive(Debug, Default)]
+pub struct Replayed {
+    /// One per process replayed, in the order asked.
+    pub processes: Vec<ProcessReplay>,
+    /// The recorded messages of the others, in tick order (empty unless
+    /// [`Outputs::Kept`]).
+    pub others: Vec<Parsed>,
+    /// The window held.
+    pub held: Held,
+}
+
+/// One process's driver.
+enum Driver {
+    Plant(plant::Plant),
+    Controller(controller::Controller),
+    Coordinator(coordinator::Coordinator),
+}
+
+/// The drivers and where the second pass is: the last tick released into the lives (its
+/// messages all read) and the last replayed.
+struct Pass<'m> {
+    drivers: Vec<(Role, Driver)>,
+    which: &'m [Role],
+    senders: Senders,
+    names: Names,
+    cut: u64,
+    keep: bool,
+    held: Held,
+    released: Option<u64>,
+    replayed: Option<u64>,
+    others: Vec<Parsed>,
+}
+
+/// One step of the second pass, the same for every process.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Step {
+    /// Tick `r` is read whole: its recorded outputs into the lives.
+    Release(u64),
+    /// Tick `k` is replayed (its next tick is released).
+    Replay(u64),
+}
+
+/// Ticks released at once: the processes run on a thread each over a batch.
+const BATCH: u64 = 256;
+
+/// The stack of a process's thread: a node's buffers are sized for 16 robots.
+const NODE_STACK: usize = 64 << 20;
+
+impl Driver {
+    /// Runs `steps` on this process's lives.
+    fn run(
+        &mut self,
+        w: &Window,
+        steps: &[Step],
+        (cut, keep): (u64, bool),
+        names: &Names,
+    ) -> Result<(), NodeError> {
+        for step in steps {
+            match (step, &mut *self) {
+                (Step::Release(r), Driver::Plant(p)) => p.record(w, *r, cut, keep),
+                (Step::Release(r), Driver::Controller(c)) => c.record(w, *r, cut, names, keep)?,
+                (Step::Release(r), Driver::Coordinator(c)) => c.record(w, *r, cut, names, keep)?,
+                (Step::Replay(k), Driver::Plant(p)) => p.replay(w, *k, cut)?,
+                (Step::Replay(k), Driver::Controller(c)) => c.replay(w, *k, cut, names)?,
+                (Step::Replay(k), Driver::Coordinator(c)) => c.replay(w, *k, cut, names)?,
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Pass<'_> {
+    fn node(role: &Role, source: NodeError) -> ReplayError {
+        ReplayError::Node {
+            process: role.to_string(),
+            source,
+        }
+    }
+
+    /// The steps that release the ticks held whose messages are all read (`newest`: the
+    /// newest tick read; None: the recording is read to its end), each tick replayed
+    /// once the next is released.
+    fn steps(&mut self, w: &Window, newest: Option<u64>) -> Vec<Step> {
+        let ahead = self.held.ahead;
+        let done = |k: u64, replayed: Option<u64>| replayed.is_some_and(|x| x >= k);
+        let mut steps = Vec::new();
+        for r in w.after(self.released) {
+            if newest.is_some_and(|n| r.saturating_add(ahead) > n) {
+                break;
+            }
+            steps.push(Step::Release(r));
+            // The tick released before (when it is not r - 1), then r - 1.
+            if let Some(p) = self
+                .released
+                .filter(|&p| p + 1 < r && !done(p, self.replayed))
+            {
+                steps.push(Step::Replay(p));
+                self.replayed = Some(p);
+            }
+            if r > 0 && !done(r - 1, self.replayed) {
+                steps.push(Step::Replay(r - 1));
+                self.replayed = Some(r - 1);
+            }
+            self.released = Some(r);
+        }
+        if newest.is_none() {
+            if let Some(r) = self.released.filter(|&r| !done(r, self.replayed)) {
+                steps.push(Step::Replay(r));
+                self.replayed = Some(r);
+            }
+        }
+        steps
+    }
+
+    /// Runs the steps due on every process (a thread each), then forgets the ticks no
+    /// input can name any more.
+    fn advance(&mut self, w: &mut Window, newest: Option<u64>) -> Result<(), ReplayError> {
+        let steps = self.steps(w, newest);
+        if steps.is_empty() {
+            return Ok(());
+        }
+        let (cut, keep, names) = (self.cut, self.keep, &self.names);
+        let window: &Window = w;
+        std::thread::scope(|s| {
+            let runs: Vec<_> = self
+                .drivers
+                .iter_mut()
+                .map(|(role, d)| {
+                    let steps = &steps;
+                    // The nodes keep their fixed-size buffers on the stack.
+                    std::thread::Builder::new()
+                        .stack_size(NODE_STACK)
+                        .spawn_scoped(s, move || {
+                            d.run(window, steps, (cut, keep), names)
+                                .map_err(|e| Self::node(role, e))
+                        })
+                })
+                .collect();
+            runs.into_iter()
+                .map(|h| match h {
+                    Ok(h) => h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)),
+                    Err(e) => Err(ReplayError::Thread(e)),
+                })
+                .collect::<Result<Vec<()>, ReplayError>>()
+        })?;
+        if keep {
+            for step in &steps {
+                if let Step::Release(r) = step {
+                    let others = w.tick(*r).into_iter().flat_map(|t| t.messages());
+                    let theirs = |m: &&Parsed| {
+                        self.senders
+                            .of_msg(m.msg())
+                            .is_none_or(|s| !self.which.contains(s))
+                    };
+                    self.others.extend(others.filter(theirs).cloned());
+                }
+            }
+        }
+        if let Some(k) = self.replayed {
+            w.forget_before(k.saturating_sub(self.held.back));
+        }
+        self.held.most_ticks = w.most;
+        Ok(())
+    }
+}
+
+/// Reads every replayed message of `path` in file order into `tx`.
+fn read(path: &Path, tx: std::sync::mpsc::SyncSender<(usize, Parsed)>) -> Result<(), ReplayError> {
+    let mut channels: Vec<String> = Vec::new();
+    for_each_message(path, |_, channel, _, data| {
+        let Some(topic) = topic_of(channel) else {
+            return Ok(());
+        };
+        let c = match channels.iter().position(|x| x == channel) {
+            Some(c) => c,
+            None => {
+                channels.push(channel.to_string());
+                channels.len() - 1
+            }
+        };
+        let Some(m) = Parsed::of(topic, data)? else {
+            return Ok(());
+        };
+        tx.send((c, m))
+            .map_err(|_| <serde_json::Error as serde::de::Error>::custom("the replay stopped"))
+    })?;
+    Ok(())
+}
+
+/// Replays `which` processes of the run at `path` (as `survey` found it) with
+/// `mission` (the recorded one, or with overrides for a what-if): each life of each, on
+/// the inputs it consumed, up to the recording's cut.
+pub fn replay(
+    path: &Path,
+    survey: &Survey,
+    mission: &Mission,
+    which: &[Role],
+    outputs: Outputs,
+) -> Result<Replayed, ReplayError> {
+    let mode = survey.mode;
+    let drivers = which
+        .iter()
+        .filter_map(|role| {
+            let d = match role {
+                Role::Plant => Ok(Driver::Plant(plant::Plant::new(mission))),
+                Role::Coordinator => Ok(Driver::Coordinator(coordinator::Coordinator::new(
+                    mission,
+                    mode,
+                    survey.phase_starts.clone(),
+                ))),
+                Role::Controller(_) => {
+                    controller::Controller::new(mission, role, mode, survey.phase_starts.clone())
+                        .map(Driver::Controller)
+                }
+                _ => return None,
+            };
+            Some(
+                d.map(|d| (role.clone(), d))
+                    .map_err(|e| Pass::node(role, e)),
+            )
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut pass = Pass {
+        drivers,
+        which,
+        senders: Senders::of(mission),
+        names: Names::of(mission),
+        cut: survey.cut.as_ref().map_or(u64::MAX, |c| c.tick),
+        keep: outputs == Outputs::Kept,
+        held: Held {
+            ahead: survey.disorder + 1,
+            back: survey.reach + 2,
+            most_ticks: 0,
+        },
+        released: None,
+        replayed: None,
+        others: Vec::new(),
+    };
+    let mut w = Window::default();
+    // Room for a few hundred ticks, so that reading goes on while the processes run.
+    let (tx, rx) = std::sync::mpsc::sync_channel::<(usize, Parsed)>(4096);
+    std::thread::scope(|s| {
+        let reader = s.spawn(|| read(path, tx));
+        let driven = drive(&mut pass, &mut w, rx);
+        let read = reader
+            .join()
+            .unwrap_or_else(|p| std::panic::resume_unwind(p));
+        driven.and(read)
+    })?;
+    let cut = survey.cut.clone();
+    let mut processes = Vec::new();
+    for (role, d) in pass.drivers {
+        let lives = match d {
+            Driver::Plant(p) => p.finish(),
+            Driver::Controller(c) => c.finish(pass.cut, &pass.names),
+            Driver::Coordinator(c) => c.finish(),
+        };
+        processes.push(life::report(&role, lives, cut.clone()));
+    }
+    Ok(Replayed {
+        processes,
+        others: pass.others,
+        held: pass.held,
+    })
+}
+
+/// The second pass's replaying side: each message into the window, the window advanced
+/// a batch at a time.
+fn drive(
+    pass: &mut Pass<'_>,
+    w: &mut Window,
+    rx: std::sync::mpsc::Receiver<(usize, Parsed)>,
+) -> Result<(), ReplayError> {
+    let mut newest: Option<u64> = None;
+    for (c, m) in rx {
+        let tick = m.header().tick;
+        // A message of a tick released already repeats one (the survey's disorder says
+        // every other comes in time).
+        if pass.released.is_some_and(|r| tick <= r) || !w.insert(c, m) {
+            continue;
+        }
+        newest = newest.max(Some(tick));
+        let due = newest.map_or(0, |n| n.saturating_sub(pass.held.ahead));
+        if pass.released.is_none_or(|r| due >= r + BATCH) {
+            pass.advance(w, newest)?;
+        }
+    }
+    pass.advance(w, None)
 }
 
 /// The processes of `mission` a replay can run, in start order: the plant, each
@@ -165,52 +487,10 @@ pub fn select(mission: &Mission, names: &[String]) -> Result<Vec<Role>, ReplayEr
         .collect()
 }
 
-/// Replays `which` processes of `rec` with `mission` (the recorded one, or with overrides
-/// for a what-if): each life of each, on the inputs it consumed, up to the recording's cut.
-pub fn replay(
-    rec: &Recorded,
-    mission: &Mission,
-    which: &[Role],
-    outputs: Outputs,
-) -> Result<Vec<ProcessReplay>, ReplayError> {
-    let cut = rec.cut(mission);
-    let mut ix = Index::new(rec, mission, cut.as_ref().map_or(u64::MAX, |c| c.tick));
-    ix.keep = outputs == Outputs::Kept;
-    let ix = ix;
-    let one = |role: &Role| -> Result<ProcessReplay, ReplayError> {
-        let lives = match role {
-            Role::Plant => plant::replay(&ix, mission),
-            Role::Coordinator => coordinator::replay(&ix, mission),
-            Role::Controller(_) => controller::replay(&ix, mission, role),
-            _ => Ok(Vec::new()),
-        }
-        .map_err(|source| ReplayError::Node {
-            process: role.to_string(),
-            source,
-        })?;
-        Ok(life::report(role, lives, cut.clone()))
-    };
-    // The processes are independent given the recording: one thread each.
-    std::thread::scope(|s| {
-        let handles: Vec<_> = which.iter().map(|r| s.spawn(|| one(r))).collect();
-        handles
-            .into_iter()
-            .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
-            .collect()
-    })
-}
-
 /// The process that sent `m` in `mission`'s run (None: not a payload replay compares):
 /// its topic's one publisher, or the controller of its robot or its controller index.
 pub fn sender(mission: &Mission, m: &Owned) -> Option<Role> {
     Senders::of(mission).of_msg(m.as_msg()).cloned()
-}
-
-impl Recorded {
-    /// Every recorded payload, in recording order by topic.
-    pub fn outputs(&self) -> impl Iterator<Item = Owned> + '_ {
-        self.messages().map(|m| Owned::of(m.msg))
-    }
 }
 
 #[cfg(test)]

@@ -1,39 +1,67 @@
-//! One life (epoch) of a process: its recorded outputs, and its replayed ones compared
-//! with them topic by topic in send order as they come, so that a replay holds what it
-//! replayed only when asked to keep it (`--record`).
+//! One life (epoch) of a process: its recorded outputs as the recording gives them, and
+//! its replayed ones, each compared with its recorded twin of the same topic and seq
+//! (send order) as soon as both are there. An output is held only until its twin comes,
+//! and a replayed one after that only when asked to keep it (`--record`), so a life's
+//! memory does not grow with its length. (Seqs, not ticks, order a life's outputs: a
+//! restarted coordinator sends the phase of the state it resumed from before it
+//! sequences the tick before that.)
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeMap;
 
 use serde_json::Value;
 use tandem_messages::Role;
-use tandem_runtime::{Msg, Owned};
+use tandem_runtime::Msg;
 
-use crate::compare::{carry_measured, first_difference, header_of, tick_of, Difference};
-use crate::recorded::Cut;
+use crate::compare::{carry_measured, first_difference, header_of, Difference};
+use crate::recorded::{Cut, Parsed};
 use crate::{ProcessReplay, ProcessReport};
 
-/// One topic of a life: its recorded outputs, how many were replayed, the first
-/// difference.
+/// The most outputs of one topic held waiting for their twins. A replay sends each
+/// output while its tick is replayed, so only a replay that stopped sending on a topic
+/// (or sends what was never recorded) gets here: the oldest waiting is the difference.
+const MOST_WAITING: usize = 4096;
+
+/// One topic of a life: the outputs waiting for their twins (with their seqs), the first
+/// difference (by seq).
 #[derive(Debug, Default)]
-struct Stream<'a> {
-    recorded: Vec<Msg<'a>>,
-    replayed: usize,
-    difference: Option<Difference>,
-    /// The first replayed output past the recorded ones was judged; later ones change
-    /// nothing.
-    past_end: bool,
+struct Stream {
+    recorded: Vec<(u64, Parsed)>,
+    /// Replayed outputs, with their place in the kept outputs.
+    replayed: Vec<(u64, Parsed, Option<usize>)>,
+    difference: Option<(u64, Difference)>,
 }
 
-/// What one life sent as recorded, and the comparison of what it sends in replay.
-#[derive(Debug, Default)]
-pub struct Life<'a> {
-    streams: BTreeMap<String, Stream<'a>>,
-    /// The recorded outputs' ticks.
-    ticks: BTreeSet<u64>,
-    /// The life's last recorded tick.
-    last: Option<u64>,
-    /// The replayed outputs (send order), measured fields carried, when kept.
-    outputs: Option<Vec<(String, Owned)>>,
+impl Stream {
+    fn differ(&mut self, seq: u64, d: Difference) {
+        if self.difference.as_ref().is_none_or(|(s, _)| seq < *s) {
+            self.difference = Some((seq, d));
+        }
+    }
+
+    /// Compares the twins of `seq` if both are there; the replayed one's clock readings
+    /// carried into its kept copy.
+    fn compare(&mut self, topic: &str, seq: u64, kept: Option<&mut Vec<(String, Parsed)>>) {
+        let r = self.recorded.iter().position(|x| x.0 == seq);
+        let p = self.replayed.iter().position(|x| x.0 == seq);
+        let (Some(r), Some(p)) = (r, p) else {
+            return;
+        };
+        let (_, r) = self.recorded.swap_remove(r);
+        let (_, m, at) = self.replayed.swap_remove(p);
+        if let (Some(kept), Some(at)) = (kept, at) {
+            if r.header().tick == m.header().tick {
+                carry_measured(&r, &mut kept[at].1);
+            }
+        }
+        if let Some(d) = first_difference(topic, &r, &m) {
+            self.differ(seq, d);
+        }
+    }
+}
+
+/// The entry of the smallest seq in `v`.
+fn oldest<T>(v: &[(u64, T)]) -> Option<&(u64, T)> {
+    v.iter().min_by_key(|x| x.0)
 }
 
 fn missing(topic: &str, tick: u64, recorded: Value, replayed: Value) -> Difference {
@@ -46,75 +74,112 @@ fn missing(topic: &str, tick: u64, recorded: Value, replayed: Value) -> Differen
     }
 }
 
-impl<'a> Life<'a> {
-    /// A life that sent `recorded` (send order, each with its recording topic); `keep`:
-    /// hold the replayed outputs for [`ProcessReplay::outputs`].
-    pub fn new(recorded: impl IntoIterator<Item = (String, Msg<'a>)>, keep: bool) -> Self {
-        let mut life = Life {
+/// What one life sent as recorded, and the comparison of what it sends in replay.
+#[derive(Debug, Default)]
+pub struct Life {
+    streams: BTreeMap<String, Stream>,
+    /// The recorded outputs' ticks, counted.
+    ticks: u64,
+    /// The life's last recorded tick.
+    last: Option<u64>,
+    /// The replayed outputs (send order), measured fields carried, when kept.
+    outputs: Option<Vec<(String, Parsed)>>,
+}
+
+impl Life {
+    /// A life that has recorded nothing yet; `keep`: hold the replayed outputs for
+    /// [`ProcessReplay::outputs`].
+    pub fn new(keep: bool) -> Self {
+        Life {
             outputs: keep.then(Vec::new),
             ..Life::default()
-        };
-        for (topic, m) in recorded {
-            let tick = header_of(&m).0;
-            life.ticks.insert(tick);
-            life.last = life.last.max(Some(tick));
-            life.streams.entry(topic).or_default().recorded.push(m);
         }
-        life
+    }
+
+    fn stream(&mut self, topic: &str) -> &mut Stream {
+        if !self.streams.contains_key(topic) {
+            self.streams.insert(topic.to_string(), Stream::default());
+        }
+        self.streams.entry(topic.to_string()).or_default()
+    }
+
+    /// One recorded output on `topic` (ticks never decrease: the second pass gives a
+    /// life its ticks in order).
+    pub fn record(&mut self, topic: &str, m: Msg<'_>) {
+        let (tick, seq) = header_of(&m);
+        if self.last.is_none_or(|l| tick > l) {
+            self.ticks += 1;
+            self.last = Some(tick);
+        }
+        let Some(p) = Parsed::of_msg(m) else {
+            return;
+        };
+        let mut kept = self.outputs.take();
+        let s = self.stream(topic);
+        s.recorded.push((seq, p));
+        s.compare(topic, seq, kept.as_mut());
+        if s.recorded.len() > MOST_WAITING {
+            if let Some((seq, r)) = oldest(&s.recorded) {
+                let d = missing(topic, r.header().tick, "sent".into(), Value::Null);
+                s.differ(*seq, d);
+            }
+            s.recorded.clear();
+        }
+        self.outputs = kept;
     }
 
     /// One replayed output, in send order. A life's last tick may be partly recorded (it
-    /// died while sending it): a replayed output past the recorded ones at or after that
+    /// died while sending it): a replayed output without a recorded twin at or after that
     /// tick is no difference; any other output on one side only is.
-    pub fn push(&mut self, topic: String, mut m: Owned) {
-        let last = self.last;
-        let s = self.streams.entry(topic.clone()).or_default();
-        let i = s.replayed;
-        s.replayed += 1;
-        match s.recorded.get(i) {
-            Some(r) if s.difference.is_none() => {
-                s.difference = first_difference(&topic, &Owned::of(*r), &m);
-            }
-            None if s.difference.is_none() && !s.past_end => {
-                s.past_end = true;
-                if last.is_none_or(|l| tick_of(&m) < l) {
-                    let d = missing(&topic, tick_of(&m), Value::Null, "sent".into());
-                    s.difference = Some(d);
-                }
-            }
-            _ => {}
-        }
-        let Some(outputs) = &mut self.outputs else {
+    pub fn push(&mut self, topic: String, m: Msg<'_>) {
+        let Some(p) = Parsed::of_msg(m) else {
             return;
         };
-        // The recorded twin (same seq and tick): in step, the one at the same place.
-        let (tick, seq) = (tick_of(&m), header_of(&m.as_msg()).1);
-        let twin = |r: &&Msg<'_>| header_of(r) == (tick, seq);
-        if let Some(r) = s
-            .recorded
-            .get(i)
-            .filter(twin)
-            .or_else(|| s.recorded.iter().find(twin))
-        {
-            carry_measured(&Owned::of(*r), &mut m);
+        let seq = header_of(&m).1;
+        let mut kept = self.outputs.take();
+        let at = kept.as_mut().map(|k| {
+            k.push((topic.clone(), p.clone()));
+            k.len() - 1
+        });
+        let s = self.stream(&topic);
+        s.replayed.push((seq, p, at));
+        s.compare(&topic, seq, kept.as_mut());
+        if s.replayed.len() > MOST_WAITING {
+            if let Some((seq, m, _)) = s.replayed.iter().min_by_key(|x| x.0) {
+                let d = missing(&topic, m.header().tick, Value::Null, "sent".into());
+                s.differ(*seq, d);
+            }
+            s.replayed.clear();
         }
-        outputs.push((topic, m));
+        self.outputs = kept;
     }
 
     /// The ticks compared, the earliest difference, the outputs kept.
     fn finish(self) -> Compared {
         let mut first: Option<Difference> = None;
-        for (topic, s) in self.streams {
-            let d = s.difference.or_else(|| {
-                let m = s.recorded.get(s.replayed)?;
-                Some(missing(&topic, header_of(m).0, "sent".into(), Value::Null))
-            });
+        let last = self.last;
+        for (topic, mut s) in self.streams {
+            if let Some((seq, r)) = oldest(&s.recorded) {
+                let d = missing(&topic, r.header().tick, "sent".into(), Value::Null);
+                s.differ(*seq, d);
+            }
+            let early = s
+                .replayed
+                .iter()
+                .filter(|(_, m, _)| last.is_none_or(|l| m.header().tick < l))
+                .min_by_key(|x| x.0);
+            if let Some((seq, m, _)) = early {
+                let d = missing(&topic, m.header().tick, Value::Null, "sent".into());
+                s.differ(*seq, d);
+            }
+            let d = s.difference.map(|(_, d)| d);
             if let Some(d) = d.filter(|d| first.as_ref().is_none_or(|f| d.tick < f.tick)) {
                 first = Some(d);
             }
         }
         Compared {
             ticks: self.ticks,
+            last,
             first,
             outputs: self.outputs.unwrap_or_default(),
         }
@@ -123,13 +188,14 @@ impl<'a> Life<'a> {
 
 /// Compared: the ticks, the first difference, the replayed outputs kept.
 struct Compared {
-    ticks: BTreeSet<u64>,
+    ticks: u64,
+    last: Option<u64>,
     first: Option<Difference>,
-    outputs: Vec<(String, Owned)>,
+    outputs: Vec<(String, Parsed)>,
 }
 
 /// The report of `role` over its lives (oldest first).
-pub fn report(role: &Role, lives: Vec<Life<'_>>, cut: Option<Cut>) -> ProcessReplay {
+pub fn report(role: &Role, lives: Vec<Life>, cut: Option<Cut>) -> ProcessReplay {
     let mut ticks = 0u64;
     let mut last_tick = None;
     let mut first = None;
@@ -137,8 +203,8 @@ pub fn report(role: &Role, lives: Vec<Life<'_>>, cut: Option<Cut>) -> ProcessRep
     let n = lives.len();
     for life in lives {
         let c = life.finish();
-        ticks += c.ticks.len() as u64;
-        last_tick = last_tick.max(c.ticks.last().copied());
+        ticks += c.ticks;
+        last_tick = last_tick.max(c.last);
         if first.is_none() {
             first = c.first;
         }
@@ -164,16 +230,19 @@ mod tests {
     use tandem_testkit::WithHeader;
 
     /// Robot 0's command of `tick`, sent `seq`-th, on its recorded topic.
-    fn command(tick: u64, seq: u64, v: f64) -> (String, Owned) {
+    fn command(tick: u64, seq: u64, v: f64) -> (String, Parsed) {
         let c = tandem_testkit::command(0, tick, v).with_seq(seq);
-        ("/command/left".into(), Owned::Command(c))
+        ("/command/left".into(), Parsed::Command(c))
     }
 
     /// A life that recorded `rec` and replays `replayed`.
-    fn life(rec: &[(String, Owned)], replayed: Vec<(String, Owned)>) -> Life<'_> {
-        let mut life = Life::new(rec.iter().map(|(t, m)| (t.clone(), m.as_msg())), false);
+    fn life(rec: &[(String, Parsed)], replayed: Vec<(String, Parsed)>) -> Life {
+        let mut life = Life::new(false);
+        for (t, m) in rec {
+            life.record(t, m.msg());
+        }
         for (t, m) in replayed {
-            life.push(t, m);
+            life.push(t, m.msg());
         }
         life
     }
@@ -224,23 +293,37 @@ mod tests {
     #[test]
     fn compared_outputs_are_dropped_and_kept_ones_carry_their_twins_clock_readings() {
         let mut rec = [command(1, 0, 0.5), command(2, 1, 0.5)];
-        if let Owned::Command(c) = &mut rec[1].1 {
+        if let Parsed::Command(c) = &mut rec[1].1 {
             c.header.stamp_ns = 77;
         }
         let l = life(&rec, vec![command(1, 0, 0.5), command(2, 1, 0.5)]);
         let r = report(&Role::Plant, vec![l], None);
         assert!(r.report.identical, "clock readings are not compared");
         assert!(r.outputs.is_empty(), "compared, not kept");
-        let mut l = Life::new(rec.iter().map(|(t, m)| (t.clone(), m.as_msg())), true);
+        let mut l = Life::new(true);
+        // The replayed output of tick 2 comes before its recorded twin.
+        l.record(&rec[0].0, rec[0].1.msg());
         for (t, m) in [command(1, 0, 0.5), command(2, 1, 0.5)] {
-            l.push(t, m);
+            l.push(t, m.msg());
         }
+        l.record(&rec[1].0, rec[1].1.msg());
         let r = report(&Role::Plant, vec![l], None);
-        let stamps: Vec<u64> = r
-            .outputs
-            .iter()
-            .map(|(_, m)| m.as_msg().header().stamp_ns)
-            .collect();
+        let stamps: Vec<u64> = r.outputs.iter().map(|(_, m)| m.header().stamp_ns).collect();
         assert_eq!(stamps, [0, 77]);
+    }
+
+    #[test]
+    fn twins_are_found_by_seq_whatever_order_their_ticks_come_in() {
+        // A restarted coordinator: its first phase (seq 0) is of tick 5, its next (seq 1)
+        // of tick 4, the tick before the state it resumed from.
+        let rec = [command(5, 0, 0.5), command(4, 1, 0.5)];
+        let mut l = Life::new(false);
+        l.record(&rec[1].0, rec[1].1.msg());
+        l.push(rec[0].0.clone(), rec[0].1.msg());
+        l.push(rec[1].0.clone(), rec[1].1.msg());
+        l.record(&rec[0].0, rec[0].1.msg());
+        let r = report(&Role::Coordinator, vec![l], None).report;
+        assert!(r.identical, "{r:?}");
+        assert_eq!(r.ticks, 2);
     }
 }

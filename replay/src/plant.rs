@@ -3,34 +3,36 @@
 //! restarted plant is, then fed the phase and the commands its next state names
 //! (`phase.header.tick`, `command_tick` per robot, `held` telling a hold from a command).
 
+use std::collections::BTreeMap;
+
 use tandem_messages::{Command, MissionPhase, PlantState, NO_COMMAND};
 use tandem_missions::Mission;
 use tandem_plant::{PlantNode, PlantOptions};
 use tandem_runtime::{MemoryIo, Mode, Msg, Owned, Process, Woken};
 
-use crate::index::{lives, Index};
 use crate::life::Life;
+use crate::window::Window;
 use crate::NodeError;
 
 /// The command robot `r` moved on in the step that produced `next` (None: held without
 /// one), from the recorded ones of its tick: the one whose hold flag the state reports, of
 /// the newest controller life.
-fn applied<'a>(ix: &'a Index<'_>, next: &PlantState, r: usize) -> Option<&'a Command> {
+fn applied<'w>(w: &'w Window, next: &PlantState, r: usize) -> Option<&'w Command> {
     let t = next.command_tick[r];
     if t == NO_COMMAND {
         return None;
     }
-    let all = ix.commands.get(&(r as u32, t))?;
     let held = u32::from(next.robots[r].held);
-    let newest = |v: Vec<&'a Command>| v.into_iter().max_by_key(|c| c.header.epoch);
-    newest(all.iter().copied().filter(|c| c.hold == held).collect()).or_else(|| newest(all.clone()))
+    let newest = |v: &mut dyn Iterator<Item = &'w Command>| v.max_by_key(|c| c.header.epoch);
+    newest(&mut w.commands(r as u32, t).filter(|c| c.hold == held))
+        .or_else(|| newest(&mut w.commands(r as u32, t)))
 }
 
 /// The phase the plant followed in that step: the owner's message its state names by
 /// its header (tick, epoch, seq), or the state's own copy of it if that message is not in
 /// the recording.
-fn followed(ix: &Index<'_>, next: &PlantState) -> MissionPhase {
-    ix.phase_message(&next.phase.header)
+fn followed(w: &Window, next: &PlantState) -> MissionPhase {
+    w.phase_message(&next.phase.header)
         .copied()
         .unwrap_or(next.phase)
 }
@@ -105,67 +107,111 @@ impl Stepper {
     }
 }
 
-/// Every life of the plant.
-pub fn replay<'a>(ix: &Index<'a>, mission: &Mission) -> Result<Vec<Life<'a>>, NodeError> {
-    let rec = ix.recorded();
-    let all = lives(rec.states.iter().map(|s| &s.msg));
-    let stepper = Stepper::new(mission);
-    let robots = mission.robots.len();
-    let mut out = Vec::new();
-    let mut previous: Vec<&PlantState> = Vec::new();
-    for (&epoch, states) in &all {
-        let states: Vec<&PlantState> = states
-            .iter()
-            .filter(|s| s.header.tick < ix.cut)
-            .copied()
-            .collect();
-        let Some(first) = states.first() else {
-            continue;
-        };
-        // The first life starts from the mission; a restart from the checkpoint, the
-        // dead plant's state of that tick (its own first state if that is not recorded).
-        let from = if out.is_empty() && first.header.tick == 0 {
-            None
-        } else {
-            let dead = previous
-                .iter()
-                .rev()
-                .find(|s| s.header.tick == first.header.tick);
-            Some(**dead.unwrap_or(first))
-        };
-        let topic = || tandem_recording::topics::STATE.to_string();
-        let recorded = states.iter().map(|s| (topic(), Msg::State(s)));
-        let mut life = Life::new(recorded, ix.keep);
-        let (_, io) = stepper.start(from.as_ref(), epoch)?;
-        let mut last = io.sent.iter().find_map(|m| match m {
-            Owned::State(s) => Some(*s),
-            _ => None,
-        });
-        let mut seq = 0;
-        if let Some(s) = last {
-            life.push(topic(), Owned::State(s));
-            seq += 1;
+/// One plant life: its comparison and its last replayed state.
+struct PlantLife {
+    life: Life,
+    /// Its first recorded state, and its last replayed one.
+    first: Option<PlantState>,
+    last: Option<PlantState>,
+    seq: u64,
+    started: bool,
+}
+
+/// The plant's lives, fed tick by tick.
+pub struct Plant {
+    stepper: Stepper,
+    robots: usize,
+    lives: BTreeMap<u64, PlantLife>,
+}
+
+const TOPIC: &str = tandem_recording::topics::STATE;
+
+impl Plant {
+    /// The plant of `mission`'s run, before any tick.
+    pub fn new(mission: &Mission) -> Self {
+        Self {
+            stepper: Stepper::new(mission),
+            robots: mission.robots.len(),
+            lives: BTreeMap::new(),
         }
-        for next in &states[1..] {
-            let commands: Vec<Option<&Command>> =
-                (0..robots).map(|r| applied(ix, next, r)).collect();
-            let from = last.unwrap_or(**first);
-            let mut s = stepper.step(&from, &followed(ix, next), &commands, epoch)?;
-            s.header.seq = seq;
-            seq += 1;
-            life.push(topic(), Owned::State(s));
-            last = Some(s);
-        }
-        out.push(life);
-        previous = states;
     }
-    Ok(out)
+
+    /// Tick `k`'s recorded states (before the cut), each into its life (`keep`: the life
+    /// keeps what it replays).
+    pub fn record(&mut self, w: &Window, k: u64, cut: u64, keep: bool) {
+        let tick = w.tick(k).filter(|_| k < cut);
+        for s in tick.into_iter().flat_map(|t| t.states()) {
+            let l = self
+                .lives
+                .entry(s.header.epoch)
+                .or_insert_with(|| PlantLife {
+                    life: Life::new(keep),
+                    first: None,
+                    last: None,
+                    seq: 0,
+                    started: false,
+                });
+            l.life.record(TOPIC, Msg::State(s));
+        }
+    }
+
+    /// Replays tick `k`: each life with a state of it starts there (its first) or steps
+    /// to it. The first life starts from the mission; a restart from the checkpoint, the
+    /// dead plant's state of that tick (its own first state if that is not recorded).
+    pub fn replay(&mut self, w: &Window, k: u64, cut: u64) -> Result<(), NodeError> {
+        let Some(tick) = w.tick(k).filter(|_| k < cut) else {
+            return Ok(());
+        };
+        for next in tick.states() {
+            let epoch = next.header.epoch;
+            let previous = self.lives.range(..epoch).next_back().map(|(&e, _)| e);
+            let Some(l) = self.lives.get_mut(&epoch) else {
+                continue;
+            };
+            if !l.started {
+                l.started = true;
+                let from = if previous.is_none() && k == 0 {
+                    None
+                } else {
+                    let dead = tick.states().filter(|s| Some(s.header.epoch) == previous);
+                    Some(*dead.last().unwrap_or(next))
+                };
+                let (_, io) = self.stepper.start(from.as_ref(), epoch)?;
+                l.last = io.sent.iter().find_map(|m| match m {
+                    Owned::State(s) => Some(*s),
+                    _ => None,
+                });
+                if let Some(s) = l.last {
+                    l.life.push(TOPIC.to_string(), Msg::State(&s));
+                    l.seq += 1;
+                }
+                l.first = Some(*next);
+                continue;
+            }
+            let commands: [Option<&Command>; tandem_messages::MAX_ROBOTS] =
+                std::array::from_fn(|r| (r < self.robots).then(|| applied(w, next, r)).flatten());
+            let from = l.last.or(l.first).unwrap_or(*next);
+            let mut s =
+                self.stepper
+                    .step(&from, &followed(w, next), &commands[..self.robots], epoch)?;
+            s.header.seq = l.seq;
+            l.seq += 1;
+            l.life.push(TOPIC.to_string(), Msg::State(&s));
+            l.last = Some(s);
+        }
+        Ok(())
+    }
+
+    /// Every life, oldest first.
+    pub fn finish(self) -> Vec<Life> {
+        self.lives.into_values().map(|l| l.life).collect()
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::recorded::Recorded;
+    use crate::recorded::Parsed;
     use tandem_testkit::{mission, WithHeader};
 
     /// Robot 0's command of `tick` in `epoch`, a hold or not.
@@ -178,8 +224,7 @@ mod tests {
 
     #[test]
     fn the_applied_command_is_the_one_of_the_stamped_tick_and_hold_flag() {
-        let m = mission("cooperative");
-        let mut rec = Recorded::default();
+        let mut w = Window::default();
         // Tick 5: the command, then (the plant went silent) the zero one, both epoch 1;
         // a restarted controller's command of tick 5 in epoch 2.
         for (i, c) in [
@@ -192,10 +237,9 @@ mod tests {
         {
             let mut c = *c;
             c.header.seq = i as u64;
-            let data = serde_json::to_vec(&c).unwrap();
-            rec.message(0, "/command/left", &data).unwrap();
+            assert!(w.insert(0, Parsed::Command(c)));
         }
-        let ix = Index::new(&rec, &m, u64::MAX);
+        let ix = w;
         let mut next = PlantState::default();
         next.command_tick[0] = 5;
         assert_eq!(

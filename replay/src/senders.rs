@@ -39,15 +39,26 @@ impl Senders {
     /// The process that sent `m` (None: not a payload replay compares): its topic's one
     /// publisher, or else the controller of its robot, or of its controller index.
     pub fn of_msg(&self, m: Msg<'_>) -> Option<&Role> {
-        if !replays(m.topic()) {
+        self.of_parts(m.topic(), m.robot(), m.controller())
+    }
+
+    /// The process that sent a message of `topic` about `robot` or `controller` (see
+    /// [`Senders::of_msg`]).
+    pub fn of_parts(
+        &self,
+        topic: TopicId,
+        robot: Option<u32>,
+        controller: Option<u32>,
+    ) -> Option<&Role> {
+        if !replays(topic) {
             return None;
         }
-        if let [one] = self.publishers[m.topic() as usize].as_slice() {
+        if let [one] = self.publishers[topic as usize].as_slice() {
             return Some(one);
         }
-        if let Some(robot) = m.robot() {
+        if let Some(robot) = robot {
             return self.of_robot.get(robot as usize)?.as_ref();
         }
-        self.controllers.get(m.controller()? as usize)
+        self.controllers.get(controller? as usize)
     }
 }

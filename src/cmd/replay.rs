@@ -5,10 +5,9 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::{Context, Result};
-use tandem_messages::Role;
 use tandem_missions::Mission;
 use tandem_recording::MissionSource;
-use tandem_replay::{ProcessReplay, Recorded};
+use tandem_replay::{ProcessReplay, Replayed, Survey};
 use tandem_runtime::Msg;
 
 use super::InputError;
@@ -48,9 +47,8 @@ fn input(e: &dyn std::error::Error) -> InputError {
 
 pub fn run(args: Args) -> Result<ExitCode> {
     let started = std::time::Instant::now();
-    let rec = Recorded::read(&args.input).map_err(|e| input(&e))?;
-    let read_s = started.elapsed().as_secs_f64();
-    let Some(source) = rec.mission.clone() else {
+    let stored = tandem_recording::read::stored_mission(&args.input).map_err(|e| input(&e))?;
+    let Some(source) = stored else {
         return Err(InputError(format!(
             "{}: the recording does not carry its mission config (recorded by an older tandem)",
             args.input.display()
@@ -58,42 +56,38 @@ pub fn run(args: Args) -> Result<ExitCode> {
         .into());
     };
     let mission = source.mission(&args.overrides).map_err(|e| input(&e))?;
+    let survey = tandem_replay::survey(&args.input, &mission).map_err(|e| input(&e))?;
+    let read_s = started.elapsed().as_secs_f64();
     let which = tandem_replay::select(&mission, &args.processes).map_err(|e| input(&e))?;
     let outputs = if args.record.is_some() {
         tandem_replay::Outputs::Kept
     } else {
         tandem_replay::Outputs::Compared
     };
-    let replays = tandem_replay::replay(&rec, &mission, &which, outputs)?;
+    let replayed = tandem_replay::replay(&args.input, &survey, &mission, &which, outputs)?;
     let replay_s = started.elapsed().as_secs_f64() - read_s;
     if let Some(out) = &args.record {
-        write(
-            out,
-            &mission,
-            &source,
-            &args.overrides,
-            &rec,
-            &replays,
-            &which,
-        )?;
+        write(out, &mission, &source, &args.overrides, &replayed)?;
     }
+    let replays = &replayed.processes;
     let identical = replays.iter().all(|r| r.report.identical);
     if args.json {
         let reports: Vec<_> = replays.iter().map(|r| &r.report).collect();
         let doc = serde_json::json!({
             "processes": reports,
-            "damaged_segments": rec.damaged,
+            "damaged_segments": survey.damaged,
             "timing": { "read_s": read_s, "replay_s": replay_s },
+            "held": replayed.held,
         });
         super::print_stdout(&serde_json::to_string_pretty(&doc)?)?;
     } else {
-        super::print_stdout(&text(&rec, &replays))?;
+        super::print_stdout(&text(&survey, replays))?;
     }
     Ok(ExitCode::from(if identical { 0 } else { 1 }))
 }
 
 /// The report in words: a line per process, then the recording's cut and damage.
-fn text(rec: &Recorded, replays: &[ProcessReplay]) -> String {
+fn text(survey: &Survey, replays: &[ProcessReplay]) -> String {
     let mut lines = Vec::new();
     for r in replays.iter().map(|r| &r.report) {
         let lives = if r.lives == 1 { "life" } else { "lives" };
@@ -121,7 +115,7 @@ fn text(rec: &Recorded, replays: &[ProcessReplay]) -> String {
             cut.tick, cut.reason
         ));
     }
-    for d in &rec.damaged {
+    for d in &survey.damaged {
         let end = d.last_state_tick.map_or_else(
             || "no state".to_string(),
             |t| format!("last state tick {t}"),
@@ -140,20 +134,18 @@ fn write(
     mission: &Mission,
     source: &MissionSource,
     overrides: &[String],
-    rec: &Recorded,
-    replays: &[ProcessReplay],
-    which: &[Role],
+    replayed: &Replayed,
 ) -> Result<()> {
     // Borrowed, not copied: a state is 9.6 KB.
-    let senders = tandem_replay::Senders::of(mission);
-    let mut msgs: Vec<Msg<'_>> = rec
-        .messages()
-        .map(|m| m.msg)
-        .filter(|m| senders.of_msg(*m).is_none_or(|s| !which.contains(s)))
+    let mut msgs: Vec<Msg<'_>> = replayed
+        .others
+        .iter()
+        .map(tandem_replay::Parsed::msg)
         .chain(
-            replays
+            replayed
+                .processes
                 .iter()
-                .flat_map(|r| r.outputs.iter().map(|(_, m)| m.as_msg())),
+                .flat_map(|r| r.outputs.iter().map(|(_, m)| m.msg())),
         )
         .collect();
     msgs.sort_by_key(|m| m.header().tick);

@@ -283,14 +283,18 @@ fn recording() -> &'static (PathBuf, Vec<u8>) {
 fn read_damaged(path: &Path) {
     let _ = tandem_recording::Recording::read(path);
     let _ = tandem_recording::resume::Recorded::read(&[path.to_path_buf()]);
-    let Ok(rec) = tandem_replay::Recorded::read(path) else {
+    let Ok(Some(source)) = tandem_recording::read::stored_mission(path) else {
         return;
     };
-    let Some(mission) = rec.mission.as_ref().and_then(|m| m.mission(&[]).ok()) else {
+    let Ok(mission) = source.mission(&[]) else {
+        return;
+    };
+    let Ok(survey) = tandem_replay::survey(path, &mission) else {
         return;
     };
     let processes = tandem_replay::processes(&mission);
-    let _ = tandem_replay::replay(&rec, &mission, &processes, tandem_replay::Outputs::Compared);
+    let outputs = tandem_replay::Outputs::Compared;
+    let _ = tandem_replay::replay(path, &survey, &mission, &processes, outputs);
 }
 
 proptest! {

@@ -3,7 +3,7 @@
 //! both replay (and every process's in lockstep), and a killed logger's recording replays
 //! up to its cut.
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeSet, HashSet};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -87,42 +87,57 @@ const PROCESSES: [&str; 4] = [
     "coordinator",
 ];
 
-/// The ticks each of [`PROCESSES`] sent outputs in, as recorded (deduplicated across
-/// segments): the plant's states; a controller's commands, requests and statuses (the
-/// cooperative mission's controller i drives robot i); the coordinator's velocities and
-/// phases.
-fn output_ticks(rec: &tandem_replay::Recorded) -> [BTreeSet<u64>; 4] {
-    let controller = |i: u32| -> BTreeSet<u64> {
-        let commands = rec.commands.iter().filter(|c| c.msg.robot == i);
-        let requests = rec.requests.iter().filter(|c| c.msg.robot == i);
-        let statuses = rec.statuses.iter().filter(|c| c.msg.controller == i);
-        (commands.map(|c| c.msg.header.tick))
-            .chain(requests.map(|c| c.msg.header.tick))
-            .chain(statuses.map(|c| c.msg.header.tick))
-            .collect()
-    };
-    let velocities = rec.velocities.iter().map(|v| v.msg.header.tick);
-    [
-        rec.states.iter().map(|s| s.msg.header.tick).collect(),
-        controller(0),
-        controller(1),
-        velocities
-            .chain(rec.phases.iter().map(|p| p.msg.header.tick))
-            .collect(),
-    ]
+/// The ticks each of [`PROCESSES`] sent outputs in, as recorded in the run at `dir`
+/// (repeats across segments dropped): the plant's states; a controller's commands,
+/// requests and statuses (the cooperative mission's controller i drives robot i); the
+/// coordinator's velocities and phases.
+fn output_ticks(dir: &Path) -> [BTreeSet<u64>; 4] {
+    use tandem_messages::topics::TopicId;
+    #[derive(serde::Deserialize)]
+    struct Head {
+        header: tandem_messages::Header,
+        robot: Option<usize>,
+        controller: Option<usize>,
+    }
+    let mut seen = HashSet::new();
+    let mut out: [BTreeSet<u64>; 4] = Default::default();
+    tandem_recording::read::for_each_message(dir, |_, channel, _, data| {
+        let Some((topic, _)) = tandem_recording::topics::parse(channel) else {
+            return Ok(());
+        };
+        use TopicId::{Command, Phase, Request, State, Status, Velocity};
+        if !matches!(topic, State | Command | Request | Status | Velocity | Phase) {
+            return Ok(());
+        }
+        let h: Head = serde_json::from_slice(data)?;
+        let process = match topic {
+            Command | Request => h.robot.map(|r| 1 + r),
+            Status => h.controller.map(|c| 1 + c),
+            Velocity | Phase => Some(3),
+            _ => Some(0),
+        };
+        if seen.insert((channel.to_string(), h.header.epoch, h.header.seq)) {
+            if let Some(i) = process {
+                out[i].insert(h.header.tick);
+            }
+        }
+        Ok(())
+    })
+    .unwrap();
+    out
 }
 
 #[test]
 fn a_real_time_run_replays_identical_for_every_process() {
     let dir = run_dir("realtime");
     let (code, report) = realtime_run(&dir, &[], |r| cut_of(r).is_null());
-    let rec = tandem_replay::Recorded::read(&dir).unwrap();
-    let last = rec.states.last().unwrap().msg.header.tick;
+    let recorded = output_ticks(&dir);
+    let last = *recorded[0].last().unwrap();
     assert_eq!(code, 0, "{report:#}");
     // The ticks each process sent outputs in, as recorded: the plant's every state; each
     // controller's every tick it ran (it skips one whose state came while it was busy, more
     // on a loaded machine), the coordinator's every answer or phase.
-    let expected = output_ticks(&rec).map(|t| t.len() as u64);
+    let expected = recorded.map(|t| t.len() as u64);
     for (p, expected) in PROCESSES.iter().zip(expected) {
         let r = of(&report, p);
         assert_eq!(r["identical"], true, "{r:#}");
@@ -324,7 +339,7 @@ fn a_recording_cut_by_a_killed_logger_replays_up_to_the_cut() {
     let first_segment = Recording::read(&dir.join("run.mcap")).unwrap();
     let segment_end = first_segment.states.last().unwrap().msg.header.tick;
     let kill = 6.0 * 1000.0; // the real-time rate, 1 kHz
-    let recorded = output_ticks(&tandem_replay::Recorded::read(&dir).unwrap());
+    let recorded = output_ticks(&dir);
     for (p, recorded) in PROCESSES.iter().zip(recorded) {
         let r = of(&report, p);
         assert_eq!(r["identical"], true, "{r:#}");
