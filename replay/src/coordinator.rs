@@ -30,9 +30,12 @@ fn events(epoch: u64, k: u64, cut: u64, w: &Window) -> Vec<Event> {
         .velocities(k)
         .filter(|v| mine(v.header()) && k < cut)
         .map(|_| Event::Answer(k));
-    let next = w.tick(k + 1).into_iter().flat_map(|t| t.phases());
+    let next = w
+        .tick(k.saturating_add(1))
+        .into_iter()
+        .flat_map(|t| t.phases());
     let sequences = next
-        .filter(|p| mine(&p.header) && p.header.seq > 0 && k + 1 < cut)
+        .filter(|p| mine(&p.header) && p.header.seq > 0 && k.saturating_add(1) < cut)
         .map(|_| Event::Sequence(k));
     answers.chain(sequences).collect()
 }

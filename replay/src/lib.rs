@@ -255,7 +255,7 @@ impl Pass<'_> {
             // The tick released before (when it is not r - 1), then r - 1.
             if let Some(p) = self
                 .released
-                .filter(|&p| p + 1 < r && !done(p, self.replayed))
+                .filter(|&p| p.saturating_add(1) < r && !done(p, self.replayed))
             {
                 steps.push(Step::Replay(p));
                 self.replayed = Some(p);
@@ -391,8 +391,8 @@ pub fn replay(
         cut: survey.cut.as_ref().map_or(u64::MAX, |c| c.tick),
         keep: outputs == Outputs::Kept,
         held: Held {
-            ahead: survey.disorder + 1,
-            back: survey.reach + 2,
+            ahead: survey.disorder.saturating_add(1),
+            back: survey.reach.saturating_add(2),
             most_ticks: 0,
         },
         released: None,

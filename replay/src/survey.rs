@@ -96,8 +96,8 @@ impl Life {
         if before.is_some_and(|(_, r)| r.end >= seq) {
             return false;
         }
-        let joins_before = before.filter(|(_, r)| r.end + 1 == seq);
-        let after = self.runs.get(&(seq + 1)).copied();
+        let joins_before = before.filter(|(_, r)| r.end.checked_add(1) == Some(seq));
+        let after = seq.checked_add(1).and_then(|n| self.runs.get(&n)).copied();
         let mut run = Run {
             end: seq,
             first: at,

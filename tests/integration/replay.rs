@@ -151,6 +151,12 @@ fn a_real_time_run_replays_identical_for_every_process() {
         assert!(expected > last / 2, "{p} ran {expected} of {last} ticks");
     }
     assert_eq!(expected[0], last + 1, "a state of every tick");
+    // Replay held a window of ticks, not the recording: the ticks it waits for, keeps
+    // for older inputs, and one batch (256).
+    let held = &report["held"];
+    let window = held["ahead"].as_u64().unwrap() + held["back"].as_u64().unwrap() + 256 + 2;
+    let most = held["most_ticks"].as_u64().unwrap();
+    assert!(most <= window && most < last / 10, "{held} of {last} ticks");
 }
 
 #[test]
