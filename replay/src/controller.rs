@@ -294,6 +294,13 @@ impl Controller {
         Ok(())
     }
 
+    /// Takes the kept outputs of every life before tick `before`.
+    pub fn take(&mut self, before: u64, out: &mut Vec<crate::recorded::Parsed>) {
+        for l in self.lives.values_mut() {
+            l.life.take(before, out);
+        }
+    }
+
     /// Every life, oldest first, its last outputs compared.
     pub fn finish(self, cut: u64, names: &Names) -> Vec<Life> {
         self.lives

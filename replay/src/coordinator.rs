@@ -159,6 +159,13 @@ impl Coordinator {
         Ok(())
     }
 
+    /// Takes the kept outputs of every life before tick `before`.
+    pub fn take(&mut self, before: u64, out: &mut Vec<crate::recorded::Parsed>) {
+        for l in self.lives.values_mut() {
+            l.life.take(before, out);
+        }
+    }
+
     /// Every life, oldest first.
     pub fn finish(self) -> Vec<Life> {
         self.lives.into_values().map(|l| l.life).collect()

@@ -53,6 +53,9 @@ pub enum ReplayError {
         /// The run's processes.
         known: String,
     },
+    /// `--record`'s writer failed.
+    #[error("writing the replayed outputs")]
+    Write(#[source] Box<dyn std::error::Error + Send + Sync>),
     /// A thread to replay a process on could not be started.
     #[error("starting a replay thread")]
     Thread(#[source] std::io::Error),
@@ -110,25 +113,18 @@ pub struct ProcessReport {
     pub cut: Option<Cut>,
 }
 
-/// One process replayed: the report, and what it sent (for `--record`), each with its
-/// recording topic.
-#[derive(Clone, Debug)]
-pub struct ProcessReplay {
-    /// The comparison.
-    pub report: ProcessReport,
-    /// The replayed outputs, oldest first, measured fields carried from the recording
-    /// (empty unless [`Outputs::Kept`]).
-    pub outputs: Vec<(String, Parsed)>,
-}
-
 /// What a replay does with the outputs it replays.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Outputs {
+pub enum Outputs<'w> {
     /// Compares each as it is sent, then drops it: memory does not grow with them.
     Compared,
-    /// Compares and keeps them all (`tandem replay --record`).
-    Kept,
+    /// Compares them, and gives each, with the recorded messages of the processes not
+    /// replayed, to the writer in tick order, a batch at a time once their ticks are
+    /// replayed (`tandem replay --record`): memory does not grow with them either.
+    Written(&'w mut dyn FnMut(Msg<'_>) -> Written),
 }
+
+/// What writing one message gave (`--record`); an error ends the replay.
+pub type Written = Result<(), Box<dyn std::error::Error + Send + Sync>>;
 
 /// Each compared output's recording channel.
 pub(crate) struct Names(tandem_recording::topics::Names);
@@ -159,15 +155,11 @@ pub struct Held {
     pub most_ticks: usize,
 }
 
-/// What a replay did: each process's report, and for `--record` the recorded messages
-/// of the processes not replayed.
+/// What a replay did: each process's report, and what it held.
 #[derive(Debug, Default)]
 pub struct Replayed {
     /// One per process replayed, in the order asked.
-    pub processes: Vec<ProcessReplay>,
-    /// The recorded messages of the others, in tick order (empty unless
-    /// [`Outputs::Kept`]).
-    pub others: Vec<Parsed>,
+    pub processes: Vec<ProcessReport>,
     /// The window held.
     pub held: Held,
 }
@@ -187,10 +179,12 @@ struct Pass<'m> {
     senders: Senders,
     names: Names,
     cut: u64,
-    keep: bool,
     held: Held,
     released: Option<u64>,
     replayed: Option<u64>,
+    /// `--record`'s writer, and the recorded messages of the processes not replayed
+    /// that are released and not yet written.
+    writer: Option<&'m mut dyn FnMut(Msg<'_>) -> Written>,
     others: Vec<Parsed>,
 }
 
@@ -210,6 +204,15 @@ const BATCH: u64 = 256;
 const NODE_STACK: usize = 64 << 20;
 
 impl Driver {
+    /// Takes the kept outputs of every life before tick `before`.
+    fn take(&mut self, before: u64, out: &mut Vec<Parsed>) {
+        match self {
+            Driver::Plant(p) => p.take(before, out),
+            Driver::Controller(c) => c.take(before, out),
+            Driver::Coordinator(c) => c.take(before, out),
+        }
+    }
+
     /// Runs `steps` on this process's lives.
     fn run(
         &mut self,
@@ -233,6 +236,21 @@ impl Driver {
 }
 
 impl Pass<'_> {
+    /// Writes the others' messages before tick `before` and `outputs`, in tick order
+    /// (others first within a tick, as the recording had them).
+    fn write(&mut self, before: u64, outputs: Vec<Parsed>) -> Result<(), ReplayError> {
+        let Some(writer) = &mut self.writer else {
+            return Ok(());
+        };
+        let split = self.others.partition_point(|m| m.header().tick < before);
+        let mut due: Vec<Parsed> = self.others.drain(..split).chain(outputs).collect();
+        due.sort_by_key(|m| m.header().tick);
+        for m in &due {
+            writer(m.msg()).map_err(ReplayError::Write)?;
+        }
+        Ok(())
+    }
+
     fn node(role: &Role, source: NodeError) -> ReplayError {
         ReplayError::Node {
             process: role.to_string(),
@@ -282,7 +300,7 @@ impl Pass<'_> {
         if steps.is_empty() {
             return Ok(());
         }
-        let (cut, keep, names) = (self.cut, self.keep, &self.names);
+        let (cut, keep, names) = (self.cut, self.writer.is_some(), &self.names);
         let window: &Window = w;
         std::thread::scope(|s| {
             let runs: Vec<_> = self
@@ -318,6 +336,12 @@ impl Pass<'_> {
                     self.others.extend(others.filter(theirs).cloned());
                 }
             }
+            let before = self.replayed.map_or(0, |k| k.saturating_add(1));
+            let mut outputs = Vec::new();
+            for (_, d) in &mut self.drivers {
+                d.take(before, &mut outputs);
+            }
+            self.write(before, outputs)?;
         }
         if let Some(k) = self.replayed {
             w.forget_before(k.saturating_sub(self.held.back));
@@ -389,7 +413,6 @@ pub fn replay(
         senders: Senders::of(mission),
         names: Names::of(mission),
         cut: survey.cut.as_ref().map_or(u64::MAX, |c| c.tick),
-        keep: outputs == Outputs::Kept,
         held: Held {
             ahead: survey.disorder.saturating_add(1),
             back: survey.reach.saturating_add(2),
@@ -397,6 +420,10 @@ pub fn replay(
         },
         released: None,
         replayed: None,
+        writer: match outputs {
+            Outputs::Compared => None,
+            Outputs::Written(w) => Some(w),
+        },
         others: Vec::new(),
     };
     let mut w = Window::default();
@@ -410,19 +437,28 @@ pub fn replay(
             .unwrap_or_else(|p| std::panic::resume_unwind(p));
         driven.and(read)
     })?;
-    let cut = survey.cut.clone();
-    let mut processes = Vec::new();
-    for (role, d) in pass.drivers {
-        let lives = match d {
-            Driver::Plant(p) => p.finish(),
-            Driver::Controller(c) => c.finish(pass.cut, &pass.names),
-            Driver::Coordinator(c) => c.finish(),
-        };
-        processes.push(life::report(&role, lives, cut.clone()));
+    let mut lives: Vec<(Role, Vec<life::Life>)> = std::mem::take(&mut pass.drivers)
+        .into_iter()
+        .map(|(role, d)| {
+            let lives = match d {
+                Driver::Plant(p) => p.finish(),
+                Driver::Controller(c) => c.finish(pass.cut, &pass.names),
+                Driver::Coordinator(c) => c.finish(),
+            };
+            (role, lives)
+        })
+        .collect();
+    let mut outputs = Vec::new();
+    for l in lives.iter_mut().flat_map(|(_, lives)| lives.iter_mut()) {
+        l.take(u64::MAX, &mut outputs);
     }
+    pass.write(u64::MAX, outputs)?;
+    let processes = lives
+        .into_iter()
+        .map(|(role, lives)| life::report(&role, lives, survey.cut.clone()))
+        .collect();
     Ok(Replayed {
         processes,
-        others: pass.others,
         held: pass.held,
     })
 }

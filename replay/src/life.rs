@@ -6,7 +6,7 @@
 //! restarted coordinator sends the phase of the state it resumed from before it
 //! sequences the tick before that.)
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 
 use serde_json::Value;
 use tandem_messages::Role;
@@ -14,7 +14,7 @@ use tandem_runtime::Msg;
 
 use crate::compare::{carry_measured, first_difference, header_of, Difference};
 use crate::recorded::{Cut, Parsed};
-use crate::{ProcessReplay, ProcessReport};
+use crate::ProcessReport;
 
 /// The most outputs of one topic held waiting for their twins. A replay sends each
 /// output while its tick is replayed, so only a replay that stopped sending on a topic
@@ -40,7 +40,7 @@ impl Stream {
 
     /// Compares the twins of `seq` if both are there; the replayed one's clock readings
     /// carried into its kept copy.
-    fn compare(&mut self, topic: &str, seq: u64, kept: Option<&mut Vec<(String, Parsed)>>) {
+    fn compare(&mut self, topic: &str, seq: u64, kept: Option<(&mut VecDeque<Parsed>, usize)>) {
         let r = self.recorded.iter().position(|x| x.0 == seq);
         let p = self.replayed.iter().position(|x| x.0 == seq);
         let (Some(r), Some(p)) = (r, p) else {
@@ -48,10 +48,11 @@ impl Stream {
         };
         let (_, r) = self.recorded.swap_remove(r);
         let (_, m, at) = self.replayed.swap_remove(p);
-        if let (Some(kept), Some(at)) = (kept, at) {
-            if r.header().tick == m.header().tick {
-                carry_measured(&r, &mut kept[at].1);
-            }
+        let place = kept
+            .zip(at)
+            .and_then(|((k, taken), at)| k.get_mut(at.checked_sub(taken)?));
+        if let Some(place) = place.filter(|_| r.header().tick == m.header().tick) {
+            carry_measured(&r, place);
         }
         if let Some(d) = first_difference(topic, &r, &m) {
             self.differ(seq, d);
@@ -82,17 +83,31 @@ pub struct Life {
     ticks: u64,
     /// The life's last recorded tick.
     last: Option<u64>,
-    /// The replayed outputs (send order), measured fields carried, when kept.
-    outputs: Option<Vec<(String, Parsed)>>,
+    /// The replayed outputs not yet taken (send order), measured fields carried as their
+    /// twins come, when kept; `taken`: how many were taken before them.
+    outputs: Option<VecDeque<Parsed>>,
+    taken: usize,
 }
 
 impl Life {
-    /// A life that has recorded nothing yet; `keep`: hold the replayed outputs for
-    /// [`ProcessReplay::outputs`].
+    /// A life that has recorded nothing yet; `keep`: hold the replayed outputs until
+    /// [`Life::take`] takes them.
     pub fn new(keep: bool) -> Self {
         Life {
-            outputs: keep.then(Vec::new),
+            outputs: keep.then(VecDeque::new),
             ..Life::default()
+        }
+    }
+
+    /// Takes the kept outputs, oldest first, up to the first of tick `before` or later (its
+    /// recorded twin may not have come yet).
+    pub fn take(&mut self, before: u64, out: &mut Vec<Parsed>) {
+        let Some(kept) = &mut self.outputs else {
+            return;
+        };
+        while kept.front().is_some_and(|m| m.header().tick < before) {
+            out.extend(kept.pop_front());
+            self.taken += 1;
         }
     }
 
@@ -115,9 +130,10 @@ impl Life {
             return;
         };
         let mut kept = self.outputs.take();
+        let taken = self.taken;
         let s = self.stream(topic);
         s.recorded.push((seq, p));
-        s.compare(topic, seq, kept.as_mut());
+        s.compare(topic, seq, kept.as_mut().map(|k| (k, taken)));
         if s.recorded.len() > MOST_WAITING {
             if let Some((seq, r)) = oldest(&s.recorded) {
                 let d = missing(topic, r.header().tick, "sent".into(), Value::Null);
@@ -137,13 +153,14 @@ impl Life {
         };
         let seq = header_of(&m).1;
         let mut kept = self.outputs.take();
+        let taken = self.taken;
         let at = kept.as_mut().map(|k| {
-            k.push((topic.clone(), p.clone()));
-            k.len() - 1
+            k.push_back(p.clone());
+            taken + k.len() - 1
         });
         let s = self.stream(&topic);
         s.replayed.push((seq, p, at));
-        s.compare(&topic, seq, kept.as_mut());
+        s.compare(&topic, seq, kept.as_mut().map(|k| (k, taken)));
         if s.replayed.len() > MOST_WAITING {
             if let Some((seq, m, _)) = s.replayed.iter().min_by_key(|x| x.0) {
                 let d = missing(&topic, m.header().tick, Value::Null, "sent".into());
@@ -181,25 +198,22 @@ impl Life {
             ticks: self.ticks,
             last,
             first,
-            outputs: self.outputs.unwrap_or_default(),
         }
     }
 }
 
-/// Compared: the ticks, the first difference, the replayed outputs kept.
+/// Compared: the ticks, the first difference.
 struct Compared {
     ticks: u64,
     last: Option<u64>,
     first: Option<Difference>,
-    outputs: Vec<(String, Parsed)>,
 }
 
 /// The report of `role` over its lives (oldest first).
-pub fn report(role: &Role, lives: Vec<Life>, cut: Option<Cut>) -> ProcessReplay {
+pub fn report(role: &Role, lives: Vec<Life>, cut: Option<Cut>) -> ProcessReport {
     let mut ticks = 0u64;
     let mut last_tick = None;
     let mut first = None;
-    let mut outputs = Vec::new();
     let n = lives.len();
     for life in lives {
         let c = life.finish();
@@ -208,19 +222,15 @@ pub fn report(role: &Role, lives: Vec<Life>, cut: Option<Cut>) -> ProcessReplay 
         if first.is_none() {
             first = c.first;
         }
-        outputs.extend(c.outputs);
     }
-    ProcessReplay {
-        report: ProcessReport {
-            process: role.to_string(),
-            ticks,
-            identical: first.is_none(),
-            first_difference: first,
-            lives: n,
-            last_tick,
-            cut,
-        },
-        outputs,
+    ProcessReport {
+        process: role.to_string(),
+        ticks,
+        identical: first.is_none(),
+        first_difference: first,
+        lives: n,
+        last_tick,
+        cut,
     }
 }
 
@@ -251,7 +261,7 @@ mod tests {
     fn equal_lives_are_identical_and_count_their_ticks() {
         let rec = [command(1, 0, 0.5), command(2, 1, 0.5)];
         let l = life(&rec, vec![command(1, 0, 0.5), command(2, 1, 0.5)]);
-        let r = report(&Role::controller("left"), vec![l], None).report;
+        let r = report(&Role::controller("left"), vec![l], None);
         assert!(r.identical);
         assert_eq!((r.ticks, r.last_tick, r.lives), (2, Some(2), 1));
     }
@@ -261,14 +271,12 @@ mod tests {
         let rec = [command(1, 0, 0.5), command(2, 1, 0.5), command(3, 2, 0.5)];
         let l = life(&rec, vec![command(1, 0, 0.5), command(2, 1, 0.7)]);
         let d = report(&Role::controller("left"), vec![l], None)
-            .report
             .first_difference
             .unwrap();
         assert_eq!((d.tick, d.field.as_str()), (2, "qdot[0]"));
         let rec = [command(1, 0, 0.5), command(2, 1, 0.5)];
         let l = life(&rec, vec![command(1, 0, 0.5)]);
         let d = report(&Role::controller("left"), vec![l], None)
-            .report
             .first_difference
             .unwrap();
         assert_eq!((d.tick, d.field.as_str()), (2, "message"));
@@ -281,13 +289,13 @@ mod tests {
             &rec,
             vec![command(1, 0, 0.5), command(2, 1, 0.5), command(2, 2, 0.0)],
         );
-        assert!(report(&Role::Plant, vec![l], None).report.identical);
+        assert!(report(&Role::Plant, vec![l], None).identical);
         let rec = [command(1, 0, 0.5), command(3, 1, 0.5)];
         let l = life(
             &rec,
             vec![command(1, 0, 0.5), command(3, 1, 0.5), command(2, 2, 0.0)],
         );
-        assert!(!report(&Role::Plant, vec![l], None).report.identical);
+        assert!(!report(&Role::Plant, vec![l], None).identical);
     }
 
     #[test]
@@ -296,19 +304,29 @@ mod tests {
         if let Parsed::Command(c) = &mut rec[1].1 {
             c.header.stamp_ns = 77;
         }
-        let l = life(&rec, vec![command(1, 0, 0.5), command(2, 1, 0.5)]);
-        let r = report(&Role::Plant, vec![l], None);
-        assert!(r.report.identical, "clock readings are not compared");
-        assert!(r.outputs.is_empty(), "compared, not kept");
+        let mut l = life(&rec, vec![command(1, 0, 0.5), command(2, 1, 0.5)]);
+        let mut taken = Vec::new();
+        l.take(u64::MAX, &mut taken);
+        assert!(taken.is_empty(), "compared, not kept");
+        assert!(
+            report(&Role::Plant, vec![l], None).identical,
+            "clock readings are not compared"
+        );
         let mut l = Life::new(true);
         // The replayed output of tick 2 comes before its recorded twin.
         l.record(&rec[0].0, rec[0].1.msg());
         for (t, m) in [command(1, 0, 0.5), command(2, 1, 0.5)] {
             l.push(t, m.msg());
         }
+        l.take(2, &mut taken);
+        assert_eq!(
+            taken.len(),
+            1,
+            "tick 2 is not taken before its twin could come"
+        );
         l.record(&rec[1].0, rec[1].1.msg());
-        let r = report(&Role::Plant, vec![l], None);
-        let stamps: Vec<u64> = r.outputs.iter().map(|(_, m)| m.header().stamp_ns).collect();
+        l.take(3, &mut taken);
+        let stamps: Vec<u64> = taken.iter().map(|m| m.header().stamp_ns).collect();
         assert_eq!(stamps, [0, 77]);
     }
 
@@ -322,7 +340,7 @@ mod tests {
         l.push(rec[0].0.clone(), rec[0].1.msg());
         l.push(rec[1].0.clone(), rec[1].1.msg());
         l.record(&rec[0].0, rec[0].1.msg());
-        let r = report(&Role::Coordinator, vec![l], None).report;
+        let r = report(&Role::Coordinator, vec![l], None);
         assert!(r.identical, "{r:?}");
         assert_eq!(r.ticks, 2);
     }

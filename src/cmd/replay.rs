@@ -7,7 +7,8 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use tandem_missions::Mission;
 use tandem_recording::MissionSource;
-use tandem_replay::{ProcessReplay, Replayed, Survey};
+use tandem_replay::Outputs::{self, Compared};
+use tandem_replay::{ProcessReport, Replayed, Survey};
 use tandem_runtime::Msg;
 
 use super::InputError;
@@ -59,22 +60,18 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let survey = tandem_replay::survey(&args.input, &mission).map_err(|e| input(&e))?;
     let read_s = started.elapsed().as_secs_f64();
     let which = tandem_replay::select(&mission, &args.processes).map_err(|e| input(&e))?;
-    let outputs = if args.record.is_some() {
-        tandem_replay::Outputs::Kept
-    } else {
-        tandem_replay::Outputs::Compared
+    let replayed = match &args.record {
+        None => tandem_replay::replay(&args.input, &survey, &mission, &which, Compared)?,
+        Some(out) => record(out, &mission, &source, &args.overrides, |outputs| {
+            tandem_replay::replay(&args.input, &survey, &mission, &which, outputs)
+        })?,
     };
-    let replayed = tandem_replay::replay(&args.input, &survey, &mission, &which, outputs)?;
     let replay_s = started.elapsed().as_secs_f64() - read_s;
-    if let Some(out) = &args.record {
-        write(out, &mission, &source, &args.overrides, &replayed)?;
-    }
     let replays = &replayed.processes;
-    let identical = replays.iter().all(|r| r.report.identical);
+    let identical = replays.iter().all(|r| r.identical);
     if args.json {
-        let reports: Vec<_> = replays.iter().map(|r| &r.report).collect();
         let doc = serde_json::json!({
-            "processes": reports,
+            "processes": replays,
             "damaged_segments": survey.damaged,
             "timing": { "read_s": read_s, "replay_s": replay_s },
             "held": replayed.held,
@@ -87,9 +84,9 @@ pub fn run(args: Args) -> Result<ExitCode> {
 }
 
 /// The report in words: a line per process, then the recording's cut and damage.
-fn text(survey: &Survey, replays: &[ProcessReplay]) -> String {
+fn text(survey: &Survey, replays: &[ProcessReport]) -> String {
     let mut lines = Vec::new();
-    for r in replays.iter().map(|r| &r.report) {
+    for r in replays {
         let lives = if r.lives == 1 { "life" } else { "lives" };
         let verdict = match &r.first_difference {
             None => "identical".to_string(),
@@ -103,7 +100,7 @@ fn text(survey: &Survey, replays: &[ProcessReplay]) -> String {
             r.process, r.ticks, r.lives
         ));
     }
-    if let Some(cut) = replays.iter().find_map(|r| r.report.cut.as_ref()) {
+    if let Some(cut) = replays.iter().find_map(|r| r.cut.as_ref()) {
         let segment = cut.segment.as_ref().map_or(String::new(), |s| {
             format!(
                 " (the end of segment {}: the next one does not have them)",
@@ -128,27 +125,15 @@ fn text(survey: &Survey, replays: &[ProcessReplay]) -> String {
     lines.join("\n")
 }
 
-/// `--record`: the replayed processes' outputs and everyone else's recorded messages.
-fn write(
+/// `--record`: `replay` writes the replayed processes' outputs and everyone else's
+/// recorded messages to `out` as it goes; the file is removed if it fails.
+fn record(
     out: &Path,
     mission: &Mission,
     source: &MissionSource,
     overrides: &[String],
-    replayed: &Replayed,
-) -> Result<()> {
-    // Borrowed, not copied: a state is 9.6 KB.
-    let mut msgs: Vec<Msg<'_>> = replayed
-        .others
-        .iter()
-        .map(tandem_replay::Parsed::msg)
-        .chain(
-            replayed
-                .processes
-                .iter()
-                .flat_map(|r| r.outputs.iter().map(|(_, m)| m.msg())),
-        )
-        .collect();
-    msgs.sort_by_key(|m| m.header().tick);
+    replay: impl FnOnce(Outputs<'_>) -> Result<Replayed, tandem_replay::ReplayError>,
+) -> Result<Replayed> {
     // The recorder stores the mission from a file: the recorded config's text.
     let config = std::env::temp_dir().join(format!("tandem-replay-{}.toml", std::process::id()));
     std::fs::write(&config, &source.text).with_context(|| config.display().to_string())?;
@@ -156,9 +141,14 @@ fn write(
     let stored = w.config(&config, overrides);
     let _ = std::fs::remove_file(&config);
     stored?;
-    for m in msgs {
-        w.record(m)?;
+    let mut write = |m: Msg<'_>| -> tandem_replay::Written { Ok(w.record(m)?) };
+    let replayed = replay(Outputs::Written(&mut write));
+    let finished = replayed.map_err(anyhow::Error::from).and_then(|r| {
+        w.finish()?;
+        Ok(r)
+    });
+    if finished.is_err() {
+        let _ = std::fs::remove_file(out);
     }
-    w.finish()?;
-    Ok(())
+    finished
 }
