@@ -70,6 +70,7 @@ impl Simulation {
             mode: Mode::Lockstep,
             resume: false,
             paced_by_logger: false,
+            timed: false,
         };
         executor.add(PlantNode::new(&mission, options)?);
         Ok(Self {

@@ -54,6 +54,9 @@ pub struct PlantOptions {
     pub resume: bool,
     /// Lockstep: stay within [`LOGGER_WINDOW`] ticks of the logger (at most the watchdog).
     pub paced_by_logger: bool,
+    /// Real time: keep the run's timing statistics for its summary (the plant process; a
+    /// replay's one-step plant keeps none).
+    pub timed: bool,
 }
 
 /// Lockstep: where the plant is in a tick.
@@ -115,10 +118,7 @@ impl PlantNode {
         let max_ticks = mission.max_ticks();
         let period_ns = (1e9 / mission.rate_hz).round() as u64;
         let robots = mission.robots.len();
-        let room = match options.mode {
-            Mode::Realtime => max_ticks as usize + 1,
-            Mode::Lockstep => 0,
-        };
+        let timed = options.timed && options.mode == Mode::Realtime;
         Ok(Self {
             world: crate::engine::build(mission)?,
             robots,
@@ -139,7 +139,7 @@ impl PlantNode {
                 phase: None,
                 published: PublishRing::default(),
                 deadlines: Deadlines::start(0, period_ns),
-                stats: TimingStats::new(period_ns, robots, room),
+                stats: TimingStats::new(period_ns, robots, timed),
                 applied: [None; MAX_ROBOTS],
             },
             options,
@@ -474,6 +474,7 @@ mod tests {
                 mode,
                 resume,
                 paced_by_logger,
+                timed: true,
             },
         )
         .unwrap()

@@ -34,6 +34,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
             mode: args.run.mode,
             resume: args.resume,
             paced_by_logger: args.paced_by_logger,
+            timed: true,
         },
     )?;
     tandem_runtime::run(node, &args.run, &topology)?;

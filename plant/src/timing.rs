@@ -1,44 +1,62 @@
 //! Real time: the plant's timing statistics of a run, and its clock bookkeeping (state
 //! publish stamps by tick, the absolute deadline schedule).
 
+use hdrhistogram::Histogram;
 use tandem_messages::protocol::{Stage, STAGES};
 use tandem_messages::{Command, PlantTiming, MAX_ROBOTS};
 
-/// Percentiles p50, p99 and the max of `v` (sorted in place); zeros when empty.
-pub fn percentiles(v: &mut [f64]) -> [f64; 3] {
-    if v.is_empty() {
-        return [0.0; 3];
-    }
-    v.sort_by(f64::total_cmp);
-    let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
-    [at(0.5), at(0.99), v[v.len() - 1]]
+/// The largest time a histogram tells apart (ns): a second. A longer one counts as a
+/// second in the percentiles; the max is kept exactly.
+const LONGEST_NS: u64 = 1_000_000_000;
+
+/// The samples of one series over a run: a histogram of fixed size (two significant
+/// digits: p50 and p99 within 1 %), so that memory does not grow with the run's length,
+/// and the exact count and largest value. Adding one never allocates.
+#[derive(Clone, Debug)]
+struct Samples {
+    histogram: Histogram<u32>,
+    count: u64,
+    max_us: f64,
 }
 
-/// Samples with room for a whole run, set aside up front: adding one never allocates (a
-/// sample beyond the room is dropped).
-#[derive(Clone, Debug, Default)]
-struct Samples(Vec<f64>);
-
 impl Samples {
-    fn with_room(n: usize) -> Self {
-        Self(Vec::with_capacity(n))
+    fn new() -> Self {
+        Self {
+            histogram: Histogram::new_with_bounds(1, LONGEST_NS, 2)
+                .expect("1 ns to a second at 2 digits are valid bounds"),
+            count: 0,
+            max_us: 0.0,
+        }
     }
 
-    fn push(&mut self, v: f64) {
-        if self.0.len() < self.0.capacity() {
-            self.0.push(v);
+    fn push(&mut self, us: f64) {
+        let ns = (us * 1e3).round().clamp(1.0, LONGEST_NS as f64) as u64;
+        self.histogram.saturating_record(ns);
+        self.count += 1;
+        self.max_us = self.max_us.max(us);
+    }
+
+    /// p50, p99 (each within 1 % of it) and the max, in us; zeros when empty.
+    fn percentiles(&self) -> [f64; 3] {
+        if self.count == 0 {
+            return [0.0; 3];
         }
+        let h = &self.histogram;
+        let at =
+            |q: f64| (h.median_equivalent(h.value_at_quantile(q)) as f64 / 1e3).min(self.max_us);
+        [at(0.5), at(0.99), self.max_us]
     }
 }
 
 /// The timing of a real-time run: tick lateness, deadline misses, per-robot command
-/// latency and late commands, summarized into a [`PlantTiming`] at the end.
+/// latency and late commands, summarized into a [`PlantTiming`] at the end. Its memory is
+/// fixed: a histogram per series.
 #[derive(Clone, Debug)]
 pub struct TimingStats {
     period_ns: u64,
-    lateness: Samples,
-    latency: [Samples; MAX_ROBOTS],
-    stages: [[Samples; STAGES]; MAX_ROBOTS],
+    /// Lateness, then per robot of the mission its latency and stages (none when the
+    /// statistics are not kept).
+    series: Option<Box<Series>>,
     misses: u64,
     run: u64,
     longest: u64,
@@ -46,16 +64,30 @@ pub struct TimingStats {
     held: [u64; MAX_ROBOTS],
 }
 
+/// The histograms of a run.
+#[derive(Clone, Debug)]
+struct Series {
+    lateness: Samples,
+    latency: Vec<Samples>,
+    stages: Vec<[Samples; STAGES]>,
+}
+
 impl TimingStats {
-    /// Statistics of a run of at most `ticks` ticks of `period_ns` for `robots` robots
-    /// (every buffer allocated here).
-    pub fn new(period_ns: u64, robots: usize, ticks: usize) -> Self {
-        let room = |r: usize| if r < robots { ticks } else { 0 };
+    /// Statistics of a run of `period_ns` for `robots` robots, every buffer allocated
+    /// here; `kept` false: none are kept (a replay's one-step plant).
+    pub fn new(period_ns: u64, robots: usize, kept: bool) -> Self {
+        let series = kept.then(|| {
+            Box::new(Series {
+                lateness: Samples::new(),
+                latency: (0..robots).map(|_| Samples::new()).collect(),
+                stages: (0..robots)
+                    .map(|_| std::array::from_fn(|_| Samples::new()))
+                    .collect(),
+            })
+        });
         Self {
             period_ns,
-            lateness: Samples::with_room(ticks),
-            latency: std::array::from_fn(|r| Samples::with_room(room(r))),
-            stages: std::array::from_fn(|r| std::array::from_fn(|_| Samples::with_room(room(r)))),
+            series,
             misses: 0,
             run: 0,
             longest: 0,
@@ -66,7 +98,7 @@ impl TimingStats {
 
     /// The stages (us) of the command robot `robot` moved on.
     pub fn stages(&mut self, robot: usize, stages_us: &[f64; STAGES]) {
-        if let Some(s) = self.stages.get_mut(robot) {
+        if let Some(s) = self.series.as_mut().and_then(|s| s.stages.get_mut(robot)) {
             for (samples, &us) in s.iter_mut().zip(stages_us) {
                 samples.push(us);
             }
@@ -82,7 +114,9 @@ impl TimingStats {
 
     /// One tick that started `late_ns` behind its deadline: more than a period is a miss.
     pub fn tick(&mut self, late_ns: u64) {
-        self.lateness.push(late_ns as f64 / 1e3);
+        if let Some(s) = &mut self.series {
+            s.lateness.push(late_ns as f64 / 1e3);
+        }
         if late_ns > self.period_ns {
             self.misses += 1;
             self.run += 1;
@@ -94,7 +128,7 @@ impl TimingStats {
 
     /// Robot `robot`'s command came `ns` after the state it answers was published.
     pub fn latency(&mut self, robot: usize, ns: u64) {
-        if let Some(l) = self.latency.get_mut(robot) {
+        if let Some(l) = self.series.as_mut().and_then(|s| s.latency.get_mut(robot)) {
             l.push(ns as f64 / 1e3);
         }
     }
@@ -106,23 +140,26 @@ impl TimingStats {
         }
     }
 
-    /// The summary (sorts the samples).
-    pub fn finish(&mut self) -> PlantTiming {
+    /// The summary.
+    pub fn finish(&self) -> PlantTiming {
         let mut t = PlantTiming {
-            ticks: self.lateness.0.len() as u64,
-            lateness_us: percentiles(&mut self.lateness.0),
             deadline_misses: self.misses,
             longest_miss_run: self.longest,
             late_commands: self.late_commands,
             held_ticks: self.held,
             ..PlantTiming::default()
         };
-        for (out, l) in t.latency_us.iter_mut().zip(&mut self.latency) {
-            *out = percentiles(&mut l.0);
+        let Some(s) = &self.series else {
+            return t;
+        };
+        t.ticks = s.lateness.count;
+        t.lateness_us = s.lateness.percentiles();
+        for (out, l) in t.latency_us.iter_mut().zip(&s.latency) {
+            *out = l.percentiles();
         }
-        for (out, s) in t.stages_us.iter_mut().zip(&mut self.stages) {
-            for (o, samples) in out.iter_mut().zip(s.iter_mut()) {
-                *o = percentiles(&mut samples.0);
+        for (out, st) in t.stages_us.iter_mut().zip(&s.stages) {
+            for (o, samples) in out.iter_mut().zip(st) {
+                *o = samples.percentiles();
             }
         }
         t
@@ -237,17 +274,34 @@ impl Deadlines {
 mod tests {
     use super::*;
 
+    /// Whether `a` is within 1 % of `b`.
+    fn near(a: f64, b: f64) -> bool {
+        (a - b).abs() <= 0.01 * b.abs()
+    }
+
     #[test]
-    fn percentiles_are_p50_p99_and_the_max() {
-        let mut v: Vec<f64> = (1..=100).rev().map(f64::from).collect();
-        assert_eq!(percentiles(&mut v), [51.0, 99.0, 100.0]);
-        assert_eq!(percentiles(&mut []), [0.0; 3]);
-        assert_eq!(percentiles(&mut [7.0]), [7.0; 3]);
+    fn percentiles_are_p50_p99_within_a_percent_and_the_exact_max() {
+        let mut s = Samples::new();
+        assert_eq!(s.percentiles(), [0.0; 3]);
+        for us in (1..=1000).rev() {
+            s.push(f64::from(us) / 10.0);
+        }
+        let [p50, p99, max] = s.percentiles();
+        assert!(near(p50, 50.0) && near(p99, 99.0), "{p50} {p99}");
+        assert_eq!(max, 100.0);
+        let mut one = Samples::new();
+        one.push(7.25);
+        let [p50, p99, max] = one.percentiles();
+        assert!(near(p50, 7.25) && p99 <= max && max == 7.25, "{p50} {p99}");
+        // A stall longer than the histogram's range is counted as its longest, and kept
+        // exactly as the max.
+        one.push(5e6);
+        assert_eq!(one.percentiles()[2], 5e6);
     }
 
     #[test]
     fn misses_are_ticks_more_than_a_period_late_and_their_longest_run_counts() {
-        let mut s = TimingStats::new(1000, 2, 16);
+        let mut s = TimingStats::new(1000, 2, true);
         for late in [0, 1500, 2000, 10, 1001, 1000, 3000, 4000, 5000, 0] {
             s.tick(late);
         }
@@ -260,7 +314,7 @@ mod tests {
 
     #[test]
     fn latency_and_late_commands_are_per_robot() {
-        let mut s = TimingStats::new(1000, 2, 16);
+        let mut s = TimingStats::new(1000, 2, true);
         s.latency(0, 2000);
         s.latency(1, 40_000);
         s.latency(1, 60_000);
@@ -269,17 +323,18 @@ mod tests {
         s.late_command(MAX_ROBOTS);
         let t = s.finish();
         assert_eq!(t.latency_us[0], [2.0; 3]);
-        assert_eq!(t.latency_us[1], [60.0, 60.0, 60.0]);
+        assert!(near(t.latency_us[1][0], 40.0), "{:?}", t.latency_us[1]);
+        assert_eq!(t.latency_us[1][1..], [60.0, 60.0]);
         assert_eq!(t.latency_us[2], [0.0; 3]);
         assert_eq!(t.late_commands[..4], [0, 1, 0, 0]);
     }
 
     #[test]
-    fn recording_a_whole_run_never_allocates() {
-        let mut s = TimingStats::new(1000, 2, 100);
+    fn recording_any_length_of_run_never_allocates_and_counts_every_tick() {
+        let mut s = TimingStats::new(1000, 2, true);
         let n = tandem_testkit::allocations_in(|| {
-            for k in 0..150 {
-                s.tick(k);
+            for k in 0..150_000 {
+                s.tick(k % 5_000);
                 s.latency(0, k);
                 s.latency(1, k);
                 s.stages(1, &[k as f64; STAGES]);
@@ -287,7 +342,11 @@ mod tests {
             }
         });
         assert_eq!(n, 0);
-        assert_eq!(s.finish().ticks, 100, "the room is the run's length");
+        let t = s.finish();
+        assert_eq!(t.ticks, 150_000);
+        assert_eq!(t.latency_us[0][2], 149.999);
+        let none = TimingStats::new(1000, 2, false);
+        assert_eq!(none.finish().ticks, 0, "not kept");
     }
 
     #[test]
@@ -331,7 +390,7 @@ mod tests {
 
     #[test]
     fn stages_and_held_ticks_are_summarized_per_robot() {
-        let mut s = TimingStats::new(1000, 2, 16);
+        let mut s = TimingStats::new(1000, 2, true);
         let mut st = [0.0; STAGES];
         for v in [1.0, 3.0, 2.0] {
             st[Stage::Coordinator as usize] = v;
@@ -341,7 +400,11 @@ mod tests {
         s.held(0);
         s.stages(MAX_ROBOTS, &st); // out of range: ignored
         let t = s.finish();
-        assert_eq!(t.stages_us[1][Stage::Coordinator as usize], [2.0, 3.0, 3.0]);
+        let [p50, p99, max] = t.stages_us[1][Stage::Coordinator as usize];
+        assert!(
+            near(p50, 2.0) && near(p99, 3.0) && max == 3.0,
+            "{p50} {p99} {max}"
+        );
         assert_eq!(t.stages_us[0][Stage::Coordinator as usize], [0.0; 3]);
         assert_eq!(t.held_ticks[..4], [2, 0, 0, 0]);
     }

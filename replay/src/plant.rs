@@ -56,6 +56,7 @@ impl Stepper {
                 mode: Mode::Realtime,
                 resume: true,
                 paced_by_logger: false,
+                timed: false,
             },
         }
     }

@@ -46,6 +46,7 @@ fn specs(mission: &Mission, mode: Mode, dir: &std::path::Path) -> Vec<Spec> {
         mode,
         resume: true,
         paced_by_logger: true,
+        timed: true,
     };
     let mut v = vec![PlantNode::new(mission, options).unwrap().spec()];
     for c in mission.controllers() {
