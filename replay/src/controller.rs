@@ -11,8 +11,8 @@ use tandem_missions::Mission;
 use tandem_runtime::{MemoryIo, Mode, Msg, Owned, Process, Topology, Woken};
 
 use crate::life::Life;
-use crate::window::{Tick, Window};
-use crate::{Names, NodeError};
+use crate::window::Tick;
+use crate::{Feed, NodeError};
 
 /// The zero-command batches a life sent after computing a tick: its batches of that tick
 /// (one command per robot each) after the first. Pure.
@@ -72,10 +72,10 @@ impl Spec {
 
 impl Driver {
     /// Compares what the node sent (before the cut, payloads only).
-    fn drain(&mut self, cut: u64, names: &Names) {
+    fn drain(&mut self, f: &Feed<'_>) {
         for m in &self.io.sent {
-            if crate::compare::tick_of(m) < cut {
-                if let Some(t) = names.topic_of(&m.as_msg()) {
+            if crate::compare::tick_of(m) < f.cut {
+                if let Some(t) = f.names.topic_of(&m.as_msg()) {
                     self.life.push(t, m.as_msg());
                 }
             }
@@ -103,13 +103,13 @@ impl Driver {
     /// answer its command names (a hold: the wait ends without one).
     fn compute(
         &mut self,
-        w: &Window,
+        f: &Feed<'_>,
         spec: &Spec,
         k: u64,
         phase_tick: u64,
         first: Option<&Command>,
-        (cut, names): (u64, &Names),
     ) -> Result<(), NodeError> {
+        let w = f.w;
         let Some(state) = w.state(k) else {
             return Err(NodeError::MissingState(k));
         };
@@ -122,7 +122,7 @@ impl Driver {
         if let Some(phase) = w.phase(p) {
             self.input(Msg::Phase(phase))?;
         }
-        self.drain(cut, names);
+        self.drain(f);
         self.last_fresh = self.t;
         self.wake(true)?;
         let sent = |f: &dyn Fn(&Owned) -> bool| self.io.sent.iter().any(f);
@@ -200,33 +200,26 @@ impl Controller {
     /// message. Compared: the outputs of the ticks it computed (a tick without its status,
     /// the life's last when it died between its commands and its status, names no
     /// phase), and its phases.
-    pub fn record(
-        &mut self,
-        w: &Window,
-        k: u64,
-        cut: u64,
-        names: &Names,
-        keep: bool,
-    ) -> Result<(), NodeError> {
-        let Some(tick) = w.tick(k) else {
+    pub fn record(&mut self, f: &Feed<'_>, k: u64) -> Result<(), NodeError> {
+        let Some(tick) = f.w.tick(k) else {
             return Ok(());
         };
         let mine = self.spec.mine(tick);
         for m in &mine {
             let epoch = m.header().epoch;
             if !self.lives.contains_key(&epoch) {
-                let d = self.start(w, epoch, keep)?;
+                let d = self.start(f, epoch)?;
                 self.lives.insert(epoch, d);
             }
         }
-        if k >= cut {
+        if k >= f.cut {
             return Ok(());
         }
         for (&epoch, d) in &mut self.lives {
             let of_life = || mine.iter().filter(move |m| m.header().epoch == epoch);
             let computed = of_life().any(|m| matches!(m, Msg::Status(_)));
             for m in of_life().filter(|m| computed || matches!(m, Msg::Phase(_))) {
-                if let Some(t) = names.topic_of(m) {
+                if let Some(t) = f.names.topic_of(m) {
                     d.life.record(&t, *m);
                 }
             }
@@ -236,7 +229,7 @@ impl Controller {
 
     /// A life started at its first message: a restarted phase owner resumes from the
     /// state its first phase names.
-    fn start(&self, w: &Window, epoch: u64, keep: bool) -> Result<Driver, NodeError> {
+    fn start(&self, f: &Feed<'_>, epoch: u64) -> Result<Driver, NodeError> {
         let mut io = MemoryIo::at(1_000_000);
         io.epoch = epoch;
         if let Some(t) = self
@@ -245,7 +238,7 @@ impl Controller {
             .copied()
             .filter(|_| self.spec.owns_phase)
         {
-            if let Some(s) = w.state(t).filter(|_| t > 0) {
+            if let Some(s) = f.w.state(t).filter(|_| t > 0) {
                 io.offer(tandem_bus::PLANT_STATE, *s);
             }
         }
@@ -255,7 +248,7 @@ impl Controller {
             io,
             t: 1_000_000,
             last_fresh: 1_000_000,
-            life: Life::new(keep),
+            life: Life::new(f.keep),
         };
         d.node.start(&mut d.io)?;
         d.t += 1_000;
@@ -264,8 +257,8 @@ impl Controller {
 
     /// Replays tick `k` (before the cut) in every life: each status of it a computation,
     /// each later batch of its commands a zero command.
-    pub fn replay(&mut self, w: &Window, k: u64, cut: u64, names: &Names) -> Result<(), NodeError> {
-        let Some(tick) = w.tick(k).filter(|_| k < cut) else {
+    pub fn replay(&mut self, f: &Feed<'_>, k: u64) -> Result<(), NodeError> {
+        let Some(tick) = f.w.tick(k).filter(|_| k < f.cut) else {
             return Ok(());
         };
         let spec = &self.spec;
@@ -285,7 +278,7 @@ impl Controller {
             let first = commands().min_by_key(|c| c.header.seq);
             let zeros = zeros_after(commands().count(), spec.robots.len());
             for s in statuses {
-                d.compute(w, spec, k, s.phase_tick, first, (cut, names))?;
+                d.compute(f, spec, k, s.phase_tick, first)?;
                 for _ in 0..zeros {
                     d.zero(spec)?;
                 }
@@ -302,11 +295,11 @@ impl Controller {
     }
 
     /// Every life, oldest first, its last outputs compared.
-    pub fn finish(self, cut: u64, names: &Names) -> Vec<Life> {
+    pub fn finish(self, f: &Feed<'_>) -> Vec<Life> {
         self.lives
             .into_values()
             .map(|mut d| {
-                d.drain(cut, names);
+                d.drain(f);
                 d.life
             })
             .collect()

@@ -11,7 +11,7 @@ use tandem_runtime::{MemoryIo, Mode, Msg, Process, Woken};
 use crate::compare::tick_of;
 use crate::life::Life;
 use crate::window::Window;
-use crate::{Names, NodeError};
+use crate::{Feed, NodeError};
 
 /// What the coordinator did at one wake, by the tick of the inputs it used.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
@@ -70,15 +70,8 @@ impl Coordinator {
 
     /// Tick `k`'s recorded velocities and phases, each into its life, a life started at
     /// its first message (`cut`: outputs from it on are not compared).
-    pub fn record(
-        &mut self,
-        w: &Window,
-        k: u64,
-        cut: u64,
-        names: &Names,
-        keep: bool,
-    ) -> Result<(), NodeError> {
-        let Some(tick) = w.tick(k) else {
+    pub fn record(&mut self, f: &Feed<'_>, k: u64) -> Result<(), NodeError> {
+        let Some(tick) = f.w.tick(k) else {
             return Ok(());
         };
         let outputs: Vec<Msg<'_>> = tick
@@ -90,19 +83,20 @@ impl Coordinator {
         for m in &outputs {
             let epoch = m.header().epoch;
             if !self.lives.contains_key(&epoch) {
-                let l = self.start(w, epoch, cut, keep)?;
+                let l = self.start(f, epoch)?;
                 self.lives.insert(epoch, l);
                 started.push(epoch);
             }
         }
-        for m in outputs.iter().filter(|_| k < cut) {
-            if let (Some(l), Some(t)) = (self.lives.get_mut(&m.header().epoch), names.topic_of(m)) {
+        for m in outputs.iter().filter(|_| k < f.cut) {
+            let l = self.lives.get_mut(&m.header().epoch);
+            if let (Some(l), Some(t)) = (l, f.names.topic_of(m)) {
                 l.life.record(&t, *m);
             }
         }
         for e in started {
             if let Some(l) = self.lives.get_mut(&e) {
-                compare_sent(cut, names, &mut l.io, &mut l.life);
+                compare_sent(f, &mut l.io, &mut l.life);
             }
         }
         Ok(())
@@ -110,17 +104,11 @@ impl Coordinator {
 
     /// A life started at its first message: a restarted coordinator resumes from the
     /// state its first phase names.
-    fn start(
-        &self,
-        w: &Window,
-        epoch: u64,
-        cut: u64,
-        keep: bool,
-    ) -> Result<CoordinatorLife, NodeError> {
+    fn start(&self, f: &Feed<'_>, epoch: u64) -> Result<CoordinatorLife, NodeError> {
         let mut io = MemoryIo::at(1_000_000);
         io.epoch = epoch;
-        if let Some(t) = self.starts.get(&epoch).copied().filter(|&t| t < cut) {
-            if let Some(s) = w.state(t).filter(|_| t > 0) {
+        if let Some(t) = self.starts.get(&epoch).copied().filter(|&t| t < f.cut) {
+            if let Some(s) = f.w.state(t).filter(|_| t > 0) {
                 io.offer(tandem_bus::PLANT_STATE, *s);
             }
         }
@@ -129,16 +117,17 @@ impl Coordinator {
         Ok(CoordinatorLife {
             node,
             io,
-            life: Life::new(keep),
+            life: Life::new(f.keep),
         })
     }
 
     /// Replays tick `k` in every life.
-    pub fn replay(&mut self, w: &Window, k: u64, cut: u64, names: &Names) -> Result<(), NodeError> {
+    pub fn replay(&mut self, f: &Feed<'_>, k: u64) -> Result<(), NodeError> {
+        let w = f.w;
         let arms = self.mission.robots.len() as u32;
         let controllers = self.mission.controllers().len() as u32;
         for (&epoch, l) in &mut self.lives {
-            for ev in events(epoch, k, cut, w) {
+            for ev in events(epoch, k, f.cut, w) {
                 match ev {
                     Event::Answer(k) => {
                         for r in (0..arms).filter_map(|r| w.request(r, k)) {
@@ -153,7 +142,7 @@ impl Coordinator {
                 }
                 l.io.now_ns += 1_000;
                 l.node.wake(Woken::event_at(l.io.now_ns), &mut l.io)?;
-                compare_sent(cut, names, &mut l.io, &mut l.life);
+                compare_sent(f, &mut l.io, &mut l.life);
             }
         }
         Ok(())
@@ -173,9 +162,9 @@ impl Coordinator {
 }
 
 /// Compares what the node sent (before the cut, payloads only).
-fn compare_sent(cut: u64, names: &Names, io: &mut MemoryIo, life: &mut Life) {
-    for m in io.sent.iter().filter(|m| tick_of(m) < cut) {
-        if let Some(t) = names.topic_of(&m.as_msg()) {
+fn compare_sent(f: &Feed<'_>, io: &mut MemoryIo, life: &mut Life) {
+    for m in io.sent.iter().filter(|m| tick_of(m) < f.cut) {
+        if let Some(t) = f.names.topic_of(&m.as_msg()) {
             life.push(t, m.as_msg());
         }
     }

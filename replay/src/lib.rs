@@ -164,6 +164,15 @@ pub struct Replayed {
     pub held: Held,
 }
 
+/// What every driver is fed with at each step: the window, the first tick not compared,
+/// the channel names of the outputs, and whether outputs are kept (`--record`).
+pub(crate) struct Feed<'a> {
+    pub w: &'a Window,
+    pub cut: u64,
+    pub names: &'a Names,
+    pub keep: bool,
+}
+
 /// One process's driver.
 enum Driver {
     Plant(plant::Plant),
@@ -214,21 +223,15 @@ impl Driver {
     }
 
     /// Runs `steps` on this process's lives.
-    fn run(
-        &mut self,
-        w: &Window,
-        steps: &[Step],
-        (cut, keep): (u64, bool),
-        names: &Names,
-    ) -> Result<(), NodeError> {
+    fn run(&mut self, f: &Feed<'_>, steps: &[Step]) -> Result<(), NodeError> {
         for step in steps {
             match (step, &mut *self) {
-                (Step::Release(r), Driver::Plant(p)) => p.record(w, *r, cut, keep),
-                (Step::Release(r), Driver::Controller(c)) => c.record(w, *r, cut, names, keep)?,
-                (Step::Release(r), Driver::Coordinator(c)) => c.record(w, *r, cut, names, keep)?,
-                (Step::Replay(k), Driver::Plant(p)) => p.replay(w, *k, cut)?,
-                (Step::Replay(k), Driver::Controller(c)) => c.replay(w, *k, cut, names)?,
-                (Step::Replay(k), Driver::Coordinator(c)) => c.replay(w, *k, cut, names)?,
+                (Step::Release(r), Driver::Plant(p)) => p.record(f, *r),
+                (Step::Release(r), Driver::Controller(c)) => c.record(f, *r)?,
+                (Step::Release(r), Driver::Coordinator(c)) => c.record(f, *r)?,
+                (Step::Replay(k), Driver::Plant(p)) => p.replay(f, *k)?,
+                (Step::Replay(k), Driver::Controller(c)) => c.replay(f, *k)?,
+                (Step::Replay(k), Driver::Coordinator(c)) => c.replay(f, *k)?,
             }
         }
         Ok(())
@@ -300,8 +303,14 @@ impl Pass<'_> {
         if steps.is_empty() {
             return Ok(());
         }
-        let (cut, keep, names) = (self.cut, self.writer.is_some(), &self.names);
-        let window: &Window = w;
+        let keep = self.writer.is_some();
+        let feed = Feed {
+            w,
+            cut: self.cut,
+            names: &self.names,
+            keep,
+        };
+        let feed = &feed;
         std::thread::scope(|s| {
             let runs: Vec<_> = self
                 .drivers
@@ -312,8 +321,7 @@ impl Pass<'_> {
                     std::thread::Builder::new()
                         .stack_size(NODE_STACK)
                         .spawn_scoped(s, move || {
-                            d.run(window, steps, (cut, keep), names)
-                                .map_err(|e| Self::node(role, e))
+                            d.run(feed, steps).map_err(|e| Self::node(role, e))
                         })
                 })
                 .collect();
@@ -437,12 +445,18 @@ pub fn replay(
             .unwrap_or_else(|p| std::panic::resume_unwind(p));
         driven.and(read)
     })?;
+    let feed = Feed {
+        w: &w,
+        cut: pass.cut,
+        names: &pass.names,
+        keep: pass.writer.is_some(),
+    };
     let mut lives: Vec<(Role, Vec<life::Life>)> = std::mem::take(&mut pass.drivers)
         .into_iter()
         .map(|(role, d)| {
             let lives = match d {
                 Driver::Plant(p) => p.finish(),
-                Driver::Controller(c) => c.finish(pass.cut, &pass.names),
+                Driver::Controller(c) => c.finish(&feed),
                 Driver::Coordinator(c) => c.finish(),
             };
             (role, lives)

@@ -12,7 +12,7 @@ use tandem_runtime::{MemoryIo, Mode, Msg, Owned, Process, Woken};
 
 use crate::life::Life;
 use crate::window::Window;
-use crate::NodeError;
+use crate::{Feed, NodeError};
 
 /// The command robot `r` moved on in the step that produced `next` (None: held without
 /// one), from the recorded ones of its tick: the one whose hold flag the state reports, of
@@ -139,8 +139,9 @@ impl Plant {
 
     /// Tick `k`'s recorded states (before the cut), each into its life (`keep`: the life
     /// keeps what it replays).
-    pub fn record(&mut self, w: &Window, k: u64, cut: u64, keep: bool) {
-        let tick = w.tick(k).filter(|_| k < cut);
+    pub fn record(&mut self, f: &Feed<'_>, k: u64) {
+        let (w, keep) = (f.w, f.keep);
+        let tick = w.tick(k).filter(|_| k < f.cut);
         for s in tick.into_iter().flat_map(|t| t.states()) {
             let l = self
                 .lives
@@ -159,8 +160,9 @@ impl Plant {
     /// Replays tick `k`: each life with a state of it starts there (its first) or steps
     /// to it. The first life starts from the mission; a restart from the checkpoint, the
     /// dead plant's state of that tick (its own first state if that is not recorded).
-    pub fn replay(&mut self, w: &Window, k: u64, cut: u64) -> Result<(), NodeError> {
-        let Some(tick) = w.tick(k).filter(|_| k < cut) else {
+    pub fn replay(&mut self, f: &Feed<'_>, k: u64) -> Result<(), NodeError> {
+        let w = f.w;
+        let Some(tick) = w.tick(k).filter(|_| k < f.cut) else {
             return Ok(());
         };
         for next in tick.states() {
