@@ -515,7 +515,9 @@ fn as_text<S: serde::Serializer, const N: usize>(bytes: &[u8; N], s: S) -> Resul
     s.serialize_str(text_of(bytes))
 }
 
-/// Timing of a real-time run, measured by the plant (published when it stops).
+/// Timing of a real-time run, measured by the plant (published when it stops). Each p50 and
+/// p99 is within 1 % of the exact one (a fixed-size histogram per series); counts and maxima
+/// are exact.
 #[repr(C)]
 #[derive(
     Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, JsonSchema,

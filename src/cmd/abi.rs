@@ -167,7 +167,7 @@ fn payloads() -> Doc {
     layout!(s, TaskStatus, "TaskStatus", [task: "u32", reached: "u8", activation: "f64", error: "f64", angle_error: "f64", last_active_error: "f64", last_active_angle_error: "f64", was_active: "u8"]);
     layout!(s, ControllerStatus, "ControllerStatus", [header: "Header", controller: "u32", action: "u32", task_count: "u32", tasks: format!("[TaskStatus; {t}]"), phase_tick: "u64 (the tick stamped on the phase it ran in)"]);
     layout!(s, ProcessEvent, "ProcessEvent", [header: "Header", kind: "u32 (1 ready, 2 started, 3 exited, 4 restarted, 5 gave up, 6 fault, 7 shutdown, 8 info, 9 heartbeat)", pid: "u32", code: "i32", process: "[u8; 32] UTF-8, zero-padded", text: "[u8; 160] UTF-8, zero-padded"]);
-    layout!(s, PlantTiming, "PlantTiming", [header: "Header", ticks: "u64", lateness_us: "[f64; 3] p50 p99 max", deadline_misses: "u64", longest_miss_run: "u64", latency_us: format!("[[f64; 3]; {r}]"), late_commands: format!("[u64; {r}]"), stages_us: format!("[[[f64; 3]; {st}]; {r}]"), held_ticks: format!("[u64; {r}]")]);
+    layout!(s, PlantTiming, "PlantTiming", [header: "Header", ticks: "u64", lateness_us: "[f64; 3] p50 p99 (each within 1 %) max", deadline_misses: "u64", longest_miss_run: "u64", latency_us: format!("[[f64; 3]; {r}]"), late_commands: format!("[u64; {r}]"), stages_us: format!("[[[f64; 3]; {st}]; {r}]"), held_ticks: format!("[u64; {r}]")]);
     layout!(s, LoggerProgress, "LoggerProgress", [header: "Header"]);
     s
 }
