@@ -111,11 +111,12 @@ impl Life {
         }
     }
 
+    /// The stream of `topic` (its name copied only the first time).
     fn stream(&mut self, topic: &str) -> &mut Stream {
         if !self.streams.contains_key(topic) {
             self.streams.insert(topic.to_string(), Stream::default());
         }
-        self.streams.entry(topic.to_string()).or_default()
+        self.streams.get_mut(topic).expect("inserted above")
     }
 
     /// One recorded output on `topic` (ticks never decrease: the second pass gives a
