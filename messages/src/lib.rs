@@ -13,6 +13,8 @@
 //! service, type name and layout for third-party clients.
 #![warn(missing_docs)]
 
+pub mod cdr;
+mod cdr_fields;
 pub mod fit;
 pub mod force;
 mod payload;

@@ -4,16 +4,18 @@
 use schemars::JsonSchema;
 use serde::Serialize;
 
+use crate::cdr::Cdr;
 use crate::fit::{header_fits, Fits, Misfit, Sizes};
 use crate::{
     Command, ControllerStatus, CoopRequest, CoopVelocity, Header, LoggerProgress, MissionPhase,
     PlantState, PlantTiming, ProcessEvent, ZeroCopySend,
 };
 
-/// Every payload carries a [`Header`]. It serializes, and has a JSON Schema: the recorder
-/// writes any payload with its schema. Its indexes can be checked against a run ([`Fits`]).
+/// Every payload carries a [`Header`]. It serializes, has a JSON Schema, and has a CDR
+/// encoding with its ros2msg schema ([`crate::cdr`]): the recorder writes any payload with
+/// its schema. Its indexes can be checked against a run ([`Fits`]).
 pub trait Payload:
-    ZeroCopySend + Copy + std::fmt::Debug + Serialize + JsonSchema + Fits + 'static
+    ZeroCopySend + Copy + std::fmt::Debug + Serialize + JsonSchema + Fits + Cdr + 'static
 {
     /// The payload's header.
     fn header(&self) -> &Header;

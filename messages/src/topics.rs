@@ -238,6 +238,24 @@ macro_rules! topics {
             }
         }
 
+        impl Msg<'_> {
+            /// The payload's CDR ([`crate::cdr`]) in `buf`.
+            pub fn encode_cdr(&self, buf: &mut Vec<u8>) {
+                match self {
+                    $(Msg::$msg(m) => crate::cdr::encode(*m, buf)),*
+                }
+            }
+        }
+
+        impl Owned {
+            /// The payload of `topic` in CDR `data`.
+            pub fn decode_cdr(topic: TopicId, data: &[u8]) -> Result<Self, crate::cdr::CdrError> {
+                Ok(match topic {
+                    $(TopicId::$id => Owned::$msg(crate::cdr::decode(data)?)),*
+                })
+            }
+        }
+
         /// A message serializes as its payload.
         impl serde::Serialize for Msg<'_> {
             fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {

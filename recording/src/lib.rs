@@ -1,7 +1,8 @@
 //! The MCAP recording of a tandem run, both ways: what its channels are ([`topics`],
 //! [`MISSION_METADATA`]), writing it ([`Recorder`]) and reading it back ([`read`]).
 //!
-//! One channel per topic (JSON Schema + JSON, so Foxglove can plot every field),
+//! One channel per topic (its payload in CDR with a ros2msg schema, which Foxglove and the
+//! mcap libraries decode: every field can be plotted),
 //! `foxglove.FrameTransforms` for every link, tool and the object and a
 //! `foxglove.SceneUpdate` drawing them (its 3D panel), and `foxglove.Log` for process and
 //! fault events. Chunked, zstd-compressed, and flushed at
@@ -16,6 +17,7 @@
 
 pub mod channels;
 pub mod chunks;
+pub mod encoding;
 mod filter;
 pub mod foxglove;
 pub mod read;

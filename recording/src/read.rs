@@ -1,8 +1,9 @@
 //! Reading a recording back: the MCAP files of a run (every logger segment), the messages
 //! of each topic in tick order, and the mission config the recorder stored.
 //!
-//! The recorder writes the payloads of `tandem-messages` as JSON, and they read back from it
-//! directly (`Deserialize`, with defaults for fields an older recording lacks).
+//! The recorder writes the payloads of `tandem-messages` in CDR, and they read back from it
+//! ([`crate::encoding`]); a recording of tandem before CDR holds JSON, which reads too
+//! (`Deserialize`, with defaults for fields an older recording lacks).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -13,6 +14,7 @@ use tandem_messages::{
 };
 use tandem_missions::Mission;
 
+use crate::encoding::{Data, DecodeError, Encoding};
 use crate::{topics, MISSION_METADATA};
 
 /// Why a recording could not be read, naming the file and what was expected.
@@ -48,7 +50,7 @@ pub enum ReadError {
         t: f64,
         /// The decoding error.
         #[source]
-        source: serde_json::Error,
+        source: DecodeError,
     },
     /// A run directory's `run.json` is not JSON of a run.
     #[error("{}: not JSON", .path.display())]
@@ -176,13 +178,13 @@ pub struct Segments {
     pub truncated: Vec<PathBuf>,
 }
 
-/// Calls `on(file index, topic, log time (s), JSON data)` for every message of every file
+/// Calls `on(file index, topic, log time (s), data)` for every message of every file
 /// of `path` (see [`files_of`]), in file order: the one MCAP reader of the project
 /// ([`Recording::read`] keeps what the figures use; `tandem replay` reads every message
 /// with it, epochs and all).
 pub fn for_each_message(
     path: &Path,
-    mut on: impl FnMut(usize, &str, f64, &[u8]) -> serde_json::Result<()>,
+    mut on: impl FnMut(usize, &str, f64, Data<'_>) -> std::result::Result<(), DecodeError>,
 ) -> Result<Segments> {
     let mut seg = Segments::default();
     for (i, file) in files_of(path)?.iter().enumerate() {
@@ -220,8 +222,8 @@ pub fn stored_mission(path: &Path) -> Result<Option<MissionSource>> {
     Ok(found)
 }
 
-/// Takes one message: topic, log time (s), JSON data.
-type OnMessage<'a> = dyn FnMut(&str, f64, &[u8]) -> serde_json::Result<()> + 'a;
+/// Takes one message: topic, log time (s), data.
+type OnMessage<'a> = dyn FnMut(&str, f64, Data<'_>) -> std::result::Result<(), DecodeError> + 'a;
 
 /// `file` opened after its magic, which is checked: an error names it if it is no MCAP file.
 fn open_mcap(file: &Path) -> Result<std::io::BufReader<std::fs::File>> {
@@ -242,11 +244,20 @@ fn open_mcap(file: &Path) -> Result<std::io::BufReader<std::fs::File>> {
 
 fn read_file(file: &Path, seg: &mut Segments, on: &mut OnMessage<'_>) -> Result<()> {
     let reader = open_mcap(file)?;
-    let mut channels: BTreeMap<u16, String> = BTreeMap::new();
+    let mut schemas: BTreeMap<u16, (String, Vec<u8>)> = BTreeMap::new();
+    let mut channels: BTreeMap<u16, (String, Encoding)> = BTreeMap::new();
     let whole = crate::chunks::for_each_record(reader, |record| {
         match record {
+            mcap::records::Record::Schema { header, data } => {
+                schemas.insert(header.id, (header.name, data.into_owned()));
+            }
             mcap::records::Record::Channel(c) => {
-                channels.insert(c.id, c.topic);
+                let (name, schema) = schemas
+                    .get(&c.schema_id)
+                    .map_or(("", &[][..]), |(n, d)| (n.as_str(), d.as_slice()));
+                let topic = topics::parse(&c.topic).map(|(t, _)| t);
+                let encoding = Encoding::of_channel(topic, &c.message_encoding, name, schema);
+                channels.insert(c.id, (c.topic, encoding));
             }
             mcap::records::Record::Metadata(m) if m.name == MISSION_METADATA => {
                 if let (Some(f), Some(t)) = (m.metadata.get("file"), m.metadata.get("text")) {
@@ -257,11 +268,15 @@ fn read_file(file: &Path, seg: &mut Segments, on: &mut OnMessage<'_>) -> Result<
                 }
             }
             mcap::records::Record::Message { header, data } => {
-                let Some(topic) = channels.get(&header.channel_id) else {
+                let Some((topic, encoding)) = channels.get(&header.channel_id) else {
                     return Ok(());
                 };
                 let t = header.log_time as f64 * 1e-9;
-                on(topic, t, &data).map_err(|source| ReadError::Message {
+                let data = Data {
+                    bytes: &data,
+                    encoding,
+                };
+                on(topic, t, data).map_err(|source| ReadError::Message {
                     path: file.to_path_buf(),
                     topic: topic.clone(),
                     t,
@@ -301,8 +316,12 @@ impl Recording {
         Ok(rec)
     }
 
-    fn message(&mut self, channel: &str, t: f64, data: &[u8]) -> serde_json::Result<()> {
-        use serde_json::from_slice as json;
+    fn message(
+        &mut self,
+        channel: &str,
+        t: f64,
+        data: Data<'_>,
+    ) -> std::result::Result<(), DecodeError> {
         let Some((topic, who)) = topics::parse(channel) else {
             return Ok(());
         };
@@ -310,29 +329,29 @@ impl Recording {
         match topic {
             TopicId::State => self.states.push(Stamped {
                 t,
-                msg: json(data)?,
+                msg: data.decode()?,
             }),
             TopicId::Phase => self.phases.push(Stamped {
                 t,
-                msg: json(data)?,
+                msg: data.decode()?,
             }),
             TopicId::Velocity => self.coop.push(Stamped {
                 t,
-                msg: json(data)?,
+                msg: data.decode()?,
             }),
-            TopicId::Timing => self.timing = Some(json(data)?),
+            TopicId::Timing => self.timing = Some(data.decode()?),
             TopicId::Request => {
                 let v = self.requests.entry(who.to_string()).or_default();
                 v.push(Stamped {
                     t,
-                    msg: json(data)?,
+                    msg: data.decode()?,
                 });
             }
             TopicId::Status => {
                 let v = self.statuses.entry(who.to_string()).or_default();
                 v.push(Stamped {
                     t,
-                    msg: json(data)?,
+                    msg: data.decode()?,
                 });
             }
             _ => {}

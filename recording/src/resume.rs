@@ -211,7 +211,7 @@ mod tests {
                 .map(|m| m.unwrap())
                 .filter(|m| m.channel.topic == crate::topics::STATE)
                 .map(|m| {
-                    let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+                    let v = crate::encoding::json_of(&m).unwrap();
                     crate::header_of(&v).unwrap().tick
                 })
                 .collect()

@@ -10,10 +10,11 @@ use std::time::Instant;
 use mcap::records::MessageHeader;
 use mcap::{Compression, WriteOptions, Writer};
 use serde::Serialize;
-use tandem_messages::topics::Msg;
+use tandem_messages::topics::{Msg, PLANT_STATE};
 use tandem_messages::PlantState;
 use tandem_missions::Mission;
 
+use crate::channels::{ChannelSchema, Payloads};
 use crate::foxglove::{self, Frames, Shown};
 use crate::sink::{self, CompleteAtFlush};
 use crate::throttle::Throttle;
@@ -52,6 +53,8 @@ pub struct Recorder {
     recorded: Recorded,
     /// Tells when the file holds every flush (the write is on the sink's thread).
     written: Arc<sink::Written>,
+    /// The message being written (reused: no allocation per message).
+    buf: Vec<u8>,
 }
 
 impl Recorder {
@@ -95,9 +98,10 @@ impl Recorder {
             filter,
             recorded: Recorded::default(),
             written,
+            buf: Vec::new(),
         };
-        for c in crate::channels::channels(&r.names)? {
-            r.raw_channel(&c.topic, &c.schema_name, &c.schema)?;
+        for c in crate::channels::channels(&r.names, Payloads::Cdr)? {
+            r.raw_channel(&c)?;
         }
         // Schemas and channels live in the first chunk: close it now so that even an early
         // death leaves a readable file.
@@ -127,18 +131,18 @@ impl Recorder {
         self.flush()
     }
 
-    fn raw_channel(&mut self, topic: &str, schema_name: &str, schema: &str) -> Result<()> {
-        if !self.filter.keeps(topic) {
+    fn raw_channel(&mut self, c: &ChannelSchema) -> Result<()> {
+        if !self.filter.keeps(&c.topic) {
             return Ok(());
         }
-        let schema_id = self
-            .writer
-            .add_schema(schema_name, "jsonschema", schema.as_bytes())?;
-        let id = self
-            .writer
-            .add_channel(schema_id, topic, "json", &BTreeMap::new())?;
+        let schema_id =
+            self.writer
+                .add_schema(&c.schema_name, c.schema_encoding, c.schema.as_bytes())?;
+        let id =
+            self.writer
+                .add_channel(schema_id, &c.topic, c.message_encoding, &BTreeMap::new())?;
         self.channels
-            .insert(topic.to_string(), Channel { id, seq: 0 });
+            .insert(c.topic.to_string(), Channel { id, seq: 0 });
         Ok(())
     }
 
@@ -146,14 +150,37 @@ impl Recorder {
         (tick as f64 * self.dt * 1e9).round() as u64
     }
 
-    /// Writes `value` unless an earlier segment holds it; true when written. The publish
-    /// time is the sender's stamp (the log time where there is none: the simulation).
+    /// Writes `value` as JSON unless an earlier segment holds it; true when written.
     fn write_json(
         &mut self,
         topic: &str,
         tick: u64,
         stamp: u64,
         value: &impl Serialize,
+    ) -> Result<bool> {
+        self.write_with(topic, tick, stamp, |buf| {
+            buf.clear();
+            serde_json::to_writer(buf, value)
+        })
+    }
+
+    /// Writes payload `msg` in CDR unless an earlier segment holds it; true when written.
+    fn write_cdr(&mut self, topic: &str, msg: Msg<'_>) -> Result<bool> {
+        let h = msg.header();
+        self.write_with(topic, h.tick, h.stamp_ns, |buf| {
+            msg.encode_cdr(buf);
+            Ok(())
+        })
+    }
+
+    /// Writes the message `encode` puts in the recorder's buffer. The publish time is the
+    /// sender's stamp (the log time where there is none: the simulation).
+    fn write_with(
+        &mut self,
+        topic: &str,
+        tick: u64,
+        stamp: u64,
+        encode: impl FnOnce(&mut Vec<u8>) -> serde_json::Result<()>,
     ) -> Result<bool> {
         let log_time = self.tick_ns(tick);
         let Some(ch) = self.channels.get_mut(topic) else {
@@ -162,7 +189,7 @@ impl Recorder {
         if self.recorded.holds(topic, stamp) {
             return Ok(false);
         }
-        let data = serde_json::to_vec(value)?;
+        encode(&mut self.buf)?;
         self.writer.write_to_known_channel(
             &MessageHeader {
                 channel_id: ch.id,
@@ -170,7 +197,7 @@ impl Recorder {
                 log_time,
                 publish_time: if stamp == 0 { log_time } else { stamp },
             },
-            &data,
+            &self.buf,
         )?;
         ch.seq = ch.seq.wrapping_add(1);
         self.messages += 1;
@@ -201,7 +228,7 @@ impl Recorder {
                 Ok(())
             }
             Shown::Plain => {
-                self.write_json(channel, h.tick, h.stamp_ns, &msg)?;
+                self.write_cdr(channel, msg)?;
                 Ok(())
             }
         }
@@ -212,7 +239,7 @@ impl Recorder {
     /// scene.
     fn state(&mut self, channel: &str, s: &PlantState) -> Result<()> {
         let (tick, stamp) = (s.header.tick, s.header.stamp_ns);
-        if !self.write_json(channel, tick, stamp, s)? {
+        if !self.write_cdr(channel, PLANT_STATE.msg(s))? {
             return Ok(());
         }
         self.last_state_tick = Some(tick);
@@ -353,17 +380,17 @@ mod tests {
             })
             .collect();
         let want = [
-            ("/command/left", "tandem.Command"),
-            ("/command/right", "tandem.Command"),
-            ("/controller/left/status", "tandem.ControllerStatus"),
-            ("/controller/right/status", "tandem.ControllerStatus"),
-            ("/coop/request/left", "tandem.CoopRequest"),
-            ("/coop/request/right", "tandem.CoopRequest"),
-            ("/coop/velocity", "tandem.CoopVelocity"),
+            ("/command/left", "tandem/msg/Command"),
+            ("/command/right", "tandem/msg/Command"),
+            ("/controller/left/status", "tandem/msg/ControllerStatus"),
+            ("/controller/right/status", "tandem/msg/ControllerStatus"),
+            ("/coop/request/left", "tandem/msg/CoopRequest"),
+            ("/coop/request/right", "tandem/msg/CoopRequest"),
+            ("/coop/velocity", "tandem/msg/CoopVelocity"),
             ("/events", "foxglove.Log"),
-            ("/mission/phase", "tandem.MissionPhase"),
-            ("/plant/state", "tandem.PlantState"),
-            ("/plant/timing", "tandem.PlantTiming"),
+            ("/mission/phase", "tandem/msg/MissionPhase"),
+            ("/plant/state", "tandem/msg/PlantState"),
+            ("/plant/timing", "tandem/msg/PlantTiming"),
             ("/scene", "foxglove.SceneUpdate"),
             ("/tf", "foxglove.FrameTransforms"),
         ];
@@ -374,7 +401,10 @@ mod tests {
         assert_eq!(schemas, want);
         let state = summary.channels.values().find(|c| c.topic == topics::STATE);
         let data = &state.unwrap().schema.as_ref().unwrap().data;
-        let schema = serde_json::to_vec(&crate::schema::foxglove_schema::<PlantState>()).unwrap();
-        assert_eq!(data.as_ref(), schema.as_slice());
+        let schema = tandem_messages::cdr::schema::<PlantState>();
+        assert_eq!(data.as_ref(), schema.as_bytes());
+        let state = state.unwrap();
+        assert_eq!(state.message_encoding, "cdr");
+        assert_eq!(state.schema.as_ref().unwrap().encoding, "ros2msg");
     }
 }

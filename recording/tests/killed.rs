@@ -77,7 +77,7 @@ fn messages(bytes: &[u8]) -> Vec<(String, u64)> {
         .unwrap()
         .map(|m| {
             let m = m.expect("every record of the file reads");
-            let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+            let v = tandem_recording::encoding::json_of(&m).unwrap();
             let tick = tandem_recording::header_of(&v).map_or(u64::MAX, |h| h.tick);
             (m.channel.topic.clone(), tick)
         })

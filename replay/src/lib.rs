@@ -25,6 +25,7 @@ use serde::Serialize;
 use tandem_messages::topics::Msg;
 use tandem_messages::Role;
 use tandem_missions::Mission;
+use tandem_recording::encoding::DecodeError;
 use tandem_recording::read::for_each_message;
 use tandem_runtime::{Owned, Topology};
 
@@ -377,7 +378,7 @@ fn read(path: &Path, tx: std::sync::mpsc::SyncSender<(usize, Parsed)>) -> Result
             return Ok(());
         };
         tx.send((c, m))
-            .map_err(|_| <serde_json::Error as serde::de::Error>::custom("the replay stopped"))
+            .map_err(|_| DecodeError::Stopped("the replay stopped".into()))
     })?;
     Ok(())
 }

@@ -10,6 +10,7 @@ use tandem_messages::topics::{
 use tandem_messages::{
     Command, ControllerStatus, CoopRequest, CoopVelocity, Header, MissionPhase, Payload, PlantState,
 };
+use tandem_recording::encoding::{Data, DecodeError};
 use tandem_recording::topics;
 
 pub use crate::senders::replays;
@@ -64,15 +65,14 @@ pub enum Parsed {
 
 impl Parsed {
     /// The payload of `topic` in `data` (None: a topic replay does not read).
-    pub fn of(topic: TopicId, data: &[u8]) -> serde_json::Result<Option<Self>> {
-        use serde_json::from_slice as json;
+    pub fn of(topic: TopicId, data: Data<'_>) -> Result<Option<Self>, DecodeError> {
         Ok(Some(match topic {
-            TopicId::State => Parsed::State(json(data)?),
-            TopicId::Phase => Parsed::Phase(json(data)?),
-            TopicId::Velocity => Parsed::Velocity(json(data)?),
-            TopicId::Command => Parsed::Command(json(data)?),
-            TopicId::Request => Parsed::Request(json(data)?),
-            TopicId::Status => Parsed::Status(json(data)?),
+            TopicId::State => Parsed::State(Box::new(data.decode()?)),
+            TopicId::Phase => Parsed::Phase(data.decode()?),
+            TopicId::Velocity => Parsed::Velocity(Box::new(data.decode()?)),
+            TopicId::Command => Parsed::Command(data.decode()?),
+            TopicId::Request => Parsed::Request(Box::new(data.decode()?)),
+            TopicId::Status => Parsed::Status(Box::new(data.decode()?)),
             _ => return Ok(None),
         }))
     }

@@ -8,7 +8,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
-use tandem_messages::topics::TopicId;
+use tandem_messages::topics::{Owned, TopicId};
 use tandem_messages::{Header, Role, NO_COMMAND};
 use tandem_missions::Mission;
 use tandem_recording::read::for_each_message;
@@ -64,6 +64,40 @@ struct Head {
     command_tick: Option<Vec<u64>>,
     #[serde(default)]
     phase: Option<Named>,
+}
+
+impl Head {
+    /// What the JSON of `payload` gives (the commands' ticks up to the last in use, as its
+    /// JSON trims them).
+    fn of(payload: &Owned) -> Self {
+        let m = payload.as_msg();
+        let mut head = Head {
+            header: *m.header(),
+            robot: m.robot(),
+            controller: m.controller(),
+            lateness_us: 0.0,
+            phase_tick: None,
+            command_tick: None,
+            phase: None,
+        };
+        match payload {
+            Owned::State(s) => {
+                head.lateness_us = s.lateness_us;
+                let used = s
+                    .command_tick
+                    .iter()
+                    .rposition(|&c| c != 0)
+                    .map_or(0, |i| i + 1);
+                head.command_tick = Some(s.command_tick[..used].to_vec());
+                head.phase = Some(Named {
+                    header: s.phase.header,
+                });
+            }
+            Owned::Status(s) => head.phase_tick = Some(s.phase_tick),
+            _ => {}
+        }
+        head
+    }
 }
 
 /// A payload inside another, by its header.
@@ -318,7 +352,10 @@ pub fn survey(path: &Path, mission: &Mission) -> Result<Survey, ReplayError> {
         let Some(topic) = topic_of(channel) else {
             return Ok(());
         };
-        let head: Head = serde_json::from_slice(data)?;
+        let head = match data.cdr_payload(topic)? {
+            Some(p) => Head::of(&p),
+            None => serde_json::from_slice(data.bytes)?,
+        };
         streams.message(file, topic, &head);
         Ok(())
     })?;

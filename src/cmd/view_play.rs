@@ -10,6 +10,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::Result;
+use tandem_recording::encoding::DecodeError;
 use tandem_recording::read::{for_each_message, stored_mission};
 use tandem_view::{LiveView, Rates};
 
@@ -50,7 +51,7 @@ pub fn play(path: &Path, host: &str, port: u16, rates: Rates) -> Result<ExitCode
             std::thread::sleep(due.saturating_duration_since(Instant::now()));
             let now = tandem_bus::now_ns();
             live.publish_recorded(channel, (t * 1e9).round() as u64, data, now)
-                .map_err(serde::de::Error::custom)
+                .map_err(|e| DecodeError::Stopped(format!("{:#}", anyhow::Error::from(e))))
         })?;
         // The end: the clients keep the last frame until they have all gone.
         while live.clients() > 0 && !stop.load(Ordering::Relaxed) {

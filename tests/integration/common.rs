@@ -73,7 +73,10 @@ pub fn last_recorded_tick(path: &Path) -> Option<u64> {
     for m in mcap::MessageStream::new(&bytes).ok()? {
         let Ok(m) = m else { break };
         if m.channel.topic == "/plant/state" {
-            if let Ok(h) = serde_json::from_slice::<Headed>(&m.data) {
+            if let Ok(h) = tandem_recording::encoding::json_of(&m)
+                .map_err(|e| e.to_string())
+                .and_then(|v| serde_json::from_value::<Headed>(v).map_err(|e| e.to_string()))
+            {
                 last = last.max(Some(h.header.tick));
             }
         }
@@ -224,6 +227,6 @@ pub fn recorded_states(path: &Path) -> Vec<Value> {
         .unwrap()
         .map(Result::unwrap)
         .filter(|m| m.channel.topic == "/plant/state")
-        .map(|m| serde_json::from_slice(&m.data).unwrap())
+        .map(|m| tandem_recording::encoding::json_of(&m).unwrap())
         .collect()
 }

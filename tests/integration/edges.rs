@@ -53,7 +53,7 @@ fn recorded(path: &Path) -> Vec<(String, Value)> {
     stream
         .map(|m| m.unwrap_or_else(|e| panic!("{}: {e}", path.display())))
         .map(|m| {
-            let value = serde_json::from_slice(&m.data).unwrap();
+            let value = tandem_recording::encoding::json_of(&m).unwrap();
             (m.channel.topic.clone(), value)
         })
         .collect()
@@ -250,7 +250,7 @@ fn a_logger_fault_loses_no_recorded_tick(mode: &str) {
                 m.channel.topic
             );
             if m.channel.topic == "/plant/state" {
-                let v: Value = serde_json::from_slice(&m.data).unwrap();
+                let v: Value = tandem_recording::encoding::json_of(&m).unwrap();
                 ticks.push(tandem_recording::header_of(&v).unwrap().tick);
             }
         }

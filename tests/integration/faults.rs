@@ -89,7 +89,7 @@ fn read_segment(path: &Path) -> Vec<(String, Value)> {
         let Ok(m) = m else { break }; // a killed writer's open chunk: the rest is lost
         out.push((
             m.channel.topic.clone(),
-            serde_json::from_slice(&m.data).unwrap(),
+            tandem_recording::encoding::json_of(&m).unwrap(),
         ));
     }
     out

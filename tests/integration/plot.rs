@@ -543,6 +543,39 @@ fn the_foxglove_layout_parses_and_uses_recorded_topics() {
     assert!(panel["scene"]["transforms"].is_object());
 }
 
+/// Whether a message path's fields (`robots[0].q[3]`) are in `schema` (ros2msg: the root's
+/// fields, then `MSG: name` and the fields of each struct it uses). A field indexed is an
+/// array (`float64[7]`, `tandem/RobotState[]`).
+fn ros_schema_has(schema: &str, fields: &str) -> bool {
+    let mut blocks = schema.split(
+        "\n================================================================================\n",
+    );
+    let mut defs = std::collections::BTreeMap::new();
+    defs.insert("", blocks.next().unwrap());
+    for b in blocks {
+        let (head, body) = b.split_once('\n').unwrap();
+        defs.insert(head.strip_prefix("MSG: ").unwrap(), body);
+    }
+    let mut def = defs[""];
+    for part in fields.split('.') {
+        let (name, indices) = part.split_once('[').unwrap_or((part, ""));
+        let Some(ty) = def.lines().find_map(|l| {
+            let (ty, n) = l.split_once(' ')?;
+            (n == name).then_some(ty)
+        }) else {
+            return false;
+        };
+        if ty.contains('[') != !indices.is_empty() {
+            return false;
+        }
+        let base = ty.split('[').next().unwrap();
+        if let Some(d) = defs.get(base) {
+            def = d;
+        }
+    }
+    true
+}
+
 /// Whether a message path's fields (`robots[0].q[3]`) are in `schema` (a JSON Schema
 /// with inline subschemas).
 fn schema_has(schema: &serde_json::Value, fields: &str) -> bool {
@@ -568,14 +601,22 @@ fn every_plotted_path_of_the_layout_is_in_a_schema_the_apps_read() {
     let path = format!("{}/docs/foxglove-layout.json", env!("CARGO_MANIFEST_DIR"));
     let layout = std::fs::read_to_string(&path).unwrap();
     let mut schemas = std::collections::BTreeMap::new();
+    let mut ros_schemas = std::collections::BTreeMap::new();
     for mission in ["cooperative", "uvms_nodule"] {
         let m = Mission::load(common::config(mission), &[]).unwrap();
         let names = tandem_recording::topics::Names::of(&m);
-        for c in tandem_recording::channels::channels(&names).unwrap() {
+        use tandem_recording::channels::{channels, Payloads};
+        for c in channels(&names, Payloads::Json).unwrap() {
             let schema: serde_json::Value = serde_json::from_str(&c.schema).unwrap();
             let bad = tandem_recording::schema::unreadable(&schema);
             assert!(bad.is_empty(), "{}: {bad:?}", c.topic);
             schemas.insert(c.topic, schema);
+        }
+        // A recording's payloads are CDR: the same paths in their ros2msg schemas.
+        for c in channels(&names, Payloads::Cdr).unwrap() {
+            if c.schema_encoding == "ros2msg" {
+                ros_schemas.insert(c.topic, c.schema);
+            }
         }
     }
     let mut checked = 0;
@@ -588,6 +629,11 @@ fn every_plotted_path_of_the_layout_is_in_a_schema_the_apps_read() {
             .get(topic)
             .unwrap_or_else(|| panic!("{v}: no channel"));
         assert!(schema_has(schema, fields), "{v} is not in {topic}'s schema");
+        let ros = &ros_schemas[topic];
+        assert!(
+            ros_schema_has(ros, fields),
+            "{v} is not in {topic}'s ros2msg schema"
+        );
         checked += 1;
     }
     assert!(checked >= 20, "{checked} paths");

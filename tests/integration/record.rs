@@ -42,7 +42,7 @@ fn state_ticks(path: &Path) -> (Vec<u64>, bool) {
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
         if m.channel.topic == "/plant/state" {
-            let v: Value = serde_json::from_slice(&m.data).unwrap();
+            let v: Value = tandem_recording::encoding::json_of(&m).unwrap();
             ticks.push(v["header"]["tick"].as_u64().unwrap());
         }
     }

@@ -109,7 +109,7 @@ fn output_ticks(dir: &Path) -> [BTreeSet<u64>; 4] {
         if !matches!(topic, State | Command | Request | Status | Velocity | Phase) {
             return Ok(());
         }
-        let h: Head = serde_json::from_slice(data)?;
+        let h: Head = serde_json::from_value(data.json(Some(topic))?)?;
         let process = match topic {
             Command | Request => h.robot.map(|r| 1 + r),
             Status => h.controller.map(|c| 1 + c),

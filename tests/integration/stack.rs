@@ -194,9 +194,12 @@ fn the_recording_holds_every_topic_and_one_state_per_tick() {
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
         *counts.entry(m.channel.topic.clone()).or_default() += 1;
-        assert_eq!(m.channel.message_encoding, "json");
+        let payload = tandem_recording::topics::parse(&m.channel.topic).is_some()
+            && m.channel.topic != "/events";
+        let encoding = if payload { "cdr" } else { "json" };
+        assert_eq!(m.channel.message_encoding, encoding, "{}", m.channel.topic);
         if m.channel.topic == "/plant/state" {
-            let v: Value = serde_json::from_slice(&m.data).unwrap();
+            let v: Value = tandem_recording::encoding::json_of(&m).unwrap();
             state_ticks.push(v["header"]["tick"].as_u64().unwrap());
         }
     }
@@ -300,7 +303,7 @@ fn sigterm_mid_run_stops_in_order_and_leaves_nothing_behind() {
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
         if m.channel.topic == "/events" {
-            let v: Value = serde_json::from_slice(&m.data).unwrap();
+            let v: Value = tandem_recording::encoding::json_of(&m).unwrap();
             if v["name"] == "plant" && v["message"].as_str().unwrap().contains("robots held") {
                 plant_end = Some(v);
             }

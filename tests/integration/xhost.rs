@@ -223,7 +223,7 @@ fn recorded_whole(path: &Path, ticks: u64) -> Result<(), String> {
     let mut seqs = std::collections::BTreeMap::<(String, u64), Vec<u64>>::new();
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
-        let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        let v: serde_json::Value = tandem_recording::encoding::json_of(&m).unwrap();
         let Some(h) = tandem_recording::header_of(&v) else {
             continue;
         };

@@ -10,6 +10,8 @@ use serde::Serialize;
 use tandem_messages::topics::{Msg, TopicId, PHASE};
 use tandem_messages::MissionPhase;
 use tandem_missions::Mission;
+use tandem_recording::channels::Payloads;
+use tandem_recording::encoding::{Data, DecodeError};
 use tandem_recording::foxglove::{self as fox, Frames, Shown};
 use tandem_recording::throttle::Throttle;
 use tandem_recording::topics::{self, Names};
@@ -41,6 +43,9 @@ pub enum ViewError {
     /// A schema or a message did not encode.
     #[error("encoding a message as JSON")]
     Json(#[from] serde_json::Error),
+    /// A recorded message did not decode.
+    #[error("decoding a recorded message")]
+    Decode(#[from] DecodeError),
 }
 
 /// One advertised channel and its bound.
@@ -94,7 +99,7 @@ impl LiveView {
         let ctx = Context::new();
         let names = Names::of(mission);
         let mut channels = BTreeMap::new();
-        for c in tandem_recording::channels::channels(&names)? {
+        for c in tandem_recording::channels::channels(&names, Payloads::Json)? {
             let schema = Schema::new(c.schema_name.clone(), "jsonschema", c.schema.into_bytes());
             let raw = ChannelBuilder::new(c.topic.clone())
                 .message_encoding("json")
@@ -215,25 +220,35 @@ impl LiveView {
         Ok(())
     }
 
-    /// Sends a recorded message (`data`, JSON as the recording holds it) on `channel`, as
-    /// far as the bounds allow at wall time `now_ns`: the playback of a finished run.
+    /// Sends a recorded message (`data`) on `channel`, as far as the bounds allow at wall
+    /// time `now_ns`: the playback of a finished run. A payload in CDR is sent as its
+    /// JSON (the live view's encoding); JSON as it was recorded.
     pub fn publish_recorded(
         &mut self,
         channel: &str,
         log_ns: u64,
-        data: &[u8],
+        data: Data<'_>,
         now_ns: u64,
     ) -> Result<(), ViewError> {
-        if self.names.topic(channel) == Some(TopicId::Phase) {
-            let p: MissionPhase = serde_json::from_slice(data)?;
+        let topic = self.names.topic(channel);
+        let payload = match topic {
+            Some(t) => data.cdr_payload(t)?,
+            None => None,
+        };
+        if topic == Some(TopicId::Phase) {
+            let p: MissionPhase = data.decode()?;
             return self.phase(channel, &p, log_ns, now_ns);
         }
         let Some(ch) = self.channels.get_mut(channel) else {
             return Ok(());
         };
         if ch.due(now_ns) {
-            ch.raw
-                .log_with_meta(data, PartialMetadata::with_log_time(log_ns));
+            match &payload {
+                Some(p) => ch.send(log_ns, &p.as_msg())?,
+                None => ch
+                    .raw
+                    .log_with_meta(data.bytes, PartialMetadata::with_log_time(log_ns)),
+            }
         }
         if channel == topics::STATE {
             self.server.broadcast_time(log_ns);
