@@ -280,7 +280,7 @@ pub mod trim {
     ) -> Result<[T; N], CdrError> {
         let len = u32::take(r, field)? as usize;
         let per = T::FLAT;
-        if len % per != 0 {
+        if !len.is_multiple_of(per) {
             return Err(CdrError::Ragged { field, len, per });
         }
         if len / per > N {

@@ -158,3 +158,70 @@ pub fn json_of(m: &mcap::Message<'_>) -> Result<serde_json::Value, DecodeError> 
     }
     .json(topic)
 }
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BTreeMap;
+
+    use tandem_messages::topics::Msg;
+    use tandem_messages::PlantState;
+
+    use super::*;
+    use crate::read::for_each_message;
+
+    /// A file of one plant state in CDR, its channel's schema `schema`.
+    fn file_with_schema(name: &str, schema: &str) -> std::path::PathBuf {
+        let dir = std::env::temp_dir().join(format!("tandem-encoding-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join(format!("{name}.mcap"));
+        let mut w = mcap::Writer::new(std::io::BufWriter::new(
+            std::fs::File::create(&path).unwrap(),
+        ))
+        .unwrap();
+        let s = w
+            .add_schema("tandem/msg/PlantState", "ros2msg", schema.as_bytes())
+            .unwrap();
+        let c = w
+            .add_channel(s, crate::topics::STATE, "cdr", &BTreeMap::new())
+            .unwrap();
+        let mut state = PlantState::default();
+        state.header.tick = 7;
+        let mut buf = Vec::new();
+        Msg::State(&state).encode_cdr(&mut buf);
+        let header = mcap::records::MessageHeader {
+            channel_id: c,
+            sequence: 0,
+            log_time: 7,
+            publish_time: 7,
+        };
+        w.write_to_known_channel(&header, &buf).unwrap();
+        w.finish().unwrap();
+        path
+    }
+
+    #[test]
+    fn a_payload_of_this_builds_schema_reads_and_another_schema_is_refused_by_name() {
+        let ours = cdr::schema::<PlantState>();
+        let path = file_with_schema("ours", &ours);
+        let mut ticks = Vec::new();
+        for_each_message(&path, |_, _, _, data| {
+            ticks.push(data.decode::<PlantState>()?.header.tick);
+            Ok(())
+        })
+        .unwrap();
+        assert_eq!(ticks, [7]);
+
+        let other = ours.replace("float64 time_s\n", "float32 time_s\n");
+        let path = file_with_schema("other", &other);
+        let e = for_each_message(&path, |_, _, _, data| {
+            data.decode::<PlantState>().map(|_| ())
+        })
+        .unwrap_err();
+        let text = format!("{e}: {}", std::error::Error::source(&e).unwrap());
+        assert!(text.contains("/plant/state"), "{text}");
+        assert!(
+            text.contains("recorded as tandem/msg/PlantState with another layout"),
+            "{text}"
+        );
+    }
+}

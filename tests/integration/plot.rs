@@ -565,7 +565,7 @@ fn ros_schema_has(schema: &str, fields: &str) -> bool {
         }) else {
             return false;
         };
-        if ty.contains('[') != !indices.is_empty() {
+        if ty.contains('[') == indices.is_empty() {
             return false;
         }
         let base = ty.split('[').next().unwrap();
