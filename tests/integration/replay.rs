@@ -371,3 +371,31 @@ fn a_recording_cut_by_a_killed_logger_replays_up_to_the_cut() {
     let plant = of(&report, "plant")["ticks"].as_u64().unwrap();
     assert_eq!(plant, of(&report, "plant")["cut"]["tick"].as_u64().unwrap());
 }
+
+/// A recording made before the payloads were CDR (every channel JSON; see its README)
+/// still replays, every process identical, and plots.
+#[test]
+fn a_recording_with_json_payloads_still_replays_and_plots() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/json-recording");
+    let bytes = std::fs::read(dir.join("run.mcap")).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    assert!(summary.channels.values().all(|c| c.message_encoding == "json"));
+    let (code, report) = replay(&dir, &[]);
+    assert_eq!(code, 0, "{report}");
+    for p in ["plant", "controller.left", "controller.right", "coordinator"] {
+        assert_eq!(of(&report, p)["identical"], true, "{report}");
+        assert!(of(&report, p)["ticks"].as_u64().unwrap() >= 100, "{report}");
+    }
+    let rec = Recording::read(&dir).unwrap();
+    assert!(rec.states.len() > 100 && rec.statuses.len() == 2);
+    let out = run_dir("json-recording-plot");
+    let status = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .arg("plot")
+        .arg(&dir)
+        .arg("--out")
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    assert!(out.join("grasp_stress.svg").is_file() && out.join("joints_left.svg").is_file());
+}

@@ -2,7 +2,8 @@
 """What a recording's messages compress to, per plant tick: as recorded (JSON) and with
 their numbers re-encoded as raw little-endian binary (every field, no names), in chunks
 of a flush, at zstd levels 1 and 3. Numbers in docs/BENCHMARKS.md ("Replay's memory, and
-the recording's size and CPU").
+the recording's size and CPU"). It reads a recording with JSON payloads, as tandem wrote
+them before CDR (docs/foxglove.md).
 
     pip install mcap zstandard
     tools/bench/recompress.py RUN_DIR/run.mcap
