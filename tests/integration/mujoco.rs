@@ -169,7 +169,13 @@ fn across_hosts_a_cut_that_wedges_a_bridge_is_survived() {
         xhost::mission_across_a_link(CONFIG, ("mujoco-wedge", 7), (xhost::REALTIME, zenoh), |l| {
             l.cut_after(at, Cut::Blackhole, Duration::from_secs(8));
         });
-    xhost::assert_held_through_the_cut(&dir, &link);
+    // The welds' compliance: the fault-free run's stress is 0.85 mm already, so the
+    // kinematic plant's 1 mm leaves no room for the transient; a machine under load gave
+    // 1.1 and 1.25 mm (11.9 and 14.3 N). With dynamics the grasp's measure is the
+    // internal force: at most the goal for a fault, 20 N (docs/PHYSICS.md).
+    xhost::assert_held_through_the_cut(&dir, &link, 2e-3);
+    let force = xhost::summary(&dir).summary.grasp_force.expect("forces");
+    assert!(force.max_internal_n <= 20.0, "{force:?}");
     assert!(link.connections >= 2, "no reconnection: {link:?}");
     let restarts: Vec<(String, u32)> = xhost::summary(&dir)
         .processes

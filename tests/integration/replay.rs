@@ -379,10 +379,18 @@ fn a_recording_with_json_payloads_still_replays_and_plots() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/json-recording");
     let bytes = std::fs::read(dir.join("run.mcap")).unwrap();
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
-    assert!(summary.channels.values().all(|c| c.message_encoding == "json"));
+    assert!(summary
+        .channels
+        .values()
+        .all(|c| c.message_encoding == "json"));
     let (code, report) = replay(&dir, &[]);
     assert_eq!(code, 0, "{report}");
-    for p in ["plant", "controller.left", "controller.right", "coordinator"] {
+    for p in [
+        "plant",
+        "controller.left",
+        "controller.right",
+        "coordinator",
+    ] {
         assert_eq!(of(&report, p)["identical"], true, "{report}");
         assert!(of(&report, p)["ticks"].as_u64().unwrap() >= 100, "{report}");
     }

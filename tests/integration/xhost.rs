@@ -376,15 +376,22 @@ pub(crate) fn assert_reconnected(dir: &Path, link: &Report) {
     }
 }
 
-/// Real time: the mission completed, grasp stress at most 1 mm (the goal for a bridge
-/// kill), and both arms held through the cut (`cut_ticks`, at least half of them;
-/// an uncut run holds them a few ticks at most).
-pub(crate) fn assert_held_through_the_cut(dir: &Path, link: &Report) {
+/// The most grasp stress a cut link may leave on the kinematic plant: 1 mm, the goal for a
+/// bridge kill.
+pub(crate) const CUT_STRESS_M: f64 = 1e-3;
+
+/// Real time: the mission completed, grasp stress at most `max_stress_m`, and both arms
+/// held through the cut (`cut_ticks`, at least half of them; an uncut run holds them a
+/// few ticks at most).
+pub(crate) fn assert_held_through_the_cut(dir: &Path, link: &Report, max_stress_m: f64) {
     assert!(link.cut_at.is_some(), "the link was never cut: {link:?}");
     let s = summary(dir);
     assert!(s.summary.completed);
     let stress = s.summary.grasp_stress.expect("an object").max_position_m;
-    assert!(stress <= 1e-3, "grasp stress {stress} m after a cut link");
+    assert!(
+        stress <= max_stress_m,
+        "grasp stress {stress} m after a cut link"
+    );
     let rate = tandem_missions::Mission::load(config("cooperative"), &[])
         .unwrap()
         .rate_hz;
@@ -422,7 +429,7 @@ fn realtime_across_a_blackholed_link_holds_every_arm_and_completes() {
     let (dir, link) = two_hosts_through_a_link("blackhole", 4, (REALTIME, None), |l| {
         l.cut_after(down_at(6.0, 1000.0), Cut::Blackhole, Duration::from_secs(1));
     });
-    assert_held_through_the_cut(&dir, &link);
+    assert_held_through_the_cut(&dir, &link, CUT_STRESS_M);
     assert_eq!(link.connections, 1, "{link:?}");
     for b in bridges(&dir) {
         assert_eq!((b.resent, b.duplicates_dropped), (0, 0), "{b:?}");
@@ -440,7 +447,7 @@ fn realtime_across_a_link_blackholed_beyond_the_lease_reconnects_and_completes()
     let (dir, link) = two_hosts_through_a_link("lease", 5, (REALTIME, Some(SHORT_LEASE)), |l| {
         l.cut_after(down_at(6.0, 1000.0), Cut::Blackhole, Duration::from_secs(3));
     });
-    assert_held_through_the_cut(&dir, &link);
+    assert_held_through_the_cut(&dir, &link, CUT_STRESS_M);
     assert_reconnected(&dir, &link);
 }
 
