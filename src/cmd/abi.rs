@@ -8,8 +8,9 @@ use anyhow::Result;
 use tandem_bus::limits;
 use tandem_messages::force::{FORCE_ROWS, PHYSICS_ROWS};
 use tandem_messages::protocol::STAGES;
-use tandem_messages::topics::TopicId;
+use tandem_messages::topics::{Channel, TopicId};
 use tandem_messages::*;
+use tandem_recording::encoding::CdrSchema;
 
 #[derive(clap::Args)]
 pub struct Args {}
@@ -90,7 +91,34 @@ pub fn document() -> String {
     let mut s = String::new();
     services(&mut s);
     s.push_str(&payloads().text);
+    recording(&mut s);
     s
+}
+
+/// The payloads as a recording holds them: each recorded topic's ros2msg schema.
+fn recording(s: &mut String) {
+    let _ = writeln!(
+        s,
+        "\n## In a recording\n\n\
+         A recording (MCAP) holds each payload in CDR (message encoding `cdr`, plain\n\
+         little-endian, each number aligned to its size) with the ros2msg schema below\n\
+         (schema encoding `ros2msg`; each file carries its schemas): the fields in the order\n\
+         of the layout above without the padding; an array that the layout sizes by\n\
+         MAX_ROBOTS, MAX_TASKS or MAX_ACTIONS is a sequence of its entries up to the last in\n\
+         use (a `uint32` count, then the entries; the rest read as unused); an array of\n\
+         arrays is one flat array. Events are recorded as `foxglove.Log` (JSON)."
+    );
+    for t in TopicId::ALL {
+        let channel = match t.info().channel {
+            Channel::None => continue,
+            _ if *t == TopicId::Events => continue,
+            Channel::One(name) => name.to_string(),
+            Channel::PerRobot(prefix) => format!("{prefix}<robot>"),
+            Channel::PerController(prefix, suffix) => format!("{prefix}<controller>{suffix}"),
+        };
+        let (name, text) = t.visit(CdrSchema);
+        let _ = writeln!(s, "\n### `{channel}`: `{name}`\n\n```\n{}```", text);
+    }
 }
 
 fn services(s: &mut String) {
