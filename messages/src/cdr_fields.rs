@@ -370,6 +370,53 @@ mod tests {
         );
     }
 
+    /// Damaged bytes of every payload (bytes flipped, the length words among them, cut
+    /// short, grown) decode to a value or an error, never a panic.
+    #[test]
+    fn damaged_cdr_never_panics_a_decoder() {
+        fn damage<T: Payload + Default>(seed: u64) {
+            let mut buf = Vec::new();
+            encode(&filled::<T>(seed), &mut buf);
+            let mut x = seed | 1;
+            let mut next = move || {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                x
+            };
+            for _ in 0..200 {
+                let mut bytes = buf.clone();
+                for _ in 0..(next() % 8) {
+                    let i = next() as usize % bytes.len();
+                    bytes[i] = next() as u8;
+                }
+                match next() % 3 {
+                    0 => bytes.truncate(next() as usize % (bytes.len() + 1)),
+                    1 => bytes.extend(std::iter::repeat_n(0xff, (next() % 16) as usize)),
+                    _ => {}
+                }
+                let _ = decode::<T>(&bytes);
+            }
+        }
+        for seed in 1..20 {
+            damage::<crate::PlantState>(seed);
+            damage::<crate::ControllerStatus>(seed);
+            damage::<crate::CoopVelocity>(seed);
+            damage::<crate::MissionPhase>(seed);
+            damage::<crate::PlantTiming>(seed);
+            damage::<crate::CoopRequest>(seed);
+            damage::<crate::Command>(seed);
+        }
+        let e = crate::ProcessEvent::fault("plant", 1, "text");
+        let mut buf = Vec::new();
+        encode(&e, &mut buf);
+        for cut in 0..buf.len() {
+            assert!(decode::<crate::ProcessEvent>(&buf[..cut]).is_err());
+        }
+        buf[4 + 44] = 0xff; // the process name's length: past the end
+        assert!(decode::<crate::ProcessEvent>(&buf).is_err());
+    }
+
     #[test]
     fn bytes_that_are_not_a_payload_are_refused_with_the_field() {
         let mut s = crate::PlantState::default();
