@@ -14,13 +14,27 @@ pub enum Encoding {
     Json,
     /// CDR with this build's ros2msg schema of the channel's payload.
     Cdr,
-    /// CDR with another schema than this build's: another version of the payload, which
-    /// this build does not read.
-    OtherCdr {
+    /// Messages this build does not read, and why.
+    Refused(Refusal),
+}
+
+/// Why a channel's messages are not read.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum Refusal {
+    /// CDR with another schema than this build's: another version of the payload.
+    #[error(
+        "recorded as {schema} with another layout than this build's (another version of \
+         tandem wrote it; that version reads it)"
+    )]
+    OtherLayout {
         /// The recorded schema's name.
         schema: String,
     },
+    /// CDR on a channel that carries no payload of tandem.
+    #[error("CDR on a channel of no tandem payload")]
+    NoPayload,
     /// An encoding this build does not read.
+    #[error("message encoding `{0}`: this build reads `cdr` and `json`")]
     Unknown(String),
 }
 
@@ -33,15 +47,14 @@ impl Encoding {
         schema_name: &str,
         schema: &[u8],
     ) -> Self {
-        match message_encoding {
-            "json" => Encoding::Json,
-            "cdr" if topic.is_some_and(|t| t.visit(CdrSchema).1.as_bytes() == schema) => {
-                Encoding::Cdr
-            }
-            "cdr" => Encoding::OtherCdr {
+        match (message_encoding, topic) {
+            ("json", _) => Encoding::Json,
+            ("cdr", None) => Encoding::Refused(Refusal::NoPayload),
+            ("cdr", Some(t)) if t.visit(CdrSchema).1.as_bytes() == schema => Encoding::Cdr,
+            ("cdr", Some(_)) => Encoding::Refused(Refusal::OtherLayout {
                 schema: schema_name.to_string(),
-            },
-            other => Encoding::Unknown(other.to_string()),
+            }),
+            (other, _) => Encoding::Refused(Refusal::Unknown(other.to_string())),
         }
     }
 }
@@ -55,18 +68,9 @@ pub enum DecodeError {
     /// Not the CDR of its payload.
     #[error("not the CDR of its payload")]
     Cdr(#[from] CdrError),
-    /// The payload of another version of tandem.
-    #[error(
-        "recorded as {schema} with another layout than this build's (another version of \
-         tandem wrote it; that version reads it)"
-    )]
-    OtherLayout {
-        /// The recorded schema's name.
-        schema: String,
-    },
-    /// An encoding this build does not read.
-    #[error("message encoding `{0}`: this build reads `cdr` and `json`")]
-    Unknown(String),
+    /// Its channel is not read.
+    #[error(transparent)]
+    Refused(#[from] Refusal),
     /// The reader stopped (its own reason, not the message's).
     #[error("{0}")]
     Stopped(String),
@@ -87,7 +91,7 @@ impl Data<'_> {
         match self.encoding {
             Encoding::Json => Ok(serde_json::from_slice(self.bytes)?),
             Encoding::Cdr => Ok(cdr::decode(self.bytes)?),
-            e => Err(e.error()),
+            Encoding::Refused(r) => Err(r.clone().into()),
         }
     }
 
@@ -97,7 +101,7 @@ impl Data<'_> {
         match self.encoding {
             Encoding::Cdr => Ok(Some(Owned::decode_cdr(topic, self.bytes)?)),
             Encoding::Json => Ok(None),
-            e => Err(e.error()),
+            Encoding::Refused(r) => Err(r.clone().into()),
         }
     }
 
@@ -109,20 +113,8 @@ impl Data<'_> {
                 let payload = Owned::decode_cdr(t, self.bytes)?;
                 Ok(serde_json::to_value(payload.as_msg())?)
             }
-            (Encoding::Cdr, None) => Err(DecodeError::Unknown("cdr of no payload".into())),
-            (e, _) => Err(e.error()),
-        }
-    }
-}
-
-impl Encoding {
-    fn error(&self) -> DecodeError {
-        match self {
-            Encoding::OtherCdr { schema } => DecodeError::OtherLayout {
-                schema: schema.clone(),
-            },
-            Encoding::Unknown(e) => DecodeError::Unknown(e.clone()),
-            Encoding::Json | Encoding::Cdr => unreachable!("a readable encoding"),
+            (Encoding::Cdr, None) => Err(Refusal::NoPayload.into()),
+            (Encoding::Refused(r), _) => Err(r.clone().into()),
         }
     }
 }

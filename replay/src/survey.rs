@@ -8,14 +8,9 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
-use tandem_messages::cdr;
-use tandem_messages::topics::{Msg, Owned, TopicId};
-use tandem_messages::{
-    Command, ControllerStatus, CoopRequest, CoopVelocity, Header, MissionPhase, Payload,
-    PlantState, PlantTiming, Role, NO_COMMAND,
-};
+use tandem_messages::topics::{Owned, TopicId};
+use tandem_messages::{Header, Role, NO_COMMAND};
 use tandem_missions::Mission;
-use tandem_recording::encoding::{DecodeError, Encoding};
 use tandem_recording::read::for_each_message;
 use tandem_recording::MissionSource;
 use tandem_runtime::{Mode, Topology};
@@ -72,57 +67,29 @@ struct Head {
 }
 
 impl Head {
-    /// What the JSON of the payload of `topic` in CDR `data` gives (a state's commands'
-    /// ticks up to the last in use, as its JSON trims them). Each topic decodes as its own
-    /// payload: a command is not copied as large as a state.
-    fn of_cdr(topic: TopicId, data: &[u8]) -> Result<Self, DecodeError> {
-        fn of<T: Payload>(data: &[u8]) -> Result<(Head, T), DecodeError> {
-            let p: T = cdr::decode(data)?;
-            let head = Head {
-                header: *p.header(),
-                robot: p.robot(),
-                controller: p.controller(),
-                ..Head::default()
-            };
-            Ok((head, p))
-        }
-        Ok(match topic {
-            TopicId::State => {
-                let (mut head, s) = of::<PlantState>(data)?;
-                head.lateness_us = s.lateness_us;
-                let used = s
-                    .command_tick
-                    .iter()
-                    .rposition(|&c| c != 0)
-                    .map_or(0, |i| i + 1);
-                head.command_tick = Some(s.command_tick[..used].to_vec());
-                head.phase = Some(Named {
-                    header: s.phase.header,
-                });
-                head
-            }
-            TopicId::Status => {
-                let (mut head, s) = of::<ControllerStatus>(data)?;
-                head.phase_tick = Some(s.phase_tick);
-                head
-            }
-            TopicId::Command => of::<Command>(data)?.0,
-            TopicId::Request => of::<CoopRequest>(data)?.0,
-            TopicId::Velocity => of::<CoopVelocity>(data)?.0,
-            TopicId::Phase => of::<MissionPhase>(data)?.0,
-            TopicId::Timing => of::<PlantTiming>(data)?.0,
-            _ => Head::plain(Owned::decode_cdr(topic, data)?.as_msg()),
-        })
-    }
-
-    /// A message's header and whose it is.
-    fn plain(m: Msg<'_>) -> Self {
-        Head {
+    /// What the JSON of `payload` gives (a state's commands' ticks up to the last in use,
+    /// as its JSON trims them).
+    fn of(payload: &Owned) -> Self {
+        let m = payload.as_msg();
+        let mut head = Head {
             header: *m.header(),
             robot: m.robot(),
             controller: m.controller(),
             ..Head::default()
+        };
+        match payload {
+            Owned::State(s) => {
+                head.lateness_us = s.lateness_us;
+                let used = s.command_tick.iter().rposition(|&c| c != 0);
+                head.command_tick = Some(s.command_tick[..used.map_or(0, |i| i + 1)].to_vec());
+                head.phase = Some(Named {
+                    header: s.phase.header,
+                });
+            }
+            Owned::Status(s) => head.phase_tick = Some(s.phase_tick),
+            _ => {}
         }
+        head
     }
 }
 
@@ -378,9 +345,9 @@ pub fn survey(path: &Path, mission: &Mission) -> Result<Survey, ReplayError> {
         let Some(topic) = topic_of(channel) else {
             return Ok(());
         };
-        let head = match data.encoding {
-            Encoding::Cdr => Head::of_cdr(topic, data.bytes)?,
-            _ => serde_json::from_slice(data.bytes)?,
+        let head = match data.cdr_payload(topic)? {
+            Some(p) => Head::of(&p),
+            None => serde_json::from_slice(data.bytes)?,
         };
         streams.message(file, topic, &head);
         Ok(())

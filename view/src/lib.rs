@@ -1,6 +1,7 @@
 //! The live 3D view of a running stack (`tandem view`): its messages on the Foxglove
-//! WebSocket protocol, through Foxglove's own SDK, with the recording's channels and
-//! schemas (so one layout serves a live and a recorded run).
+//! WebSocket protocol, through Foxglove's own SDK, with the recording's channels and field
+//! names (the payloads in JSON, where a recording has CDR: one layout serves a live and a
+//! recorded run).
 //!
 //! - [`Rates`]: how often each channel may send (wall time), and what it held back.
 //! - [`Assets`]: the robots' models the view serves (fetch-asset), nothing outside them.

@@ -231,14 +231,14 @@ impl LiveView {
         now_ns: u64,
     ) -> Result<(), ViewError> {
         let topic = self.names.topic(channel);
-        let payload = match topic {
-            Some(t) => data.cdr_payload(t)?,
-            None => None,
-        };
         if topic == Some(TopicId::Phase) {
             let p: MissionPhase = data.decode()?;
             return self.phase(channel, &p, log_ns, now_ns);
         }
+        let payload = match topic {
+            Some(t) => data.cdr_payload(t)?,
+            None => None,
+        };
         let Some(ch) = self.channels.get_mut(channel) else {
             return Ok(());
         };
